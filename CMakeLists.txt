@@ -1,0 +1,69 @@
+# SPDX-License-Identifier: Apache-2.0
+cmake_minimum_required(VERSION 3.21)
+project(ctfix VERSION 0.1.0 LANGUAGES C CXX
+        DESCRIPTION "Patient-specific bone fixtures from CT (Liu, Suzuki, Ohtake 2011) on OpenVDB")
+
+option(ENGINE_BUILD_TESTS "Build the GoogleTest suite" ${PROJECT_IS_TOP_LEVEL})
+option(ENGINE_BUILD_BENCH "Build the Google Benchmark suite" ${PROJECT_IS_TOP_LEVEL})
+option(ENGINE_WERROR "Treat warnings as errors" OFF)
+option(ENGINE_ENABLE_ASSERTS "Keep ENGINE_ASSERT checks in optimised builds" OFF)
+set(ENGINE_SANITIZE "" CACHE STRING "Sanitizers: 'address;undefined' or 'thread'")
+
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+    set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+    set(CMAKE_C_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+# Debian ships OpenVDB's find module outside CMake's default search path.
+list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB ${PROJECT_SOURCE_DIR}/cmake)
+find_package(OpenVDB REQUIRED)
+find_package(TBB REQUIRED COMPONENTS tbb)
+find_package(Blosc REQUIRED)
+find_package(GDCM REQUIRED)
+find_package(ITK REQUIRED COMPONENTS ITKIOImageBase ITKIONRRD ITKIOMeta)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(PNG REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIB3MF REQUIRED IMPORTED_TARGET lib3MF)
+# Debian's NIFTI CMake package points at non-existent paths; find the libraries directly.
+find_path(NIFTI_INCLUDE_DIR nifti2_io.h PATH_SUFFIXES nifti REQUIRED)
+find_library(NIFTI2_LIBRARY nifti2 REQUIRED)
+find_library(ZNZ_LIBRARY znz REQUIRED)
+find_package(ZLIB REQUIRED)
+
+add_library(engine_warnings INTERFACE)
+target_compile_options(engine_warnings INTERFACE -Wall -Wextra -Wno-unused-parameter
+                       $<$<BOOL:${ENGINE_WERROR}>:-Werror>)
+
+add_library(engine_options INTERFACE)
+target_compile_features(engine_options INTERFACE cxx_std_17)
+# Bit-identical results across thread counts and between the engine and its dense reference
+# need IEEE arithmetic without contraction into FMA.
+target_compile_options(engine_options INTERFACE -ffp-contract=off)
+if(ENGINE_ENABLE_ASSERTS)
+    target_compile_definitions(engine_options INTERFACE ENGINE_ENABLE_ASSERTS=1)
+endif()
+if(ENGINE_SANITIZE)
+    string(REPLACE ";" "," _san "${ENGINE_SANITIZE}")
+    target_compile_options(engine_options INTERFACE -fsanitize=${_san} -fno-omit-frame-pointer
+                           -fno-sanitize-recover=undefined)
+    target_link_options(engine_options INTERFACE -fsanitize=${_san})
+endif()
+
+add_subdirectory(engine)
+add_subdirectory(tools)
+
+if(ENGINE_BUILD_TESTS)
+    enable_testing()
+    find_package(GTest REQUIRED)
+    add_subdirectory(tests)
+endif()
+if(ENGINE_BUILD_BENCH)
+    find_package(benchmark REQUIRED)
+    add_subdirectory(bench)
+endif()

@@ -1,0 +1,28 @@
+# SPDX-License-Identifier: Apache-2.0
+add_library(engine STATIC
+    core/atomic_output.cpp
+    core/mask_ops.cpp
+    core/progress.cpp
+    core/volume_info.cpp
+    io/ct_volume.cpp
+    io/ct_writer.cpp
+    io/dicom_io.cpp
+    io/itk_io.cpp
+    io/nifti_io.cpp
+    io/stored_values.cpp
+    io/mesh_io.cpp
+    io/vdb_io.cpp
+    meshing/dual_contouring.cpp
+    meshing/mesh_quality.cpp
+    phantom/phantom.cpp
+    volume/bone_mask.cpp
+)
+add_library(engine::engine ALIAS engine)
+target_include_directories(engine PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(engine
+    PUBLIC OpenVDB::openvdb TBB::tbb engine_options
+    PRIVATE engine_warnings ${ITK_LIBRARIES} gdcmMSFF ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY}
+            ZLIB::ZLIB nlohmann_json::nlohmann_json PNG::PNG PkgConfig::LIB3MF)
+# Third-party headers are not ours to warn about.
+target_include_directories(engine SYSTEM PRIVATE ${ITK_INCLUDE_DIRS} ${GDCM_INCLUDE_DIRS}
+                           ${NIFTI_INCLUDE_DIR}/..)

@@ -1,0 +1,506 @@
+// SPDX-License-Identifier: Apache-2.0
+// CT volumes: format detection, the streaming slice → sparse grid builder (with resampling onto
+// cubic voxels and the keep policies), VDB input.
+#include "engine/io/ct_volume.h"
+
+#include "engine/core/errors.h"
+#include "engine/core/volume_info.h"
+#include "engine/io/ct_writer.h"
+#include "engine/io/detail/readers.h"
+
+#include <openvdb/io/File.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstring>
+#include <deque>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+namespace fs = std::filesystem;
+
+namespace engine {
+
+const char* toString(CtFormat format) {
+    switch (format) {
+        case CtFormat::Dicom: return "dicom";
+        case CtFormat::Nifti: return "nifti";
+        case CtFormat::Nrrd: return "nrrd";
+        case CtFormat::MetaImage: return "metaimage";
+        case CtFormat::Vdb: return "vdb";
+    }
+    return "unknown";
+}
+
+Vec3d VolumeGeometry::indexToWorld(const Vec3d& ijk) const {
+    return origin + direction * Vec3d(ijk[0] * spacing[0], ijk[1] * spacing[1], ijk[2] * spacing[2]);
+}
+
+void VolumeGeometry::validate(const std::string& where) const {
+    for (int a = 0; a < 3; ++a) {
+        if (dims[a] < 1) {
+            std::ostringstream msg;
+            msg << where << ": volume size must be positive, got " << dims[0] << " x " << dims[1]
+                << " x " << dims[2] << " voxels";
+            throw InvalidInput(msg.str());
+        }
+        if (!std::isfinite(spacing[a]) || !(spacing[a] > 0.0)) {
+            std::ostringstream msg;
+            msg << where << ": voxel spacing must be positive and finite, got (" << spacing[0]
+                << ", " << spacing[1] << ", " << spacing[2] << ") mm";
+            throw InvalidInput(msg.str());
+        }
+        if (!std::isfinite(origin[a]))
+            throw InvalidInput(where + ": volume origin is not finite");
+    }
+    for (int a = 0; a < 3; ++a) {
+        for (int b = a; b < 3; ++b) {
+            double dot = 0.0;
+            for (int r = 0; r < 3; ++r) dot += direction(r, a) * direction(r, b);
+            const double expected = (a == b) ? 1.0 : 0.0;
+            if (!std::isfinite(dot) || std::abs(dot - expected) > 1e-3) {
+                throw InvalidInput(where +
+                                   ": orientation (direction cosines) is not orthonormal; "
+                                   "sheared or degenerate volumes are not supported");
+            }
+        }
+    }
+}
+
+VolumeGeometry resampledGeometry(const VolumeGeometry& geometry, double voxelSize) {
+    VolumeGeometry out = geometry;
+    for (int a = 0; a < 3; ++a) {
+        const double extent = double(geometry.dims[a] - 1) * geometry.spacing[a];
+        out.dims[a] = std::int64_t(std::floor(extent / voxelSize + 1e-6)) + 1;
+        out.spacing[a] = voxelSize;
+    }
+    return out;
+}
+
+openvdb::math::Transform::Ptr makeTransform(const VolumeGeometry& cubic) {
+    // OpenVDB multiplies row vectors: world = index · M, so row a of M is the world vector of
+    // index axis a (direction column a times the spacing) and row 3 the translation.
+    openvdb::Mat4d m = openvdb::Mat4d::identity();
+    for (int a = 0; a < 3; ++a)
+        for (int r = 0; r < 3; ++r) m(a, r) = cubic.direction(r, a) * cubic.spacing[a];
+    for (int r = 0; r < 3; ++r) m(3, r) = cubic.origin[r];
+    return openvdb::math::Transform::createLinearTransform(m);
+}
+
+CtFormat formatFromPath(const std::string& path) {
+    std::string lower = path;
+    std::transform(lower.begin(), lower.end(), lower.begin(),
+                   [](unsigned char c) { return char(std::tolower(c)); });
+    const auto endsWith = [&](const char* suffix) {
+        const std::size_t n = std::strlen(suffix);
+        return lower.size() >= n && lower.compare(lower.size() - n, n, suffix) == 0;
+    };
+    if (endsWith(".nii") || endsWith(".nii.gz") || endsWith(".hdr") || endsWith(".img"))
+        return CtFormat::Nifti;
+    if (endsWith(".nrrd") || endsWith(".nhdr")) return CtFormat::Nrrd;
+    if (endsWith(".mha") || endsWith(".mhd")) return CtFormat::MetaImage;
+    if (endsWith(".vdb")) return CtFormat::Vdb;
+    return CtFormat::Dicom;
+}
+
+namespace {
+
+/// Sniff a file's format from its first bytes when the extension says nothing.
+std::optional<CtFormat> sniffFormat(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    char buf[352] = {};
+    in.read(buf, sizeof buf);
+    const auto n = in.gcount();
+    if (n >= 132 && std::memcmp(buf + 128, "DICM", 4) == 0) return CtFormat::Dicom;
+    if (n >= 348 && (std::memcmp(buf + 344, "n+1", 4) == 0 || std::memcmp(buf + 344, "ni1", 4) == 0))
+        return CtFormat::Nifti;
+    if (n >= 8 && (std::memcmp(buf + 4, "n+2", 3) == 0 || std::memcmp(buf + 4, "ni2", 3) == 0))
+        return CtFormat::Nifti;
+    if (n >= 4 && std::memcmp(buf, "NRRD", 4) == 0) return CtFormat::Nrrd;
+    if (n >= 10 && std::memcmp(buf, "ObjectType", 10) == 0) return CtFormat::MetaImage;
+    if (n >= 4 && std::memcmp(buf, "\x20\x42\x44\x56", 4) == 0) return CtFormat::Vdb;
+    return std::nullopt;
+}
+
+CtFormat detectFormat(const std::string& path) {
+    std::error_code ec;
+    if (!fs::exists(path, ec)) throw IoError(path, "no such file or folder");
+    if (fs::is_directory(path, ec)) return CtFormat::Dicom;
+    const CtFormat byName = formatFromPath(path);
+    if (byName != CtFormat::Dicom) return byName;
+    if (auto sniffed = sniffFormat(path)) return *sniffed;
+    throw InvalidInput(path +
+                       ": unrecognised CT format (expected a DICOM folder or file, .nii, .nii.gz, "
+                       ".nrrd, .nhdr, .mha, .mhd or .vdb)");
+}
+
+openvdb::io::File openVdb(const std::string& path) {
+    openvdb::io::File file(path);
+    try {
+        file.open(false);
+    } catch (const openvdb::Exception& e) {
+        throw IoError(path, std::string("not a readable .vdb file: ") + e.what());
+    }
+    return file;
+}
+
+CtGrid::Ptr readVdbCtGrid(const std::string& path) {
+    openvdb::io::File file = openVdb(path);
+    openvdb::GridBase::Ptr base;
+    std::string names;
+    for (auto it = file.beginName(); it != file.endName(); ++it) names += " '" + it.gridName() + "'";
+    try {
+        if (file.hasGrid("ct")) base = file.readGrid("ct");
+    } catch (const openvdb::Exception& e) {
+        throw IoError(path, std::string("cannot read grid 'ct': ") + e.what());
+    }
+    file.close();
+    if (!base)
+        throw InvalidInput(path + ": no grid named 'ct' (found:" + (names.empty() ? " none" : names) +
+                           ")");
+    auto ct = openvdb::gridPtrCast<CtGrid>(base);
+    if (!ct)
+        throw InvalidInput(path + ": grid 'ct' must be a float grid, got " + base->valueType());
+    if (!ct->transform().isLinear())
+        throw InvalidInput(path + ": grid 'ct' has a non-linear (frustum) transform");
+    if (!hasVolumeIndexBox(*ct)) {
+        const CoordBBox box = ct->evalActiveVoxelBoundingBox();
+        if (box.empty()) throw InvalidInput(path + ": grid 'ct' has no active voxels");
+        setVolumeIndexBox(*ct, box);
+    }
+    return ct;
+}
+
+VolumeGeometry geometryOfGrid(const openvdb::GridBase& grid) {
+    const CoordBBox box = volumeIndexBox(grid);
+    VolumeGeometry g;
+    const openvdb::Mat3d lin = indexToWorldLinear(grid.transform());
+    for (int a = 0; a < 3; ++a) {
+        g.dims[a] = box.dim()[a];
+        const Vec3d col(lin(0, a), lin(1, a), lin(2, a));
+        g.spacing[a] = col.length();
+        for (int r = 0; r < 3; ++r) g.direction(r, a) = col[r] / g.spacing[a];
+    }
+    g.origin = grid.transform().indexToWorld(box.min());
+    return g;
+}
+
+/// Streams slices out of a VDB "ct" grid (used to convert .vdb to the other formats).
+class VdbSliceSource final : public SliceSource {
+public:
+    explicit VdbSliceSource(const std::string& path) : mGrid(readVdbCtGrid(path)) {
+        mHeader.path = path;
+        mHeader.format = CtFormat::Vdb;
+        mHeader.geometry = geometryOfGrid(*mGrid);
+        mHeader.storedType = "float32";
+        mHeader.orientationSource = "vdb transform";
+        mHeader.geometry.validate(path);
+        mBox = volumeIndexBox(*mGrid);
+    }
+    const CtHeader& header() const override { return mHeader; }
+    void readSlice(std::int64_t k, float* out) override {
+        auto acc = mGrid->getConstAccessor();
+        const auto& d = mHeader.geometry.dims;
+        for (std::int64_t j = 0; j < d[1]; ++j)
+            for (std::int64_t i = 0; i < d[0]; ++i)
+                out[j * d[0] + i] = acc.getValue(mBox.min() + Coord(int(i), int(j), int(k)));
+    }
+    CtGrid::Ptr grid() const { return mGrid; }
+
+private:
+    CtGrid::Ptr mGrid;
+    CtHeader mHeader;
+    CoordBBox mBox;
+};
+
+void checkDenseSize(const VolumeGeometry& g, const CtLoadParams& params, const std::string& path) {
+    // Guard against absurd headers before anything is allocated: the product must not overflow
+    // and the dense float size must stay below the configured bound.
+    long double voxels = 1.0L;
+    for (int a = 0; a < 3; ++a) voxels *= (long double)g.dims[a];
+    const long double bytes = voxels * 4.0L;
+    if (bytes > (long double)params.maxDenseBytes) {
+        std::ostringstream msg;
+        msg << path << ": volume of " << g.dims[0] << " x " << g.dims[1] << " x " << g.dims[2]
+            << " voxels (" << double(bytes / (1024.0L * 1024.0L * 1024.0L))
+            << " GiB as dense float) exceeds the limit of "
+            << double(params.maxDenseBytes) / (1024.0 * 1024.0 * 1024.0) << " GiB";
+        throw InvalidInput(msg.str());
+    }
+}
+
+double chooseVoxelSize(const VolumeGeometry& g, const CtLoadParams& params, const std::string& path) {
+    const double smallest = std::min({g.spacing[0], g.spacing[1], g.spacing[2]});
+    if (!params.voxelSize) return smallest;
+    const double h = *params.voxelSize;
+    if (!std::isfinite(h) || !(h > 0.0)) {
+        std::ostringstream msg;
+        msg << "--voxel-size must be a positive number of mm, got " << h;
+        throw InvalidInput(msg.str());
+    }
+    if (h < smallest / 8.0) {
+        std::ostringstream msg;
+        msg << "--voxel-size " << h << " mm is more than 8x finer than the finest spacing of "
+            << path << " (" << smallest << " mm)";
+        throw InvalidInput(msg.str());
+    }
+    return h;
+}
+
+/// One resampled output slice kept in the streaming window.
+struct WindowSlice {
+    std::int64_t k = 0;
+    std::vector<float> values;
+    std::vector<std::uint8_t> boneNear;  ///< band mode: bone within b voxels in-plane
+};
+
+/// In-plane Chebyshev dilation of `bone` by `b` voxels (separable running maximum).
+void dilate2d(const std::vector<std::uint8_t>& bone, std::int64_t nx, std::int64_t ny, int b,
+              std::vector<std::uint8_t>& out) {
+    std::vector<std::uint8_t> rows(bone.size(), 0);
+    for (std::int64_t j = 0; j < ny; ++j) {
+        const std::uint8_t* in = &bone[j * nx];
+        std::uint8_t* o = &rows[j * nx];
+        std::int64_t last = -(std::int64_t(b) + 1) * 2;  // last bone position seen
+        for (std::int64_t i = 0; i < nx + b; ++i) {
+            if (i < nx && in[i]) last = i;
+            const std::int64_t target = i - b;  // window [target-b, target+b] ends at i
+            if (target >= 0 && target < nx) o[target] = (last >= target - b) ? 1 : 0;
+        }
+    }
+    out.assign(bone.size(), 0);
+    for (std::int64_t i = 0; i < nx; ++i) {
+        std::int64_t last = -(std::int64_t(b) + 1) * 2;
+        for (std::int64_t j = 0; j < ny + b; ++j) {
+            if (j < ny && rows[j * nx + i]) last = j;
+            const std::int64_t target = j - b;
+            if (target >= 0 && target < ny) out[target * nx + i] = (last >= target - b) ? 1 : 0;
+        }
+    }
+}
+
+}  // namespace
+
+std::unique_ptr<SliceSource> openCtSource(const std::string& path, const CtLoadParams& params) {
+    const CtFormat format = detectFormat(path);
+    std::unique_ptr<SliceSource> src;
+    switch (format) {
+        case CtFormat::Dicom: src = detail::openDicomSource(path, params.seriesUid); break;
+        case CtFormat::Nifti: src = detail::openNiftiSource(path); break;
+        case CtFormat::Nrrd:
+        case CtFormat::MetaImage: src = detail::openItkSource(path, format); break;
+        case CtFormat::Vdb: src = std::make_unique<VdbSliceSource>(path); break;
+    }
+    src->header().geometry.validate(path);
+    checkDenseSize(src->header().geometry, params, path);
+    return src;
+}
+
+CtHeader readCtHeader(const std::string& path, const CtLoadParams& params) {
+    return openCtSource(path, params)->header();
+}
+
+CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progress& progress) {
+    ProgressScope scope(progress, "load");
+    const CtHeader& hdr = source.header();
+    const VolumeGeometry& in = hdr.geometry;
+    in.validate(hdr.path);
+    checkDenseSize(in, params, hdr.path);
+    if (params.bandVoxels < 1 || params.bandVoxels > 16) {
+        throw InvalidInput("load: band width must be 1..16 voxels, got " +
+                           std::to_string(params.bandVoxels));
+    }
+    const double h = chooseVoxelSize(in, params, hdr.path);
+    const VolumeGeometry out = resampledGeometry(in, h);
+    checkDenseSize(out, params, hdr.path);
+
+    const std::int64_t nx = out.dims[0], ny = out.dims[1], nz = out.dims[2];
+    const std::int64_t sx = in.dims[0], sy = in.dims[1], sz = in.dims[2];
+    const std::int64_t planeIn = sx * sy, planeOut = nx * ny;
+    const bool sameSampling = sx == nx && sy == ny && sz == nz;
+
+    // Trilinear resampling in the source index space: output voxel i sits at source index
+    // i·h/s. Tables for the in-plane weights; the two source slices around z are cached.
+    struct Tap {
+        std::int64_t i0;
+        float f;
+    };
+    const auto taps = [&](std::int64_t n, std::int64_t srcN, double s) {
+        std::vector<Tap> t{std::size_t(n)};
+        for (std::int64_t i = 0; i < n; ++i) {
+            const double x = double(i) * h / s;
+            std::int64_t i0 = std::int64_t(std::floor(x + 1e-9));
+            double f = x - double(i0);
+            if (f < 1e-9) f = 0.0;
+            if (i0 >= srcN - 1) {
+                i0 = srcN - 1;
+                f = 0.0;
+            }
+            t[std::size_t(i)] = {i0, float(f)};
+        }
+        return t;
+    };
+    const std::vector<Tap> tx = taps(nx, sx, in.spacing[0]);
+    const std::vector<Tap> ty = taps(ny, sy, in.spacing[1]);
+    const std::vector<Tap> tz = taps(nz, sz, in.spacing[2]);
+
+    // Two-slot cache of source slices. Requests never go backwards (z increases with the
+    // output slice), so evicting the lower slice is always right and the source streams.
+    std::vector<float> slot[2] = {std::vector<float>(std::size_t(planeIn)),
+                                  std::vector<float>(std::size_t(planeIn))};
+    std::int64_t slotK[2] = {-1, -1};
+    std::int64_t nextToRead = 0;
+    const auto sourceSlice = [&](std::int64_t k) -> const std::vector<float>& {
+        for (int s = 0; s < 2; ++s)
+            if (slotK[s] == k) return slot[s];
+        const int victim = (slotK[0] <= slotK[1]) ? 0 : 1;
+        ENGINE_ASSERT(k >= nextToRead, "load: source slices requested out of order");
+        while (nextToRead <= k) source.readSlice(nextToRead++, slot[victim].data());
+        slotK[victim] = k;
+        return slot[victim];
+    };
+    const auto resampleSlice = [&](std::int64_t kk, std::vector<float>& dst) {
+        dst.resize(std::size_t(planeOut));
+        const Tap zt = tz[std::size_t(kk)];
+        const std::vector<float>& lower = sourceSlice(zt.i0);
+        if (sameSampling) {
+            std::copy(lower.begin(), lower.end(), dst.begin());
+            return;
+        }
+        const std::vector<float>& upper = zt.f > 0.0f ? sourceSlice(zt.i0 + 1) : lower;
+        const float fz = zt.f;
+        tbb::parallel_for(std::int64_t(0), ny, [&](std::int64_t j) {
+            const Tap yt = ty[std::size_t(j)];
+            const std::int64_t j1 = yt.f > 0.0f ? yt.i0 + 1 : yt.i0;
+            for (std::int64_t i = 0; i < nx; ++i) {
+                const Tap xt = tx[std::size_t(i)];
+                const std::int64_t i1 = xt.f > 0.0f ? xt.i0 + 1 : xt.i0;
+                const auto bilinear = [&](const std::vector<float>& src) {
+                    const float a = src[yt.i0 * sx + xt.i0], b = src[yt.i0 * sx + i1];
+                    const float c = src[j1 * sx + xt.i0], d = src[j1 * sx + i1];
+                    const float ab = a + (b - a) * xt.f, cd = c + (d - c) * xt.f;
+                    return ab + (cd - ab) * yt.f;
+                };
+                const float lo = bilinear(lower);
+                dst[j * nx + i] = fz > 0.0f ? lo + (bilinear(upper) - lo) * fz : lo;
+            }
+        });
+    };
+
+    auto ct = CtGrid::create(kBackgroundHu);
+    ct->setName("ct");
+    ct->setTransform(makeTransform(out));
+    setVolumeIndexBox(*ct, CoordBBox(Coord(0), Coord(int(nx - 1), int(ny - 1), int(nz - 1))));
+    ct->insertMeta("units", openvdb::StringMetadata("HU"));
+    ct->insertMeta("space", openvdb::StringMetadata("LPS"));
+    ct->insertMeta("source_path", openvdb::StringMetadata(hdr.path));
+    ct->insertMeta("source_format", openvdb::StringMetadata(toString(hdr.format)));
+    ct->insertMeta("source_spacing_mm", openvdb::Vec3DMetadata(in.spacing));
+    const bool band = params.boneBandThreshold.has_value();
+    const float rho0 = band ? *params.boneBandThreshold : 0.0f;
+    const int b = band ? params.bandVoxels : 0;
+    if (band) {
+        ct->insertMeta("keep_policy", openvdb::StringMetadata("bone band"));
+        ct->insertMeta("bone_band_threshold_hu", openvdb::FloatMetadata(rho0));
+        ct->insertMeta("band_voxels", openvdb::Int32Metadata(b));
+    } else {
+        ct->insertMeta("keep_policy", openvdb::StringMetadata("non-air"));
+        ct->insertMeta("air_cutoff_hu", openvdb::FloatMetadata(params.airCutoff));
+    }
+
+    using LeafT = CtTree::LeafNodeType;
+    constexpr int kLeaf = int(LeafT::DIM);
+    const std::int64_t blocksX = (nx + kLeaf - 1) / kLeaf, blocksY = (ny + kLeaf - 1) / kLeaf;
+    std::deque<WindowSlice> window;
+    std::vector<std::uint8_t> bone;
+
+    // Emit the leaf-thick slab of output slices [s, s+8): every 8x8x8 block with a kept voxel
+    // becomes a leaf node; leaves are built in parallel and added in a fixed order.
+    const auto emitSlab = [&](std::int64_t s) {
+        const std::int64_t e = std::min(s + kLeaf, nz);
+        const auto sliceAt = [&](std::int64_t k) -> const WindowSlice& {
+            return window[std::size_t(k - window.front().k)];
+        };
+        std::vector<std::vector<std::uint8_t>> keep(static_cast<std::size_t>(e - s));
+        for (std::int64_t k = s; k < e; ++k) {
+            auto& kp = keep[std::size_t(k - s)];
+            const auto& vals = sliceAt(k).values;
+            kp.assign(std::size_t(planeOut), 0);
+            if (band) {
+                for (std::int64_t kk = std::max<std::int64_t>(0, k - b);
+                     kk <= std::min(nz - 1, k + b); ++kk) {
+                    const auto& near = sliceAt(kk).boneNear;
+                    for (std::int64_t v = 0; v < planeOut; ++v) kp[v] |= near[v];
+                }
+            } else {
+                for (std::int64_t v = 0; v < planeOut; ++v) kp[v] = vals[v] >= params.airCutoff;
+            }
+        }
+        std::vector<std::vector<LeafT*>> rows{std::size_t(blocksY)};
+        tbb::parallel_for(std::int64_t(0), blocksY, [&](std::int64_t by) {
+            for (std::int64_t bx = 0; bx < blocksX; ++bx) {
+                LeafT* leaf = nullptr;
+                const Coord origin(int(bx * kLeaf), int(by * kLeaf), int(s));
+                for (std::int64_t k = s; k < e; ++k) {
+                    const auto& vals = sliceAt(k).values;
+                    const auto& kp = keep[std::size_t(k - s)];
+                    for (std::int64_t j = by * kLeaf; j < std::min(ny, (by + 1) * kLeaf); ++j) {
+                        for (std::int64_t i = bx * kLeaf; i < std::min(nx, (bx + 1) * kLeaf); ++i) {
+                            const std::int64_t v = j * nx + i;
+                            if (!kp[v]) continue;
+                            if (!leaf) leaf = new LeafT(origin, kBackgroundHu, false);
+                            leaf->setValueOn(Coord(int(i), int(j), int(k)), vals[v]);
+                        }
+                    }
+                }
+                if (leaf) rows[std::size_t(by)].push_back(leaf);
+            }
+        });
+        for (auto& row : rows)
+            for (LeafT* leaf : row) ct->tree().addLeaf(leaf);
+    };
+
+    std::int64_t nextSlab = 0;
+    for (std::int64_t kk = 0; kk < nz; ++kk) {
+        if (scope.stopRequested()) scope.throwIfCancelled();
+        WindowSlice slice;
+        slice.k = kk;
+        resampleSlice(kk, slice.values);
+        if (band) {
+            bone.assign(std::size_t(planeOut), 0);
+            for (std::int64_t v = 0; v < planeOut; ++v) bone[v] = slice.values[v] >= rho0;
+            dilate2d(bone, nx, ny, b, slice.boneNear);
+        }
+        window.push_back(std::move(slice));
+        // A slab is complete once the slices b beyond its end are in the window.
+        while (nextSlab < nz && (std::min(nextSlab + kLeaf, nz) - 1 + b <= kk || kk == nz - 1)) {
+            emitSlab(nextSlab);
+            nextSlab += kLeaf;
+            while (!window.empty() && window.front().k < nextSlab - b) window.pop_front();
+        }
+        scope.setFraction(double(kk + 1) / double(nz));
+    }
+    scope.throwIfCancelled();
+    return ct;
+}
+
+CtGrid::Ptr loadCt(const std::string& path, const CtLoadParams& params, Progress& progress) {
+    auto source = openCtSource(path, params);
+    return buildCtGrid(*source, params, progress);
+}
+
+GridMemory gridMemory(const CtGrid& ct) {
+    GridMemory m;
+    m.treeBytes = ct.memUsage();
+    m.activeVoxels = ct.activeVoxelCount();
+    const CoordBBox box = hasVolumeIndexBox(ct) ? volumeIndexBox(ct) : ct.evalActiveVoxelBoundingBox();
+    const std::uint64_t voxels = box.empty() ? 0 : std::uint64_t(box.volume());
+    m.denseFloatBytes = voxels * 4;
+    m.denseInt16Bytes = voxels * 2;
+    return m;
+}
+
+}  // namespace engine

@@ -1,0 +1,30 @@
+// SPDX-License-Identifier: Apache-2.0
+#pragma once
+
+#include "engine/io/ct_volume.h"
+#include "engine/io/ct_writer.h"
+
+#include <memory>
+#include <string>
+
+namespace engine::detail {
+
+std::unique_ptr<SliceSource> openNiftiSource(const std::string& path);
+std::unique_ptr<SliceSource> openItkSource(const std::string& path, CtFormat format);
+std::unique_ptr<SliceSource> openDicomSource(const std::string& path, const std::string& seriesUid);
+
+void writeNifti(const std::string& path, SliceSource& source, Progress& progress);
+void writeItk(const std::string& path, CtFormat format, SliceSource& source, Progress& progress);
+void writeDicom(const std::string& folder, SliceSource& source, const CtWriteOptions& options,
+                Progress& progress);
+
+/// Convert one slice of stored values to HU with slope/intercept; throws on non-finite values.
+void storedToHu(const void* stored, const std::string& type, std::int64_t count, double slope,
+                double intercept, float* out, const std::string& where);
+/// Bytes per stored value for a type name ("int16", "uint8", "float32" …); 0 if unknown.
+int storedTypeSize(const std::string& type);
+
+/// Round HU to int16 for storage (clamped).
+std::int16_t huToInt16(float hu);
+
+}  // namespace engine::detail

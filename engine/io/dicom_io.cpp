@@ -1,0 +1,417 @@
+// SPDX-License-Identifier: Apache-2.0
+// DICOM CT series through GDCM: scan a folder, pick the series, sort the slices along the
+// slice normal, validate the geometry, and stream decoded slices (any transfer syntax GDCM
+// decodes: uncompressed, JPEG lossless, JPEG-LS, JPEG 2000, RLE).
+#include "engine/core/atomic_output.h"
+#include "engine/core/errors.h"
+#include "engine/io/detail/readers.h"
+
+#include <gdcmAttribute.h>
+#include <gdcmDirectory.h>
+#include <gdcmImageChangeTransferSyntax.h>
+#include <gdcmImageReader.h>
+#include <gdcmImageWriter.h>
+#include <gdcmScanner.h>
+#include <gdcmUIDGenerator.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <map>
+#include <random>
+#include <sstream>
+
+namespace fs = std::filesystem;
+
+namespace engine::detail {
+
+namespace {
+
+const gdcm::Tag kSopClassUid(0x0008, 0x0016);
+const gdcm::Tag kModality(0x0008, 0x0060);
+const gdcm::Tag kSeriesDescription(0x0008, 0x103e);
+const gdcm::Tag kSeriesUid(0x0020, 0x000e);
+const gdcm::Tag kImagePosition(0x0020, 0x0032);
+const gdcm::Tag kImageOrientation(0x0020, 0x0037);
+const gdcm::Tag kRows(0x0028, 0x0010);
+const gdcm::Tag kColumns(0x0028, 0x0011);
+const gdcm::Tag kPixelSpacing(0x0028, 0x0030);
+const gdcm::Tag kNumberOfFrames(0x0028, 0x0008);
+
+std::string trimmed(const char* s) {
+    if (!s) return {};
+    std::string t(s);
+    while (!t.empty() && (t.back() == ' ' || t.back() == '\0')) t.pop_back();
+    while (!t.empty() && t.front() == ' ') t.erase(t.begin());
+    return t;
+}
+
+/// Parse a DICOM multi-value decimal string "a\b\c".
+std::vector<double> parseDs(const char* s) {
+    std::vector<double> out;
+    if (!s) return out;
+    std::string item;
+    std::istringstream in(s);
+    while (std::getline(in, item, '\\')) {
+        try {
+            out.push_back(std::stod(item));
+        } catch (const std::exception&) {
+            return {};
+        }
+    }
+    return out;
+}
+
+struct SliceFile {
+    std::string path;
+    Vec3d position;
+    double along = 0.0;  ///< position along the slice normal
+};
+
+class DicomSliceSource final : public SliceSource {
+public:
+    DicomSliceSource(const std::string& path, const std::string& wantedSeries) {
+        std::error_code ec;
+        if (!fs::exists(path, ec)) throw IoError(path, "no such file or folder");
+        std::string folder = path, onlySeriesOf;
+        if (!fs::is_directory(path, ec)) {
+            folder = fs::path(path).parent_path().string();
+            if (folder.empty()) folder = ".";
+            onlySeriesOf = path;
+        }
+        mHeader.path = path;
+        mHeader.format = CtFormat::Dicom;
+
+        gdcm::Directory dir;
+        dir.Load(folder, true);
+        const auto& files = dir.GetFilenames();
+        if (files.empty()) throw InvalidInput(folder + ": folder holds no files (expected a DICOM series)");
+
+        gdcm::Scanner scanner;
+        for (const auto& t : {kSopClassUid, kModality, kSeriesDescription, kSeriesUid, kImagePosition,
+                              kImageOrientation, kRows, kColumns, kPixelSpacing, kNumberOfFrames})
+            scanner.AddTag(t);
+        if (!scanner.Scan(files)) throw IoError(folder, "cannot scan the folder for DICOM files");
+
+        std::map<std::string, std::vector<std::string>> bySeries;
+        std::map<std::string, std::string> modalityOf;
+        std::size_t dicomFiles = 0;
+        for (const auto& f : files) {
+            if (!scanner.IsKey(f.c_str())) continue;
+            ++dicomFiles;
+            const std::string uid = trimmed(scanner.GetValue(f.c_str(), kSeriesUid));
+            bySeries[uid].push_back(f);
+            modalityOf[uid] = trimmed(scanner.GetValue(f.c_str(), kModality));
+        }
+        if (dicomFiles == 0)
+            throw InvalidInput(folder + ": no DICOM files found (" + std::to_string(files.size()) +
+                               " other files)");
+
+        std::string chosen;
+        if (!onlySeriesOf.empty()) {
+            if (!scanner.IsKey(onlySeriesOf.c_str()))
+                throw InvalidInput(onlySeriesOf + ": not a DICOM file");
+            chosen = trimmed(scanner.GetValue(onlySeriesOf.c_str(), kSeriesUid));
+        } else if (!wantedSeries.empty()) {
+            if (!bySeries.count(wantedSeries)) {
+                std::string list;
+                for (const auto& [uid, f] : bySeries)
+                    list += "\n  " + uid + " (" + modalityOf[uid] + ", " + std::to_string(f.size()) +
+                            " files)";
+                throw InvalidInput(folder + ": no series with --series " + wantedSeries +
+                                   "; series found:" + list);
+            }
+            chosen = wantedSeries;
+        } else {
+            std::size_t best = 0;
+            std::string found;
+            for (const auto& [uid, f] : bySeries) {
+                found += " " + (modalityOf[uid].empty() ? std::string("?") : modalityOf[uid]) + "(" +
+                         std::to_string(f.size()) + ")";
+                if (modalityOf[uid] == "CT" && f.size() > best) {
+                    best = f.size();
+                    chosen = uid;
+                }
+            }
+            if (chosen.empty())
+                throw InvalidInput(folder + ": no CT series (modality CT) found; series found:" +
+                                   found);
+            for (const auto& [uid, f] : bySeries)
+                if (uid != chosen)
+                    mHeader.notes.push_back("ignored series " + uid + " (" + modalityOf[uid] + ", " +
+                                            std::to_string(f.size()) + " files); use --series");
+        }
+        if (modalityOf[chosen] != "CT")
+            mHeader.notes.push_back("series modality is '" + modalityOf[chosen] + "', not CT");
+        mHeader.seriesUid = chosen;
+
+        // Geometry: all slices must agree on size, spacing and orientation.
+        const auto& members = bySeries[chosen];
+        const std::string& first = members.front();
+        const auto iop = parseDs(scanner.GetValue(first.c_str(), kImageOrientation));
+        const auto ps = parseDs(scanner.GetValue(first.c_str(), kPixelSpacing));
+        const std::string rows = trimmed(scanner.GetValue(first.c_str(), kRows));
+        const std::string cols = trimmed(scanner.GetValue(first.c_str(), kColumns));
+        if (iop.size() != 6) throw InvalidInput(first + ": missing or bad ImageOrientationPatient");
+        if (ps.size() != 2) throw InvalidInput(first + ": missing or bad PixelSpacing");
+        mHeader.description = trimmed(scanner.GetValue(first.c_str(), kSeriesDescription));
+        const Vec3d rowDir(iop[0], iop[1], iop[2]), colDir(iop[3], iop[4], iop[5]);
+        const Vec3d normal = rowDir.cross(colDir);
+        if (std::abs(normal.length() - 1.0) > 1e-3)
+            throw InvalidInput(first + ": ImageOrientationPatient is not two orthonormal vectors");
+        for (const auto& f : members) {
+            const auto iop2 = parseDs(scanner.GetValue(f.c_str(), kImageOrientation));
+            const auto ps2 = parseDs(scanner.GetValue(f.c_str(), kPixelSpacing));
+            const std::string frames = trimmed(scanner.GetValue(f.c_str(), kNumberOfFrames));
+            if (!frames.empty() && frames != "1")
+                throw InvalidInput(f + ": multi-frame images (" + frames +
+                                   " frames) are not supported; expected one slice per file");
+            bool same = iop2.size() == 6 && ps2.size() == 2;
+            for (std::size_t i = 0; same && i < 6; ++i) same = std::abs(iop2[i] - iop[i]) < 1e-4;
+            if (!same)
+                throw InvalidInput(folder + ": mixed orientations in series " + chosen + " (" + f +
+                                   " differs from " + first + ")");
+            if (std::abs(ps2[0] - ps[0]) > 1e-4 || std::abs(ps2[1] - ps[1]) > 1e-4)
+                throw InvalidInput(folder + ": mixed pixel spacing in series " + chosen + " (" + f +
+                                   " differs from " + first + ")");
+            if (trimmed(scanner.GetValue(f.c_str(), kRows)) != rows ||
+                trimmed(scanner.GetValue(f.c_str(), kColumns)) != cols)
+                throw InvalidInput(folder + ": mixed image sizes in series " + chosen + " (" + f +
+                                   " differs from " + first + ")");
+            const auto ipp = parseDs(scanner.GetValue(f.c_str(), kImagePosition));
+            if (ipp.size() != 3) throw InvalidInput(f + ": missing or bad ImagePositionPatient");
+            SliceFile s;
+            s.path = f;
+            s.position = Vec3d(ipp[0], ipp[1], ipp[2]);
+            s.along = s.position.dot(normal);
+            mSlices.push_back(s);
+        }
+        if (mSlices.size() < 2)
+            throw InvalidInput(folder + ": series " + chosen +
+                               " has only one slice; a volume needs at least 2");
+        std::sort(mSlices.begin(), mSlices.end(),
+                  [](const SliceFile& a, const SliceFile& b) { return a.along < b.along; });
+        std::vector<double> gaps;
+        for (std::size_t i = 1; i < mSlices.size(); ++i) {
+            const double gap = mSlices[i].along - mSlices[i - 1].along;
+            if (gap < 1e-3) {
+                throw InvalidInput(folder + ": duplicate slice position " +
+                                   std::to_string(mSlices[i].along) + " mm (" + mSlices[i - 1].path +
+                                   " and " + mSlices[i].path + ")");
+            }
+            gaps.push_back(gap);
+            // Slices must stack along the normal: an in-plane offset means gantry tilt (shear).
+            const Vec3d d = mSlices[i].position - mSlices[i - 1].position;
+            if ((d - normal * d.dot(normal)).length() > 1e-2 * std::max(1.0, gap))
+                throw InvalidInput(folder + ": slices are not stacked along the slice normal "
+                                            "(gantry tilt or sheared series), not supported");
+        }
+        std::vector<double> sorted = gaps;
+        std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+        const double spacing = sorted[sorted.size() / 2];
+        for (std::size_t i = 0; i < gaps.size(); ++i) {
+            if (std::abs(gaps[i] - spacing) <= 0.01 * spacing + 1e-3) continue;
+            std::ostringstream msg;
+            msg << folder << ": ";
+            const double ratio = gaps[i] / spacing;
+            if (ratio > 1.5 && std::abs(ratio - std::round(ratio)) < 0.05)
+                msg << "missing slice(s): gap of " << gaps[i] << " mm between "
+                    << mSlices[i].along << " and " << mSlices[i + 1].along
+                    << " mm along the normal, expected " << spacing << " mm";
+            else
+                msg << "non-uniform slice spacing: " << gaps[i] << " mm between slices " << i
+                    << " and " << i + 1 << ", expected " << spacing << " mm";
+            throw InvalidInput(msg.str());
+        }
+
+        VolumeGeometry& g = mHeader.geometry;
+        g.dims[0] = std::stoll(cols);
+        g.dims[1] = std::stoll(rows);
+        g.dims[2] = std::int64_t(mSlices.size());
+        // PixelSpacing is (row spacing, column spacing): between rows = along j, columns = i.
+        g.spacing = Vec3d(ps[1], ps[0], spacing);
+        g.origin = mSlices.front().position;
+        for (int r = 0; r < 3; ++r) {
+            g.direction(r, 0) = rowDir[r];
+            g.direction(r, 1) = colDir[r];
+            g.direction(r, 2) = normal[r];
+        }
+        mHeader.orientationSource = "ImageOrientationPatient/ImagePositionPatient";
+        mHeader.fileCount = std::int64_t(mSlices.size());
+        g.validate(folder);
+    }
+
+    const CtHeader& header() const override { return mHeader; }
+
+    void readSlice(std::int64_t k, float* out) override {
+        const SliceFile& s = mSlices.at(std::size_t(k));
+        gdcm::ImageReader reader;
+        reader.SetFileName(s.path.c_str());
+        if (!reader.Read()) throw IoError(s.path, "cannot read DICOM image (corrupt or truncated)");
+        const gdcm::Image& image = reader.GetImage();
+        const auto& d = mHeader.geometry.dims;
+        if (image.GetNumberOfDimensions() < 2 || image.GetColumns() != unsigned(d[0]) ||
+            image.GetRows() != unsigned(d[1]))
+            throw InvalidInput(s.path + ": image size differs from the rest of the series");
+        const gdcm::PhotometricInterpretation& pi = image.GetPhotometricInterpretation();
+        if (pi != gdcm::PhotometricInterpretation::MONOCHROME2 &&
+            pi != gdcm::PhotometricInterpretation::MONOCHROME1)
+            throw InvalidInput(s.path + ": photometric interpretation " + pi.GetString() +
+                               " is not a CT image (expected MONOCHROME2)");
+        const gdcm::PixelFormat pf = image.GetPixelFormat();
+        if (pf.GetSamplesPerPixel() != 1)
+            throw InvalidInput(s.path + ": more than one sample per pixel; not a CT image");
+        std::vector<char> buffer(image.GetBufferLength());
+        if (!image.GetBuffer(buffer.data()))
+            throw IoError(s.path, "cannot decode pixel data (unsupported or corrupt compression)");
+        const std::int64_t count = d[0] * d[1];
+        const unsigned bytes = pf.GetBitsAllocated() / 8;
+        if (bytes == 0 || buffer.size() < std::size_t(count) * bytes)
+            throw InvalidInput(s.path + ": pixel data is shorter than rows x columns");
+        const bool isSigned = pf.GetPixelRepresentation() == 1;
+        const unsigned stored = pf.GetBitsStored();
+        std::string type;
+        if (bytes == 1) type = isSigned ? "int8" : "uint8";
+        if (bytes == 2) type = isSigned ? "int16" : "uint16";
+        if (bytes == 4) type = isSigned ? "int32" : "uint32";
+        if (type.empty())
+            throw InvalidInput(s.path + ": " + std::to_string(pf.GetBitsAllocated()) +
+                               " bits allocated per pixel is not supported");
+        if (mHeader.storedType.empty()) mHeader.storedType = type;
+        // Bits above BitsStored may hold overlays: mask them, then sign-extend.
+        if (bytes == 2 && stored > 0 && stored < 16) {
+            auto* v = reinterpret_cast<std::uint16_t*>(buffer.data());
+            const std::uint16_t mask = std::uint16_t((1u << stored) - 1u);
+            for (std::int64_t i = 0; i < count; ++i) {
+                std::uint16_t x = std::uint16_t(v[i] & mask);
+                if (isSigned && (x & (1u << (stored - 1)))) x = std::uint16_t(x | ~mask);
+                v[i] = x;
+            }
+        }
+        std::ostringstream where;
+        where << s.path;
+        storedToHu(buffer.data(), type, count, image.GetSlope(), image.GetIntercept(), out,
+                   where.str());
+    }
+
+private:
+    CtHeader mHeader;
+    std::vector<SliceFile> mSlices;
+};
+
+template <std::uint16_t G, std::uint16_t E>
+void putString(gdcm::DataSet& ds, const std::string& value) {
+    gdcm::Attribute<G, E> at;
+    at.SetValue(value.c_str());
+    ds.Replace(at.GetAsDataElement());
+}
+
+}  // namespace
+
+std::unique_ptr<SliceSource> openDicomSource(const std::string& path, const std::string& seriesUid) {
+    return std::make_unique<DicomSliceSource>(path, seriesUid);
+}
+
+void writeDicom(const std::string& folder, SliceSource& source, const CtWriteOptions& options,
+                Progress& progress) {
+    const VolumeGeometry& g = source.header().geometry;
+    const Vec3d rowDir(g.direction(0, 0), g.direction(1, 0), g.direction(2, 0));
+    const Vec3d colDir(g.direction(0, 1), g.direction(1, 1), g.direction(2, 1));
+    const Vec3d sliceDir(g.direction(0, 2), g.direction(1, 2), g.direction(2, 2));
+    if (rowDir.cross(colDir).dot(sliceDir) < 0.0)
+        throw InvalidInput("DICOM writer: the volume is left-handed; DICOM slices stack along "
+                           "row x column, so the slice order would flip");
+
+    StagedOutput staged(folder, StagedOutput::Kind::Directory, options.overwrite);
+    gdcm::UIDGenerator uids;
+    const std::string study = uids.Generate();
+    const std::string series = uids.Generate();
+    const std::string frame = uids.Generate();
+    const std::int64_t count = g.dims[0] * g.dims[1];
+    std::vector<float> slice(static_cast<std::size_t>(count));
+    std::vector<std::uint16_t> stored(static_cast<std::size_t>(count));
+    std::mt19937_64 rng(options.seed);
+    std::vector<std::int64_t> order(static_cast<std::size_t>(g.dims[2]));
+    for (std::int64_t k = 0; k < g.dims[2]; ++k) order[std::size_t(k)] = k;
+    std::shuffle(order.begin(), order.end(), rng);
+
+    ProgressScope scope(progress, "write dicom");
+    for (std::int64_t k = 0; k < g.dims[2]; ++k) {
+        scope.throwIfCancelled();
+        source.readSlice(k, slice.data());
+        // Stored as unsigned 16 bit with RescaleIntercept -1024, as most scanners do.
+        for (std::int64_t v = 0; v < count; ++v) {
+            const int hu = detail::huToInt16(slice[std::size_t(v)]);
+            stored[std::size_t(v)] = std::uint16_t(std::clamp(hu + 1024, 0, 65535));
+        }
+        gdcm::SmartPointer<gdcm::Image> image = new gdcm::Image;
+        image->SetNumberOfDimensions(2);
+        image->SetDimension(0, unsigned(g.dims[0]));
+        image->SetDimension(1, unsigned(g.dims[1]));
+        image->SetPixelFormat(gdcm::PixelFormat(gdcm::PixelFormat::UINT16));
+        image->SetPhotometricInterpretation(gdcm::PhotometricInterpretation::MONOCHROME2);
+        image->SetSpacing(0, g.spacing[0]);
+        image->SetSpacing(1, g.spacing[1]);
+        image->SetSpacing(2, g.spacing[2]);
+        const Vec3d pos = g.indexToWorld(Vec3d(0.0, 0.0, double(k)));
+        const double origin[3] = {pos[0], pos[1], pos[2]};
+        image->SetOrigin(origin);
+        const double cosines[6] = {rowDir[0], rowDir[1], rowDir[2], colDir[0], colDir[1], colDir[2]};
+        image->SetDirectionCosines(cosines);
+        image->SetIntercept(-1024.0);
+        image->SetSlope(1.0);
+        gdcm::DataElement pixels(gdcm::Tag(0x7fe0, 0x0010));
+        pixels.SetByteValue(reinterpret_cast<const char*>(stored.data()),
+                            std::uint32_t(stored.size() * 2));
+        image->SetDataElement(pixels);
+        image->SetTransferSyntax(gdcm::TransferSyntax::ExplicitVRLittleEndian);
+
+        gdcm::ImageWriter writer;
+        gdcm::ImageChangeTransferSyntax change;
+        if (options.dicomCompression != DicomCompression::None) {
+            change.SetTransferSyntax(options.dicomCompression == DicomCompression::JpegLossless
+                                         ? gdcm::TransferSyntax::JPEGLosslessProcess14_1
+                                         : gdcm::TransferSyntax::JPEG2000Lossless);
+            change.SetInput(*image);
+            if (!change.Change()) throw IoError(folder, "cannot compress DICOM slice");
+            writer.SetImage(change.GetOutput());
+        } else {
+            writer.SetImage(*image);
+        }
+        gdcm::DataSet& ds = writer.GetFile().GetDataSet();
+        putString<0x0008, 0x0016>(ds, "1.2.840.10008.5.1.4.1.1.2");  // CT Image Storage
+        putString<0x0008, 0x0018>(ds, uids.Generate());
+        putString<0x0008, 0x0060>(ds, "CT");
+        putString<0x0008, 0x103e>(ds, source.header().description);
+        putString<0x0010, 0x0010>(ds, "Phantom^ctfix");
+        putString<0x0010, 0x0020>(ds, "CTFIX-PHANTOM");
+        putString<0x0020, 0x000d>(ds, study);
+        putString<0x0020, 0x000e>(ds, series);
+        putString<0x0020, 0x0052>(ds, frame);
+        {
+            gdcm::Attribute<0x0020, 0x0011> seriesNumber = {1};
+            ds.Replace(seriesNumber.GetAsDataElement());
+            gdcm::Attribute<0x0020, 0x0013> instance = {int(k + 1)};
+            ds.Replace(instance.GetAsDataElement());
+            gdcm::Attribute<0x0018, 0x0050> thickness = {g.spacing[2]};
+            ds.Replace(thickness.GetAsDataElement());
+        }
+        std::string name;
+        if (options.shuffleDicomNames) {
+            std::ostringstream n;
+            n << std::hex << (rng() & 0xffffffffULL) << "_" << order[std::size_t(k)];
+            name = n.str();
+        } else {
+            std::ostringstream n;
+            n << "slice_" << k << ".dcm";
+            name = n.str();
+        }
+        writer.SetFileName((fs::path(staged.tempPath()) / name).c_str());
+        if (!writer.Write()) throw IoError(folder, "cannot write DICOM slice " + name);
+        scope.setFraction(double(k + 1) / double(g.dims[2]));
+    }
+    staged.commit();
+}
+
+}  // namespace engine::detail

@@ -1,0 +1,62 @@
+// SPDX-License-Identifier: Apache-2.0
+// Conversion of stored voxel values (any integer or float type) to HU.
+#include "engine/core/errors.h"
+#include "engine/io/detail/readers.h"
+
+#include <cmath>
+#include <cstring>
+#include <sstream>
+
+namespace engine::detail {
+
+int storedTypeSize(const std::string& type) {
+    if (type == "int8" || type == "uint8") return 1;
+    if (type == "int16" || type == "uint16") return 2;
+    if (type == "int32" || type == "uint32" || type == "float32") return 4;
+    if (type == "float64") return 8;
+    return 0;
+}
+
+namespace {
+template <typename T>
+void convert(const void* stored, std::int64_t count, double slope, double intercept, float* out,
+             const std::string& where) {
+    const T* in = static_cast<const T*>(stored);
+    for (std::int64_t v = 0; v < count; ++v) {
+        T raw;
+        std::memcpy(&raw, in + v, sizeof(T));
+        const double hu = double(raw) * slope + intercept;
+        if (!std::isfinite(hu)) {
+            std::ostringstream msg;
+            msg << where << ": voxel " << v << " is not a finite number (" << double(raw)
+                << "); CT values must be finite";
+            throw InvalidInput(msg.str());
+        }
+        out[v] = float(hu);
+    }
+}
+}  // namespace
+
+void storedToHu(const void* stored, const std::string& type, std::int64_t count, double slope,
+                double intercept, float* out, const std::string& where) {
+    if (type == "int8") return convert<std::int8_t>(stored, count, slope, intercept, out, where);
+    if (type == "uint8") return convert<std::uint8_t>(stored, count, slope, intercept, out, where);
+    if (type == "int16") return convert<std::int16_t>(stored, count, slope, intercept, out, where);
+    if (type == "uint16")
+        return convert<std::uint16_t>(stored, count, slope, intercept, out, where);
+    if (type == "int32") return convert<std::int32_t>(stored, count, slope, intercept, out, where);
+    if (type == "uint32")
+        return convert<std::uint32_t>(stored, count, slope, intercept, out, where);
+    if (type == "float32") return convert<float>(stored, count, slope, intercept, out, where);
+    if (type == "float64") return convert<double>(stored, count, slope, intercept, out, where);
+    throw InvalidInput(where + ": unsupported voxel type '" + type + "'");
+}
+
+std::int16_t huToInt16(float hu) {
+    const float r = std::nearbyint(hu);
+    if (!(r > -32768.0f)) return -32768;
+    if (r > 32767.0f) return 32767;
+    return std::int16_t(r);
+}
+
+}  // namespace engine::detail

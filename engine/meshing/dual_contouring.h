@@ -1,0 +1,53 @@
+// SPDX-License-Identifier: Apache-2.0
+// The iso-surface T at ρ0 by dual contouring, with the exact grid–triangle relation g (§2).
+#pragma once
+
+#include "engine/core/grid_types.h"
+#include "engine/core/mesh.h"
+#include "engine/core/progress.h"
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+namespace engine {
+
+/// The six 6-neighbour offsets, in the order the relation's `direction` refers to:
+/// +x, −x, +y, −y, +z, −z (index space).
+inline constexpr std::array<std::array<int, 3>, 6> kFaceNeighbours = {
+    {{{1, 0, 0}}, {{-1, 0, 0}}, {{0, 1, 0}}, {{0, -1, 0}}, {{0, 0, 1}}, {{0, 0, -1}}}};
+
+/// @brief g: every triangle is one of the four dual to a grid edge (p_i ∈ χ, p_j ∉ χ), p_j a
+/// 6-neighbour of p_i; g(t) = p_i (Fig. 3). A voxel's triangles are consecutive.
+struct GridTriangleRelation {
+    std::vector<Coord> insideVoxel;       ///< g(t) = p_i, per triangle
+    std::vector<std::uint8_t> direction;  ///< p_j = p_i + kFaceNeighbours[direction], per triangle
+    /// g⁻¹: on each voxel that owns triangles, the index of its first triangle.
+    IndexGrid::Ptr firstTriangle;
+
+    /// Triangles of voxel p (empty if p owns none), via g⁻¹.
+    std::vector<std::uint32_t> trianglesOf(const Coord& p) const;
+};
+
+struct SurfaceMesh {
+    Mesh mesh;  ///< LPS mm, outward oriented (normals point from bone to air)
+    GridTriangleRelation relation;
+};
+
+struct DualContouringParams {
+    float isoValue = 226.0f;  ///< ρ0 [HU]; must be the threshold that produced χ
+};
+
+/// @brief Dual contouring of χ with vertices placed on ρ = ρ0: each sign-changing grid edge
+/// gets a vertex at its linearly interpolated crossing and four triangles fanned to the
+/// vertices of the four cells around it (Fig. 3); each cell gets one vertex per surface patch
+/// (a cycle of crossed edges, with bone corners kept apart on ambiguous faces, i.e. χ is
+/// 6-connected), placed by the QEF of the crossings and their ∇ρ normals (Ju et al. 2002).
+/// The surface is closed where bone meets the edge of the volume (outside counts as air).
+/// @param restrictTo if given, only grid edges whose inside voxel p_i lies in this mask are
+///   meshed (e.g. R = the triangles with g⁻¹ in Ẑ, §5), with the same vertices as the full mesh.
+/// @throw InvalidInput on non-cubic voxels; Cancelled on a stop.
+SurfaceMesh dualContour(const CtGrid& ct, const ChiGrid& chi, const DualContouringParams& params,
+                        const MaskGrid* restrictTo = nullptr, Progress& progress = Progress::none());
+
+}  // namespace engine

@@ -1,0 +1,129 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "engine/meshing/mesh_quality.h"
+
+#include <algorithm>
+#include <numeric>
+#include <vector>
+
+namespace engine {
+
+namespace {
+struct HalfEdge {
+    std::uint32_t lo, hi;  ///< sorted endpoints
+    std::uint32_t tri;
+    bool forward;  ///< lo → hi in the triangle's winding
+};
+
+struct UnionFind {
+    std::vector<std::uint32_t> parent;
+    explicit UnionFind(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0u); }
+    std::uint32_t find(std::uint32_t x) {
+        while (parent[x] != x) x = parent[x] = parent[parent[x]];
+        return x;
+    }
+    void unite(std::uint32_t a, std::uint32_t b) { parent[find(a)] = find(b); }
+};
+}  // namespace
+
+MeshQuality analyzeMesh(const Mesh& mesh) {
+    MeshQuality q;
+    const auto& T = mesh.triangles;
+    const auto& P = mesh.points;
+    q.triangles = T.size();
+    std::vector<HalfEdge> he;
+    he.reserve(3 * T.size());
+    std::vector<char> used(P.size(), 0);
+    for (std::uint32_t t = 0; t < T.size(); ++t) {
+        const auto& tri = T[t];
+        for (int k = 0; k < 3; ++k) {
+            const std::uint32_t a = tri[k], b = tri[(k + 1) % 3];
+            used[a] = 1;
+            he.push_back({std::min(a, b), std::max(a, b), t, a < b});
+        }
+        const openvdb::Vec3d e1 = P[tri[1]] - P[tri[0]], e2 = P[tri[2]] - P[tri[0]];
+        const openvdb::Vec3d n = e1.cross(e2);
+        const double a2 = n.length();
+        if (tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2] || a2 <= 0.0)
+            ++q.degenerateTriangles;
+        q.area += 0.5 * a2;
+        q.signedVolume += P[tri[0]].dot(P[tri[1]].cross(P[tri[2]])) / 6.0;
+    }
+    q.vertices = std::size_t(std::count(used.begin(), used.end(), 1));
+    std::sort(he.begin(), he.end(), [](const HalfEdge& a, const HalfEdge& b) {
+        return a.lo != b.lo ? a.lo < b.lo : (a.hi != b.hi ? a.hi < b.hi : a.tri < b.tri);
+    });
+    UnionFind faces(T.size());
+    std::vector<std::pair<std::uint32_t, std::uint32_t>> boundary;  // directed boundary edges
+    // Per vertex: triangles around it, joined through manifold edges at that vertex.
+    std::vector<std::vector<std::pair<std::uint32_t, std::uint32_t>>> fanLinks(P.size());
+    for (std::size_t i = 0; i < he.size();) {
+        std::size_t j = i;
+        while (j < he.size() && he[j].lo == he[i].lo && he[j].hi == he[i].hi) ++j;
+        const std::size_t n = j - i;
+        ++q.edges;
+        if (n == 1) {
+            ++q.boundaryEdges;
+            const HalfEdge& h = he[i];
+            boundary.push_back(h.forward ? std::make_pair(h.lo, h.hi) : std::make_pair(h.hi, h.lo));
+        } else if (n == 2) {
+            if (he[i].forward == he[i + 1].forward) ++q.misorientedEdges;
+            faces.unite(he[i].tri, he[i + 1].tri);
+            fanLinks[he[i].lo].push_back({he[i].tri, he[i + 1].tri});
+            fanLinks[he[i].hi].push_back({he[i].tri, he[i + 1].tri});
+        } else {
+            ++q.nonManifoldEdges;
+            for (std::size_t k = i + 1; k < j; ++k) faces.unite(he[i].tri, he[k].tri);
+        }
+        i = j;
+    }
+    q.eulerCharacteristic = (long long)q.vertices - (long long)q.edges + (long long)q.triangles;
+    {
+        std::vector<char> root(T.size(), 0);
+        for (std::uint32_t t = 0; t < T.size(); ++t) root[faces.find(t)] = 1;
+        q.components = std::size_t(std::count(root.begin(), root.end(), 1));
+    }
+    // Vertex fans: the triangles at v must form one edge-connected fan.
+    {
+        std::vector<std::vector<std::uint32_t>> trisAt(P.size());
+        for (std::uint32_t t = 0; t < T.size(); ++t)
+            for (int k = 0; k < 3; ++k) trisAt[T[t][k]].push_back(t);
+        for (std::size_t v = 0; v < P.size(); ++v) {
+            const auto& tris = trisAt[v];
+            if (tris.size() <= 1) continue;
+            std::vector<std::uint32_t> local(tris.size());
+            std::iota(local.begin(), local.end(), 0u);
+            const auto find = [&](std::uint32_t x) {
+                while (local[x] != x) x = local[x] = local[local[x]];
+                return x;
+            };
+            const auto indexOf = [&](std::uint32_t t) {
+                return std::uint32_t(std::lower_bound(tris.begin(), tris.end(), t) - tris.begin());
+            };
+            for (const auto& [a, b] : fanLinks[v]) local[find(indexOf(a))] = find(indexOf(b));
+            std::size_t groups = 0;
+            for (std::uint32_t k = 0; k < local.size(); ++k) groups += find(k) == k;
+            if (groups > 1) ++q.nonManifoldVertices;
+        }
+    }
+    // Boundary loops: follow directed boundary edges.
+    if (!boundary.empty()) {
+        std::sort(boundary.begin(), boundary.end());
+        std::vector<char> done(boundary.size(), 0);
+        for (std::size_t s = 0; s < boundary.size(); ++s) {
+            if (done[s]) continue;
+            ++q.boundaryLoops;
+            std::size_t cur = s;
+            while (!done[cur]) {
+                done[cur] = 1;
+                const std::uint32_t next = boundary[cur].second;
+                auto it = std::lower_bound(boundary.begin(), boundary.end(), std::make_pair(next, 0u));
+                while (it != boundary.end() && it->first == next && done[std::size_t(it - boundary.begin())]) ++it;
+                if (it == boundary.end() || it->first != next) break;
+                cur = std::size_t(it - boundary.begin());
+            }
+        }
+    }
+    return q;
+}
+
+}  // namespace engine

@@ -1,0 +1,492 @@
+// SPDX-License-Identifier: Apache-2.0
+// CT phantoms with analytic ground truth: long bones with canal and foramina, bars, spheres,
+// soft tissue, air, partial-volume blur and noise. Sampled slice by slice on demand.
+#include "engine/phantom/phantom.h"
+
+#include "engine/core/errors.h"
+
+#include <nlohmann/json.hpp>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+namespace engine {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kFar = 1e9;
+double radians(double deg) { return deg * kPi / 180.0; }
+
+/// Unit vector tilted by `tiltDeg` from S towards the azimuth (from L towards P).
+Vec3d tiltedAxis(double tiltDeg, double azimuthDeg) {
+    const double t = radians(tiltDeg), a = radians(azimuthDeg);
+    return Vec3d(std::sin(t) * std::cos(a), std::sin(t) * std::sin(a), std::cos(t));
+}
+
+/// Two unit vectors completing u to a right-handed frame (w, v, u).
+void completeFrame(const Vec3d& u, Vec3d& w, Vec3d& v) {
+    const Vec3d ref = std::abs(u[1]) < 0.9 ? Vec3d(0, 1, 0) : Vec3d(1, 0, 0);
+    w = ref.cross(u);
+    w.normalize();
+    v = u.cross(w);
+}
+
+/// Smooth partial-volume profile: the fraction of a voxel at signed distance d covered by the
+/// inside, for a Gaussian blur σ.
+double coverage(double d, double sigma) {
+    if (sigma <= 0.0) return d < 0.0 ? 1.0 : 0.0;
+    const double x = d / sigma;
+    if (x > 6.0) return 0.0;
+    if (x < -6.0) return 1.0;
+    return 0.5 * std::erfc(x / std::sqrt(2.0));
+}
+
+std::uint64_t splitmix(std::uint64_t x) {
+    x += 0x9e3779b97f4a7c15ULL;
+    x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+    return x ^ (x >> 31);
+}
+
+/// A standard normal sample from a hash (Irwin–Hall with 4 uniforms: fast and reproducible).
+double hashedGaussian(std::uint64_t seed, std::int64_t i, std::int64_t j, std::int64_t k) {
+    const std::uint64_t h = splitmix(seed ^ splitmix(std::uint64_t(i) * 0x100000001b3ULL ^
+                                                     splitmix(std::uint64_t(j) * 0x9E3779B1ULL ^
+                                                              splitmix(std::uint64_t(k)))));
+    double sum = 0.0;
+    for (int q = 0; q < 4; ++q) sum += double((h >> (16 * q)) & 0xffff) / 65535.0;
+    return (sum - 2.0) * std::sqrt(3.0);  // variance of 4 U(0,1) is 1/3
+}
+
+struct Tube {
+    LongBoneParams p;
+    Vec3d u, w, v;
+    double reach = 0.0;  ///< max radius + bend: beyond this from the chord, nothing happens
+
+    Vec3d centre(double s) const {
+        const double L = p.halfLengthMm;
+        return p.centreMm + u * s + w * (p.bendMm * (1.0 - (s / L) * (s / L)));
+    }
+    Vec3d derivative(double s) const {
+        const double L = p.halfLengthMm;
+        return u + w * (-2.0 * p.bendMm * s / (L * L));
+    }
+    double outerRadius(double s) const {
+        return p.outerRadiusMm * (1.0 + p.radiusVariation * std::sin(2.0 * kPi * s / p.wavelengthMm)) +
+               p.taperPerMm * s;
+    }
+    double innerRadius(double s) const { return outerRadius(s) - p.cortexMm; }
+    /// Closest axis station by Newton's method on (C(s) − x)·C'(s) = 0.
+    double station(const Vec3d& x) const {
+        double s = (x - p.centreMm).dot(u);
+        if (p.bendMm == 0.0) return s;
+        const double L = p.halfLengthMm;
+        const Vec3d c2 = w * (-2.0 * p.bendMm / (L * L));
+        for (int it = 0; it < 6; ++it) {
+            const Vec3d d = centre(s) - x, d1 = derivative(s);
+            const double f = d.dot(d1), df = d1.dot(d1) + d.dot(c2);
+            if (df <= 0.0) break;
+            const double step = f / df;
+            s -= step;
+            if (std::abs(step) < 1e-9) break;
+        }
+        return s;
+    }
+    double chordDistance(const Vec3d& x) const {
+        const Vec3d d = x - p.centreMm;
+        return (d - u * d.dot(u)).length();
+    }
+    struct Local {
+        double s, radial;
+    };
+    Local local(const Vec3d& x) const {
+        const double s = station(x);
+        return {s, (x - centre(s)).length()};
+    }
+    Vec3d radialDirection(double s, double angleDeg) const {
+        const double a = radians(angleDeg);
+        Vec3d t = derivative(s);
+        t.normalize();
+        Vec3d ww = w - t * w.dot(t);
+        ww.normalize();
+        const Vec3d vv = t.cross(ww);
+        return ww * std::cos(a) + vv * std::sin(a);
+    }
+    double holeDistance(const Vec3d& x) const {
+        double best = kFar;
+        for (const auto& h : p.holes) {
+            const Vec3d c = centre(h.stationMm);
+            const Vec3d e = radialDirection(h.stationMm, h.angleDeg);
+            const double t = (x - c).dot(e);
+            if (t < 0.0) continue;
+            best = std::min(best, (x - c - e * t).length() - 0.5 * h.diameterMm);
+        }
+        return best;
+    }
+    /// Signed bone distance: tube wall minus canal minus holes (CSG with max/min).
+    double boneDistance(const Vec3d& x, double margin) const {
+        if (chordDistance(x) > reach + margin) return kFar;
+        const Local l = local(x);
+        if (std::abs(l.s) > p.halfLengthMm) return kFar;
+        double d = l.radial - outerRadius(l.s);
+        if (p.hasCanal) d = std::max(d, innerRadius(l.s) - l.radial);
+        if (!p.holes.empty()) d = std::max(d, -holeDistance(x));
+        return d;
+    }
+};
+
+struct Bar {
+    BarParams p;
+    Vec3d u, w, v;
+    double distance(const Vec3d& x) const {
+        const Vec3d d = x - p.centreMm;
+        const Vec3d q(std::abs(d.dot(w)) - p.halfWidthMm, std::abs(d.dot(v)) - p.halfWidthMm,
+                      std::abs(d.dot(u)) - p.halfLengthMm);
+        const Vec3d qp(std::max(q[0], 0.0), std::max(q[1], 0.0), std::max(q[2], 0.0));
+        return qp.length() + std::min(std::max({q[0], q[1], q[2]}), 0.0);
+    }
+};
+
+double sphereDistance(const SphereParams& s, const Vec3d& x) {
+    const double r = (x - s.centreMm).length();
+    double d = r - s.radiusMm;
+    if (s.shellMm > 0.0) d = std::max(d, (s.radiusMm - s.shellMm) - r);
+    return d;
+}
+
+nlohmann::json toJson(const Vec3d& v) { return nlohmann::json::array({v[0], v[1], v[2]}); }
+
+}  // namespace
+
+struct Phantom::Impl {
+    std::vector<Tube> tubes;
+    std::vector<Bar> bars;
+    Vec3d origin;
+    openvdb::Mat3d direction;
+    double margin = 0.0;  ///< distance beyond which edges have no effect (6σ + a voxel)
+};
+
+std::vector<std::string> phantomPresetNames() {
+    return {"long-bone", "curved-bone", "defect-bone", "bar", "sphere", "hollow-sphere"};
+}
+
+PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3],
+                            const Vec3d& spacingMm) {
+    PhantomParams p;
+    p.preset = preset;
+    for (int a = 0; a < 3; ++a) p.dims[a] = dims[a];
+    p.spacingMm = spacingMm;
+    const Vec3d extent(double(dims[0] - 1) * spacingMm[0], double(dims[1] - 1) * spacingMm[1],
+                       double(dims[2] - 1) * spacingMm[2]);
+    const double lateral = std::min(extent[0], extent[1]);
+    p.beadCentreMm = Vec3d(-0.32 * extent[0], 0.30 * extent[1], 0.1 * extent[2]);
+    p.beadRadiusMm = std::max(1.5, 2.0 * std::max({spacingMm[0], spacingMm[1], spacingMm[2]}));
+
+    if (preset == "sphere" || preset == "hollow-sphere") {
+        SphereParams s;
+        s.radiusMm = 0.3 * std::min(lateral, extent[2]);
+        if (preset == "hollow-sphere") s.shellMm = 0.3 * s.radiusMm;
+        p.spheres.push_back(s);
+        p.pickStartMm = s.centreMm + Vec3d(0, 0, -0.5 * s.radiusMm);
+        p.pickEndMm = s.centreMm + Vec3d(0, 0, 0.5 * s.radiusMm);
+        p.beadCentreMm = Vec3d(-0.4 * extent[0], 0.4 * extent[1], 0.4 * extent[2]);
+        return p;
+    }
+    if (preset == "bar") {
+        BarParams b;
+        b.halfWidthMm = 0.14 * lateral;
+        b.tiltDeg = 20.0;
+        p.bars.push_back(b);
+        const Vec3d u = tiltedAxis(b.tiltDeg, b.azimuthDeg);
+        Vec3d w, v;
+        completeFrame(u, w, v);
+        const double s = 0.28 * extent[2] / std::cos(radians(b.tiltDeg));
+        p.pickStartMm = u * -s + w * b.halfWidthMm;
+        p.pickEndMm = u * s + w * b.halfWidthMm;
+        return p;
+    }
+    if (preset != "long-bone" && preset != "curved-bone" && preset != "defect-bone") {
+        std::string names;
+        for (const auto& n : phantomPresetNames()) names += " " + n;
+        throw InvalidInput("phantom: unknown preset '" + preset + "' (known:" + names + ")");
+    }
+
+    LongBoneParams bone;
+    bone.outerRadiusMm = std::min(11.0, 0.16 * lateral);
+    bone.cortexMm = 0.32 * bone.outerRadiusMm;
+    bone.wavelengthMm = std::max(60.0, 0.9 * extent[2]);
+    if (preset == "curved-bone") {
+        bone.bendMm = 0.05 * extent[2];
+        bone.taperPerMm = -0.02;
+        bone.halfLengthMm = 0.75 * extent[2];
+    }
+    LongBoneParams second;
+    second.outerRadiusMm = 0.45 * bone.outerRadiusMm;
+    second.cortexMm = 0.45 * second.outerRadiusMm;
+    second.radiusVariation = 0.0;
+    const double gap = std::max(0.45 * bone.outerRadiusMm, 4.0);
+    // Place both bones symmetrically about the volume centre, along L.
+    const double separation = bone.outerRadiusMm + gap + second.outerRadiusMm;
+    bone.centreMm = Vec3d(-0.35 * separation, -0.1 * separation, 0.0);
+    second.centreMm = bone.centreMm + Vec3d(separation, 0.0, 0.0);
+    second.tiltDeg = bone.tiltDeg;
+    second.azimuthDeg = bone.azimuthDeg;
+    second.bendMm = bone.bendMm;
+    second.halfLengthMm = bone.halfLengthMm;
+
+    const Vec3d u = tiltedAxis(bone.tiltDeg, bone.azimuthDeg);
+    const double pickStation = 0.26 * extent[2] / std::cos(radians(bone.tiltDeg));
+    // Foramina between the picks, away from the pick meridian (pick angle 90°, the hole angles
+    // face the open side of the bone, not its neighbour at angle 0°).
+    const double voxel = std::max({spacingMm[0], spacingMm[1], spacingMm[2]});
+    const double smallHole = std::max(1.0, 1.6 * voxel);
+    bone.holes = {{-0.45 * pickStation, 150.0, smallHole},
+                  {0.0, 220.0, std::max(1.4, 2.0 * voxel)},
+                  {0.45 * pickStation, 300.0, smallHole}};
+    p.suggestedHoleDiameterMm = std::max(2.5, 3.4 * voxel);
+    if (preset == "defect-bone")
+        bone.holes.push_back({0.1 * pickStation, 270.0, std::max(8.0, 2.6 * p.suggestedHoleDiameterMm)});
+    p.longBones = {bone, second};
+
+    Tube t;
+    t.p = bone;
+    t.u = u;
+    completeFrame(u, t.w, t.v);
+    const auto pickAt = [&](double s) { return t.centre(s) + t.radialDirection(s, 90.0) * t.outerRadius(s); };
+    p.pickStartMm = pickAt(-pickStation);
+    p.pickEndMm = pickAt(pickStation);
+    return p;
+}
+
+Phantom::Phantom(PhantomParams params) : mImpl(std::make_unique<Impl>()), mParams(std::move(params)) {
+    const auto& P = mParams;
+    for (int a = 0; a < 3; ++a) {
+        if (P.dims[a] < 2 || P.dims[a] > 4096)
+            throw InvalidInput("phantom: each dimension must be 2..4096 voxels, got " +
+                               std::to_string(P.dims[a]));
+        if (!(P.spacingMm[a] > 0.0) || !std::isfinite(P.spacingMm[a]))
+            throw InvalidInput("phantom: spacing must be positive");
+    }
+    if (P.blurMm < 0.0 || P.noiseHu < 0.0)
+        throw InvalidInput("phantom: blur and noise must be ≥ 0");
+    for (const auto& b : P.longBones) {
+        Tube t;
+        t.p = b;
+        if (!(b.outerRadiusMm > 0.0) || (b.hasCanal && !(b.cortexMm > 0.0 && b.cortexMm < b.outerRadiusMm)))
+            throw InvalidInput("phantom: a long bone needs radius > cortex > 0");
+        t.u = tiltedAxis(b.tiltDeg, b.azimuthDeg);
+        completeFrame(t.u, t.w, t.v);
+        t.reach = b.outerRadiusMm * (1.0 + std::abs(b.radiusVariation)) +
+                  std::abs(b.taperPerMm) * b.halfLengthMm + std::abs(b.bendMm);
+        mImpl->tubes.push_back(t);
+    }
+    for (const auto& b : P.bars) {
+        Bar bar;
+        bar.p = b;
+        bar.u = tiltedAxis(b.tiltDeg, b.azimuthDeg);
+        completeFrame(bar.u, bar.w, bar.v);
+        mImpl->bars.push_back(bar);
+    }
+    const double c = std::cos(radians(P.obliqueDeg)), s = std::sin(radians(P.obliqueDeg));
+    // Columns: the LPS directions of the i, j, k axes (a rotation about L).
+    mImpl->direction = openvdb::Mat3d(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c);
+    Vec3d half(0.5 * double(P.dims[0] - 1) * P.spacingMm[0], 0.5 * double(P.dims[1] - 1) * P.spacingMm[1],
+               0.5 * double(P.dims[2] - 1) * P.spacingMm[2]);
+    mImpl->origin = P.volumeCentreMm - mImpl->direction * half;
+    mImpl->margin = 6.0 * P.blurMm + 2.0 * std::max({P.spacingMm[0], P.spacingMm[1], P.spacingMm[2]});
+
+    mHeader.path = "phantom:" + P.preset;
+    mHeader.format = CtFormat::Nifti;
+    mHeader.storedType = "float32";
+    mHeader.description = "ctfix phantom " + P.preset;
+    mHeader.orientationSource = "generated";
+    for (int a = 0; a < 3; ++a) mHeader.geometry.dims[a] = P.dims[a];
+    mHeader.geometry.spacing = P.spacingMm;
+    mHeader.geometry.origin = mImpl->origin;
+    mHeader.geometry.direction = mImpl->direction;
+    mHeader.geometry.validate("phantom");
+}
+
+Phantom::~Phantom() = default;
+
+double Phantom::boneDistance(const Vec3d& x) const {
+    return std::min(firstBoneDistance(x), otherBonesDistance(x));
+}
+
+double Phantom::firstBoneDistance(const Vec3d& x) const {
+    const auto& I = *mImpl;
+    if (!I.tubes.empty()) return I.tubes[0].boneDistance(x, I.margin);
+    if (!I.bars.empty()) return I.bars[0].distance(x);
+    if (!mParams.spheres.empty()) return sphereDistance(mParams.spheres[0], x);
+    return kFar;
+}
+
+double Phantom::otherBonesDistance(const Vec3d& x) const {
+    const auto& I = *mImpl;
+    double d = kFar;
+    bool first = true;
+    const auto take = [&](double v) {
+        if (first)
+            first = false;
+        else
+            d = std::min(d, v);
+    };
+    for (const auto& t : I.tubes) take(t.boneDistance(x, I.margin));
+    for (const auto& b : I.bars) take(b.distance(x));
+    for (const auto& s : mParams.spheres) take(sphereDistance(s, x));
+    return d;
+}
+
+float Phantom::expectedHu(const Vec3d& x) const {
+    const auto& P = mParams;
+    const auto& I = *mImpl;
+    double base = P.softTissueHu;
+    if (P.bodySemiAxisLMm > 0.0 && P.bodySemiAxisPMm > 0.0) {
+        const double e = std::hypot(x[0] / P.bodySemiAxisLMm, x[1] / P.bodySemiAxisPMm);
+        const double d = (e - 1.0) * std::min(P.bodySemiAxisLMm, P.bodySemiAxisPMm);
+        base = P.airHu + (P.softTissueHu - P.airHu) * coverage(d, P.blurMm);
+    }
+    double boneD = kFar;
+    for (const auto& t : I.tubes) {
+        if (t.chordDistance(x) > t.reach + I.margin) continue;
+        if (t.p.hasCanal) {
+            const Tube::Local l = t.local(x);
+            if (std::abs(l.s) <= t.p.halfLengthMm)
+                base += (P.marrowHu - base) * coverage(l.radial - t.innerRadius(l.s), P.blurMm);
+        }
+        boneD = std::min(boneD, t.boneDistance(x, I.margin));
+    }
+    for (const auto& b : I.bars) boneD = std::min(boneD, b.distance(x));
+    for (const auto& s : P.spheres) boneD = std::min(boneD, sphereDistance(s, x));
+    double hu = base + (P.boneHu - base) * coverage(boneD, P.blurMm);
+    if (P.hasBead)
+        hu += (P.beadHu - hu) * coverage((x - P.beadCentreMm).length() - P.beadRadiusMm, P.blurMm);
+    return float(hu);
+}
+
+float Phantom::sampleHu(std::int64_t i, std::int64_t j, std::int64_t k) const {
+    const Vec3d x = mHeader.geometry.indexToWorld(Vec3d(double(i), double(j), double(k)));
+    double hu = expectedHu(x);
+    if (mParams.noiseHu > 0.0) hu += mParams.noiseHu * hashedGaussian(mParams.seed, i, j, k);
+    return float(hu);
+}
+
+void Phantom::readSlice(std::int64_t k, float* out) {
+    const std::int64_t nx = mParams.dims[0], ny = mParams.dims[1];
+    tbb::parallel_for(std::int64_t(0), ny, [&](std::int64_t j) {
+        for (std::int64_t i = 0; i < nx; ++i) out[j * nx + i] = sampleHu(i, j, k);
+    });
+}
+
+double Phantom::outerWallDistance(const Vec3d& x, std::size_t b) const {
+    const Tube& t = mImpl->tubes.at(b);
+    const Tube::Local l = t.local(x);
+    return l.radial - t.outerRadius(l.s);
+}
+
+double Phantom::canalDistance(const Vec3d& x, std::size_t b) const {
+    const Tube& t = mImpl->tubes.at(b);
+    if (!t.p.hasCanal) return kFar;
+    const Tube::Local l = t.local(x);
+    return l.radial - t.innerRadius(l.s);
+}
+
+Vec3d Phantom::axisTangentAt(const Vec3d& x, std::size_t b) const {
+    if (mImpl->tubes.empty() && !mImpl->bars.empty()) return mImpl->bars.at(b).u;
+    const Tube& t = mImpl->tubes.at(b);
+    Vec3d d = t.derivative(t.station(x));
+    d.normalize();
+    return d;
+}
+
+double Phantom::stationOf(const Vec3d& x, std::size_t b) const {
+    if (mImpl->tubes.empty() && !mImpl->bars.empty())
+        return (x - mImpl->bars.at(b).p.centreMm).dot(mImpl->bars.at(b).u);
+    return mImpl->tubes.at(b).station(x);
+}
+
+Vec3d Phantom::holeCentreOnWall(std::size_t h, std::size_t b) const {
+    const Tube& t = mImpl->tubes.at(b);
+    const auto& hole = t.p.holes.at(h);
+    return t.centre(hole.stationMm) +
+           t.radialDirection(hole.stationMm, hole.angleDeg) * t.outerRadius(hole.stationMm);
+}
+
+Vec3d Phantom::holeDirection(std::size_t h, std::size_t b) const {
+    const Tube& t = mImpl->tubes.at(b);
+    const auto& hole = t.p.holes.at(h);
+    return t.radialDirection(hole.stationMm, hole.angleDeg);
+}
+
+std::string Phantom::describeJson() const {
+    const auto& P = mParams;
+    nlohmann::json j;
+    j["generator"] = "ctfix phantom";
+    j["preset"] = P.preset;
+    j["space"] = "LPS";
+    j["units"] = {{"length", "mm"}, {"ct", "HU"}};
+    const auto& g = mHeader.geometry;
+    j["grid"] = {{"dims", {g.dims[0], g.dims[1], g.dims[2]}},
+                 {"spacing_mm", toJson(g.spacing)},
+                 {"origin_lps_mm", toJson(g.origin)},
+                 {"direction_columns",
+                  {toJson(Vec3d(g.direction(0, 0), g.direction(1, 0), g.direction(2, 0))),
+                   toJson(Vec3d(g.direction(0, 1), g.direction(1, 1), g.direction(2, 1))),
+                   toJson(Vec3d(g.direction(0, 2), g.direction(1, 2), g.direction(2, 2)))}}};
+    j["hu"] = {{"bone", P.boneHu}, {"marrow", P.marrowHu}, {"soft_tissue", P.softTissueHu},
+               {"air", P.airHu}, {"bead", P.beadHu}};
+    j["blur_mm"] = P.blurMm;
+    j["noise_hu"] = P.noiseHu;
+    j["seed"] = P.seed;
+    nlohmann::json bones = nlohmann::json::array();
+    for (std::size_t b = 0; b < mImpl->tubes.size(); ++b) {
+        const Tube& t = mImpl->tubes[b];
+        nlohmann::json holes = nlohmann::json::array();
+        for (std::size_t h = 0; h < t.p.holes.size(); ++h)
+            holes.push_back({{"station_mm", t.p.holes[h].stationMm},
+                             {"angle_deg", t.p.holes[h].angleDeg},
+                             {"diameter_mm", t.p.holes[h].diameterMm},
+                             {"centre_on_outer_wall_lps_mm", toJson(holeCentreOnWall(h, b))},
+                             {"direction_lps", toJson(holeDirection(h, b))}});
+        bones.push_back({{"kind", "long-bone"},
+                         {"axis_centre_lps_mm", toJson(t.p.centreMm)},
+                         {"axis_direction_lps", toJson(t.u)},
+                         {"bend_direction_lps", toJson(t.w)},
+                         {"bend_mm", t.p.bendMm},
+                         {"half_length_mm", t.p.halfLengthMm},
+                         {"outer_radius_mm", t.p.outerRadiusMm},
+                         {"cortex_mm", t.p.cortexMm},
+                         {"radius_variation", t.p.radiusVariation},
+                         {"wavelength_mm", t.p.wavelengthMm},
+                         {"taper_per_mm", t.p.taperPerMm},
+                         {"has_canal", t.p.hasCanal},
+                         {"holes", holes}});
+    }
+    for (const auto& b : mImpl->bars)
+        bones.push_back({{"kind", "bar"},
+                         {"centre_lps_mm", toJson(b.p.centreMm)},
+                         {"axis_direction_lps", toJson(b.u)},
+                         {"half_width_mm", b.p.halfWidthMm},
+                         {"half_length_mm", b.p.halfLengthMm}});
+    for (const auto& s : P.spheres)
+        bones.push_back({{"kind", s.shellMm > 0 ? "hollow-sphere" : "sphere"},
+                         {"centre_lps_mm", toJson(s.centreMm)},
+                         {"radius_mm", s.radiusMm},
+                         {"shell_mm", s.shellMm}});
+    j["bones"] = bones;
+    if (P.hasBead)
+        j["landmarks"] = {{{"name", "bead"}, {"centre_lps_mm", toJson(P.beadCentreMm)},
+                           {"radius_mm", P.beadRadiusMm}}};
+    const double threshold = 0.5 * (double(P.boneHu) + double(P.softTissueHu));
+    j["suggested"] = {{"threshold_hu", threshold},
+                      {"hole_diameter_mm", P.suggestedHoleDiameterMm},
+                      {"start_lps_mm", toJson(P.pickStartMm)},
+                      {"end_lps_mm", toJson(P.pickEndMm)}};
+    return j.dump(2);
+}
+
+}  // namespace engine

@@ -1,0 +1,147 @@
+// SPDX-License-Identifier: Apache-2.0
+#pragma once
+
+#include "engine/io/ct_volume.h"
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace engine {
+
+/// A hole through the cortex, drilled radially from the canal outwards (a nutrient foramen or,
+/// when wide, a defect).
+struct PhantomHole {
+    double stationMm = 0.0;  ///< position along the bone axis, from the axis centre
+    double angleDeg = 0.0;   ///< around the axis, in the bone's cross-section frame
+    double diameterMm = 1.5;
+};
+
+/// A long bone: a tube of cortical bone around a medullary canal, along a (gently curved)
+/// axis with slowly varying radius.
+struct LongBoneParams {
+    Vec3d centreMm{0.0, 0.0, 0.0};  ///< LPS point on the axis (its middle)
+    double tiltDeg = 15.0;          ///< angle between the axis and S (the scanner z)
+    double azimuthDeg = 30.0;       ///< direction of the tilt, measured from L towards P
+    double halfLengthMm = 200.0;    ///< the tube runs this far both ways (usually leaves the volume)
+    double outerRadiusMm = 11.0;
+    double cortexMm = 3.5;          ///< canal radius = outer radius − cortex
+    double radiusVariation = 0.06;  ///< relative amplitude of the slow radius change
+    double wavelengthMm = 90.0;
+    double taperPerMm = 0.0;        ///< radius change per mm along the axis
+    double bendMm = 0.0;            ///< sagitta of the axis curve over ±halfLength
+    bool hasCanal = true;
+    std::vector<PhantomHole> holes;
+};
+
+/// A bar with a square cross-section (sharp edges, the paper's Fig. 10 case).
+struct BarParams {
+    Vec3d centreMm{0.0, 0.0, 0.0};
+    double tiltDeg = 20.0;
+    double azimuthDeg = 30.0;
+    double halfWidthMm = 8.0;
+    double halfLengthMm = 200.0;
+};
+
+struct SphereParams {
+    Vec3d centreMm{0.0, 0.0, 0.0};
+    double radiusMm = 15.0;
+    double shellMm = 0.0;  ///< 0: solid; > 0: hollow shell of that thickness
+};
+
+/// Everything that defines a generated CT phantom. Geometry is in LPS mm, independent of the
+/// sampling grid, so the same bone can be sampled at any resolution and orientation.
+struct PhantomParams {
+    std::string preset = "long-bone";
+    std::int64_t dims[3] = {128, 128, 160};
+    Vec3d spacingMm{0.6, 0.6, 0.6};
+    /// Rotation of the volume's axes about L (an oblique acquisition), degrees.
+    double obliqueDeg = 0.0;
+    /// LPS position of the volume centre.
+    Vec3d volumeCentreMm{0.0, 0.0, 0.0};
+
+    std::vector<LongBoneParams> longBones;
+    std::vector<BarParams> bars;
+    std::vector<SphereParams> spheres;
+
+    /// A dense marker bead (landmark) in the soft tissue.
+    bool hasBead = true;
+    Vec3d beadCentreMm{0.0, 0.0, 0.0};
+    double beadRadiusMm = 1.5;
+
+    float boneHu = 1500.0f;
+    float marrowHu = -30.0f;
+    float softTissueHu = 50.0f;
+    float airHu = -1000.0f;
+    float beadHu = 3000.0f;
+    /// Body: an elliptic cylinder along S filled with soft tissue; air outside. Semi-axes in mm,
+    /// 0 = the whole volume is soft tissue.
+    double bodySemiAxisLMm = 0.0;
+    double bodySemiAxisPMm = 0.0;
+    double blurMm = 0.5;    ///< partial-volume blur σ (Gaussian edge profile)
+    double noiseHu = 15.0;  ///< σ of the additive noise
+    std::uint64_t seed = 1;
+
+    /// Suggested picks (LPS mm, on the outer wall of the first long bone) and parameters.
+    Vec3d pickStartMm{0.0, 0.0, 0.0};
+    Vec3d pickEndMm{0.0, 0.0, 0.0};
+    double suggestedHoleDiameterMm = 2.5;
+};
+
+/// @brief Parameters of a named preset ("long-bone", "curved-bone", "bar", "sphere",
+/// "hollow-sphere", "defect-bone") scaled to a volume of `dims` voxels of `spacingMm`.
+/// @throw InvalidInput for an unknown preset.
+PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3],
+                            const Vec3d& spacingMm);
+
+/// Names of the presets, for help texts.
+std::vector<std::string> phantomPresetNames();
+
+/// @brief A CT phantom with analytic ground truth. It is a SliceSource, so it streams into
+/// the sparse loader or any writer without ever holding the dense volume.
+class Phantom final : public SliceSource {
+public:
+    /// @throw InvalidInput on inconsistent parameters.
+    explicit Phantom(PhantomParams params);
+    ~Phantom() override;
+
+    const CtHeader& header() const override { return mHeader; }
+    void readSlice(std::int64_t k, float* out) override;
+
+    const PhantomParams& params() const { return mParams; }
+    /// ρ at an LPS point, without noise (the expected CT value).
+    float expectedHu(const Vec3d& lps) const;
+    /// ρ at voxel (i,j,k) of the phantom's own grid, with noise.
+    float sampleHu(std::int64_t i, std::int64_t j, std::int64_t k) const;
+
+    /// Signed distance-like function to the outer wall of long bone `b` (< 0 inside its outer
+    /// envelope; the canal and holes count as inside), in mm.
+    double outerWallDistance(const Vec3d& lps, std::size_t b = 0) const;
+    /// < 0 inside the medullary canal of long bone `b`, in mm.
+    double canalDistance(const Vec3d& lps, std::size_t b = 0) const;
+    /// < 0 inside bone material (all bones; holes and canals removed), in mm.
+    double boneDistance(const Vec3d& lps) const;
+    /// < 0 inside bone material of the picked (first) structure only.
+    double firstBoneDistance(const Vec3d& lps) const;
+    /// < 0 inside bone material of every structure but the first.
+    double otherBonesDistance(const Vec3d& lps) const;
+    /// Unit tangent of long bone `b`'s axis at the station closest to `lps`.
+    Vec3d axisTangentAt(const Vec3d& lps, std::size_t b = 0) const;
+    /// Axis station (mm from the axis centre) closest to `lps`.
+    double stationOf(const Vec3d& lps, std::size_t b = 0) const;
+    /// LPS centre of hole `h` of long bone `b` on the outer wall, and its axis direction.
+    Vec3d holeCentreOnWall(std::size_t h, std::size_t b = 0) const;
+    Vec3d holeDirection(std::size_t h, std::size_t b = 0) const;
+
+    /// JSON description: grid, geometry, truth, suggested picks and parameters.
+    std::string describeJson() const;
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> mImpl;
+    PhantomParams mParams;
+    CtHeader mHeader;
+};
+
+}  // namespace engine
