@@ -10,11 +10,14 @@ add_library(engine STATIC
     io/itk_io.cpp
     io/nifti_io.cpp
     io/stored_values.cpp
+    io/library_setup.cpp
     io/mesh_io.cpp
     io/vdb_io.cpp
     meshing/dual_contouring.cpp
     meshing/mesh_quality.cpp
     phantom/phantom.cpp
+    pipeline/pipeline.cpp
+    pipeline/stage_log.cpp
     volume/bone_mask.cpp
 )
 add_library(engine::engine ALIAS engine)
@@ -25,4 +28,4 @@ target_link_libraries(engine
             ZLIB::ZLIB nlohmann_json::nlohmann_json PNG::PNG PkgConfig::LIB3MF)
 # Third-party headers are not ours to warn about.
 target_include_directories(engine SYSTEM PRIVATE ${ITK_INCLUDE_DIRS} ${GDCM_INCLUDE_DIRS}
-                           ${NIFTI_INCLUDE_DIR}/..)
+                           ${NIFTI_INCLUDE_DIR}/.. ${NIFTI_INCLUDE_DIR})

@@ -1,1 +1,20 @@
 # SPDX-License-Identifier: Apache-2.0
+include(GoogleTest)
+
+add_library(engine_test_support STATIC support/test_support.cpp)
+target_include_directories(engine_test_support PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(engine_test_support PUBLIC engine GTest::gtest PRIVATE engine_warnings)
+target_compile_definitions(engine_test_support PUBLIC CTFIX_BINARY="$<TARGET_FILE:ctfix>")
+
+# Fast unit tests (each well under a second).
+add_executable(engine_tests
+    support/test_main.cpp
+    io/ct_reader_test.cpp
+    meshing/dual_contouring_test.cpp
+    volume/bone_mask_test.cpp
+)
+target_link_libraries(engine_tests PRIVATE engine_test_support engine_warnings
+                      ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY} nlohmann_json::nlohmann_json)
+target_include_directories(engine_tests SYSTEM PRIVATE ${NIFTI_INCLUDE_DIR}/.. ${NIFTI_INCLUDE_DIR} ${GDCM_INCLUDE_DIRS})
+add_dependencies(engine_tests ctfix)
+gtest_discover_tests(engine_tests DISCOVERY_TIMEOUT 60)

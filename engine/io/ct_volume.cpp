@@ -74,7 +74,7 @@ VolumeGeometry resampledGeometry(const VolumeGeometry& geometry, double voxelSiz
     VolumeGeometry out = geometry;
     for (int a = 0; a < 3; ++a) {
         const double extent = double(geometry.dims[a] - 1) * geometry.spacing[a];
-        out.dims[a] = std::int64_t(std::floor(extent / voxelSize + 1e-6)) + 1;
+        out.dims[a] = std::int64_t(std::floor(extent / voxelSize + 1e-4)) + 1;
         out.spacing[a] = voxelSize;
     }
     return out;
@@ -331,10 +331,12 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
     const auto taps = [&](std::int64_t n, std::int64_t srcN, double s) {
         std::vector<Tap> t{std::size_t(n)};
         for (std::int64_t i = 0; i < n; ++i) {
-            const double x = double(i) * h / s;
-            std::int64_t i0 = std::int64_t(std::floor(x + 1e-9));
+            double x = double(i) * h / s;
+            // Spacings read from float headers differ from h in the 7th digit: snap positions
+            // that fall on a source sample (within 1e-4 voxel) onto it.
+            if (std::abs(x - std::round(x)) < 1e-4) x = std::round(x);
+            std::int64_t i0 = std::int64_t(std::floor(x));
             double f = x - double(i0);
-            if (f < 1e-9) f = 0.0;
             if (i0 >= srcN - 1) {
                 i0 = srcN - 1;
                 f = 0.0;

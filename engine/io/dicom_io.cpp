@@ -355,8 +355,9 @@ void writeDicom(const std::string& folder, SliceSource& source, const CtWriteOpt
         image->SetSpacing(1, g.spacing[1]);
         image->SetSpacing(2, g.spacing[2]);
         const Vec3d pos = g.indexToWorld(Vec3d(0.0, 0.0, double(k)));
-        const double origin[3] = {pos[0], pos[1], pos[2]};
-        image->SetOrigin(origin);
+        // Component by component: SetOrigin(const double*) keeps only as many components as
+        // the image has dimensions (2), and the slice position needs all three.
+        for (unsigned a = 0; a < 3; ++a) image->SetOrigin(a, pos[a]);
         const double cosines[6] = {rowDir[0], rowDir[1], rowDir[2], colDir[0], colDir[1], colDir[2]};
         image->SetDirectionCosines(cosines);
         image->SetIntercept(-1024.0);

@@ -159,11 +159,14 @@ Crossing edgeCrossing(CtAccessor& ct, const Coord& p, const Coord& q, float iso)
 
 /// Vertex of one surface patch in a cell: the QEF minimiser of the crossings' tangent planes
 /// (truncated pseudo-inverse, relative to the mass point), or the mass point if that leaves the
-/// cell.
-Vec3d placeVertex(const std::vector<Crossing>& xs, const Vec3d& cellMin) {
+/// cell's interior (a vertex on a cell face can be collinear with an edge crossing on that face
+/// and give zero-area triangles) or if the cell reaches outside the volume, where the closing
+/// cap's normals are not those of a surface.
+Vec3d placeVertex(const std::vector<Crossing>& xs, const Vec3d& cellMin, bool useQef) {
     Vec3d mass(0.0);
     for (const auto& x : xs) mass += x.position;
     mass /= double(xs.size());
+    if (!useQef) return mass;
     openvdb::math::Mat3d a;
     a.setZero();
     Vec3d b(0.0);
@@ -185,9 +188,9 @@ Vec3d placeVertex(const std::vector<Crossing>& xs, const Vec3d& cellMin) {
         offset += qi * (qi.dot(b) / d[i]);
     }
     const Vec3d v = mass + offset;
-    constexpr double kSlack = 1e-6;
+    constexpr double kInset = 0.05;  // voxels
     for (int ax = 0; ax < 3; ++ax)
-        if (v[ax] < cellMin[ax] - kSlack || v[ax] > cellMin[ax] + 1.0 + kSlack) return mass;
+        if (v[ax] < cellMin[ax] + kInset || v[ax] > cellMin[ax] + 1.0 - kInset) return mass;
     return v;
 }
 
@@ -200,6 +203,7 @@ SurfaceMesh dualContour(const CtGrid& ct, const ChiGrid& chi, const DualContouri
     ProgressScope scope(progress, "mesh");
     const CellTable& table = cellTable();
     const float iso = params.isoValue;
+    const CoordBBox volume = volumeIndexBox(chi);
 
     // Owners of grid edges: boundary voxels (restricted to `restrictTo`).
     MaskGrid::Ptr owners = innerBoundary(chi, "owners");
@@ -293,7 +297,9 @@ SurfaceMesh dualContour(const CtGrid& ct, const ChiGrid& chi, const DualContouri
                     const Coord q = m.offsetBy(cornerBit(qc, 0), cornerBit(qc, 1), cornerBit(qc, 2));
                     xs.push_back(edgeCrossing(ctAcc, p, q, iso));
                 }
-                mesh.points[std::size_t(next)] = xform.indexToWorld(placeVertex(xs, m.asVec3d()));
+                const bool inside = volume.isInside(m) && volume.isInside(m.offsetBy(1, 1, 1));
+                mesh.points[std::size_t(next)] =
+                    xform.indexToWorld(placeVertex(xs, m.asVec3d(), inside));
                 ++next;
             }
         }

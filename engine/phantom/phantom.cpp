@@ -185,6 +185,9 @@ PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3
     const double lateral = std::min(extent[0], extent[1]);
     p.beadCentreMm = Vec3d(-0.32 * extent[0], 0.30 * extent[1], 0.1 * extent[2]);
     p.beadRadiusMm = std::max(1.5, 2.0 * std::max({spacingMm[0], spacingMm[1], spacingMm[2]}));
+    // The body: soft tissue in an elliptic cylinder, air around it (background in the grid).
+    p.bodySemiAxisLMm = 0.47 * extent[0];
+    p.bodySemiAxisPMm = 0.45 * extent[1];
 
     if (preset == "sphere" || preset == "hollow-sphere") {
         SphereParams s;

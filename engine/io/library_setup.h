@@ -1,0 +1,11 @@
+// SPDX-License-Identifier: Apache-2.0
+#pragma once
+
+namespace engine {
+
+/// @brief Initialise the libraries the engine uses, once per process, from `main()`:
+/// OpenVDB's grid registry, and silence GDCM/ITK/nifticlib's own console messages (the engine
+/// reports through exceptions and Progress instead). The only global set-up in the project.
+void initializeLibraries();
+
+}  // namespace engine

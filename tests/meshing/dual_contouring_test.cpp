@@ -1,0 +1,189 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "engine/core/volume_info.h"
+#include "engine/meshing/dual_contouring.h"
+#include "engine/meshing/mesh_quality.h"
+#include "engine/volume/bone_mask.h"
+#include "tests/support/mesh_checks.h"
+#include "tests/support/test_support.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <set>
+
+using namespace engine;
+
+namespace {
+
+struct Meshed {
+    PhantomParams params;
+    CtGrid::Ptr ct;
+    ChiGrid::Ptr chi;
+    SurfaceMesh surface;
+    float iso = 0.0f;
+};
+
+Meshed meshPhantom(PhantomParams p, const MaskGrid* restrictTo = nullptr) {
+    Meshed m;
+    m.params = p;
+    Phantom phantom(p);
+    m.iso = testing_support::suggestedThreshold(p);
+    CtLoadParams load;
+    load.boneBandThreshold = m.iso;
+    m.ct = testing_support::loadPhantom(phantom, load);
+    ThresholdParams t;
+    t.boneThreshold = m.iso;
+    m.chi = threshold(*m.ct, t);
+    DualContouringParams dc;
+    dc.isoValue = m.iso;
+    m.surface = dualContour(*m.ct, *m.chi, dc, restrictTo);
+    return m;
+}
+
+PhantomParams smoothSphere(double spacing = 0.5) {
+    PhantomParams p = testing_support::presetParams("sphere", 40, 40, 40, Vec3d(spacing));
+    p.noiseHu = 0.0;
+    p.hasBead = false;
+    return p;
+}
+
+TEST(DualContouring, SphereIsAClosedOrientedManifoldWithEulerCharacteristicTwo) {
+    const Meshed m = meshPhantom(smoothSphere());
+    testing_support::expectClosedOrientedManifold(m.surface.mesh);
+    const MeshQuality q = analyzeMesh(m.surface.mesh);
+    EXPECT_EQ(q.components, 1u);
+    EXPECT_EQ(q.eulerCharacteristic, 2);
+    const double r = m.params.spheres[0].radiusMm;
+    EXPECT_NEAR(q.signedVolume / (4.0 / 3.0 * M_PI * r * r * r), 1.0, 0.01);
+}
+
+TEST(DualContouring, HollowSphereHasTwoSpheres) {
+    PhantomParams p = testing_support::presetParams("hollow-sphere", 40, 40, 40, Vec3d(0.5));
+    p.hasBead = false;
+    const Meshed m = meshPhantom(p);
+    testing_support::expectClosedOrientedManifold(m.surface.mesh);
+    const MeshQuality q = analyzeMesh(m.surface.mesh);
+    EXPECT_EQ(q.components, 2u);
+    EXPECT_EQ(q.eulerCharacteristic, 4);
+}
+
+TEST(DualContouring, VerticesLieOnTheAnalyticIsoSurface) {
+    const Meshed m = meshPhantom(smoothSphere(0.5));
+    const Vec3d c = m.params.spheres[0].centreMm;
+    const double r = m.params.spheres[0].radiusMm, h = 0.5;
+    double worst = 0.0;
+    for (const auto& x : m.surface.mesh.points) worst = std::max(worst, std::abs((x - c).length() - r));
+    EXPECT_LT(worst / h, 0.1) << "worst distance " << worst << " mm";
+}
+
+TEST(DualContouring, GridTriangleRelationIsExact) {
+    PhantomParams p = testing_support::presetParams("long-bone", 48, 44, 40, Vec3d(0.8));
+    const Meshed m = meshPhantom(p);
+    const auto& rel = m.surface.relation;
+    ASSERT_EQ(rel.insideVoxel.size(), m.surface.mesh.triangles.size());
+    auto chi = m.chi->getConstAccessor();
+    const MaskGrid::Ptr b = boundaryPoints(*m.chi);
+    auto bAcc = b->getConstAccessor();
+    for (std::size_t t = 0; t < rel.insideVoxel.size(); ++t) {
+        const Coord pi = rel.insideVoxel[t];
+        const auto& d = kFaceNeighbours[rel.direction[t]];
+        const Coord pj = pi.offsetBy(d[0], d[1], d[2]);
+        ASSERT_TRUE(bAcc.isValueOn(pi)) << "g(t) is not a boundary point";
+        ASSERT_FALSE(chi.isValueOn(pj)) << "the partner across the edge is bone";
+        // The triangle's first vertex is the crossing on the segment p_i p_j.
+        const Vec3d x = m.ct->transform().worldToIndex(m.surface.mesh.points[m.surface.mesh.triangles[t][0]]);
+        const Vec3d along = x - pi.asVec3d();
+        const Vec3d dir(d[0], d[1], d[2]);
+        EXPECT_NEAR((along - dir * along.dot(dir)).length(), 0.0, 1e-9);
+        EXPECT_GE(along.dot(dir), -1e-9);
+        EXPECT_LE(along.dot(dir), 1.0 + 1e-9);
+    }
+    // g⁻¹: each boundary voxel owns 4 triangles per outside neighbour, found by trianglesOf.
+    for (auto it = b->cbeginValueOn(); it; ++it) {
+        int outside = 0;
+        for (const auto& d : kFaceNeighbours) outside += !chi.isValueOn(it.getCoord().offsetBy(d[0], d[1], d[2]));
+        const auto tris = rel.trianglesOf(it.getCoord());
+        ASSERT_EQ(int(tris.size()), 4 * outside);
+        for (auto t : tris) ASSERT_EQ(rel.insideVoxel[t], it.getCoord());
+    }
+}
+
+TEST(DualContouring, NoisyLongBoneIsClosedAndManifold) {
+    PhantomParams p = testing_support::presetParams("long-bone", 64, 60, 56, Vec3d(0.7));
+    p.noiseHu = 60.0;
+    const Meshed m = meshPhantom(p);
+    testing_support::expectClosedOrientedManifold(m.surface.mesh);
+}
+
+TEST(DualContouring, ClosedWhereBoneLeavesTheVolume) {
+    PhantomParams p = smoothSphere();
+    p.spheres[0].centreMm = Vec3d(8.0, 0.0, 9.0);  // sticks out of two faces
+    const Meshed m = meshPhantom(p);
+    testing_support::expectClosedOrientedManifold(m.surface.mesh);
+    EXPECT_EQ(analyzeMesh(m.surface.mesh).eulerCharacteristic, 2);
+}
+
+TEST(DualContouring, LeftHandedTransformStaysOutward) {
+    PhantomParams p = smoothSphere(0.8);
+    Phantom phantom(p);
+    CtGrid::Ptr ct = testing_support::loadPhantom(phantom);
+    openvdb::Mat4d m = openvdb::Mat4d::identity();
+    m(0, 0) = -0.8;
+    m(1, 1) = 0.8;
+    m(2, 2) = 0.8;
+    ct->setTransform(openvdb::math::Transform::createLinearTransform(m));
+    ASSERT_TRUE(isLeftHanded(ct->transform()));
+    ThresholdParams t;
+    t.boneThreshold = 775.0f;
+    const ChiGrid::Ptr chi = threshold(*ct, t);
+    DualContouringParams dc;
+    dc.isoValue = 775.0f;
+    const SurfaceMesh s = dualContour(*ct, *chi, dc);
+    testing_support::expectClosedOrientedManifold(s.mesh);
+}
+
+TEST(DualContouring, RestrictedMeshIsASubsetOfTheFullMesh) {
+    PhantomParams p = testing_support::presetParams("long-bone", 48, 44, 40, Vec3d(0.8));
+    const Meshed full = meshPhantom(p);
+    auto half = MaskGrid::create(false);
+    for (auto it = full.chi->cbeginValueOn(); it; ++it)
+        if (it.getCoord().z() < 20) half->tree().setValueOn(it.getCoord(), true);
+    const Meshed part = meshPhantom(p, half.get());
+    const auto key = [](const Mesh& mesh, std::size_t t) {
+        std::array<std::array<double, 3>, 3> k;
+        for (int v = 0; v < 3; ++v)
+            for (int c = 0; c < 3; ++c) k[v][c] = mesh.points[mesh.triangles[t][v]][c];
+        return k;
+    };
+    std::set<std::array<std::array<double, 3>, 3>> all;
+    for (std::size_t t = 0; t < full.surface.mesh.triangles.size(); ++t) all.insert(key(full.surface.mesh, t));
+    ASSERT_GT(part.surface.mesh.triangles.size(), 0u);
+    ASSERT_LT(part.surface.mesh.triangles.size(), full.surface.mesh.triangles.size());
+    for (std::size_t t = 0; t < part.surface.mesh.triangles.size(); ++t) {
+        ASSERT_TRUE(all.count(key(part.surface.mesh, t)));
+        ASSERT_LT(part.surface.relation.insideVoxel[t].z(), 20);
+    }
+    // No vertex without a triangle.
+    EXPECT_EQ(analyzeMesh(part.surface.mesh).vertices, part.surface.mesh.points.size());
+}
+
+TEST(DualContouring, SameMeshWithOneAndTwoThreads) {
+    PhantomParams p = testing_support::presetParams("long-bone", 56, 52, 48, Vec3d(0.7));
+    Meshed one, two;
+    {
+        testing_support::ThreadLimit limit(1);
+        one = meshPhantom(p);
+    }
+    {
+        testing_support::ThreadLimit limit(2);
+        two = meshPhantom(p);
+    }
+    ASSERT_EQ(one.surface.mesh.points.size(), two.surface.mesh.points.size());
+    ASSERT_EQ(one.surface.mesh.triangles.size(), two.surface.mesh.triangles.size());
+    for (std::size_t i = 0; i < one.surface.mesh.points.size(); ++i)
+        ASSERT_EQ(one.surface.mesh.points[i], two.surface.mesh.points[i]);
+    for (std::size_t i = 0; i < one.surface.mesh.triangles.size(); ++i)
+        ASSERT_EQ(one.surface.mesh.triangles[i], two.surface.mesh.triangles[i]);
+}
+
+}  // namespace

@@ -1,0 +1,85 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "tests/support/test_support.h"
+
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+namespace fs = std::filesystem;
+
+namespace testing_support {
+
+TempDir::TempDir() {
+    char tmpl[] = "/tmp/ctfix-test-XXXXXX";
+    const char* p = ::mkdtemp(tmpl);
+    mPath = p ? p : "/tmp/ctfix-test-failed";
+}
+
+TempDir::~TempDir() {
+    std::error_code ec;
+    fs::remove_all(mPath, ec);
+}
+
+engine::PhantomParams presetParams(const std::string& preset, std::int64_t nx, std::int64_t ny,
+                                   std::int64_t nz, const engine::Vec3d& spacing) {
+    const std::int64_t dims[3] = {nx, ny, nz};
+    return engine::phantomPreset(preset, dims, spacing);
+}
+
+engine::CtGrid::Ptr loadPhantom(engine::Phantom& phantom, const engine::CtLoadParams& params) {
+    return engine::buildCtGrid(phantom, params);
+}
+
+std::size_t countDifferences(const engine::CtGrid& a, const engine::CtGrid& b) {
+    std::size_t diff = 0;
+    auto accB = b.getConstAccessor();
+    for (auto it = a.cbeginValueOn(); it; ++it) {
+        float v = 0;
+        if (!accB.probeValue(it.getCoord(), v) || v != *it) ++diff;
+    }
+    auto accA = a.getConstAccessor();
+    for (auto it = b.cbeginValueOn(); it; ++it)
+        if (!accA.isValueOn(it.getCoord())) ++diff;
+    return diff;
+}
+
+float suggestedThreshold(const engine::PhantomParams& p) {
+    return 0.5f * (p.boneHu + p.softTissueHu);
+}
+
+int runCtfix(const std::string& args, std::string* out, std::string* err) {
+    static int counter = 0;
+    const std::string base = "/tmp/ctfix-run-" + std::to_string(::getpid()) + "-" + std::to_string(counter++);
+    const std::string cmd = std::string(CTFIX_BINARY) + " " + args + " >" + base + ".out 2>" + base + ".err";
+    const int status = std::system(cmd.c_str());
+    const auto slurp = [](const std::string& f) {
+        std::ifstream in(f);
+        std::stringstream s;
+        s << in.rdbuf();
+        return s.str();
+    };
+    if (out) *out = slurp(base + ".out");
+    if (err) *err = slurp(base + ".err");
+    std::remove((base + ".out").c_str());
+    std::remove((base + ".err").c_str());
+    if (status == -1) return -1;
+    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+bool exists(const std::string& path) {
+    std::error_code ec;
+    return fs::exists(path, ec);
+}
+
+std::size_t entriesIn(const std::string& dir) {
+    std::size_t n = 0;
+    std::error_code ec;
+    for (auto it = fs::directory_iterator(dir, ec); !ec && it != fs::directory_iterator(); ++it) ++n;
+    return n;
+}
+
+}  // namespace testing_support

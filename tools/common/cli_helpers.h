@@ -1,0 +1,25 @@
+// SPDX-License-Identifier: Apache-2.0
+#pragma once
+
+#include "engine/core/grid_types.h"
+
+#include <nlohmann/json.hpp>
+
+#include <string>
+#include <vector>
+
+namespace tools {
+
+/// "x,y,z" (or three values given to a CLI11 option) → vector; throws UsageError naming the
+/// option if there are not exactly three finite numbers.
+engine::Vec3d toVec3(const std::vector<double>& values, const char* option);
+
+nlohmann::json toJson(const engine::Vec3d& v);
+
+/// Write a JSON document atomically (pretty-printed, trailing newline).
+void writeJsonFile(const std::string& path, const nlohmann::json& doc, bool overwrite = false);
+
+/// Human-readable byte count ("12.3 MiB").
+std::string formatBytes(double bytes);
+
+}  // namespace tools

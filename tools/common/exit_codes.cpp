@@ -1,0 +1,43 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "tools/common/exit_codes.h"
+
+#include "engine/core/errors.h"
+
+#include <openvdb/Exceptions.h>
+
+#include <iostream>
+
+namespace tools {
+
+int reportAndGetExitCode(std::exception_ptr error) {
+    try {
+        std::rethrow_exception(error);
+    } catch (const UsageError& e) {
+        std::cerr << "ctfix: usage error: " << e.what() << "\n";
+        return kExitUsage;
+    } catch (const engine::Cancelled& e) {
+        std::cerr << "ctfix: " << e.what() << "\n";
+        return kExitCancelled;
+    } catch (const engine::InvalidInput& e) {
+        std::cerr << "ctfix: error: " << e.what() << "\n";
+        return kExitBadInput;
+    } catch (const engine::IoError& e) {
+        std::cerr << "ctfix: error: " << e.what() << "\n";
+        return kExitBadInput;
+    } catch (const openvdb::IoError& e) {
+        std::cerr << "ctfix: error: " << e.what() << "\n";
+        return kExitBadInput;
+    } catch (const std::bad_alloc&) {
+        std::cerr << "ctfix: error: out of memory (try --max-memory, a coarser --voxel-size or a "
+                     "smaller region)\n";
+        return kExitInternal;
+    } catch (const std::exception& e) {
+        std::cerr << "ctfix: internal error: " << e.what() << "\n";
+        return kExitInternal;
+    } catch (...) {
+        std::cerr << "ctfix: internal error: unknown exception\n";
+        return kExitInternal;
+    }
+}
+
+}  // namespace tools

@@ -1,0 +1,39 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "tools/common/output_set.h"
+
+#include "engine/core/errors.h"
+
+#include <filesystem>
+
+namespace fs = std::filesystem;
+
+namespace tools {
+
+namespace {
+std::string canonical(const std::string& p) {
+    std::error_code ec;
+    const fs::path c = fs::weakly_canonical(fs::absolute(p, ec), ec);
+    return ec ? p : c.string();
+}
+}  // namespace
+
+void OutputSet::protectInput(const std::string& path) { mInputs.push_back(canonical(path)); }
+
+std::string OutputSet::add(const std::string& finalPath, engine::StagedOutput::Kind kind) {
+    const std::string c = canonical(finalPath);
+    for (const auto& in : mInputs) {
+        if (in == c || in.rfind(c + "/", 0) == 0)
+            throw engine::IoError(finalPath, "is an input of this command; refusing to overwrite it");
+    }
+    for (const auto& out : mOutputs)
+        if (canonical(out->finalPath()) == c)
+            throw engine::IoError(finalPath, "named twice as an output");
+    mOutputs.push_back(std::make_unique<engine::StagedOutput>(finalPath, kind, mForce));
+    return mOutputs.back()->tempPath();
+}
+
+void OutputSet::commitAll() {
+    for (auto& out : mOutputs) out->commit();
+}
+
+}  // namespace tools

@@ -1,0 +1,124 @@
+// SPDX-License-Identifier: Apache-2.0
+// ctfix phantom: CT-like phantoms with known geometry (test oracle, demo input, benchmarks).
+#include "engine/core/errors.h"
+#include "engine/io/ct_writer.h"
+#include "engine/phantom/phantom.h"
+#include "tools/common/cli_helpers.h"
+#include "tools/common/console_progress.h"
+#include "tools/common/exit_codes.h"
+#include "tools/common/output_set.h"
+#include "tools/ctfix/commands.h"
+
+#include <fstream>
+#include <iostream>
+
+namespace tools {
+
+namespace {
+struct PhantomOptions {
+    std::string preset = "long-bone";
+    std::vector<std::int64_t> size{128, 128, 160};
+    std::vector<double> spacing{0.6};
+    double obliqueDeg = 0.0;
+    double noiseHu = -1.0;
+    double blurMm = -1.0;
+    std::uint64_t seed = 1;
+    bool noSecondBone = false;
+    std::string out;
+    std::string format;
+    std::string compression = "none";
+    bool shuffleNames = false;
+    std::string truth;
+    bool force = false;
+};
+
+engine::CtFormat parseFormat(const std::string& name, const std::string& out) {
+    if (name.empty()) return engine::formatFromPath(out);
+    if (name == "nifti") return engine::CtFormat::Nifti;
+    if (name == "dicom") return engine::CtFormat::Dicom;
+    if (name == "nrrd") return engine::CtFormat::Nrrd;
+    if (name == "mha" || name == "metaimage") return engine::CtFormat::MetaImage;
+    if (name == "vdb") return engine::CtFormat::Vdb;
+    throw UsageError("--format must be nifti, dicom, nrrd, mha or vdb, got '" + name + "'");
+}
+
+int runPhantom(const PhantomOptions& o, const GlobalOptions& g) {
+    ConsoleProgress progress(g.quiet);
+    if (o.size.size() != 3) throw UsageError("--size expects NX,NY,NZ");
+    engine::Vec3d spacing;
+    if (o.spacing.size() == 1)
+        spacing = engine::Vec3d(o.spacing[0]);
+    else
+        spacing = toVec3(o.spacing, "--spacing");
+    const std::int64_t dims[3] = {o.size[0], o.size[1], o.size[2]};
+    engine::PhantomParams params = engine::phantomPreset(o.preset, dims, spacing);
+    params.obliqueDeg = o.obliqueDeg;
+    if (o.noiseHu >= 0.0) params.noiseHu = o.noiseHu;
+    if (o.blurMm >= 0.0) params.blurMm = o.blurMm;
+    params.seed = o.seed;
+    if (o.noSecondBone && params.longBones.size() > 1) params.longBones.resize(1);
+    engine::Phantom phantom(params);
+
+    const engine::CtFormat format = parseFormat(o.format, o.out);
+    engine::CtWriteOptions w;
+    if (o.compression == "jpeg-lossless")
+        w.dicomCompression = engine::DicomCompression::JpegLossless;
+    else if (o.compression == "jpeg2000")
+        w.dicomCompression = engine::DicomCompression::Jpeg2000Lossless;
+    else if (o.compression != "none")
+        throw UsageError("--dicom-compression must be none, jpeg-lossless or jpeg2000");
+    w.shuffleDicomNames = o.shuffleNames;
+    w.seed = o.seed;
+    const std::string truthPath = o.truth.empty() ? o.out + ".json" : o.truth;
+
+    OutputSet outputs(o.force);
+    const std::string volumeTemp = outputs.add(
+        o.out, format == engine::CtFormat::Dicom ? engine::StagedOutput::Kind::Directory
+                                                 : engine::StagedOutput::Kind::File);
+    const std::string truthTemp = outputs.add(truthPath);
+    if (format == engine::CtFormat::Dicom) {
+        // The staged folder exists already; the writer stages its own files inside it.
+        w.overwrite = true;
+    }
+    engine::writeCtVolume(volumeTemp, format, phantom, w, progress);
+    {
+        std::ofstream out(truthTemp);
+        out << phantom.describeJson() << "\n";
+        if (!out) throw engine::IoError(truthPath, "write failed");
+    }
+    outputs.commitAll();
+    std::cout << "phantom '" << o.preset << "' " << dims[0] << "x" << dims[1] << "x" << dims[2]
+              << " written to " << o.out << " (" << engine::toString(format) << ")\n"
+              << "geometry and suggested picks: " << truthPath << "\n";
+    return kExitOk;
+}
+}  // namespace
+
+void addPhantomCommand(CLI::App& app, GlobalOptions& globals, Runner& runner) {
+    auto o = std::make_shared<PhantomOptions>();
+    auto* sub = app.add_subcommand("phantom", "Generate a CT phantom with known geometry");
+    std::string presets;
+    for (const auto& n : engine::phantomPresetNames()) presets += (presets.empty() ? "" : ", ") + n;
+    sub->add_option("--preset", o->preset, "Preset: " + presets)->capture_default_str();
+    sub->add_option("--size", o->size, "Voxels NX,NY,NZ")->delimiter(',')->expected(3)
+        ->capture_default_str();
+    sub->add_option("--spacing", o->spacing, "Voxel spacing in mm: S or SX,SY,SZ")
+        ->delimiter(',')->expected(1, 3)->capture_default_str();
+    sub->add_option("--oblique", o->obliqueDeg, "Tilt of the volume axes about L, degrees");
+    sub->add_option("--noise", o->noiseHu, "Noise σ in HU (default 15)");
+    sub->add_option("--blur", o->blurMm, "Partial-volume blur σ in mm (default 0.5)");
+    sub->add_option("--seed", o->seed, "Noise seed")->capture_default_str();
+    sub->add_flag("--no-second-bone", o->noSecondBone, "Leave out the neighbouring bone");
+    sub->add_option("--out", o->out, "Output file (.nii, .nii.gz, .nrrd, .mha, .vdb) or DICOM folder")
+        ->required();
+    sub->add_option("--format", o->format, "nifti, dicom, nrrd, mha or vdb (default: from --out)");
+    sub->add_option("--dicom-compression", o->compression, "none, jpeg-lossless or jpeg2000")
+        ->capture_default_str();
+    sub->add_flag("--shuffle-names", o->shuffleNames, "DICOM: random file names (tests sorting)");
+    sub->add_option("--truth", o->truth, "Geometry JSON (default: <out>.json)");
+    sub->add_flag("--force", o->force, "Replace existing outputs");
+    addGlobalOptions(*sub, globals);
+    sub->callback([o, &globals, &runner] { runner = [o, &globals] { return runPhantom(*o, globals); }; });
+}
+
+}  // namespace tools

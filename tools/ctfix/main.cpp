@@ -1,0 +1,63 @@
+// SPDX-License-Identifier: Apache-2.0
+// ctfix: patient-specific bone fixtures from CT (Liu, Suzuki, Ohtake 2011).
+#include "engine/io/library_setup.h"
+#include "tools/common/console_progress.h"
+#include "tools/common/exit_codes.h"
+#include "tools/ctfix/commands.h"
+
+#include <tbb/global_control.h>
+
+#include <iostream>
+#include <optional>
+
+namespace tools {
+
+void addGlobalOptions(CLI::App& sub, GlobalOptions& globals) {
+    sub.add_option("--threads", globals.threads, "Worker threads (default: all cores)")
+        ->check(CLI::Range(0, 1024));
+    sub.add_flag("-q,--quiet", globals.quiet, "No progress display");
+}
+
+namespace {
+int run(int argc, char** argv) {
+    CLI::App app{"ctfix — patient-specific bone fixtures from CT images.\n"
+                 "Implements Liu, Suzuki & Ohtake, 'Medical Fixture Design with CT Images' (2011)\n"
+                 "on sparse OpenVDB grids. Coordinates are LPS millimetres (DICOM patient system).",
+                 "ctfix"};
+    app.require_subcommand(1);
+    app.set_version_flag("--version", "ctfix 0.1.0");
+    GlobalOptions globals;
+    Runner runner;
+    addInfoCommand(app, globals, runner);
+    addPhantomCommand(app, globals, runner);
+    addMeshCommand(app, globals, runner);
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::CallForHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForAllHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForVersion& e) {
+        return app.exit(e);
+    } catch (const CLI::ParseError& e) {
+        std::cerr << "ctfix: usage error: " << e.what() << "\nRun 'ctfix --help' or 'ctfix "
+                  << "<command> --help'.\n";
+        return kExitUsage;
+    }
+    std::optional<tbb::global_control> threadLimit;
+    if (globals.threads > 0)
+        threadLimit.emplace(tbb::global_control::max_allowed_parallelism, std::size_t(globals.threads));
+    installStopSignalHandlers();
+    return runner ? runner() : kExitUsage;
+}
+}  // namespace
+}  // namespace tools
+
+int main(int argc, char** argv) {
+    try {
+        engine::initializeLibraries();
+        return tools::run(argc, argv);
+    } catch (...) {
+        return tools::reportAndGetExitCode(std::current_exception());
+    }
+}
