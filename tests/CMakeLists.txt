@@ -11,10 +11,11 @@ add_executable(engine_tests
     support/test_main.cpp
     io/ct_reader_test.cpp
     meshing/dual_contouring_test.cpp
+    pipeline/cli_bad_input_test.cpp
     volume/bone_mask_test.cpp
 )
 target_link_libraries(engine_tests PRIVATE engine_test_support engine_warnings
-                      ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY} nlohmann_json::nlohmann_json)
+                      ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY} gdcmMSFF nlohmann_json::nlohmann_json)
 target_include_directories(engine_tests SYSTEM PRIVATE ${NIFTI_INCLUDE_DIR}/.. ${NIFTI_INCLUDE_DIR} ${GDCM_INCLUDE_DIRS})
 add_dependencies(engine_tests ctfix)
 gtest_discover_tests(engine_tests DISCOVERY_TIMEOUT 60)

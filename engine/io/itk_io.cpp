@@ -8,8 +8,10 @@
 #include <itkImageIOBase.h>
 #include <itkMetaImageIO.h>
 #include <itkNrrdImageIO.h>
+#include <metaImage.h>
 
 #include <filesystem>
+#include <fstream>
 #include <sstream>
 #include <vector>
 
@@ -36,6 +38,11 @@ itk::ImageIOBase::Pointer makeIo(CtFormat format) {
     if (format == CtFormat::Nrrd) return itk::NrrdImageIO::New().GetPointer();
     return itk::MetaImageIO::New().GetPointer();
 }
+
+/// MetaImage with access to the compressed size it read from the header.
+struct MetaImageHeader : MetaImage {
+    std::streamoff compressedSize() const { return m_CompressedDataSize; }
+};
 
 class ItkSliceSource final : public SliceSource {
 public:
@@ -81,8 +88,14 @@ public:
         }
         mHeader.orientationSource = format == CtFormat::Nrrd ? "space directions" : "TransformMatrix";
         g.validate(path);
-        mStreaming = mIo->CanStreamRead();
         mElementBytes = std::size_t(storedTypeSize(mHeader.storedType));
+        if (format == CtFormat::MetaImage) {
+            MetaImageHeader meta;
+            if (!meta.Read(path.c_str(), false))
+                throw InvalidInput(path + ": bad MetaImage header");
+            mCompressed = meta.CompressedData();
+            checkDataSize(meta);
+        }
     }
 
     const CtHeader& header() const override { return mHeader; }
@@ -92,20 +105,28 @@ public:
         const std::int64_t plane = d[0] * d[1];
         const unsigned nd = mIo->GetNumberOfDimensions();
         try {
-            if (mStreaming) {
-                // Read slabs of kSlab slices at a time.
+            if (mHeader.format == CtFormat::MetaImage && !mCompressed) {
+                // MetaIO directly: ITK's MetaImageIO only prints a warning when data is short.
+                // Uncompressed data streams in slabs of kSlab slices.
                 if (k < mSlabStart || k >= mSlabStart + mSlabCount) {
                     mSlabStart = k;
                     mSlabCount = std::min<std::int64_t>(kSlab, d[2] - k);
-                    itk::ImageIORegion region(nd);
-                    for (unsigned a = 0; a < nd; ++a) {
-                        region.SetIndex(a, a == 2 ? mSlabStart : 0);
-                        region.SetSize(a, a == 2 ? std::size_t(mSlabCount) : std::size_t(d[a]));
-                    }
-                    mIo->SetIORegion(region);
+                    int lo[3] = {0, 0, int(mSlabStart)};
+                    int hi[3] = {int(d[0] - 1), int(d[1] - 1), int(mSlabStart + mSlabCount - 1)};
                     mData.resize(std::size_t(plane * mSlabCount) * mElementBytes);
-                    mIo->Read(mData.data());
+                    MetaImage meta;
+                    if (!meta.ReadROI(lo, hi, mHeader.path.c_str(), true, mData.data()))
+                        throw IoError(mHeader.path, "cannot read voxel data (truncated or corrupt)");
                 }
+            } else if (mHeader.format == CtFormat::MetaImage && mData.empty()) {
+                // Compressed: MetaImage::Read decompresses the whole volume and, unlike
+                // ReadROI, reports a short stream.
+                mData.resize(std::size_t(mHeader.geometry.voxelCount()) * mElementBytes);
+                MetaImage meta;
+                if (!meta.Read(mHeader.path.c_str(), true, mData.data()))
+                    throw IoError(mHeader.path, "cannot read voxel data (truncated or corrupt)");
+                mSlabStart = 0;
+                mSlabCount = d[2];
             } else if (mData.empty()) {
                 itk::ImageIORegion region(nd);
                 for (unsigned a = 0; a < nd; ++a) {
@@ -128,10 +149,46 @@ public:
     }
 
 private:
+    /// The data must fit in the file: LOCAL data ends the file, detached data is a file of its
+    /// own. MetaIO notices a short file only with a message on stderr, so check before reading.
+    void checkDataSize(const MetaImageHeader& meta) const {
+        const std::uintmax_t expected =
+            mCompressed ? std::uintmax_t(meta.compressedSize())
+                        : std::uintmax_t(mHeader.geometry.voxelCount()) * std::uintmax_t(mElementBytes);
+        std::string dataFile = meta.ElementDataFileName();
+        std::uintmax_t headerBytes = 0;
+        if (dataFile == "LOCAL" || dataFile == "Local" || dataFile == "local") {
+            // LOCAL data starts after the "ElementDataFile = LOCAL" line, the header's last.
+            dataFile = mHeader.path;
+            std::ifstream in(dataFile, std::ios::binary);
+            std::string head(65536, '\0');
+            in.read(&head[0], std::streamsize(head.size()));
+            head.resize(std::size_t(in.gcount()));
+            const std::size_t key = head.find("ElementDataFile");
+            const std::size_t eol = key == std::string::npos ? key : head.find('\n', key);
+            if (eol == std::string::npos) throw InvalidInput(dataFile + ": bad MetaImage header");
+            headerBytes = eol + 1;
+        } else {
+            headerBytes = 0;
+            const std::filesystem::path p(dataFile);
+            if (p.is_relative()) dataFile = (std::filesystem::path(mHeader.path).parent_path() / p).string();
+        }
+        std::error_code ec;
+        const std::uintmax_t size = std::filesystem::file_size(dataFile, ec);
+        if (ec) throw IoError(dataFile, "cannot open the MetaImage data file");
+        if (size < expected + headerBytes) {
+            std::ostringstream msg;
+            msg << "truncated: the header describes " << expected << (mCompressed ? " compressed" : "")
+                << " bytes of voxel data, the file has "
+                << size << " bytes";
+            throw IoError(dataFile, msg.str());
+        }
+    }
+
     static constexpr std::int64_t kSlab = 16;
+    bool mCompressed = false;
     itk::ImageIOBase::Pointer mIo;
     CtHeader mHeader;
-    bool mStreaming = false;
     std::size_t mElementBytes = 0;
     std::int64_t mSlabStart = -1, mSlabCount = 0;
     std::vector<unsigned char> mData;

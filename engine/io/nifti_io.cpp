@@ -53,6 +53,38 @@ bool isOrthogonal(const nifti_dmat44& m) {
     return true;
 }
 
+/// What nifticlib forgives but a CT reader must not: a missing magic (nifticlib then reads the
+/// file as ANALYZE 7.5) and non-positive pixdim (replaced by 1). Checked on the raw header.
+void checkRawHeader(const std::string& path, const nifti_image& nim) {
+    int version = 0;
+    void* raw = nifti_read_header(path.c_str(), &version, 0);
+    if (!raw) throw InvalidInput(path + ": cannot read the NIfTI header");
+    double pixdim[3] = {1, 1, 1};
+    std::string magic;
+    if (version == 1) {
+        const auto* h = static_cast<nifti_1_header*>(raw);
+        for (int a = 0; a < 3; ++a) pixdim[a] = h->pixdim[a + 1];
+        magic.assign(h->magic, strnlen(h->magic, 4));
+    } else if (version == 2) {
+        const auto* h = static_cast<nifti_2_header*>(raw);
+        for (int a = 0; a < 3; ++a) pixdim[a] = h->pixdim[a + 1];
+        magic.assign(h->magic, strnlen(h->magic, 4));
+    }
+    free(raw);
+    if (magic != "n+1" && magic != "ni1" && magic != "n+2" && magic != "ni2")
+        throw InvalidInput(path + ": bad magic '" + magic +
+                           "' (expected 'n+1', 'ni1', 'n+2' or 'ni2'); not a NIfTI file");
+    if (nim.sform_code > 0) return;  // the sform carries its own scaling, validated later
+    for (int a = 0; a < 3; ++a) {
+        if (!(pixdim[a] > 0.0)) {
+            std::ostringstream msg;
+            msg << path << ": voxel spacing must be positive and finite, got pixdim = ("
+                << pixdim[0] << ", " << pixdim[1] << ", " << pixdim[2] << ") mm";
+            throw InvalidInput(msg.str());
+        }
+    }
+}
+
 class NiftiSliceSource final : public SliceSource {
 public:
     explicit NiftiSliceSource(const std::string& path) {
@@ -64,6 +96,7 @@ public:
         if (!mNim)
             throw InvalidInput(path + ": not a readable NIfTI-1/2 file (bad magic, size or header)");
         nifti_image& nim = *mNim;
+        checkRawHeader(path, nim);
         if (nim.nt > 1 || nim.nu > 1 || nim.nv > 1 || nim.nw > 1) {
             std::ostringstream msg;
             msg << path << ": has " << nim.ndim << " dimensions (" << nim.nx << " x " << nim.ny

@@ -1,0 +1,235 @@
+// SPDX-License-Identifier: Apache-2.0
+// End-to-end: the ctfix binary on malformed inputs: message naming the file or parameter,
+// exit code 3 (2 for usage), and no output left behind.
+#include "engine/io/ct_writer.h"
+#include "engine/phantom/phantom.h"
+#include "tests/support/test_support.h"
+
+#include <gdcmAttribute.h>
+#include <gdcmReader.h>
+#include <gdcmWriter.h>
+#include <gtest/gtest.h>
+#include <nifti/nifti2_io.h>
+
+#include <filesystem>
+#include <fstream>
+
+using namespace engine;
+using testing_support::runCtfix;
+using testing_support::TempDir;
+
+namespace fs = std::filesystem;
+
+namespace {
+
+PhantomParams tiny() { return testing_support::presetParams("long-bone", 40, 36, 24, Vec3d(1.0)); }
+
+void writeTiny(const std::string& path, CtFormat format) {
+    Phantom phantom(tiny());
+    writeCtVolume(path, format, phantom);
+}
+
+/// Runs `ctfix mesh` on `ct` into a fresh folder; checks code, message and that the folder is
+/// still empty.
+void expectRefused(const std::string& ct, const std::string& extra, int code,
+                   const std::string& messagePart) {
+    TempDir out;
+    std::string err;
+    const int rc = runCtfix("mesh --ct '" + ct + "' --threshold 775 --out " + out.file("m.stl") +
+                                " --stages " + out.file("s.vdb") + " -q " + extra,
+                            nullptr, &err);
+    EXPECT_EQ(rc, code) << err;
+    EXPECT_NE(err.find(messagePart), std::string::npos) << "message was: " << err;
+    EXPECT_EQ(testing_support::entriesIn(out.path()), 0u) << "output left behind";
+}
+
+void setDicomString(const std::string& file, std::uint16_t group, std::uint16_t element,
+                    const std::string& value) {
+    gdcm::Reader r;
+    r.SetFileName(file.c_str());
+    ASSERT_TRUE(r.Read());
+    gdcm::DataElement de(gdcm::Tag(group, element));
+    de.SetByteValue(value.c_str(), std::uint32_t(value.size()));
+    de.SetVR(gdcm::VR::CS);
+    r.GetFile().GetDataSet().Replace(de);
+    gdcm::Writer w;
+    w.SetFile(r.GetFile());
+    w.SetFileName(file.c_str());
+    ASSERT_TRUE(w.Write());
+}
+
+TEST(CliBadInput, TruncatedNifti) {
+    TempDir dir;
+    const std::string p = dir.file("t.nii");
+    writeTiny(p, CtFormat::Nifti);
+    fs::resize_file(p, fs::file_size(p) / 2);
+    expectRefused(p, "", 3, "t.nii");
+    expectRefused(p, "", 3, "truncated");
+}
+
+TEST(CliBadInput, TruncatedCompressedNifti) {
+    TempDir dir;
+    const std::string p = dir.file("t.nii.gz");
+    writeTiny(p, CtFormat::Nifti);
+    fs::resize_file(p, fs::file_size(p) * 2 / 3);
+    expectRefused(p, "", 3, "t.nii.gz");
+}
+
+TEST(CliBadInput, WrongMagic) {
+    TempDir dir;
+    const std::string p = dir.file("w.nii");
+    writeTiny(p, CtFormat::Nifti);
+    std::fstream f(p, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(344);
+    f.write("abc", 4);
+    f.close();
+    expectRefused(p, "", 3, "w.nii");
+    std::ofstream(dir.file("x.mha")) << "not a metaimage\n";
+    expectRefused(dir.file("x.mha"), "", 3, "x.mha");
+}
+
+TEST(CliBadInput, HeaderSizeDoesNotMatchData) {
+    TempDir dir;
+    const std::string p = dir.file("s.nrrd");
+    writeTiny(p, CtFormat::Nrrd);
+    fs::resize_file(p, fs::file_size(p) - 200);
+    expectRefused(p, "", 3, "s.nrrd");
+    const std::string m = dir.file("s.mha");
+    writeTiny(m, CtFormat::MetaImage);
+    fs::resize_file(m, fs::file_size(m) - 200);
+    expectRefused(m, "", 3, "s.mha");
+}
+
+TEST(CliBadInput, NanVoxels) {
+    TempDir dir;
+    const std::string p = dir.file("nan.nii");
+    const int64_t dims[8] = {3, 8, 8, 8, 1, 1, 1, 1};
+    nifti_image* nim = nifti_make_new_nim(dims, DT_FLOAT32, 1);
+    auto* v = static_cast<float*>(nim->data);
+    for (int i = 0; i < 512; ++i) v[i] = 1000.0f;
+    v[77] = std::nanf("");
+    free(nim->fname);
+    free(nim->iname);
+    nim->fname = strdup(p.c_str());
+    nim->iname = strdup(p.c_str());
+    nim->nifti_type = NIFTI_FTYPE_NIFTI1_1;
+    nifti_image_write(nim);
+    nifti_image_free(nim);
+    expectRefused(p, "", 3, "not a finite number");
+}
+
+TEST(CliBadInput, ZeroOrNegativeSpacing) {
+    TempDir dir;
+    const std::string p = dir.file("z.nii");
+    const int64_t dims[8] = {3, 8, 8, 8, 1, 1, 1, 1};
+    nifti_image* nim = nifti_make_new_nim(dims, DT_INT16, 1);
+    nim->dx = nim->pixdim[1] = 0.0;
+    nim->sform_code = nim->qform_code = 0;
+    free(nim->fname);
+    free(nim->iname);
+    nim->fname = strdup(p.c_str());
+    nim->iname = strdup(p.c_str());
+    nim->nifti_type = NIFTI_FTYPE_NIFTI1_1;
+    nifti_image_write(nim);
+    nifti_image_free(nim);
+    expectRefused(p, "", 3, "spacing must be positive");
+}
+
+TEST(CliBadInput, NonCtDicomSeries) {
+    TempDir dir;
+    const std::string d = dir.file("mr");
+    writeTiny(d, CtFormat::Dicom);
+    for (const auto& e : fs::directory_iterator(d)) setDicomString(e.path().string(), 0x0008, 0x0060, "MR");
+    expectRefused(d, "", 3, "no CT series");
+}
+
+TEST(CliBadInput, MixedDicomSeries) {
+    TempDir dir;
+    const std::string d = dir.file("mixed");
+    writeTiny(d, CtFormat::Dicom);
+    // A slice of another size with the same series UID.
+    PhantomParams other = testing_support::presetParams("long-bone", 30, 36, 2, Vec3d(1.0));
+    Phantom ph(other);
+    const std::string d2 = dir.file("other");
+    writeCtVolume(d2, CtFormat::Dicom, ph);
+    gdcm::Reader r;
+    r.SetFileName((d + "/slice_0.dcm").c_str());
+    ASSERT_TRUE(r.Read());
+    gdcm::Attribute<0x0020, 0x000e> uid;
+    uid.SetFromDataSet(r.GetFile().GetDataSet());
+    setDicomString(d2 + "/slice_0.dcm", 0x0020, 0x000e, std::string(uid.GetValue()));
+    fs::copy_file(d2 + "/slice_0.dcm", d + "/intruder.dcm");
+    expectRefused(d, "", 3, "mixed");
+}
+
+TEST(CliBadInput, DicomMissingAndDuplicatedSlice) {
+    TempDir dir;
+    const std::string d = dir.file("gap");
+    writeTiny(d, CtFormat::Dicom);
+    fs::remove(d + "/slice_10.dcm");
+    expectRefused(d, "", 3, "missing slice");
+    const std::string e = dir.file("dup");
+    writeTiny(e, CtFormat::Dicom);
+    fs::copy_file(e + "/slice_3.dcm", e + "/copy_of_3.dcm");
+    expectRefused(e, "", 3, "duplicate slice");
+}
+
+TEST(CliBadInput, ThresholdAboveTheMaximum) {
+    TempDir dir;
+    const std::string p = dir.file("p.nii");
+    writeTiny(p, CtFormat::Nifti);
+    TempDir out;
+    std::string err;
+    const int rc = runCtfix("mesh --ct " + p + " --threshold 9000 --out " + out.file("m.stl") + " -q",
+                            nullptr, &err);
+    EXPECT_EQ(rc, 3);
+    EXPECT_NE(err.find("--threshold 9000"), std::string::npos) << err;
+    EXPECT_EQ(testing_support::entriesIn(out.path()), 0u);
+}
+
+TEST(CliBadInput, UsageErrorsExitWithTwo) {
+    std::string err;
+    EXPECT_EQ(runCtfix("mesh --threshold 700 --out x.stl", nullptr, &err), 2);
+    EXPECT_NE(err.find("--ct"), std::string::npos) << err;
+    EXPECT_EQ(runCtfix("mesh --ct a.nii --threshold abc --out x.stl", nullptr, &err), 2);
+    EXPECT_EQ(runCtfix("frobnicate", nullptr, &err), 2);
+    EXPECT_EQ(runCtfix("--help", nullptr, &err), 0);
+}
+
+TEST(CliBadInput, ExistingOutputsAndInputsAreNeverOverwritten) {
+    TempDir dir;
+    const std::string p = dir.file("p.nii");
+    writeTiny(p, CtFormat::Nifti);
+    std::ofstream(dir.file("m.stl")) << "keep me";
+    std::string err;
+    EXPECT_EQ(runCtfix("mesh --ct " + p + " --threshold 775 --out " + dir.file("m.stl") + " -q", nullptr, &err), 3);
+    EXPECT_NE(err.find("already exists"), std::string::npos) << err;
+    std::ifstream in(dir.file("m.stl"));
+    std::string content;
+    std::getline(in, content);
+    EXPECT_EQ(content, "keep me");
+    // Even with --force, an input is never an output.
+    EXPECT_EQ(runCtfix("mesh --ct " + p + " --threshold 775 --out " + dir.file("m.stl") + " --stages " + p +
+                           " --force -q",
+                       nullptr, &err),
+              3);
+    EXPECT_NE(err.find("input"), std::string::npos) << err;
+    EXPECT_EQ(runCtfix("mesh --ct " + p + " --threshold 775 --out " + dir.file("m.stl") + " --force -q"), 0);
+}
+
+TEST(Cli, MeshIsByteIdenticalWithOneAndTwoThreads) {
+    TempDir dir;
+    const std::string p = dir.file("p.nii.gz");
+    writeTiny(p, CtFormat::Nifti);
+    ASSERT_EQ(runCtfix("mesh --ct " + p + " --threshold 775 --out " + dir.file("a.stl") + " --threads 1 -q"), 0);
+    ASSERT_EQ(runCtfix("mesh --ct " + p + " --threshold 775 --out " + dir.file("b.stl") + " --threads 2 -q"), 0);
+    const auto slurp = [](const std::string& f) {
+        std::ifstream in(f, std::ios::binary);
+        return std::string(std::istreambuf_iterator<char>(in), {});
+    };
+    const std::string a = slurp(dir.file("a.stl")), b = slurp(dir.file("b.stl"));
+    EXPECT_GT(a.size(), 84u);
+    EXPECT_EQ(a, b);
+}
+
+}  // namespace
