@@ -19,3 +19,7 @@ target_link_libraries(engine_tests PRIVATE engine_test_support engine_warnings
 target_include_directories(engine_tests SYSTEM PRIVATE ${NIFTI_INCLUDE_DIR}/.. ${NIFTI_INCLUDE_DIR} ${GDCM_INCLUDE_DIRS})
 add_dependencies(engine_tests ctfix)
 gtest_discover_tests(engine_tests DISCOVERY_TIMEOUT 60)
+
+# The stage grids as users inspect them: vdb_print and python3-openvdb (Debian's python).
+add_test(NAME cli.stages_readable_by_vdb_tools
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/pipeline/check_stages.py $<TARGET_FILE:ctfix>)

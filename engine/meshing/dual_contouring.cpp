@@ -328,10 +328,20 @@ SurfaceMesh dualContour(const CtGrid& ct, const ChiGrid& chi, const DualContouri
             for (auto it = leaf.beginValueOn(); it; ++it) {
                 const Coord p = it.getCoord();
                 it.setValue(int(4 * e));
+                // Edge index of each crossed direction of p (its edges are consecutive).
+                std::int64_t edgeOfDirection[6];
+                {
+                    std::uint64_t next = e;
+                    for (int d = 0; d < 6; ++d) {
+                        const auto& off = kFaceNeighbours[std::size_t(d)];
+                        edgeOfDirection[d] =
+                            chiAcc.isValueOn(p.offsetBy(off[0], off[1], off[2])) ? -1 : std::int64_t(next++);
+                    }
+                }
                 for (int d = 0; d < 6; ++d) {
+                    if (edgeOfDirection[d] < 0) continue;
                     const auto& off = kFaceNeighbours[std::size_t(d)];
                     const Coord q = p.offsetBy(off[0], off[1], off[2]);
-                    if (chiAcc.isValueOn(q)) continue;
                     const std::uint64_t centre = numCellVertices + e;
                     mesh.points[centre] = xform.indexToWorld(edgeCrossing(ctAcc, p, q, iso).position);
                     const int a = d / 2;
@@ -353,13 +363,30 @@ SurfaceMesh dualContour(const CtGrid& ct, const ChiGrid& chi, const DualContouri
                         ENGINE_ASSERT(cycle >= 0, "mesh: edge not crossed in its cell");
                         ring[k] = vertexOfCycle(packed, cycle);
                     }
+                    // Triangle k crosses the face between ring cells k and k+1; that face
+                    // extends from the edge along this direction (−c, +b, +c, −b):
+                    static constexpr int kAcross[4][2] = {{2, -1}, {1, 1}, {2, 1}, {1, -1}};
                     // The ring runs counter-clockwise seen from +a: it faces +a as listed.
                     const bool reverse = positive == flip;
                     for (int k = 0; k < 4; ++k) {
                         const std::size_t t = std::size_t(4 * e + std::uint64_t(k));
                         const auto v0 = std::uint32_t(ring[k]), v1 = std::uint32_t(ring[(k + 1) % 4]);
-                        mesh.triangles[t] = reverse ? openvdb::Vec3I(std::uint32_t(centre), v1, v0)
-                                                    : openvdb::Vec3I(std::uint32_t(centre), v0, v1);
+                        openvdb::Vec3I tri = reverse ? openvdb::Vec3I(std::uint32_t(centre), v1, v0)
+                                                     : openvdb::Vec3I(std::uint32_t(centre), v0, v1);
+                        // On a face with four crossed edges both surface curves may join the
+                        // same two cell vertices; the quad (this crossing, cell vertex, the
+                        // paired crossing at p, cell vertex) then takes its other diagonal, so
+                        // each curve gets an edge of its own and the mesh stays manifold.
+                        const int axis = kAcross[k][0] == 1 ? b : c;
+                        Coord step(0);
+                        step[axis] = kAcross[k][1];
+                        if (!chiAcc.isValueOn(p + step) && chiAcc.isValueOn(q + step)) {
+                            const int d2 = 2 * axis + (kAcross[k][1] > 0 ? 0 : 1);
+                            const std::int64_t e2 = edgeOfDirection[d2];
+                            ENGINE_ASSERT(e2 >= 0, "mesh: paired crossing missing");
+                            tri = openvdb::Vec3I(tri[0], tri[1], std::uint32_t(numCellVertices + std::uint64_t(e2)));
+                        }
+                        mesh.triangles[t] = tri;
                         out.relation.insideVoxel[t] = p;
                         out.relation.direction[t] = std::uint8_t(d);
                     }

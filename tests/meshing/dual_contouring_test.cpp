@@ -187,3 +187,16 @@ TEST(DualContouring, SameMeshWithOneAndTwoThreads) {
 }
 
 }  // namespace
+
+namespace {
+/// Heavy noise makes ambiguous (checkerboard) faces common: the mesh must stay manifold.
+class NoisyManifold : public ::testing::TestWithParam<int> {};
+TEST_P(NoisyManifold, AmbiguousFacesKeepTheMeshManifold) {
+    PhantomParams p = testing_support::presetParams("long-bone", 40, 40, 32, Vec3d(0.8));
+    p.noiseHu = 350.0;
+    p.seed = std::uint64_t(GetParam());
+    const Meshed m = meshPhantom(p);
+    testing_support::expectClosedOrientedManifold(m.surface.mesh);
+}
+INSTANTIATE_TEST_SUITE_P(Seeds, NoisyManifold, ::testing::Values(1, 2, 3, 4));
+}  // namespace

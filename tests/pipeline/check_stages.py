@@ -1,0 +1,43 @@
+#!/usr/bin/python3
+# SPDX-License-Identifier: Apache-2.0
+"""ctfix mesh --stages writes grids that vdb_print and python3-openvdb read, with the right
+names, types and relations (chi ⊂ ct ≥ ρ0, boundary ⊂ chi)."""
+import json
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+import pyopenvdb as vdb
+
+ctfix = sys.argv[1]
+with tempfile.TemporaryDirectory() as d:
+    subprocess.run([ctfix, "phantom", "--size", "48,44,40", "--spacing", "0.8", "--out",
+                    d + "/p.nii", "-q"], check=True)
+    truth = json.load(open(d + "/p.nii.json"))
+    rho0 = truth["suggested"]["threshold_hu"]
+    subprocess.run([ctfix, "mesh", "--ct", d + "/p.nii", "--threshold", str(rho0), "--out",
+                    d + "/m.stl", "--stages", d + "/s.vdb", "-q"], check=True)
+    listing = subprocess.run(["vdb_print", "-l", d + "/s.vdb"], check=True,
+                             capture_output=True, text=True).stdout
+    for name in ("ct", "chi", "boundary"):
+        assert "Name: " + name in listing, listing
+    grids, meta = vdb.readAll(d + "/s.vdb")
+    by = {g.name: g for g in grids}
+    assert set(by) == {"ct", "chi", "boundary"}, by.keys()
+    assert by["ct"].valueTypeName == "float"
+    assert by["chi"].valueTypeName == "bool" and by["boundary"].valueTypeName == "bool"
+    lo = by["ct"].evalActiveVoxelBoundingBox()[0]
+    shape = tuple(int(x) for x in truth["grid"]["dims"])
+    arrays = {}
+    for n, g in by.items():
+        a = np.zeros(shape, dtype=np.float32 if n == "ct" else bool)
+        g.copyToArray(a, ijk=(0, 0, 0))
+        arrays[n] = a
+    chi, bnd, ct = arrays["chi"], arrays["boundary"], arrays["ct"]
+    assert chi.sum() > 0 and bnd.sum() > 0
+    assert np.all(ct[chi] >= rho0), "chi outside ct >= rho0"
+    assert np.all(chi[bnd]), "boundary outside chi"
+    # Transform: voxel size as the phantom's spacing.
+    assert abs(by["chi"].transform.voxelSize()[0] - 0.8) < 1e-6
+print("stages OK")
