@@ -45,6 +45,10 @@ target_compile_features(engine_options INTERFACE cxx_std_17)
 # Bit-identical results across thread counts and between the engine and its dense reference
 # need IEEE arithmetic without contraction into FMA.
 target_compile_options(engine_options INTERFACE -ffp-contract=off)
+# x86-64-v2 (2009+: POPCNT, SSE4.2, no FMA) for the bit-mask kernels; results stay bit-identical.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+    target_compile_options(engine_options INTERFACE -march=x86-64-v2)
+endif()
 if(ENGINE_ENABLE_ASSERTS)
     target_compile_definitions(engine_options INTERFACE ENGINE_ENABLE_ASSERTS=1)
 endif()

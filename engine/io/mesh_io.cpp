@@ -39,9 +39,7 @@ void writeStl(std::ofstream& out, const Mesh& mesh) {
     out.write(header, sizeof header);
     put<std::uint32_t>(out, std::uint32_t(mesh.triangles.size()));
     for (const auto& t : mesh.triangles) {
-        const auto& a = mesh.points[t[0]];
-        const auto& b = mesh.points[t[1]];
-        const auto& c = mesh.points[t[2]];
+        const openvdb::Vec3d a(mesh.points[t[0]]), b(mesh.points[t[1]]), c(mesh.points[t[2]]);
         openvdb::Vec3d n = (b - a).cross(c - a);
         const double len = n.length();
         if (len > 0) n /= len;

@@ -1,16 +1,18 @@
 // SPDX-License-Identifier: Apache-2.0
-// Dual contouring with an exact grid–triangle relation. Work is split over leaf nodes; every
-// index (edge, vertex, triangle) comes from per-leaf counts and prefix sums in leaf order, so
-// the mesh is identical for any number of threads.
+// Dual contouring with an exact grid–triangle relation.
+//
+// Work is split into 8³ blocks aligned with OpenVDB's leaf nodes. χ is handled as the leaves'
+// 512-bit masks: shifted copies of a block's mask give, in a few word operations, every voxel's
+// neighbour in a direction (the crossed edges) or every cell's corners (the cells that carry a
+// surface). Only those few voxels and cells are then visited one by one. Every index (edge,
+// vertex, triangle) comes from per-block counts and prefix sums in a fixed block order, so the
+// mesh is identical for any number of threads.
 #include "engine/meshing/dual_contouring.h"
 
 #include "engine/core/errors.h"
-#include "engine/core/mask_ops.h"
 #include "engine/core/volume_info.h"
 
-#include <openvdb/math/Mat3.h>
-#include <openvdb/tools/Morphology.h>
-#include <openvdb/tree/LeafManager.h>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <bitset>
@@ -24,14 +26,14 @@ std::vector<std::uint32_t> GridTriangleRelation::trianglesOf(const Coord& p) con
     if (!firstTriangle) return out;
     int first = 0;
     if (!firstTriangle->tree().probeValue(p, first)) return out;
-    for (std::size_t t = std::size_t(first); t < insideVoxel.size() && insideVoxel[t] == p; ++t)
+    for (std::size_t t = std::size_t(first); t < numTriangles() && insideVoxel(t) == p; ++t)
         out.push_back(std::uint32_t(t));
     return out;
 }
 
 namespace {
 
-using CellTree = openvdb::Int64Grid::TreeType;
+constexpr int kBlock = 8;  // = leaf dimension
 
 /// Corner c of a cell has local coordinates (c&1, c>>1&1, c>>2&1).
 int cornerBit(int c, int axis) { return (c >> axis) & 1; }
@@ -63,6 +65,12 @@ int cubeEdgeId(int axis, int ob, int oc) { return axis * 4 + ob + 2 * oc; }
 struct CellTable {
     std::int8_t cycleOfEdge[256][12];
     std::uint8_t numCycles[256];
+    /// The crossed edges of each configuration: cycle, bone corner, air corner.
+    struct Crossed {
+        std::uint8_t cycle, bone, air;
+    };
+    Crossed crossed[256][12];
+    std::uint8_t numCrossed[256];
     CellTable() {
         for (int config = 0; config < 256; ++config) {
             const auto bone = [&](int c) { return (config >> c) & 1; };
@@ -73,17 +81,17 @@ struct CellTable {
                 return x;
             };
             const auto unite = [&](int a, int b) { parent[find(a)] = find(b); };
-            bool crossed[12];
+            bool isCrossed[12];
             for (int e = 0; e < 12; ++e) {
                 const CubeEdge ce = cubeEdge(e);
-                crossed[e] = bone(ce.corner0()) != bone(ce.corner1());
+                isCrossed[e] = bone(ce.corner0()) != bone(ce.corner1());
             }
             for (int f = 0; f < 3; ++f) {
                 for (int side = 0; side < 2; ++side) {
                     int faceEdges[4], n = 0;
                     for (int e = 0; e < 12; ++e) {
                         const CubeEdge ce = cubeEdge(e);
-                        if (ce.axis != f && ce.coordOn(f) == side && crossed[e]) faceEdges[n++] = e;
+                        if (ce.axis != f && ce.coordOn(f) == side && isCrossed[e]) faceEdges[n++] = e;
                     }
                     if (n == 2) unite(faceEdges[0], faceEdges[1]);
                     if (n == 4) {
@@ -105,12 +113,21 @@ struct CellTable {
             int cycles = 0;
             for (int e = 0; e < 12; ++e) {
                 cycleOfEdge[config][e] = -1;
-                if (!crossed[e]) continue;
+                if (!isCrossed[e]) continue;
                 const int root = find(e);
                 if (label[root] < 0) label[root] = cycles++;
                 cycleOfEdge[config][e] = std::int8_t(label[root]);
             }
             numCycles[config] = std::uint8_t(cycles);
+            numCrossed[config] = 0;
+            for (int e = 0; e < 12; ++e) {
+                if (cycleOfEdge[config][e] < 0) continue;
+                const CubeEdge ce = cubeEdge(e);
+                const bool boneAt0 = bone(ce.corner0());
+                crossed[config][numCrossed[config]++] = {
+                    std::uint8_t(cycleOfEdge[config][e]), std::uint8_t(boneAt0 ? ce.corner0() : ce.corner1()),
+                    std::uint8_t(boneAt0 ? ce.corner1() : ce.corner0())};
+            }
         }
     }
 };
@@ -120,78 +137,148 @@ const CellTable& cellTable() {
     return table;
 }
 
-/// Packed per-cell data: first vertex index, the cycles that get a vertex, the configuration.
-constexpr std::int64_t packCell(std::int64_t base, unsigned includedMask, unsigned config) {
-    return (base << 16) | (std::int64_t(includedMask) << 8) | std::int64_t(config);
-}
-unsigned cellConfig(std::int64_t v) { return unsigned(v & 0xff); }
-unsigned cellIncluded(std::int64_t v) { return unsigned((v >> 8) & 0xf); }
-std::int64_t cellBase(std::int64_t v) { return v >> 16; }
-std::int64_t vertexOfCycle(std::int64_t packed, int cycle) {
-    const unsigned mask = cellIncluded(packed);
-    return cellBase(packed) + std::bitset<4>(mask & ((1u << cycle) - 1u)).count();
-}
-
-struct Crossing {
-    Vec3d position;  ///< index space
-    Vec3d normal;    ///< unit ∇ρ direction (may be zero)
+/// One leaf's 512 bits: word x holds (y, z) at bit 8y + z (OpenVDB's leaf layout).
+struct Bits {
+    std::uint64_t w[8];
+    bool test(int x, int y, int z) const { return (w[x] >> ((y << 3) | z)) & 1u; }
+    bool any() const {
+        std::uint64_t a = 0;
+        for (auto v : w) a |= v;
+        return a != 0;
+    }
 };
 
-/// Crossing of ρ0 on the edge from bone voxel p to its neighbour q.
-template <typename CtAccessor>
-Crossing edgeCrossing(CtAccessor& ct, const Coord& p, const Coord& q, float iso) {
-    const float rp = ct.getValue(p), rq = ct.getValue(q);
-    double t = (rp == rq) ? 0.5 : double(iso - rp) / double(rq - rp);
-    t = std::min(1.0, std::max(0.0, t));
-    const auto gradient = [&](const Coord& x) {
-        return Vec3d(0.5 * (ct.getValue(x.offsetBy(1, 0, 0)) - ct.getValue(x.offsetBy(-1, 0, 0))),
-                     0.5 * (ct.getValue(x.offsetBy(0, 1, 0)) - ct.getValue(x.offsetBy(0, -1, 0))),
-                     0.5 * (ct.getValue(x.offsetBy(0, 0, 1)) - ct.getValue(x.offsetBy(0, 0, -1))));
-    };
-    Crossing c;
-    const Vec3d pp = p.asVec3d(), qq = q.asVec3d();
-    c.position = pp + (qq - pp) * t;
-    Vec3d n = gradient(p) * (1.0 - t) + gradient(q) * t;
-    const double len = n.length();
-    c.normal = len > 1e-12 ? n / len : Vec3d(0.0);
-    return c;
+template <typename TreeT>
+Bits leafBits(const TreeT& tree, const Coord& origin) {
+    Bits b;
+    if (const auto* leaf = tree.probeConstLeaf(origin)) {
+        for (int x = 0; x < 8; ++x) b.w[x] = leaf->getValueMask().template getWord<std::uint64_t>(openvdb::Index(x));
+    } else {
+        const std::uint64_t fill = tree.isValueOn(origin) ? ~std::uint64_t(0) : 0;
+        for (auto& v : b.w) v = fill;
+    }
+    return b;
 }
 
-/// Vertex of one surface patch in a cell: the QEF minimiser of the crossings' tangent planes
-/// (truncated pseudo-inverse, relative to the mass point), or the mass point if that leaves the
-/// cell's interior (a vertex on a cell face can be collinear with an edge crossing on that face
-/// and give zero-area triangles) or if the cell reaches outside the volume, where the closing
-/// cap's normals are not those of a surface.
-Vec3d placeVertex(const std::vector<Crossing>& xs, const Vec3d& cellMin, bool useQef) {
-    Vec3d mass(0.0);
-    for (const auto& x : xs) mass += x.position;
-    mass /= double(xs.size());
-    if (!useQef) return mass;
-    openvdb::math::Mat3d a;
-    a.setZero();
-    Vec3d b(0.0);
-    for (const auto& x : xs) {
-        const Vec3d& n = x.normal;
-        for (int r = 0; r < 3; ++r)
-            for (int c = 0; c < 3; ++c) a(r, c) += n[r] * n[c];
-        b += n * n.dot(x.position - mass);
+constexpr std::uint64_t kLowZ = 0x0101010101010101ULL, kHighZ = 0x8080808080808080ULL;
+
+/// The 3×3×3 leaves around a block: bits at local coordinates in [−8, 16)³.
+struct BitNeighbourhood {
+    Bits nb[3][3][3];
+    template <typename TreeT>
+    void load(const TreeT& tree, const Coord& o) {
+        for (int i = 0; i < 3; ++i)
+            for (int j = 0; j < 3; ++j)
+                for (int k = 0; k < 3; ++k) nb[i][j][k] = leafBits(tree, o + Coord((i - 1) * 8, (j - 1) * 8, (k - 1) * 8));
     }
-    openvdb::math::Mat3d q;
-    Vec3d d;
-    if (!openvdb::math::diagonalizeSymmetricMatrix(a, q, d)) return mass;
-    const double dmax = std::max({std::abs(d[0]), std::abs(d[1]), std::abs(d[2])});
-    if (dmax <= 0.0) return mass;
-    Vec3d offset(0.0);
-    for (int i = 0; i < 3; ++i) {
-        if (std::abs(d[i]) < 0.1 * dmax) continue;  // truncate: keep the mass point there
-        const Vec3d qi(q(0, i), q(1, i), q(2, i));
-        offset += qi * (qi.dot(b) / d[i]);
+    bool test(int x, int y, int z) const {
+        return nb[(x + 8) >> 3][(y + 8) >> 3][(z + 8) >> 3].test(x & 7, y & 7, z & 7);
     }
-    const Vec3d v = mass + offset;
-    constexpr double kInset = 0.05;  // voxels
-    for (int ax = 0; ax < 3; ++ax)
-        if (v[ax] < cellMin[ax] + kInset || v[ax] > cellMin[ax] + 1.0 - kInset) return mass;
-    return v;
+    /// out = the bit at p + e_d for every p of the centre block (d in kFaceNeighbours order).
+    void neighbour(int d, Bits& out) const {
+        const Bits& c = nb[1][1][1];
+        for (int x = 0; x < 8; ++x) {
+            switch (d) {
+                case 0: out.w[x] = x < 7 ? c.w[x + 1] : nb[2][1][1].w[0]; break;
+                case 1: out.w[x] = x > 0 ? c.w[x - 1] : nb[0][1][1].w[7]; break;
+                case 2: out.w[x] = (c.w[x] >> 8) | ((nb[1][2][1].w[x] & 0xFFu) << 56); break;
+                case 3: out.w[x] = (c.w[x] << 8) | (nb[1][0][1].w[x] >> 56); break;
+                case 4: out.w[x] = ((c.w[x] >> 1) & ~kHighZ) | ((nb[1][1][2].w[x] & kLowZ) << 7); break;
+                default: out.w[x] = ((c.w[x] << 1) & ~kLowZ) | ((nb[1][1][0].w[x] & kHighZ) >> 7); break;
+            }
+        }
+    }
+};
+
+/// For every cell of a block (min corner m), the bit at m + (dx, dy, dz), dx, dy, dz ∈ {0, 1},
+/// from the 2×2×2 leaves at the block's origin + {0, 8}³.
+void cornerBits(const Bits nb[2][2][2], int dx, int dy, int dz, Bits& out) {
+    for (int x = 0; x < 8; ++x) {
+        const int ix = (x + dx) >> 3, wx = (x + dx) & 7;
+        std::uint64_t plane[2];
+        for (int iz = 0; iz < 2; ++iz) {
+            const std::uint64_t a = nb[ix][0][iz].w[wx];
+            plane[iz] = dy ? (a >> 8) | ((nb[ix][1][iz].w[wx] & 0xFFu) << 56) : a;
+        }
+        out.w[x] = dz ? ((plane[0] >> 1) & ~kHighZ) | ((plane[1] & kLowZ) << 7) : plane[0];
+    }
+}
+
+/// ρ on the 3×3×3 leaves around a block (tiles and background where there is no leaf).
+struct ValueNeighbourhood {
+    const float* data[3][3][3];
+    float constant[3][3][3];
+    void load(const CtTree& tree, const Coord& o, int lo, int hi) {
+        for (int i = lo; i < hi; ++i)
+            for (int j = lo; j < hi; ++j)
+                for (int k = lo; k < hi; ++k) {
+                    const Coord c = o + Coord((i - 1) * 8, (j - 1) * 8, (k - 1) * 8);
+                    const auto* leaf = tree.probeConstLeaf(c);
+                    data[i][j][k] = leaf ? leaf->buffer().data() : nullptr;
+                    constant[i][j][k] = leaf ? 0.0f : tree.getValue(c);
+                }
+    }
+    float at(int x, int y, int z) const {
+        const int i = (x + 8) >> 3, j = (y + 8) >> 3, k = (z + 8) >> 3;
+        const float* d = data[i][j][k];
+        return d ? d[((x & 7) << 6) | ((y & 7) << 3) | (z & 7)] : constant[i][j][k];
+    }
+};
+
+/// Crossing of ρ0 on the edge from bone voxel p (value rp) to its neighbour q (value rq), as a
+/// fraction of the way from p to q.
+double crossingFraction(float rp, float rq, float iso) {
+    const double t = (rp == rq) ? 0.5 : double(iso - rp) / double(rq - rp);
+    return std::min(1.0, std::max(0.0, t));
+}
+
+/// Per cell block: its mixed cells (corners not all alike), and for each of them, in bit order,
+/// the configuration, the cycles that get a vertex and the index of its first vertex (local).
+struct CellBlock {
+    Coord origin;
+    std::uint64_t vertexBase = 0;
+    Bits mixed;
+    std::uint16_t rankBefore[8];  ///< mixed cells in words before x
+    std::vector<std::uint8_t> config, included;
+    std::vector<std::uint16_t> firstVertex;
+    std::vector<Vec3d> vertices;  ///< index space
+
+    std::size_t slot(int x, int bit) const {
+        return rankBefore[x] + std::size_t(__builtin_popcountll(mixed.w[x] & ((std::uint64_t(1) << bit) - 1)));
+    }
+};
+
+bool lexLess(const Coord& a, const Coord& b) {
+    return a.x() != b.x() ? a.x() < b.x() : (a.y() != b.y() ? a.y() < b.y() : a.z() < b.z());
+}
+
+Coord faceStep(int d) {
+    const auto& o = kFaceNeighbours[std::size_t(d)];
+    return Coord(o[0], o[1], o[2]);
+}
+
+/// Crossed edges of a block's voxels, per direction: bone & restricted & neighbour not bone.
+struct BlockEdges {
+    Bits edges[6];
+    Bits any;
+    std::uint64_t count = 0;
+};
+
+void blockEdges(const BitNeighbourhood& chi, const Bits* restrict, BlockEdges& out) {
+    Bits base = chi.nb[1][1][1];
+    if (restrict)
+        for (int x = 0; x < 8; ++x) base.w[x] &= restrict->w[x];
+    for (auto& v : out.any.w) v = 0;
+    out.count = 0;
+    for (int d = 0; d < 6; ++d) {
+        Bits n;
+        chi.neighbour(d, n);
+        for (int x = 0; x < 8; ++x) {
+            out.edges[d].w[x] = base.w[x] & ~n.w[x];
+            out.any.w[x] |= out.edges[d].w[x];
+            out.count += std::uint64_t(__builtin_popcountll(out.edges[d].w[x]));
+        }
+    }
 }
 
 }  // namespace
@@ -203,199 +290,253 @@ SurfaceMesh dualContour(const CtGrid& ct, const ChiGrid& chi, const DualContouri
     ProgressScope scope(progress, "mesh");
     const CellTable& table = cellTable();
     const float iso = params.isoValue;
-    const CoordBBox volume = volumeIndexBox(chi);
+    const MaskTree& chiTree = chi.tree();
+    const CtTree& ctTree = ct.tree();
 
-    // Owners of grid edges: boundary voxels (restricted to `restrictTo`).
-    MaskGrid::Ptr owners = innerBoundary(chi, "owners");
-    if (restrictTo) owners->tree().topologyIntersection(restrictTo->tree());
-    openvdb::tree::LeafManager<MaskTree> ownerLeaves(owners->tree());
-    const std::size_t numOwnerLeaves = ownerLeaves.leafCount();
+    // Owner blocks: χ leaves (χ tiles are interior and own no edges).
+    std::vector<Coord> ownerBlocks;
+    for (auto it = chiTree.cbeginLeaf(); it; ++it) ownerBlocks.push_back(it->origin());
+    std::sort(ownerBlocks.begin(), ownerBlocks.end(), lexLess);
+    const std::size_t numOwners = ownerBlocks.size();
 
-    // 1. Edges per owner leaf, in leaf order.
-    std::vector<std::uint64_t> edgeOffset(numOwnerLeaves + 1, 0);
-    ownerLeaves.foreach([&](const MaskTree::LeafNodeType& leaf, std::size_t idx) {
-        auto acc = chi.getConstAccessor();
-        std::uint64_t n = 0;
-        for (auto it = leaf.cbeginValueOn(); it; ++it)
-            for (const auto& d : kFaceNeighbours)
-                if (!acc.isValueOn(it.getCoord().offsetBy(d[0], d[1], d[2]))) ++n;
-        edgeOffset[idx + 1] = n;
+    // 1. Crossed edges per owner block.
+    std::vector<std::uint64_t> edgeOffset(numOwners + 1, 0);
+    tbb::parallel_for(std::size_t(0), numOwners, [&](std::size_t b) {
+        if (progress.stopRequested()) return;
+        BitNeighbourhood nb;
+        nb.load(chiTree, ownerBlocks[b]);
+        Bits r;
+        if (restrictTo) r = leafBits(restrictTo->tree(), ownerBlocks[b]);
+        BlockEdges be;
+        blockEdges(nb, restrictTo ? &r : nullptr, be);
+        edgeOffset[b + 1] = be.count;
     });
+    scope.throwIfCancelled();
+    std::vector<std::uint8_t> blockHasEdges(numOwners);
+    for (std::size_t b = 0; b < numOwners; ++b) blockHasEdges[b] = edgeOffset[b + 1] > 0;
     std::partial_sum(edgeOffset.begin(), edgeOffset.end(), edgeOffset.begin());
     const std::uint64_t numEdges = edgeOffset.back();
-    scope.throwIfCancelled();
 
-    // 2. Cells around those edges: the owners' topology dilated by one voxel.
-    auto cells = openvdb::Int64Grid::create(0);
-    cells->tree().topologyUnion(owners->tree());
-    openvdb::tools::dilateActiveValues(cells->tree(), 1, openvdb::tools::NN_FACE_EDGE_VERTEX,
-                                       openvdb::tools::IGNORE_TILES);
-    openvdb::tree::LeafManager<CellTree> cellLeaves(cells->tree());
-    const std::size_t numCellLeaves = cellLeaves.leafCount();
-    std::vector<std::uint64_t> vertexOffset(numCellLeaves + 1, 0);
-    cellLeaves.foreach([&](CellTree::LeafNodeType& leaf, std::size_t idx) {
+    // 2. Cell blocks: cells around an owner voxel p have min corners in p − {0,1}³, so an owner
+    //    block at o needs the cell blocks o + {−8, 0}³.
+    std::vector<Coord> cellOrigins;
+    for (std::size_t b = 0; b < numOwners; ++b) {
+        if (!blockHasEdges[b]) continue;
+        for (int c = 0; c < 8; ++c)
+            cellOrigins.push_back(ownerBlocks[b] - Coord(cornerBit(c, 0) * kBlock, cornerBit(c, 1) * kBlock,
+                                                        cornerBit(c, 2) * kBlock));
+    }
+    std::sort(cellOrigins.begin(), cellOrigins.end(), lexLess);
+    cellOrigins.erase(std::unique(cellOrigins.begin(), cellOrigins.end()), cellOrigins.end());
+    std::vector<CellBlock> cells(cellOrigins.size());
+    tbb::parallel_for(std::size_t(0), cells.size(), [&](std::size_t b) {
         if (progress.stopRequested()) return;
-        auto chiAcc = chi.getConstAccessor();
-        auto ownerAcc = owners->getConstAccessor();
-        std::uint64_t n = 0;
-        for (auto it = leaf.beginValueOn(); it; ++it) {
-            const Coord m = it.getCoord();
-            unsigned config = 0;
-            for (int c = 0; c < 8; ++c)
-                if (chiAcc.isValueOn(m.offsetBy(cornerBit(c, 0), cornerBit(c, 1), cornerBit(c, 2))))
-                    config |= 1u << c;
-            unsigned included = 0;
-            if (config != 0 && config != 255) {
-                for (int e = 0; e < 12; ++e) {
-                    const int cycle = table.cycleOfEdge[config][e];
-                    if (cycle < 0) continue;
-                    const CubeEdge ce = cubeEdge(e);
-                    const int boneCorner = ((config >> ce.corner0()) & 1) ? ce.corner0() : ce.corner1();
-                    const Coord p = m.offsetBy(cornerBit(boneCorner, 0), cornerBit(boneCorner, 1),
-                                               cornerBit(boneCorner, 2));
-                    if (ownerAcc.isValueOn(p)) included |= 1u << cycle;
+        CellBlock& cb = cells[b];
+        cb.origin = cellOrigins[b];
+        Bits chiNb[2][2][2], restrictNb[2][2][2];
+        for (int i = 0; i < 2; ++i)
+            for (int j = 0; j < 2; ++j)
+                for (int k = 0; k < 2; ++k) {
+                    const Coord o = cb.origin + Coord(i * 8, j * 8, k * 8);
+                    chiNb[i][j][k] = leafBits(chiTree, o);
+                    if (restrictTo) restrictNb[i][j][k] = leafBits(restrictTo->tree(), o);
+                }
+        Bits corner[8], restrictCorner[8];
+        Bits anyOn, allOn;
+        for (int x = 0; x < 8; ++x) {
+            anyOn.w[x] = 0;
+            allOn.w[x] = ~std::uint64_t(0);
+        }
+        for (int c = 0; c < 8; ++c) {
+            cornerBits(chiNb, cornerBit(c, 0), cornerBit(c, 1), cornerBit(c, 2), corner[c]);
+            if (restrictTo) cornerBits(restrictNb, cornerBit(c, 0), cornerBit(c, 1), cornerBit(c, 2), restrictCorner[c]);
+            for (int x = 0; x < 8; ++x) {
+                anyOn.w[x] |= corner[c].w[x];
+                allOn.w[x] &= corner[c].w[x];
+            }
+        }
+        std::uint16_t rank = 0;
+        for (int x = 0; x < 8; ++x) {
+            cb.mixed.w[x] = anyOn.w[x] & ~allOn.w[x];
+            cb.rankBefore[x] = rank;
+            rank = std::uint16_t(rank + __builtin_popcountll(cb.mixed.w[x]));
+        }
+        cb.config.resize(rank);
+        cb.included.resize(rank);
+        cb.firstVertex.resize(rank);
+        cb.vertices.reserve(rank + rank / 8);
+        ValueNeighbourhood values;
+        values.load(ctTree, cb.origin, 1, 3);  // leaves at origin + {0, 8}³
+        std::uint16_t next = 0;
+        for (int x = 0; x < 8; ++x) {
+            std::uint64_t mixed = cb.mixed.w[x];
+            std::size_t ci = cb.rankBefore[x];
+            for (; mixed; ++ci) {
+                const int bit = __builtin_ctzll(mixed);
+                mixed &= mixed - 1;
+                const int y = bit >> 3, z = bit & 7;
+                unsigned config = 0;
+                for (int c = 0; c < 8; ++c) config |= unsigned((corner[c].w[x] >> bit) & 1u) << c;
+                cb.config[ci] = std::uint8_t(config);
+                cb.firstVertex[ci] = next;
+                // A crossed edge's bone corner is a boundary voxel; the cycle is meshed if that
+                // voxel is in the restriction. The patch's vertex is the mass point of its
+                // crossings (the crossings themselves are vertices too, on ρ = ρ0).
+                float rho[8];
+                for (int c = 0; c < 8; ++c)
+                    rho[c] = values.at(x + cornerBit(c, 0), y + cornerBit(c, 1), z + cornerBit(c, 2));
+                Vec3d sum[4] = {Vec3d(0.0), Vec3d(0.0), Vec3d(0.0), Vec3d(0.0)};
+                int count[4] = {0, 0, 0, 0};
+                unsigned included = 0;
+                for (int i = 0; i < table.numCrossed[config]; ++i) {
+                    const CellTable::Crossed& xe = table.crossed[config][i];
+                    if (!restrictTo || ((restrictCorner[xe.bone].w[x] >> bit) & 1u)) included |= 1u << xe.cycle;
+                    const double t = crossingFraction(rho[xe.bone], rho[xe.air], iso);
+                    const Vec3d pp(cornerBit(xe.bone, 0), cornerBit(xe.bone, 1), cornerBit(xe.bone, 2));
+                    const Vec3d qq(cornerBit(xe.air, 0), cornerBit(xe.air, 1), cornerBit(xe.air, 2));
+                    sum[xe.cycle] += pp + (qq - pp) * t;
+                    ++count[xe.cycle];
+                }
+                cb.included[ci] = std::uint8_t(included);
+                for (int cycle = 0; cycle < table.numCycles[config]; ++cycle) {
+                    if (!(included & (1u << cycle))) continue;
+                    cb.vertices.push_back(cb.origin.asVec3d() + Vec3d(x, y, z) + sum[cycle] / double(count[cycle]));
+                    ++next;
                 }
             }
-            if (included == 0) {
-                it.setValueOff();
-                continue;
-            }
-            it.setValue(packCell(0, included, config));
-            n += std::bitset<4>(included).count();
         }
-        vertexOffset[idx + 1] = n;
     });
     scope.throwIfCancelled();
-    std::partial_sum(vertexOffset.begin(), vertexOffset.end(), vertexOffset.begin());
-    const std::uint64_t numCellVertices = vertexOffset.back();
+    std::uint64_t numCellVertices = 0;
+    for (auto& cb : cells) {
+        cb.vertexBase = numCellVertices;
+        numCellVertices += cb.vertices.size();
+    }
 
     SurfaceMesh out;
     Mesh& mesh = out.mesh;
-    mesh.points.resize(numCellVertices + numEdges);
     const openvdb::math::Transform& xform = ct.transform();
-
-    // 3. Cell vertices (QEF per cycle) and the cells' packed vertex bases.
-    cellLeaves.foreach([&](CellTree::LeafNodeType& leaf, std::size_t idx) {
-        if (progress.stopRequested()) return;
-        auto ctAcc = ct.getConstAccessor();
-        std::int64_t next = std::int64_t(vertexOffset[idx]);
-        std::vector<Crossing> xs;
-        for (auto it = leaf.beginValueOn(); it; ++it) {
-            const Coord m = it.getCoord();
-            const unsigned config = cellConfig(*it), included = cellIncluded(*it);
-            it.setValue(packCell(next, included, config));
-            for (int cycle = 0; cycle < table.numCycles[config]; ++cycle) {
-                if (!(included & (1u << cycle))) continue;
-                xs.clear();
-                for (int e = 0; e < 12; ++e) {
-                    if (table.cycleOfEdge[config][e] != cycle) continue;
-                    const CubeEdge ce = cubeEdge(e);
-                    const bool boneAt0 = (config >> ce.corner0()) & 1;
-                    const int pc = boneAt0 ? ce.corner0() : ce.corner1();
-                    const int qc = boneAt0 ? ce.corner1() : ce.corner0();
-                    const Coord p = m.offsetBy(cornerBit(pc, 0), cornerBit(pc, 1), cornerBit(pc, 2));
-                    const Coord q = m.offsetBy(cornerBit(qc, 0), cornerBit(qc, 1), cornerBit(qc, 2));
-                    xs.push_back(edgeCrossing(ctAcc, p, q, iso));
-                }
-                const bool inside = volume.isInside(m) && volume.isInside(m.offsetBy(1, 1, 1));
-                mesh.points[std::size_t(next)] =
-                    xform.indexToWorld(placeVertex(xs, m.asVec3d(), inside));
-                ++next;
-            }
-        }
+    mesh.points.resize(numCellVertices + numEdges);
+    tbb::parallel_for(std::size_t(0), cells.size(), [&](std::size_t b) {
+        const CellBlock& cb = cells[b];
+        for (std::size_t i = 0; i < cb.vertices.size(); ++i)
+            mesh.points[cb.vertexBase + i] = Vec3f(xform.indexToWorld(cb.vertices[i]));
     });
-    scope.throwIfCancelled();
 
-    // 4. Edge vertices and the four triangles of every edge, in owner-leaf order.
+    // 3. Edge vertices and the four triangles of every edge, in owner-block order.
     mesh.triangles.resize(4 * numEdges);
-    out.relation.insideVoxel.resize(4 * numEdges);
-    out.relation.direction.resize(4 * numEdges);
-    auto first = IndexGrid::create(-1);
-    copyVolumeInfo(chi, *first, "first_triangle");
-    first->tree().topologyUnion(owners->tree());
+    out.relation.edgeVoxel.resize(numEdges);
+    out.relation.edgeDirection.resize(numEdges);
     const bool flip = isLeftHanded(xform);
-    {
-        openvdb::tree::LeafManager<IndexGrid::TreeType> firstLeaves(first->tree());
-        ENGINE_ASSERT(firstLeaves.leafCount() == numOwnerLeaves, "mesh: leaf order mismatch");
-        firstLeaves.foreach([&](IndexGrid::TreeType::LeafNodeType& leaf, std::size_t idx) {
-            if (progress.stopRequested()) return;
-            auto chiAcc = chi.getConstAccessor();
-            auto ctAcc = ct.getConstAccessor();
-            auto cellAcc = cells->getConstAccessor();
-            ENGINE_ASSERT(ownerLeaves.leaf(idx).origin() == leaf.origin(),
-                          "mesh: leaf order mismatch");
-            std::uint64_t e = edgeOffset[idx];
-            for (auto it = leaf.beginValueOn(); it; ++it) {
-                const Coord p = it.getCoord();
-                it.setValue(int(4 * e));
-                // Edge index of each crossed direction of p (its edges are consecutive).
+    const auto findCells = [&](const Coord& origin) -> const CellBlock* {
+        const auto it = std::lower_bound(cellOrigins.begin(), cellOrigins.end(), origin, lexLess);
+        if (it == cellOrigins.end() || *it != origin) return nullptr;
+        return &cells[std::size_t(it - cellOrigins.begin())];
+    };
+    using IndexLeaf = IndexGrid::TreeType::LeafNodeType;
+    std::vector<IndexLeaf*> firstLeaves(numOwners, nullptr);
+    tbb::parallel_for(std::size_t(0), numOwners, [&](std::size_t b) {
+        if (!blockHasEdges[b] || progress.stopRequested()) return;
+        const Coord o = ownerBlocks[b];
+        BitNeighbourhood nb;
+        nb.load(chiTree, o);
+        Bits r;
+        if (restrictTo) r = leafBits(restrictTo->tree(), o);
+        BlockEdges be;
+        blockEdges(nb, restrictTo ? &r : nullptr, be);
+        ValueNeighbourhood values;
+        values.load(ctTree, o, 0, 3);
+        const CellBlock* around[8];
+        for (int c = 0; c < 8; ++c)
+            around[c] = findCells(o - Coord(cornerBit(c, 0) * kBlock, cornerBit(c, 1) * kBlock, cornerBit(c, 2) * kBlock));
+        // m local to o, in [−1, 8)³: the cell block is chosen by the side of o it falls on.
+        const auto cellVertex = [&](const Coord& m, int edgeId) -> std::uint32_t {
+            const int bx = m.x() < 0, by = m.y() < 0, bz = m.z() < 0;
+            const CellBlock* cb = around[cornerIndex(bx, by, bz)];
+            ENGINE_ASSERT(cb, "mesh: missing cell block");
+            const int mx = m.x() & 7, bit = ((m.y() & 7) << 3) | (m.z() & 7);
+            ENGINE_ASSERT((cb->mixed.w[mx] >> bit) & 1u, "mesh: a cell around a crossed edge is not mixed");
+            const std::size_t ci = cb->slot(mx, bit);
+            const unsigned config = cb->config[ci];
+            const int cycle = table.cycleOfEdge[config][edgeId];
+            ENGINE_ASSERT(cycle >= 0 && (cb->included[ci] & (1u << cycle)), "mesh: edge not crossed in its cell");
+            const unsigned before = cb->included[ci] & ((1u << cycle) - 1u);
+            return std::uint32_t(cb->vertexBase + cb->firstVertex[ci] + std::bitset<4>(before).count());
+        };
+        auto* firstLeaf = new IndexLeaf(o, -1, false);
+        std::uint64_t e = edgeOffset[b];
+        for (int x = 0; x < 8; ++x) {
+            std::uint64_t voxels = be.any.w[x];
+            while (voxels) {
+                const int bit = __builtin_ctzll(voxels);
+                voxels &= voxels - 1;
+                const Coord pl(x, bit >> 3, bit & 7);  // local to o
+                const Coord p = o + pl;
+                firstLeaf->setValueOn(openvdb::Index((x << 6) | bit), int(4 * e));
                 std::int64_t edgeOfDirection[6];
-                {
-                    std::uint64_t next = e;
-                    for (int d = 0; d < 6; ++d) {
-                        const auto& off = kFaceNeighbours[std::size_t(d)];
-                        edgeOfDirection[d] =
-                            chiAcc.isValueOn(p.offsetBy(off[0], off[1], off[2])) ? -1 : std::int64_t(next++);
-                    }
-                }
+                std::uint64_t nextEdge = e;
+                for (int d = 0; d < 6; ++d)
+                    edgeOfDirection[d] = ((be.edges[d].w[x] >> bit) & 1u) ? std::int64_t(nextEdge++) : -1;
+                const auto isBone = [&](const Coord& c) { return nb.test(c.x(), c.y(), c.z()); };
                 for (int d = 0; d < 6; ++d) {
                     if (edgeOfDirection[d] < 0) continue;
-                    const auto& off = kFaceNeighbours[std::size_t(d)];
-                    const Coord q = p.offsetBy(off[0], off[1], off[2]);
+                    const Coord ql = pl + faceStep(d);
                     const std::uint64_t centre = numCellVertices + e;
-                    mesh.points[centre] = xform.indexToWorld(edgeCrossing(ctAcc, p, q, iso).position);
+                    const double t = crossingFraction(values.at(pl.x(), pl.y(), pl.z()),
+                                                      values.at(ql.x(), ql.y(), ql.z()), iso);
+                    mesh.points[centre] = Vec3f(xform.indexToWorld(p.asVec3d() + faceStep(d).asVec3d() * t));
                     const int a = d / 2;
                     const bool positive = (d % 2) == 0;
-                    const Coord lo = positive ? p : q;
-                    const int b = (a + 1) % 3, c = (a + 2) % 3;
+                    const Coord lo = positive ? pl : ql;
+                    const int ab = (a + 1) % 3, ac = (a + 2) % 3;
                     static constexpr int kRing[4][2] = {{-1, -1}, {0, -1}, {0, 0}, {-1, 0}};
-                    std::int64_t ring[4];
+                    std::uint32_t ring[4];
                     for (int k = 0; k < 4; ++k) {
                         Coord m = lo;
-                        m[b] += kRing[k][0];
-                        m[c] += kRing[k][1];
-                        std::int64_t packed = 0;
-                        const bool found = cellAcc.probeValue(m, packed);
-                        ENGINE_ASSERT(found, "mesh: a cell around a crossed edge has no vertex");
-                        (void)found;
-                        const int edgeId = cubeEdgeId(a, lo[b] - m[b], lo[c] - m[c]);
-                        const int cycle = table.cycleOfEdge[cellConfig(packed)][edgeId];
-                        ENGINE_ASSERT(cycle >= 0, "mesh: edge not crossed in its cell");
-                        ring[k] = vertexOfCycle(packed, cycle);
+                        m[ab] += kRing[k][0];
+                        m[ac] += kRing[k][1];
+                        ring[k] = cellVertex(m, cubeEdgeId(a, lo[ab] - m[ab], lo[ac] - m[ac]));
                     }
                     // Triangle k crosses the face between ring cells k and k+1; that face
-                    // extends from the edge along this direction (−c, +b, +c, −b):
+                    // extends from the edge along (−c, +b, +c, −b).
                     static constexpr int kAcross[4][2] = {{2, -1}, {1, 1}, {2, 1}, {1, -1}};
                     // The ring runs counter-clockwise seen from +a: it faces +a as listed.
                     const bool reverse = positive == flip;
                     for (int k = 0; k < 4; ++k) {
-                        const std::size_t t = std::size_t(4 * e + std::uint64_t(k));
-                        const auto v0 = std::uint32_t(ring[k]), v1 = std::uint32_t(ring[(k + 1) % 4]);
+                        const std::uint32_t v0 = ring[k], v1 = ring[(k + 1) % 4];
                         openvdb::Vec3I tri = reverse ? openvdb::Vec3I(std::uint32_t(centre), v1, v0)
                                                      : openvdb::Vec3I(std::uint32_t(centre), v0, v1);
-                        // On a face with four crossed edges both surface curves may join the
-                        // same two cell vertices; the quad (this crossing, cell vertex, the
-                        // paired crossing at p, cell vertex) then takes its other diagonal, so
-                        // each curve gets an edge of its own and the mesh stays manifold.
-                        const int axis = kAcross[k][0] == 1 ? b : c;
+                        // On a face with four crossed edges both surface curves may join the same
+                        // two cell vertices; the quad (this crossing, cell vertex, the paired
+                        // crossing at p, cell vertex) then takes its other diagonal, so each
+                        // curve gets an edge of its own and the mesh stays manifold.
+                        const int axis = kAcross[k][0] == 1 ? ab : ac;
                         Coord step(0);
                         step[axis] = kAcross[k][1];
-                        if (!chiAcc.isValueOn(p + step) && chiAcc.isValueOn(q + step)) {
-                            const int d2 = 2 * axis + (kAcross[k][1] > 0 ? 0 : 1);
-                            const std::int64_t e2 = edgeOfDirection[d2];
+                        if (!isBone(pl + step) && isBone(ql + step)) {
+                            const std::int64_t e2 = edgeOfDirection[2 * axis + (kAcross[k][1] > 0 ? 0 : 1)];
                             ENGINE_ASSERT(e2 >= 0, "mesh: paired crossing missing");
-                            tri = openvdb::Vec3I(tri[0], tri[1], std::uint32_t(numCellVertices + std::uint64_t(e2)));
+                            tri[2] = std::uint32_t(numCellVertices + std::uint64_t(e2));
                         }
-                        mesh.triangles[t] = tri;
-                        out.relation.insideVoxel[t] = p;
-                        out.relation.direction[t] = std::uint8_t(d);
+                        mesh.triangles[std::size_t(4 * e) + std::size_t(k)] = tri;
                     }
+                    out.relation.edgeVoxel[e] = p;
+                    out.relation.edgeDirection[e] = std::uint8_t(d);
                     ++e;
                 }
             }
-        });
+        }
+        ENGINE_ASSERT(e == edgeOffset[b + 1], "mesh: edge count mismatch");
+        firstLeaves[b] = firstLeaf;
+    });
+    if (progress.stopRequested()) {
+        for (auto* leaf : firstLeaves) delete leaf;
+        scope.throwIfCancelled();
     }
-    scope.throwIfCancelled();
+    auto first = IndexGrid::create(-1);
+    copyVolumeInfo(chi, *first, "first_triangle");
+    for (auto* leaf : firstLeaves)
+        if (leaf) first->tree().addLeaf(leaf);
     out.relation.firstTriangle = first;
     return out;
 }

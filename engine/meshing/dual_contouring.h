@@ -18,13 +18,20 @@ inline constexpr std::array<std::array<int, 3>, 6> kFaceNeighbours = {
     {{{1, 0, 0}}, {{-1, 0, 0}}, {{0, 1, 0}}, {{0, -1, 0}}, {{0, 0, 1}}, {{0, 0, -1}}}};
 
 /// @brief g: every triangle is one of the four dual to a grid edge (p_i ∈ χ, p_j ∉ χ), p_j a
-/// 6-neighbour of p_i; g(t) = p_i (Fig. 3). A voxel's triangles are consecutive.
+/// 6-neighbour of p_i; g(t) = p_i (Fig. 3). Grid edge e owns triangles 4e … 4e+3, and a voxel's
+/// edges (hence its triangles) are consecutive.
 struct GridTriangleRelation {
-    std::vector<Coord> insideVoxel;       ///< g(t) = p_i, per triangle
-    std::vector<std::uint8_t> direction;  ///< p_j = p_i + kFaceNeighbours[direction], per triangle
+    static constexpr std::size_t kTrianglesPerEdge = 4;
+    BulkVector<Coord> edgeVoxel;              ///< p_i of grid edge e
+    BulkVector<std::uint8_t> edgeDirection;   ///< p_j = p_i + kFaceNeighbours[edgeDirection[e]]
     /// g⁻¹: on each voxel that owns triangles, the index of its first triangle.
     IndexGrid::Ptr firstTriangle;
 
+    /// g(t) = p_i, the inside voxel of triangle t.
+    const Coord& insideVoxel(std::size_t t) const { return edgeVoxel[t / kTrianglesPerEdge]; }
+    /// The direction from g(t) to its partner p_j across the edge.
+    int direction(std::size_t t) const { return edgeDirection[t / kTrianglesPerEdge]; }
+    std::size_t numTriangles() const { return edgeVoxel.size() * kTrianglesPerEdge; }
     /// Triangles of voxel p (empty if p owns none), via g⁻¹.
     std::vector<std::uint32_t> trianglesOf(const Coord& p) const;
 };

@@ -40,13 +40,14 @@ MeshQuality analyzeMesh(const Mesh& mesh) {
             used[a] = 1;
             he.push_back({std::min(a, b), std::max(a, b), t, a < b});
         }
-        const openvdb::Vec3d e1 = P[tri[1]] - P[tri[0]], e2 = P[tri[2]] - P[tri[0]];
+        const openvdb::Vec3d p0(P[tri[0]]), p1(P[tri[1]]), p2(P[tri[2]]);
+        const openvdb::Vec3d e1 = p1 - p0, e2 = p2 - p0;
         const openvdb::Vec3d n = e1.cross(e2);
         const double a2 = n.length();
         if (tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2] || a2 <= 0.0)
             ++q.degenerateTriangles;
         q.area += 0.5 * a2;
-        q.signedVolume += P[tri[0]].dot(P[tri[1]].cross(P[tri[2]])) / 6.0;
+        q.signedVolume += p0.dot(p1.cross(p2)) / 6.0;
     }
     q.vertices = std::size_t(std::count(used.begin(), used.end(), 1));
     std::sort(he.begin(), he.end(), [](const HalfEdge& a, const HalfEdge& b) {

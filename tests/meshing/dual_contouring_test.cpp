@@ -72,7 +72,7 @@ TEST(DualContouring, VerticesLieOnTheAnalyticIsoSurface) {
     const Vec3d c = m.params.spheres[0].centreMm;
     const double r = m.params.spheres[0].radiusMm, h = 0.5;
     double worst = 0.0;
-    for (const auto& x : m.surface.mesh.points) worst = std::max(worst, std::abs((x - c).length() - r));
+    for (const auto& x : m.surface.mesh.points) worst = std::max(worst, std::abs((Vec3d(x) - c).length() - r));
     EXPECT_LT(worst / h, 0.1) << "worst distance " << worst << " mm";
 }
 
@@ -80,23 +80,23 @@ TEST(DualContouring, GridTriangleRelationIsExact) {
     PhantomParams p = testing_support::presetParams("long-bone", 48, 44, 40, Vec3d(0.8));
     const Meshed m = meshPhantom(p);
     const auto& rel = m.surface.relation;
-    ASSERT_EQ(rel.insideVoxel.size(), m.surface.mesh.triangles.size());
+    ASSERT_EQ(rel.numTriangles(), m.surface.mesh.triangles.size());
     auto chi = m.chi->getConstAccessor();
     const MaskGrid::Ptr b = boundaryPoints(*m.chi);
     auto bAcc = b->getConstAccessor();
-    for (std::size_t t = 0; t < rel.insideVoxel.size(); ++t) {
-        const Coord pi = rel.insideVoxel[t];
-        const auto& d = kFaceNeighbours[rel.direction[t]];
+    for (std::size_t t = 0; t < rel.numTriangles(); ++t) {
+        const Coord pi = rel.insideVoxel(t);
+        const auto& d = kFaceNeighbours[std::size_t(rel.direction(t))];
         const Coord pj = pi.offsetBy(d[0], d[1], d[2]);
         ASSERT_TRUE(bAcc.isValueOn(pi)) << "g(t) is not a boundary point";
         ASSERT_FALSE(chi.isValueOn(pj)) << "the partner across the edge is bone";
         // The triangle's first vertex is the crossing on the segment p_i p_j.
-        const Vec3d x = m.ct->transform().worldToIndex(m.surface.mesh.points[m.surface.mesh.triangles[t][0]]);
+        const Vec3d x = m.ct->transform().worldToIndex(Vec3d(m.surface.mesh.points[m.surface.mesh.triangles[t][0]]));
         const Vec3d along = x - pi.asVec3d();
         const Vec3d dir(d[0], d[1], d[2]);
-        EXPECT_NEAR((along - dir * along.dot(dir)).length(), 0.0, 1e-9);
-        EXPECT_GE(along.dot(dir), -1e-9);
-        EXPECT_LE(along.dot(dir), 1.0 + 1e-9);
+        EXPECT_NEAR((along - dir * along.dot(dir)).length(), 0.0, 1e-4);  // float points
+        EXPECT_GE(along.dot(dir), -1e-4);
+        EXPECT_LE(along.dot(dir), 1.0 + 1e-4);
     }
     // g⁻¹: each boundary voxel owns 4 triangles per outside neighbour, found by trianglesOf.
     for (auto it = b->cbeginValueOn(); it; ++it) {
@@ -104,7 +104,7 @@ TEST(DualContouring, GridTriangleRelationIsExact) {
         for (const auto& d : kFaceNeighbours) outside += !chi.isValueOn(it.getCoord().offsetBy(d[0], d[1], d[2]));
         const auto tris = rel.trianglesOf(it.getCoord());
         ASSERT_EQ(int(tris.size()), 4 * outside);
-        for (auto t : tris) ASSERT_EQ(rel.insideVoxel[t], it.getCoord());
+        for (auto t : tris) ASSERT_EQ(rel.insideVoxel(t), it.getCoord());
     }
 }
 
@@ -161,7 +161,7 @@ TEST(DualContouring, RestrictedMeshIsASubsetOfTheFullMesh) {
     ASSERT_LT(part.surface.mesh.triangles.size(), full.surface.mesh.triangles.size());
     for (std::size_t t = 0; t < part.surface.mesh.triangles.size(); ++t) {
         ASSERT_TRUE(all.count(key(part.surface.mesh, t)));
-        ASSERT_LT(part.surface.relation.insideVoxel[t].z(), 20);
+        ASSERT_LT(part.surface.relation.insideVoxel(t).z(), 20);
     }
     // No vertex without a triangle.
     EXPECT_EQ(analyzeMesh(part.surface.mesh).vertices, part.surface.mesh.points.size());

@@ -1,0 +1,64 @@
+// SPDX-License-Identifier: Apache-2.0
+// Loading a CT into the sparse grid, next to the floor: reading the same bytes and thresholding.
+#include "bench/support/bench_support.h"
+#include "engine/io/ct_volume.h"
+#include "engine/volume/bone_mask.h"
+
+#include <benchmark/benchmark.h>
+
+#include <cstdint>
+#include <cstdio>
+#include <fstream>
+#include <vector>
+
+namespace {
+
+void BM_LoadNiftiBoneBand(benchmark::State& state) {
+    const std::string path = bench_support::phantomNifti(int(state.range(0)));
+    engine::CtLoadParams p;
+    p.boneBandThreshold = bench_support::phantomThreshold();
+    for (auto _ : state) {
+        auto ct = engine::loadCt(path, p);
+        benchmark::DoNotOptimize(ct);
+    }
+    state.SetItemsProcessed(state.iterations() * state.range(0) * state.range(0) * state.range(0));
+}
+BENCHMARK(BM_LoadNiftiBoneBand)->Arg(256)->Arg(512)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+/// The floor: read the file's bytes (page cache) and threshold them into a dense bit mask.
+void BM_FloorReadAndThreshold(benchmark::State& state) {
+    const std::string path = bench_support::phantomNifti(int(state.range(0)));
+    const std::size_t n = std::size_t(state.range(0));
+    const std::int16_t t = std::int16_t(bench_support::phantomThreshold());
+    std::vector<std::int16_t> buf(n * n);
+    std::vector<std::uint64_t> bits(n * n * n / 64 + 1);
+    for (auto _ : state) {
+        std::FILE* f = std::fopen(path.c_str(), "rb");
+        std::fseek(f, 352, SEEK_SET);
+        std::size_t bit = 0;
+        for (std::size_t k = 0; k < n; ++k) {
+            if (std::fread(buf.data(), 2, n * n, f) != n * n) state.SkipWithError("short read");
+            for (std::size_t v = 0; v < n * n; ++v, ++bit)
+                if (buf[v] >= t) bits[bit >> 6] |= 1ull << (bit & 63);
+        }
+        std::fclose(f);
+        benchmark::DoNotOptimize(bits.data());
+    }
+    state.SetItemsProcessed(state.iterations() * state.range(0) * state.range(0) * state.range(0));
+}
+BENCHMARK(BM_FloorReadAndThreshold)->Arg(256)->Arg(512)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_Threshold(benchmark::State& state) {
+    engine::CtLoadParams p;
+    p.boneBandThreshold = bench_support::phantomThreshold();
+    auto ct = engine::loadCt(bench_support::phantomNifti(int(state.range(0))), p);
+    engine::ThresholdParams t;
+    t.boneThreshold = bench_support::phantomThreshold();
+    for (auto _ : state) {
+        auto chi = engine::threshold(*ct, t);
+        benchmark::DoNotOptimize(chi);
+    }
+}
+BENCHMARK(BM_Threshold)->Arg(256)->Arg(512)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
