@@ -17,6 +17,7 @@ add_library(engine STATIC
     meshing/mesh_quality.cpp
     phantom/phantom.cpp
     pipeline/pipeline.cpp
+    preview/render.cpp
     pipeline/stage_log.cpp
     volume/bone_mask.cpp
 )

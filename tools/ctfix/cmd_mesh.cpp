@@ -3,6 +3,7 @@
 #include "engine/io/mesh_io.h"
 #include "engine/io/vdb_io.h"
 #include "engine/pipeline/pipeline.h"
+#include "engine/preview/render.h"
 #include "tools/common/cli_helpers.h"
 #include "tools/common/console_progress.h"
 #include "tools/common/exit_codes.h"
@@ -20,6 +21,7 @@ struct MeshOptions {
     std::string out;
     std::string stages;
     std::string report;
+    std::string preview;
     double voxelSize = 0.0;
     std::string series;
     bool force = false;
@@ -33,6 +35,7 @@ int runMeshCommand(const MeshOptions& o, const GlobalOptions& g) {
     const std::string meshTemp = outputs.add(o.out);
     const std::string stagesTemp = o.stages.empty() ? "" : outputs.add(o.stages);
     const std::string reportTemp = o.report.empty() ? "" : outputs.add(o.report);
+    const std::string previewTemp = o.preview.empty() ? "" : outputs.add(o.preview);
 
     engine::VolumeJob job;
     job.ctPath = o.ct;
@@ -45,6 +48,8 @@ int runMeshCommand(const MeshOptions& o, const GlobalOptions& g) {
         engine::writeMesh(meshTemp, engine::meshFormatFromPath(o.out), r.surface.mesh, true);
         if (!stagesTemp.empty())
             engine::writeVdb(stagesTemp, {r.volume.ct, r.volume.chi, r.volume.boundary}, true);
+        if (!previewTemp.empty())
+            engine::writePng(previewTemp, engine::renderMeshes({{&r.surface.mesh, {0.92f, 0.86f, 0.72f}}}));
     });
     const auto& q = r.quality;
     if (!reportTemp.empty()) {
@@ -72,7 +77,8 @@ int runMeshCommand(const MeshOptions& o, const GlobalOptions& g) {
               << (q.isManifold() ? ", manifold" : ", NOT manifold") << ", area " << q.area
               << " mm², volume " << q.signedVolume << " mm³\n"
               << "written: " << o.out << (o.stages.empty() ? "" : ", " + o.stages)
-              << (o.report.empty() ? "" : ", " + o.report) << "\n";
+              << (o.report.empty() ? "" : ", " + o.report) << (o.preview.empty() ? "" : ", " + o.preview)
+              << "\n";
     return kExitOk;
 }
 }  // namespace
@@ -86,6 +92,7 @@ void addMeshCommand(CLI::App& app, GlobalOptions& globals, Runner& runner) {
     sub->add_option("--out", o->out, "Output mesh: .stl (binary), .ply or .obj, in LPS mm")->required();
     sub->add_option("--stages", o->stages, "Also write the grids ct, chi, boundary to this .vdb");
     sub->add_option("--report", o->report, "Also write a JSON report");
+    sub->add_option("--preview", o->preview, "Also write a PNG picture of the mesh (anterior view)");
     sub->add_option("--voxel-size", o->voxelSize, "Cubic voxel size in mm (default: finest spacing)");
     sub->add_option("--series", o->series, "DICOM SeriesInstanceUID (default: largest CT series)");
     sub->add_flag("--force", o->force, "Replace existing outputs");
