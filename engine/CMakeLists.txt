@@ -1,9 +1,12 @@
 # SPDX-License-Identifier: Apache-2.0
 add_library(engine STATIC
     core/atomic_output.cpp
+    core/dense_mask.cpp
     core/mask_ops.cpp
     core/progress.cpp
     core/volume_info.cpp
+    cutting/cutting_plane.cpp
+    cutting/region.cpp
     io/ct_volume.cpp
     io/ct_writer.cpp
     io/dicom_io.cpp
@@ -11,6 +14,7 @@ add_library(engine STATIC
     io/nifti_io.cpp
     io/stored_values.cpp
     io/library_setup.cpp
+    io/markups.cpp
     io/mesh_io.cpp
     io/vdb_io.cpp
     meshing/dual_contouring.cpp

@@ -223,7 +223,7 @@ PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3
     bone.cortexMm = 0.32 * bone.outerRadiusMm;
     bone.wavelengthMm = std::max(60.0, 0.9 * extent[2]);
     if (preset == "curved-bone") {
-        bone.bendMm = 0.05 * extent[2];
+        bone.bendMm = 0.1 * extent[2];
         bone.taperPerMm = -0.02;
         bone.halfLengthMm = 0.75 * extent[2];
     }

@@ -2,6 +2,8 @@
 #include "engine/pipeline/pipeline.h"
 
 #include "engine/core/errors.h"
+#include "engine/core/mask_ops.h"
+#include "engine/core/volume_info.h"
 
 #include <openvdb/tools/Count.h>
 
@@ -38,6 +40,91 @@ MeshResult runMesh(const VolumeJob& job, StageLog& log, Progress& progress) {
     dc.isoValue = job.threshold.boneThreshold;
     r.surface = log.run("mesh", [&] { return dualContour(*r.volume.ct, *r.volume.chi, dc, nullptr, progress); });
     r.quality = analyzeMesh(r.surface.mesh);
+    return r;
+}
+
+Vec3d pointOfTriangle(const VolumeStages& volume, float threshold, long long t, const std::string& name) {
+    DualContouringParams dc;
+    dc.isoValue = threshold;
+    const SurfaceMesh mesh = dualContour(*volume.ct, *volume.chi, dc);
+    if (t < 0 || std::uint64_t(t) >= mesh.mesh.triangles.size()) {
+        std::ostringstream msg;
+        msg << name << " " << t << " does not exist: the mesh of this CT at --threshold "
+            << threshold << " has " << mesh.mesh.triangles.size()
+            << " triangles (indices refer to the mesh `ctfix mesh` writes with the same --ct, "
+               "--threshold and --voxel-size)";
+        throw InvalidInput(msg.str());
+    }
+    return volume.ct->transform().indexToWorld(mesh.relation.insideVoxel(std::size_t(t)));
+}
+
+namespace {
+MaskGrid::Ptr maskOf(const openvdb::GridBase& like, const PlaneNeighbourhood& n, const std::string& name,
+                     const Plane& plane, const openvdb::math::Transform& xform) {
+    auto grid = emptyMaskLike(like, name);
+    auto acc = grid->getAccessor();
+    for (const Coord& c : n.front) acc.setValueOn(c, true);
+    for (const Coord& c : n.back) acc.setValueOn(c, true);
+    grid->insertMeta("plane_point_lps_mm", openvdb::Vec3DMetadata(xform.indexToWorld(plane.point)));
+    grid->insertMeta("plane_normal_lps", openvdb::Vec3DMetadata(normalToWorld(xform, plane.normal)));
+    return grid;
+}
+}  // namespace
+
+CutResult runCut(const VolumeStages& volume, const Vec3d& startLps, const Vec3d& endLps,
+                 const CuttingParams& params, StageLog& log, Progress& progress) {
+    const double h = uniformVoxelSize(*volume.ct, "cut");
+    validate(params, h);
+    CutResult r;
+    log.run("picks", [&] {
+        r.start = snapPick(*volume.boundary, startLps, params, "start");
+        r.end = snapPick(*volume.boundary, endLps, params, "end");
+        checkPickPair(*volume.chi, r.start, r.end, params);
+    });
+    r.normals = log.run("normals", [&] {
+        // n only where the plane search looks: B in the search boxes around the picks.
+        const int half = int(std::ceil(params.searchRadiusMm / h));
+        auto where = emptyMaskLike(*volume.boundary, "near_picks");
+        for (const Pick* p : {&r.start, &r.end}) {
+            auto part = volume.boundary->deepCopy();
+            part->clip(CoordBBox(p->voxel - Coord(half), p->voxel + Coord(half)));
+            where->tree().topologyUnion(part->tree());
+        }
+        return boundaryNormals(*volume.ct, *where, NormalParams{}, progress);
+    });
+    log.run("cutting planes", [&] {
+        r.planeStart = optimalCuttingPlane(*volume.chi, *volume.boundary, *r.normals, r.start.voxel, params, progress);
+        r.planeEnd = optimalCuttingPlane(*volume.chi, *volume.boundary, *r.normals, r.end.voxel, params, progress);
+        orientPlanes(r.planeStart, r.planeEnd);
+        r.neighbourhoodStart = planeNeighbourhood(*volume.chi, *volume.boundary, r.planeStart.plane, r.start.voxel, params);
+        r.neighbourhoodEnd = planeNeighbourhood(*volume.chi, *volume.boundary, r.planeEnd.plane, r.end.voxel, params);
+    });
+    const auto& xf = volume.ct->transform();
+    r.planeStartNeighbourhood = maskOf(*volume.boundary, r.neighbourhoodStart, "plane_start_neighborhood", r.planeStart.plane, xf);
+    r.planeEndNeighbourhood = maskOf(*volume.boundary, r.neighbourhoodEnd, "plane_end_neighborhood", r.planeEnd.plane, xf);
+    for (const auto* p : {&r.planeStart, &r.planeEnd})
+        if (p->reachedSearchBox)
+            r.warnings.push_back("the bone at the " + std::string(p == &r.planeStart ? "start" : "end") +
+                                 " pick is wider than the search box; N(π) was cut off at its edge");
+    // The barrier must separate the two sides: the planes' slabs may not overlap on the bone.
+    if (r.planeStart.plane.signedDistance(r.end.voxel) < params.holeDiameterMm / h ||
+        r.planeEnd.plane.signedDistance(r.start.voxel) > -params.holeDiameterMm / h)
+        r.warnings.push_back("the cutting planes come within δ of each other's pick; the region "
+                             "between them may be thin or empty");
+    log.run("region", [&] {
+        const RegionResult region = extractRegion(*volume.boundary, r.neighbourhoodStart, r.neighbourhoodEnd,
+                                                  r.start, r.end, params);
+        r.region = region.region;
+        if (region.reachedWorkBox)
+            r.warnings.push_back("the region M reached the edge of the working box around the picks "
+                                 "(the bone there is wider than the search radius)");
+    });
+    log.run("caps", [&] {
+        const double delta = params.holeDiameterMm / h;
+        r.capStart = endCap(*volume.boundary, r.neighbourhoodStart.back, r.planeStart.plane, delta, true, "cap_start");
+        r.capEnd = endCap(*volume.boundary, r.neighbourhoodEnd.front, r.planeEnd.plane, delta, false, "cap_end");
+    });
+    if (r.region->empty()) throw InvalidInput("cut: the region between the cutting planes is empty");
     return r;
 }
 

@@ -2,6 +2,8 @@
 // The only code that knows the order of the stages.
 #pragma once
 
+#include "engine/cutting/cutting_plane.h"
+#include "engine/cutting/region.h"
 #include "engine/io/ct_volume.h"
 #include "engine/meshing/dual_contouring.h"
 #include "engine/meshing/mesh_quality.h"
@@ -36,5 +38,23 @@ struct MeshResult {
     MeshQuality quality;
 };
 MeshResult runMesh(const VolumeJob& job, StageLog& log, Progress& progress);
+
+/// The LPS point of triangle t of the mesh `ctfix mesh` writes for these volume stages:
+/// the centre of g(t), the paper's way of picking (p = g(t), §3).
+/// @throw InvalidInput if t is not a triangle of that mesh.
+Vec3d pointOfTriangle(const VolumeStages& volume, float threshold, long long t, const std::string& name);
+
+/// Two picks (LPS mm) → snapped picks, optimal cutting planes, N(π_s), N(π_e), M, C_s, C_e.
+struct CutResult {
+    Pick start, end;
+    CuttingPlane planeStart, planeEnd;
+    PlaneNeighbourhood neighbourhoodStart, neighbourhoodEnd;
+    MaskGrid::Ptr planeStartNeighbourhood, planeEndNeighbourhood;  ///< N(π), both sides, as grids
+    MaskGrid::Ptr region, capStart, capEnd;
+    NormalGrid::Ptr normals;  ///< n on the boundary points near the picks
+    std::vector<std::string> warnings;
+};
+CutResult runCut(const VolumeStages& volume, const Vec3d& startLps, const Vec3d& endLps,
+                 const CuttingParams& params, StageLog& log, Progress& progress);
 
 }  // namespace engine

@@ -31,6 +31,7 @@ int run(int argc, char** argv) {
     addInfoCommand(app, globals, runner);
     addPhantomCommand(app, globals, runner);
     addMeshCommand(app, globals, runner);
+    addCutCommand(app, globals, runner);
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {

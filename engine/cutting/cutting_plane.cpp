@@ -1,0 +1,337 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "engine/cutting/cutting_plane.h"
+
+#include "engine/core/dense_mask.h"
+#include "engine/core/errors.h"
+#include "engine/core/volume_info.h"
+
+#include <openvdb/math/Mat3.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <deque>
+#include <limits>
+#include <sstream>
+
+namespace engine {
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+constexpr int kMaxRefinements = 40;
+double radians(double d) { return d * kPi / 180.0; }
+
+std::string mm(double v) {
+    std::ostringstream s;
+    s.precision(3);
+    s << v << " mm";
+    return s.str();
+}
+
+CoordBBox boxAround(const Coord& c, int halfSize, const CoordBBox& volume) {
+    CoordBBox box(c - Coord(halfSize), c + Coord(halfSize));
+    box.intersect(volume);
+    return box;
+}
+}  // namespace
+
+void validate(const CuttingParams& p, double h) {
+    if (!std::isfinite(p.holeDiameterMm) || p.holeDiameterMm < 2.0 * h) {
+        std::ostringstream msg;
+        msg << "--hole-diameter must be at least two voxels (" << 2.0 * h << " mm), got "
+            << p.holeDiameterMm << " mm";
+        throw InvalidInput(msg.str());
+    }
+    if (!(p.searchRadiusMm > 2.0 * p.holeDiameterMm))
+        throw InvalidInput("cutting: the search radius must exceed 2δ");
+    if (!(p.refinedToleranceDeg > 0.0 && p.refinedToleranceDeg <= 0.5))
+        throw InvalidInput("cutting: the refined search tolerance must be in (0, 0.5] degrees");
+    if (!(p.paperStepDeg > 0.0 && p.paperStepDeg <= 90.0))
+        throw InvalidInput("cutting: the paper's sampling step must be in (0, 90] degrees");
+}
+
+Vec3d normalToWorld(const openvdb::math::Transform& xform, const Vec3d& v) {
+    Vec3d w = indexToWorldLinear(xform) * v;
+    w.normalize();
+    return w;
+}
+
+Pick snapPick(const MaskGrid& boundary, const Vec3d& lps, const CuttingParams& params,
+              const std::string& name) {
+    const CoordBBox volume = volumeIndexBox(boundary);
+    const double h = uniformVoxelSize(boundary, "cut");
+    const Vec3d ijk = boundary.transform().worldToIndex(lps);
+    const Coord nearest = Coord::round(ijk);
+    if (!volume.isInside(nearest)) {
+        std::ostringstream msg;
+        msg << name << " pick (" << lps[0] << ", " << lps[1] << ", " << lps[2]
+            << ") LPS mm is outside the CT volume (index " << ijk[0] << ", " << ijk[1] << ", " << ijk[2]
+            << "; the volume spans " << volume.min() << " to " << volume.max() << ")";
+        throw InvalidInput(msg.str());
+    }
+    // Search growing shells for the nearest boundary point; far enough to say by how much.
+    const int limit = int(std::ceil(params.maxSnapVoxels));
+    const int reportLimit = std::max(limit, int(std::ceil(30.0 / h)));
+    auto acc = boundary.getConstAccessor();
+    double best = std::numeric_limits<double>::max();
+    Coord bestVoxel;
+    for (int r = 0; r <= reportLimit; ++r) {
+        const CoordBBox shell = boxAround(nearest, r, volume);
+        for (int x = shell.min().x(); x <= shell.max().x(); ++x)
+            for (int y = shell.min().y(); y <= shell.max().y(); ++y)
+                for (int z = shell.min().z(); z <= shell.max().z(); ++z) {
+                    const Coord c(x, y, z);
+                    if (std::max({std::abs(x - nearest.x()), std::abs(y - nearest.y()), std::abs(z - nearest.z())}) != r)
+                        continue;
+                    if (!acc.isValueOn(c)) continue;
+                    const double d = (c.asVec3d() - ijk).length();
+                    if (d < best || (d == best && c < bestVoxel)) {
+                        best = d;
+                        bestVoxel = c;
+                    }
+                }
+        // Every point of a later shell is at least r voxels away.
+        if (best <= double(r)) break;
+    }
+    if (best > params.maxSnapVoxels) {
+        std::ostringstream msg;
+        msg << name << " pick (" << lps[0] << ", " << lps[1] << ", " << lps[2] << ") LPS mm is ";
+        if (best == std::numeric_limits<double>::max())
+            msg << "more than " << mm(reportLimit * h);
+        else
+            msg << mm(best * h);
+        msg << " from the nearest bone surface point; picks must lie within "
+            << mm(params.maxSnapVoxels * h) << " of the bone (check --threshold and the coordinates"
+            << " system: --ras for RAS viewers)";
+        throw InvalidInput(msg.str());
+    }
+    Pick p;
+    p.lps = lps;
+    p.voxel = bestVoxel;
+    p.snapDistanceMm = best * h;
+    return p;
+}
+
+void checkPickPair(const ChiGrid& chi, const Pick& start, const Pick& end, const CuttingParams& params) {
+    const double h = uniformVoxelSize(chi, "cut");
+    const double apart = (start.voxel.asVec3d() - end.voxel.asVec3d()).length() * h;
+    if (apart < 2.0 * params.holeDiameterMm) {
+        std::ostringstream msg;
+        msg << "the start and end picks are " << mm(apart) << " apart; they must be at least 2δ = "
+            << mm(2.0 * params.holeDiameterMm) << " apart (δ = --hole-diameter)";
+        throw InvalidInput(msg.str());
+    }
+    CoordBBox box(Coord::minComponent(start.voxel, end.voxel), Coord::maxComponent(start.voxel, end.voxel));
+    box.expand(int(std::ceil(params.searchRadiusMm / h)));
+    box.intersect(volumeIndexBox(chi));
+    DenseMask bone(box), seen(box);
+    bone.load(chi);
+    std::vector<Coord> stack{start.voxel};
+    seen.set(start.voxel);
+    bool found = false;
+    while (!stack.empty() && !found) {
+        const Coord x = stack.back();
+        stack.pop_back();
+        for (const Coord& d : neighbours26()) {
+            const Coord y = x + d;
+            if (!bone.test(y) || !seen.testAndSet(y)) continue;
+            if (y == end.voxel) {
+                found = true;
+                break;
+            }
+            stack.push_back(y);
+        }
+    }
+    if (!found) {
+        std::ostringstream msg;
+        msg << "the start and end picks are on two bones that are not connected (no path through"
+            << " bone voxels ≥ the threshold within " << mm(params.searchRadiusMm)
+            << " of the picks); pick both ends on the same bone";
+        throw InvalidInput(msg.str());
+    }
+}
+
+namespace {
+
+/// Flood fill of N(π) in a dense box around the pick; one per thread, reused across candidates.
+class SlabFlood {
+public:
+    SlabFlood(const ChiGrid& chi, const MaskGrid& boundary, const CoordBBox& box)
+        : mBone(box), mBoundary(box), mSeen(box) {
+        mBone.load(chi);
+        mBoundary.load(boundary);
+    }
+    /// N(π) in BFS order (deterministic); `touchedBox` is set if the slab reached the box face.
+    void run(const Plane& plane, double delta, const Coord& seed, std::vector<Coord>& n, bool& touchedBox) {
+        for (const Coord& c : mTouched) mSeen.reset(c);
+        mTouched.clear();
+        n.clear();
+        touchedBox = false;
+        std::deque<Coord> queue;
+        if (!mBone.test(seed)) return;
+        mSeen.set(seed);
+        mTouched.push_back(seed);
+        queue.push_back(seed);
+        const CoordBBox& box = mBone.box();
+        while (!queue.empty()) {
+            const Coord x = queue.front();
+            queue.pop_front();
+            if (mBoundary.test(x)) n.push_back(x);
+            for (const Coord& d : neighbours26()) {
+                const Coord y = x + d;
+                if (!box.isInside(y)) {
+                    touchedBox = true;
+                    continue;
+                }
+                if (!mBone.test(y) || std::abs(plane.signedDistance(y)) >= delta) continue;
+                if (!mSeen.testAndSet(y)) continue;
+                mTouched.push_back(y);
+                queue.push_back(y);
+            }
+        }
+    }
+
+private:
+    DenseMask mBone, mBoundary, mSeen;
+    std::vector<Coord> mTouched;
+};
+
+struct Evaluation {
+    double objective = std::numeric_limits<double>::max();
+    std::size_t size = 0;
+    bool touched = false;
+};
+
+Vec3d sphericalDirection(double thetaDeg, double phiDeg) {
+    const double t = radians(thetaDeg), p = radians(phiDeg);
+    return Vec3d(std::sin(t) * std::cos(p), std::sin(t) * std::sin(p), std::cos(t));
+}
+
+/// The paper's candidates: θ, φ ∈ {0, step, …, 180°} on the hemisphere, duplicates (the poles,
+/// φ = 0 vs 180° at θ = 90°) removed.
+std::vector<Vec3d> paperCandidates(double step) {
+    std::vector<Vec3d> out;
+    for (double theta = 0.0; theta <= 180.0 + 1e-9; theta += step)
+        for (double phi = 0.0; phi <= 180.0 + 1e-9; phi += step) {
+            const Vec3d v = sphericalDirection(theta, phi);
+            bool duplicate = false;
+            for (const Vec3d& u : out) duplicate |= std::abs(std::abs(u.dot(v)) - 1.0) < 1e-9;
+            if (!duplicate) out.push_back(v);
+        }
+    return out;
+}
+
+}  // namespace
+
+CuttingPlane optimalCuttingPlane(const ChiGrid& chi, const MaskGrid& boundary, const NormalGrid& normals,
+                                 const Coord& pick, const CuttingParams& params, Progress& progress) {
+    const double h = uniformVoxelSize(chi, "cut");
+    validate(params, h);
+    ProgressScope scope(progress, "cutting plane");
+    const double delta = params.holeDiameterMm / h;
+    const CoordBBox box = boxAround(pick, int(std::ceil(params.searchRadiusMm / h)), volumeIndexBox(chi));
+    tbb::enumerable_thread_specific<SlabFlood> floods([&] { return SlabFlood(chi, boundary, box); });
+    tbb::enumerable_thread_specific<std::vector<Coord>> scratch;
+
+    const Vec3d q = pick.asVec3d();
+    const auto evaluate = [&](const Vec3d& v) {
+        Plane plane{q, v};
+        std::vector<Coord>& n = scratch.local();
+        Evaluation e;
+        floods.local().run(plane, delta, pick, n, e.touched);
+        auto acc = normals.getConstAccessor();
+        double sum = 0.0;
+        for (const Coord& p : n) sum += std::abs(v.dot(Vec3d(acc.getValue(p))));
+        e.objective = sum;
+        e.size = n.size();
+        return e;
+    };
+    const auto evaluateAll = [&](const std::vector<Vec3d>& vs) {
+        std::vector<Evaluation> out(vs.size());
+        tbb::parallel_for(std::size_t(0), vs.size(), [&](std::size_t i) {
+            if (!progress.stopRequested()) out[i] = evaluate(vs[i]);
+        });
+        scope.throwIfCancelled();
+        return out;
+    };
+    // Ties go to the earlier candidate, so the choice does not depend on scheduling.
+    const auto argmin = [](const std::vector<Evaluation>& es) {
+        std::size_t best = 0;
+        for (std::size_t i = 1; i < es.size(); ++i)
+            if (es[i].objective < es[best].objective) best = i;
+        return best;
+    };
+
+    CuttingPlane result;
+    result.pick = pick;
+    const std::vector<Vec3d> candidates = paperCandidates(params.paperStepDeg);
+    std::vector<Evaluation> evals = evaluateAll(candidates);
+    result.evaluations = int(candidates.size());
+    std::size_t best = argmin(evals);
+    Vec3d v = candidates[best];
+    Evaluation current = evals[best];
+
+    if (params.search == PlaneSearch::Refined) {
+        // The continuous version of the search the paper discretises (ROSA, its ref. [9]): the
+        // normal most perpendicular to the normals of N(π) in the least-squares sense is the
+        // eigenvector of Σ n nᵀ with the smallest eigenvalue; N(π) changes with the plane, so
+        // iterate to a fixed point. Unlike Σ|⟨v,n⟩| this is exact for tapering (conical) bones,
+        // where |⟨v,n⟩| is nearly constant for tilts below the taper angle.
+        const double tolerance = std::cos(radians(0.5 * params.refinedToleranceDeg));
+        for (int iteration = 0; iteration < kMaxRefinements; ++iteration) {
+            std::vector<Coord>& n = scratch.local();
+            bool touched = false;
+            floods.local().run(Plane{q, v}, delta, pick, n, touched);
+            auto acc = normals.getConstAccessor();
+            openvdb::math::Mat3d c;
+            c.setZero();
+            for (const Coord& p : n) {
+                const Vec3d m(acc.getValue(p));
+                for (int r = 0; r < 3; ++r)
+                    for (int k = 0; k < 3; ++k) c(r, k) += m[r] * m[k];
+            }
+            openvdb::math::Mat3d eigenvectors;
+            Vec3d eigenvalues;
+            if (n.size() < 3 || !openvdb::math::diagonalizeSymmetricMatrix(c, eigenvectors, eigenvalues)) break;
+            int smallest = 0;
+            for (int i = 1; i < 3; ++i)
+                if (eigenvalues[i] < eigenvalues[smallest]) smallest = i;
+            Vec3d w(eigenvectors(0, smallest), eigenvectors(1, smallest), eigenvectors(2, smallest));
+            w.normalize();
+            if (w.dot(v) < 0.0) w = -w;
+            ++result.evaluations;
+            const bool converged = w.dot(v) >= tolerance;
+            v = w;
+            if (converged) break;
+        }
+        current = evaluate(v);
+        ++result.evaluations;
+    }
+    result.plane = Plane{q, v};
+    result.objective = current.objective;
+    result.neighbourhoodSize = current.size;
+    result.reachedSearchBox = current.touched;
+    return result;
+}
+
+void orientPlanes(CuttingPlane& start, CuttingPlane& end) {
+    const Vec3d se = end.pick.asVec3d() - start.pick.asVec3d();
+    if (start.plane.normal.dot(se) < 0.0) start.plane.normal = -start.plane.normal;
+    if (end.plane.normal.dot(se) < 0.0) end.plane.normal = -end.plane.normal;
+}
+
+PlaneNeighbourhood planeNeighbourhood(const ChiGrid& chi, const MaskGrid& boundary, const Plane& plane,
+                                      const Coord& pick, const CuttingParams& params) {
+    const double h = uniformVoxelSize(chi, "cut");
+    const CoordBBox box = boxAround(pick, int(std::ceil(params.searchRadiusMm / h)), volumeIndexBox(chi));
+    SlabFlood flood(chi, boundary, box);
+    std::vector<Coord> n;
+    bool touched = false;
+    flood.run(plane, params.holeDiameterMm / h, pick, n, touched);
+    PlaneNeighbourhood out;
+    for (const Coord& p : n) (plane.signedDistance(p) >= 0.0 ? out.front : out.back).push_back(p);
+    return out;
+}
+
+}  // namespace engine

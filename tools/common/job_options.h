@@ -1,0 +1,54 @@
+// SPDX-License-Identifier: Apache-2.0
+// Options shared by the commands that run the pipeline (cut, extract, run …).
+#pragma once
+
+#include "engine/cutting/cutting_plane.h"
+#include "engine/pipeline/pipeline.h"
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace tools {
+
+/// --ct, --threshold, --voxel-size, --series.
+struct CtOptions {
+    std::string ct;
+    double threshold = 0.0;
+    double voxelSize = 0.0;
+    std::string series;
+    void add(CLI::App& sub);
+    engine::VolumeJob job() const;
+};
+
+/// The two picks in any of their forms.
+struct PickOptions {
+    std::vector<double> start, end;
+    bool ras = false;
+    std::string picksFile;
+    long long startTriangle = -1, endTriangle = -1;
+    void add(CLI::App& sub);
+    /// @throw UsageError if not exactly one form is given.
+    void check() const;
+    /// LPS start and end points.
+    std::pair<engine::Vec3d, engine::Vec3d> resolve(const engine::VolumeStages& volume, float threshold) const;
+    nlohmann::json describe() const;
+};
+
+/// --hole-diameter, --plane-search, --search-radius.
+struct CutOptions {
+    double holeDiameter = 0.0;
+    std::string planeSearch = "refined";
+    double searchRadius = 80.0;
+    void add(CLI::App& sub);
+    engine::CuttingParams params() const;
+};
+
+nlohmann::json toJson(const engine::CutResult& cut, const engine::CuttingParams& params,
+                      const openvdb::math::Transform& xform);
+nlohmann::json toJson(const engine::StageLog& log);
+
+}  // namespace tools
