@@ -36,15 +36,16 @@ void DenseMask::load(const MaskGrid& mask) {
 MaskGrid::Ptr DenseMask::toGrid(const openvdb::GridBase& like, const std::string& name) const {
     auto grid = emptyMaskLike(like, name);
     auto acc = grid->getAccessor();
-    if (mBox.empty()) return grid;
-    for (int x = mBox.min().x(); x <= mBox.max().x(); ++x)
-        for (int y = mBox.min().y(); y <= mBox.max().y(); ++y) {
-            const std::size_t row = index(Coord(x, y, mBox.min().z()));
-            for (int z = 0; z < mDim.z(); ++z) {
-                const std::size_t i = row + std::size_t(z);
-                if ((mBits[i >> 6] >> (i & 63)) & 1u) acc.setValueOn(Coord(x, y, mBox.min().z() + z), true);
-            }
+    const std::size_t ny = std::size_t(mDim.y()), nz = std::size_t(mDim.z());
+    for (std::size_t w = 0; w < mBits.size(); ++w) {
+        std::uint64_t word = mBits[w];
+        while (word) {
+            const std::size_t i = (w << 6) + std::size_t(__builtin_ctzll(word));
+            word &= word - 1;
+            const std::size_t z = i % nz, y = (i / nz) % ny, x = i / (nz * ny);
+            acc.setValueOn(mBox.min() + Coord(int(x), int(y), int(z)), true);
         }
+    }
     return grid;
 }
 

@@ -40,6 +40,20 @@ public:
         return !was;
     }
     void clear();
+
+    /// Linear access for tight loops: index(c + d) = index(c) + offset(d) inside the box.
+    std::size_t linearIndex(const Coord& c) const { return index(c); }
+    std::int64_t offset(const Coord& d) const {
+        return (std::int64_t(d.x()) * mDim.y() + d.y()) * mDim.z() + d.z();
+    }
+    bool testIndex(std::size_t i) const { return (mBits[i >> 6] >> (i & 63)) & 1u; }
+    bool testAndSetIndex(std::size_t i) {
+        const std::uint64_t bit = std::uint64_t(1) << (i & 63);
+        const bool was = mBits[i >> 6] & bit;
+        mBits[i >> 6] |= bit;
+        return !was;
+    }
+    void resetIndex(std::size_t i) { mBits[i >> 6] &= ~(std::uint64_t(1) << (i & 63)); }
     /// Copy the active voxels of `mask` that fall in the box.
     void load(const MaskGrid& mask);
     /// Active voxels of this set as a new mask grid (transform/volume box from `like`).

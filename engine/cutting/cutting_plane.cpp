@@ -11,7 +11,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <deque>
 #include <limits>
 #include <sstream>
 
@@ -162,39 +161,54 @@ public:
         mBone.load(chi);
         mBoundary.load(boundary);
     }
-    /// N(π) in BFS order (deterministic); `touchedBox` is set if the slab reached the box face.
+    /// N(π) in flood order (deterministic); `touchedBox` is set if the slab reached the box face.
     void run(const Plane& plane, double delta, const Coord& seed, std::vector<Coord>& n, bool& touchedBox) {
-        for (const Coord& c : mTouched) mSeen.reset(c);
+        for (std::size_t i : mTouched) mSeen.resetIndex(i);
         mTouched.clear();
         n.clear();
         touchedBox = false;
-        std::deque<Coord> queue;
         if (!mBone.test(seed)) return;
-        mSeen.set(seed);
-        mTouched.push_back(seed);
-        queue.push_back(seed);
+        // Per neighbour offset: its linear step and its change of dis(·, π).
+        const auto& nb = neighbours26();
+        std::int64_t step[26];
+        for (std::size_t k = 0; k < 26; ++k) step[k] = mBone.offset(nb[k]);
+        struct Item {
+            Coord c;
+            std::size_t i;
+        };
+        std::vector<Item> stack;
+        const std::size_t s0 = mBone.linearIndex(seed);
+        mSeen.testAndSetIndex(s0);
+        mTouched.push_back(s0);
+        stack.push_back({seed, s0});
         const CoordBBox& box = mBone.box();
-        while (!queue.empty()) {
-            const Coord x = queue.front();
-            queue.pop_front();
-            if (mBoundary.test(x)) n.push_back(x);
-            for (const Coord& d : neighbours26()) {
-                const Coord y = x + d;
-                if (!box.isInside(y)) {
+        while (!stack.empty()) {
+            const Item x = stack.back();
+            stack.pop_back();
+            if (mBoundary.testIndex(x.i)) n.push_back(x.c);
+            const bool interior = x.c.x() > box.min().x() && x.c.x() < box.max().x() &&
+                                  x.c.y() > box.min().y() && x.c.y() < box.max().y() &&
+                                  x.c.z() > box.min().z() && x.c.z() < box.max().z();
+            for (std::size_t k = 0; k < 26; ++k) {
+                if (!interior && !box.isInside(x.c + nb[k])) {
                     touchedBox = true;
                     continue;
                 }
-                if (!mBone.test(y) || std::abs(plane.signedDistance(y)) >= delta) continue;
-                if (!mSeen.testAndSet(y)) continue;
+                const std::size_t y = std::size_t(std::int64_t(x.i) + step[k]);
+                if (!mBone.testIndex(y) || mSeen.testIndex(y)) continue;
+                // dis from the voxel's own coordinates, so membership never depends on the path.
+                const Coord yc = x.c + nb[k];
+                if (std::abs(plane.signedDistance(yc)) >= delta) continue;
+                mSeen.testAndSetIndex(y);
                 mTouched.push_back(y);
-                queue.push_back(y);
+                stack.push_back({yc, y});
             }
         }
     }
 
 private:
     DenseMask mBone, mBoundary, mSeen;
-    std::vector<Coord> mTouched;
+    std::vector<std::size_t> mTouched;
 };
 
 struct Evaluation {

@@ -31,7 +31,7 @@ struct CuttingParams {
     double refinedToleranceDeg = 0.25; ///< final step of the refined search
     /// N(π) is looked for within a box of this half-size around the pick [mm]; the report warns
     /// if the neighbourhood reaches the box (a bone wider than the box).
-    double searchRadiusMm = 80.0;
+    double searchRadiusMm = 50.0;
     double maxSnapVoxels = 4.0;  ///< a pick farther than this from any boundary point is refused
 };
 /// @throw InvalidInput naming the parameter if out of range for voxel size Δg.

@@ -42,7 +42,7 @@ struct PickOptions {
 struct CutOptions {
     double holeDiameter = 0.0;
     std::string planeSearch = "refined";
-    double searchRadius = 80.0;
+    double searchRadius = 50.0;
     void add(CLI::App& sub);
     engine::CuttingParams params() const;
 };
