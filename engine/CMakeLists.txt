@@ -7,6 +7,9 @@ add_library(engine STATIC
     core/volume_info.cpp
     cutting/cutting_plane.cpp
     cutting/region.cpp
+    evolution/dense_reference.cpp
+    evolution/outer_front.cpp
+    evolution/outer_front_common.cpp
     io/ct_volume.cpp
     io/ct_writer.cpp
     io/dicom_io.cpp

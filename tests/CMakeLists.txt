@@ -10,6 +10,7 @@ target_compile_definitions(engine_test_support PUBLIC CTFIX_BINARY="$<TARGET_FIL
 add_executable(engine_tests
     support/test_main.cpp
     cutting/cutting_test.cpp
+    evolution/outer_front_test.cpp
     io/ct_reader_test.cpp
     meshing/dual_contouring_test.cpp
     pipeline/cli_bad_input_test.cpp

@@ -5,6 +5,7 @@ add_library(tools_common STATIC
     common/exit_codes.cpp
     common/job_options.cpp
     common/output_set.cpp
+    common/previews.cpp
 )
 target_include_directories(tools_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(tools_common PUBLIC engine nlohmann_json::nlohmann_json CLI11::CLI11
@@ -16,5 +17,6 @@ add_executable(ctfix
     ctfix/cmd_info.cpp
     ctfix/cmd_mesh.cpp
     ctfix/cmd_phantom.cpp
+    ctfix/cmd_wrap.cpp
 )
 target_link_libraries(ctfix PRIVATE tools_common engine engine_warnings)

@@ -10,6 +10,7 @@
 #include "engine/meshing/dual_contouring.h"
 
 #include "engine/core/errors.h"
+#include "engine/core/detail/leaf_bits.h"
 #include "engine/core/volume_info.h"
 
 #include <tbb/parallel_for.h>
@@ -30,6 +31,12 @@ std::vector<std::uint32_t> GridTriangleRelation::trianglesOf(const Coord& p) con
         out.push_back(std::uint32_t(t));
     return out;
 }
+
+using detail::BitNeighbourhood;
+using detail::Bits;
+using detail::kHighZ;
+using detail::kLowZ;
+using detail::leafBits;
 
 namespace {
 
@@ -136,59 +143,6 @@ const CellTable& cellTable() {
     static const CellTable table;  // immutable after construction
     return table;
 }
-
-/// One leaf's 512 bits: word x holds (y, z) at bit 8y + z (OpenVDB's leaf layout).
-struct Bits {
-    std::uint64_t w[8];
-    bool test(int x, int y, int z) const { return (w[x] >> ((y << 3) | z)) & 1u; }
-    bool any() const {
-        std::uint64_t a = 0;
-        for (auto v : w) a |= v;
-        return a != 0;
-    }
-};
-
-template <typename TreeT>
-Bits leafBits(const TreeT& tree, const Coord& origin) {
-    Bits b;
-    if (const auto* leaf = tree.probeConstLeaf(origin)) {
-        for (int x = 0; x < 8; ++x) b.w[x] = leaf->getValueMask().template getWord<std::uint64_t>(openvdb::Index(x));
-    } else {
-        const std::uint64_t fill = tree.isValueOn(origin) ? ~std::uint64_t(0) : 0;
-        for (auto& v : b.w) v = fill;
-    }
-    return b;
-}
-
-constexpr std::uint64_t kLowZ = 0x0101010101010101ULL, kHighZ = 0x8080808080808080ULL;
-
-/// The 3×3×3 leaves around a block: bits at local coordinates in [−8, 16)³.
-struct BitNeighbourhood {
-    Bits nb[3][3][3];
-    template <typename TreeT>
-    void load(const TreeT& tree, const Coord& o) {
-        for (int i = 0; i < 3; ++i)
-            for (int j = 0; j < 3; ++j)
-                for (int k = 0; k < 3; ++k) nb[i][j][k] = leafBits(tree, o + Coord((i - 1) * 8, (j - 1) * 8, (k - 1) * 8));
-    }
-    bool test(int x, int y, int z) const {
-        return nb[(x + 8) >> 3][(y + 8) >> 3][(z + 8) >> 3].test(x & 7, y & 7, z & 7);
-    }
-    /// out = the bit at p + e_d for every p of the centre block (d in kFaceNeighbours order).
-    void neighbour(int d, Bits& out) const {
-        const Bits& c = nb[1][1][1];
-        for (int x = 0; x < 8; ++x) {
-            switch (d) {
-                case 0: out.w[x] = x < 7 ? c.w[x + 1] : nb[2][1][1].w[0]; break;
-                case 1: out.w[x] = x > 0 ? c.w[x - 1] : nb[0][1][1].w[7]; break;
-                case 2: out.w[x] = (c.w[x] >> 8) | ((nb[1][2][1].w[x] & 0xFFu) << 56); break;
-                case 3: out.w[x] = (c.w[x] << 8) | (nb[1][0][1].w[x] >> 56); break;
-                case 4: out.w[x] = ((c.w[x] >> 1) & ~kHighZ) | ((nb[1][1][2].w[x] & kLowZ) << 7); break;
-                default: out.w[x] = ((c.w[x] << 1) & ~kLowZ) | ((nb[1][1][0].w[x] & kHighZ) >> 7); break;
-            }
-        }
-    }
-};
 
 /// For every cell of a block (min corner m), the bit at m + (dx, dy, dz), dx, dy, dz ∈ {0, 1},
 /// from the 2×2×2 leaves at the block's origin + {0, 8}³.

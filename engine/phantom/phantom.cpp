@@ -231,7 +231,9 @@ PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3
     second.outerRadiusMm = 0.45 * bone.outerRadiusMm;
     second.cortexMm = 0.45 * second.outerRadiusMm;
     second.radiusVariation = 0.0;
-    const double gap = std::max(0.45 * bone.outerRadiusMm, 4.0);
+    // Wider than 2δ (δ the suggested hole diameter), so the level set may pass between the bones.
+    const double voxelMax = std::max({spacingMm[0], spacingMm[1], spacingMm[2]});
+    const double gap = std::max(0.7 * bone.outerRadiusMm, 3.0 * std::max(2.5, 3.4 * voxelMax));
     // Place both bones symmetrically about the volume centre, along L.
     const double separation = bone.outerRadiusMm + gap + second.outerRadiusMm;
     bone.centreMm = Vec3d(-0.35 * separation, -0.1 * separation, 0.0);

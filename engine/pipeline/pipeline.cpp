@@ -128,4 +128,28 @@ CutResult runCut(const VolumeStages& volume, const Vec3d& startLps, const Vec3d&
     return r;
 }
 
+FrontStageResult runOuterFront(const VolumeStages& volume, const CutResult& cut, const OuterFrontParams& params,
+                               FrontEngine engine, StageLog& log, Progress& progress) {
+    FrontStageResult r;
+    const InitialSphere sphere = initialSphere(*cut.region);
+    r.normals = log.run("normals (sphere)", [&] {
+        auto where = volume.boundary->deepCopy();
+        const double reach = sphere.radiusVoxels + 2.0;
+        where->clip(CoordBBox(Coord::floor(sphere.centre - Vec3d(reach)), Coord::ceil(sphere.centre + Vec3d(reach))));
+        return boundaryNormals(*volume.ct, *where, NormalParams{}, progress);
+    });
+    FrontInputs in;
+    in.chi = volume.chi.get();
+    in.boundary = volume.boundary.get();
+    in.normals = r.normals.get();
+    in.region = cut.region.get();
+    in.capStart = cut.capStart.get();
+    in.capEnd = cut.capEnd.get();
+    r.front = log.run("level set", [&] {
+        return engine == FrontEngine::Sparse ? evolveOuterFront(in, params, progress)
+                                             : evolveOuterFrontDense(in, params, progress);
+    });
+    return r;
+}
+
 }  // namespace engine

@@ -4,6 +4,7 @@
 
 #include "engine/cutting/cutting_plane.h"
 #include "engine/cutting/region.h"
+#include "engine/evolution/outer_front.h"
 #include "engine/io/ct_volume.h"
 #include "engine/meshing/dual_contouring.h"
 #include "engine/meshing/mesh_quality.h"
@@ -56,5 +57,16 @@ struct CutResult {
 };
 CutResult runCut(const VolumeStages& volume, const Vec3d& startLps, const Vec3d& endLps,
                  const CuttingParams& params, StageLog& log, Progress& progress);
+
+/// Which implementation of §4 to run.
+enum class FrontEngine { Sparse, DenseReference };
+
+/// The level set of §4 between the caps of `cut`: normals on B around the sphere, then φ.
+struct FrontStageResult {
+    OuterFrontResult front;
+    NormalGrid::Ptr normals;  ///< n on B within the sphere's box
+};
+FrontStageResult runOuterFront(const VolumeStages& volume, const CutResult& cut, const OuterFrontParams& params,
+                               FrontEngine engine, StageLog& log, Progress& progress);
 
 }  // namespace engine

@@ -124,6 +124,58 @@ nlohmann::json toJson(const engine::CutResult& cut, const engine::CuttingParams&
                         {"cap_end", engine::countVoxels(*cut.capEnd)}}}};
 }
 
+void FrontOptions::add(CLI::App& sub) {
+    sub.add_option("--normal-alignment", normalAlignment, "α: bone points support each other if n·n > α")
+        ->capture_default_str();
+    sub.add_option("--speed", speed, "γ: front speed in mm per step (default Δg; at most Δg, Eq. 4.2)");
+    sub.add_option("--tau-max", tauMax, "τ_max: waiting time in steps (default ⌈δ/γ⌉, Eq. 4.3)");
+    sub.add_option("--support-threshold", supportThreshold, "λ needed to hold (§4.3: 1/4)")->capture_default_str();
+    sub.add_option("--max-iterations", maxIterations, "Iteration cap (default 2r/γ + 20(τ_max+1) + 100)");
+    sub.add_option("--snapshot-every", snapshotEvery, "Also keep phi_NNNN and tau_NNNN every N steps");
+    sub.add_option("--engine", engine, "sparse (default) or dense (the reference implementation)")
+        ->capture_default_str();
+}
+
+engine::OuterFrontParams FrontOptions::params(double holeDiameterMm) const {
+    engine::OuterFrontParams p;
+    p.holeDiameterMm = holeDiameterMm;
+    p.normalAlignment = normalAlignment;
+    if (speed != 0.0) p.speedMm = speed;
+    if (tauMax != -1) p.tauMax = tauMax;
+    p.supportThreshold = supportThreshold;
+    if (maxIterations != 0) p.maxIterations = maxIterations;
+    p.snapshotEvery = snapshotEvery;
+    return p;
+}
+
+engine::FrontEngine FrontOptions::which() const {
+    if (engine == "sparse") return engine::FrontEngine::Sparse;
+    if (engine == "dense") return engine::FrontEngine::DenseReference;
+    throw UsageError("--engine must be 'sparse' or 'dense', got '" + engine + "'");
+}
+
+nlohmann::json toJson(const engine::OuterFrontResult& f) {
+    const auto& p = f.params;
+    nlohmann::json history = nlohmann::json::array();
+    for (const auto& h : f.history)
+        history.push_back({h.front, h.boneFront, h.flipped, h.waiting});
+    return {{"parameters",
+             {{"hole_diameter_mm", p.holeDiameterMm},
+              {"box_half_width_voxels", p.boxHalfWidth},
+              {"normal_alignment", p.normalAlignment},
+              {"speed_mm_per_step", p.speedMm},
+              {"tau_max_steps", p.tauMax},
+              {"support_threshold", p.supportThreshold},
+              {"max_iterations", p.maxIterations},
+              {"voxel_size_mm", p.voxelSizeMm}}},
+            {"sphere", {{"centre_index", toJson(f.sphere.centre)}, {"radius_mm", f.sphere.radiusVoxels * p.voxelSizeMm}}},
+            {"iterations", f.iterations},
+            {"converged", f.converged},
+            {"front_size", f.history.empty() ? 0u : f.history.back().front},
+            {"history_columns", {"front", "bone_front", "flipped", "waiting"}},
+            {"history", history}};
+}
+
 nlohmann::json toJson(const engine::StageLog& log) {
     nlohmann::json stages = nlohmann::json::array();
     for (const auto& s : log.records())

@@ -47,6 +47,23 @@ struct CutOptions {
     engine::CuttingParams params() const;
 };
 
+/// --normal-alignment, --speed, --tau-max, --support-threshold, --max-iterations,
+/// --snapshot-every, --engine (δ comes from --hole-diameter).
+struct FrontOptions {
+    double normalAlignment = 0.5;
+    double speed = 0.0;
+    int tauMax = -1;
+    double supportThreshold = 0.25;
+    int maxIterations = 0;
+    int snapshotEvery = 0;
+    std::string engine = "sparse";
+    void add(CLI::App& sub);
+    engine::OuterFrontParams params(double holeDiameterMm) const;
+    engine::FrontEngine which() const;
+};
+
+nlohmann::json toJson(const engine::OuterFrontResult& front);
+
 nlohmann::json toJson(const engine::CutResult& cut, const engine::CuttingParams& params,
                       const openvdb::math::Transform& xform);
 nlohmann::json toJson(const engine::StageLog& log);

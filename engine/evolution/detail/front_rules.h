@@ -1,0 +1,48 @@
+// SPDX-License-Identifier: Apache-2.0
+// Definitions the sparse engine and the dense reference must share bit for bit: the initial φ,
+// the closed form of an interior point's φ, and the normal used for support.
+#pragma once
+
+#include "engine/core/grid_types.h"
+
+#include <cmath>
+
+namespace engine::detail {
+
+/// φ(0, p) = dis(p, c) − r [mm] (§4.2), evaluated in double, stored as float.
+inline float initialPhi(const Vec3d& centre, double radiusVoxels, double voxelSizeMm, const Coord& p) {
+    const double dx = double(p.x()) - centre[0], dy = double(p.y()) - centre[1], dz = double(p.z()) - centre[2];
+    return float(voxelSizeMm * (std::sqrt(dx * dx + dy * dy + dz * dz) - radiusVoxels));
+}
+
+/// φ(t, p) of a point that has been inside and off the front for steps 0 … t−1: each step
+/// adds γ unless −γ ≤ φ < 0 (§4.3, non-front points), one float addition at a time, exactly as
+/// the dense evolution does.
+inline float interiorPhi(float phi0, int steps, float gamma) {
+    float phi = phi0;
+    for (int s = 0; s < steps; ++s) {
+        if (phi >= -gamma) break;  // −γ ≤ φ < 0 from now on: F = 0 forever
+        phi = phi + gamma;
+    }
+    return phi;
+}
+
+/// The unit normal of the inside set from its 3×3×3 indicator gradient g (pointing inwards);
+/// used for bone front points without an image normal.
+inline Vec3f normalFromGradient(int gx, int gy, int gz) {
+    const float x = float(gx), y = float(gy), z = float(gz);
+    const float len = std::sqrt(x * x + y * y + z * z);
+    return len > 0.0f ? Vec3f(x / len, y / len, z / len) : Vec3f(0.0f);
+}
+
+/// n(q)·n(p) > α, in a fixed order of operations.
+inline bool aligned(const Vec3f& a, const Vec3f& b, float alpha) {
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] > alpha;
+}
+
+/// λ ≥ s with λ = supporting/total, λ = 1 for an empty W.
+inline bool enoughSupport(std::uint32_t supporting, std::uint32_t total, double threshold) {
+    return total == 0 || double(supporting) >= threshold * double(total);
+}
+
+}  // namespace engine::detail

@@ -1,0 +1,502 @@
+// SPDX-License-Identifier: Apache-2.0
+// The shrinking level set of §4 on a sparse narrow band.
+//
+// State: `inside` = {φ < 0} (a mask), and on the front Z = inside points with an outside
+// 6-neighbour, φ and τ (OpenVDB leaves whose active voxels are Z). Off the front φ need not be
+// stored: an inside point that has never been on the front gained γ per step until it reached
+// [−γ, 0) (§4.3, non-front points), so when it joins the front its φ is computed in closed form,
+// one float addition per step as the dense evolution does (detail::interiorPhi). Outside points
+// never come back (F ≥ 0), so they are the background.
+//
+// A step visits the front leaves only. Every decision reads state t (front topology, χ, normals,
+// caps, the point's own τ); φ += F and the front's topology change afterwards, so the result does
+// not depend on thread count or order. The support of an air point counts air front points in
+// its box (alignment holds between air points by definition, see docs/algorithm.md); a front leaf
+// with no bone front point within ⌈δ/Δg⌉ therefore has λ = 1 everywhere and moves without
+// counting — exactly what the full count would give.
+#include "engine/core/dense_mask.h"
+#include "engine/core/detail/leaf_bits.h"
+#include "engine/core/errors.h"
+#include "engine/core/mask_ops.h"
+#include "engine/core/volume_info.h"
+#include "engine/evolution/detail/front_output.h"
+#include "engine/evolution/detail/front_rules.h"
+#include "engine/evolution/outer_front.h"
+
+#include <openvdb/tools/Prune.h>
+#include <openvdb/tree/LeafManager.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cstdio>
+#include <cmath>
+#include <memory>
+#include <unordered_map>
+
+namespace engine {
+
+using detail::BitNeighbourhood;
+using detail::Bits;
+using detail::leafBits;
+
+namespace {
+
+using PhiLeaf = PhiGrid::TreeType::LeafNodeType;
+using TauLeaf = TauGrid::TreeType::LeafNodeType;
+using MaskLeaf = MaskTree::LeafNodeType;
+constexpr int kLeaf = 8;
+
+std::uint64_t leafKey(const Coord& origin) {
+    const std::uint64_t x = std::uint64_t(std::uint32_t((origin.x() >> 3) + (1 << 20))) & 0x1fffff;
+    const std::uint64_t y = std::uint64_t(std::uint32_t((origin.y() >> 3) + (1 << 20))) & 0x1fffff;
+    const std::uint64_t z = std::uint64_t(std::uint32_t((origin.z() >> 3) + (1 << 20))) & 0x1fffff;
+    return (x << 42) | (y << 21) | z;
+}
+
+Bits maskBits(const MaskLeaf* leaf) {
+    Bits b;
+    for (int x = 0; x < 8; ++x)
+        b.w[x] = leaf ? leaf->getValueMask().template getWord<std::uint64_t>(openvdb::Index(x)) : 0;
+    return b;
+}
+
+template <typename LeafT>
+Bits activeBits(const LeafT& leaf) {
+    Bits b;
+    for (int x = 0; x < 8; ++x) b.w[x] = leaf.getValueMask().template getWord<std::uint64_t>(openvdb::Index(x));
+    return b;
+}
+
+/// The front's inside voxels: I & ~(I at all six neighbours), for the leaf at o.
+Bits frontBitsOf(const MaskTree& inside, const Coord& o) {
+    BitNeighbourhood nb;
+    nb.load(inside, o);
+    Bits all = nb.nb[1][1][1], n;
+    Bits interior = all;
+    for (int d = 0; d < 6; ++d) {
+        nb.neighbour(d, n);
+        for (int x = 0; x < 8; ++x) interior.w[x] &= n.w[x];
+    }
+    for (int x = 0; x < 8; ++x) all.w[x] &= ~interior.w[x];
+    return all;
+}
+
+detail::FrontValues frontValues(const PhiGrid& phi, const TauGrid& tau) {
+    detail::FrontValues values;
+    auto tauAcc = tau.getConstAccessor();
+    for (auto it = phi.cbeginValueOn(); it; ++it) values.points.push_back({it.getCoord(), {*it, tauAcc.getValue(it.getCoord())}});
+    return values;
+}
+
+FrontSnapshot snapshotOf(const openvdb::GridBase& like, const MaskGrid& inside, const PhiGrid& phi,
+                         const TauGrid& tau, double h, int step) {
+    char phiName[32], tauName[32];
+    std::snprintf(phiName, sizeof phiName, "phi_%04d", step);
+    std::snprintf(tauName, sizeof tauName, "tau_%04d", step);
+    const detail::FrontOutput out = detail::buildFrontOutput(like, inside, frontValues(phi, tau), float(h), step,
+                                                             phiName, tauName);
+    return {step, out.phi, out.tau};
+}
+
+/// Per front leaf, the data one step needs.
+struct LeafState {
+    PhiLeaf* phi = nullptr;
+    TauLeaf* tau = nullptr;
+    Bits front{};     ///< Z
+    Bits bone{};      ///< Z ∩ χ
+    bool nearBone = false;
+    std::unique_ptr<Vec3f[]> normals;  ///< n of the bone front points (512 entries)
+    Bits move{};      ///< F = γ
+    Bits flipped{};   ///< left the inside this step
+    std::uint32_t waiting = 0, counted = 0;
+};
+
+}  // namespace
+
+OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams& params, Progress& progress) {
+    detail::checkInputs(in);
+    const double h = uniformVoxelSize(*in.chi, "level set");
+    const CoordBBox volume = volumeIndexBox(*in.chi);
+    OuterFrontResult result;
+    result.sphere = initialSphere(*in.region);
+    result.params = resolve(params, h, result.sphere.radiusVoxels * h);
+    const ResolvedFrontParams& rp = result.params;
+    const float gamma = float(rp.speedMm);
+    const float alpha = float(rp.normalAlignment);
+    const int k = rp.boxHalfWidth;
+    const int K = (k + kLeaf - 1) / kLeaf;  // neighbour leaves a W box can reach
+    const InitialSphere& sphere = result.sphere;
+    ProgressScope scope(progress, "level set");
+
+    result.phiInitial = detail::initialPhiGrid(*in.chi, sphere, h, volume);
+
+    // Initial inside: the sphere ∩ volume, voxel by voxel with the float φ(0) < 0 of the rule.
+    auto inside = emptyMaskLike(*in.chi, "inside");
+    {
+        const double reach = sphere.radiusVoxels + 1.0;
+        CoordBBox box(Coord::floor(sphere.centre - Vec3d(reach)), Coord::ceil(sphere.centre + Vec3d(reach)));
+        box.intersect(volume);
+        std::vector<Coord> origins;
+        for (int x = box.min().x() & ~7; x <= box.max().x(); x += kLeaf)
+            for (int y = box.min().y() & ~7; y <= box.max().y(); y += kLeaf)
+                for (int z = box.min().z() & ~7; z <= box.max().z(); z += kLeaf) origins.emplace_back(x, y, z);
+        std::vector<MaskLeaf*> leaves(origins.size(), nullptr);
+        tbb::parallel_for(std::size_t(0), origins.size(), [&](std::size_t i) {
+            auto* leaf = new MaskLeaf(origins[i], false, false);
+            bool any = false;
+            for (int x = 0; x < kLeaf; ++x)
+                for (int y = 0; y < kLeaf; ++y)
+                    for (int z = 0; z < kLeaf; ++z) {
+                        const Coord c = origins[i] + Coord(x, y, z);
+                        if (!volume.isInside(c)) continue;
+                        if (detail::initialPhi(sphere.centre, sphere.radiusVoxels, h, c) < 0.0f) {
+                            leaf->setValueOn(c, true);
+                            any = true;
+                        }
+                    }
+            if (any)
+                leaves[i] = leaf;
+            else
+                delete leaf;
+        });
+        for (auto* leaf : leaves)
+            if (leaf) inside->tree().addLeaf(leaf);
+    }
+
+    // φ and τ on the front.
+    auto phi = PhiGrid::create(gamma);
+    copyVolumeInfo(*in.chi, *phi, "phi");
+    auto tau = TauGrid::create(0);
+    copyVolumeInfo(*in.chi, *tau, "tau");
+    const auto addFrontLeaves = [&](const std::vector<Coord>& origins, int step) {
+        // New front voxels of the given leaves get φ(step) in closed form and τ = 0.
+        std::vector<PhiLeaf*> newPhi(origins.size(), nullptr);
+        std::vector<TauLeaf*> newTau(origins.size(), nullptr);
+        for (std::size_t i = 0; i < origins.size(); ++i) {
+            if (!phi->tree().probeLeaf(origins[i]) && inside->tree().probeConstLeaf(origins[i])) {
+                newPhi[i] = new PhiLeaf(origins[i], gamma, false);
+                newTau[i] = new TauLeaf(origins[i], 0, false);
+                phi->tree().addLeaf(newPhi[i]);
+                tau->tree().addLeaf(newTau[i]);
+            }
+        }
+        tbb::parallel_for(std::size_t(0), origins.size(), [&](std::size_t i) {
+            PhiLeaf* p = phi->tree().probeLeaf(origins[i]);
+            if (!p) return;
+            TauLeaf* t = tau->tree().probeLeaf(origins[i]);
+            const Bits z = frontBitsOf(inside->tree(), origins[i]);
+            for (int x = 0; x < 8; ++x) {
+                std::uint64_t fresh = z.w[x] & ~p->getValueMask().template getWord<std::uint64_t>(openvdb::Index(x));
+                while (fresh) {
+                    const int bit = __builtin_ctzll(fresh);
+                    fresh &= fresh - 1;
+                    const openvdb::Index offset = openvdb::Index((x << 6) | bit);
+                    const Coord c = origins[i] + Coord(x, bit >> 3, bit & 7);
+                    const float phi0 = detail::initialPhi(sphere.centre, sphere.radiusVoxels, h, c);
+                    p->setValueOn(offset, detail::interiorPhi(phi0, step, gamma));
+                    t->setValueOn(offset, 0);
+                }
+            }
+        });
+    };
+    {
+        std::vector<Coord> origins;
+        for (auto it = inside->tree().cbeginLeaf(); it; ++it) origins.push_back(it->origin());
+        addFrontLeaves(origins, 0);
+        openvdb::tools::pruneInactive(phi->tree());
+        openvdb::tools::pruneInactive(tau->tree());
+    }
+
+    const MaskTree& chiTree = in.chi->tree();
+    const auto capAt = [&](const Coord& o) {
+        Bits c = maskBits(in.capStart->tree().probeConstLeaf(o));
+        const Bits e = maskBits(in.capEnd->tree().probeConstLeaf(o));
+        for (int x = 0; x < 8; ++x) c.w[x] |= e.w[x];
+        return c;
+    };
+
+    int stall = 0;
+    int step = 0;
+    std::vector<LeafState> leaves;
+    std::unordered_map<std::uint64_t, std::uint32_t> index;
+    for (; step < rp.maxIterations; ++step) {
+        if (scope.stopRequested()) scope.throwIfCancelled();
+        // ---- gather the front leaves of state t
+        leaves.clear();
+        index.clear();
+        for (auto it = phi->tree().beginLeaf(); it; ++it) {
+            LeafState s;
+            s.phi = &*it;
+            s.tau = tau->tree().probeLeaf(it->origin());
+            leaves.push_back(std::move(s));
+        }
+        if (params.snapshotEvery > 0 && step % params.snapshotEvery == 0)
+            result.snapshots.push_back(snapshotOf(*in.chi, *inside, *phi, *tau, h, step));
+        index.reserve(leaves.size() * 2);
+        for (std::uint32_t i = 0; i < leaves.size(); ++i) index.emplace(leafKey(leaves[i].phi->origin()), i);
+        const auto find = [&](const Coord& origin) -> const LeafState* {
+            const auto it = index.find(leafKey(origin));
+            return it == index.end() ? nullptr : &leaves[it->second];
+        };
+        std::atomic<std::uint32_t> boneTotal{0};
+        tbb::parallel_for(std::size_t(0), leaves.size(), [&](std::size_t i) {
+            LeafState& s = leaves[i];
+            s.front = activeBits(*s.phi);
+            const Bits chi = leafBits(chiTree, s.phi->origin());
+            std::uint32_t n = 0;
+            for (int x = 0; x < 8; ++x) {
+                s.bone.w[x] = s.front.w[x] & chi.w[x];
+                n += std::uint32_t(__builtin_popcountll(s.bone.w[x]));
+            }
+            boneTotal += n;
+        });
+        // Leaves within K leaves of a bone front point count support in full.
+        tbb::parallel_for(std::size_t(0), leaves.size(), [&](std::size_t i) {
+            LeafState& s = leaves[i];
+            const Coord o = s.phi->origin();
+            for (int dx = -K; dx <= K && !s.nearBone; ++dx)
+                for (int dy = -K; dy <= K && !s.nearBone; ++dy)
+                    for (int dz = -K; dz <= K && !s.nearBone; ++dz) {
+                        const LeafState* t = find(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf));
+                        if (t && t->bone.any()) s.nearBone = true;
+                    }
+        });
+        // Normals of bone front points: the image normal on B, else the inside's own normal.
+        tbb::parallel_for(std::size_t(0), leaves.size(), [&](std::size_t i) {
+            LeafState& s = leaves[i];
+            if (!s.bone.any()) return;
+            s.normals.reset(new Vec3f[512]);
+            auto normalAcc = in.normals->getConstAccessor();
+            auto boundaryAcc = in.boundary->getConstAccessor();
+            auto insideAcc = inside->getConstAccessor();
+            const Coord o = s.phi->origin();
+            for (int x = 0; x < 8; ++x) {
+                std::uint64_t bits = s.bone.w[x];
+                while (bits) {
+                    const int bit = __builtin_ctzll(bits);
+                    bits &= bits - 1;
+                    const Coord c = o + Coord(x, bit >> 3, bit & 7);
+                    Vec3f n(0.0f);
+                    if (!boundaryAcc.isValueOn(c) || !normalAcc.probeValue(c, n) || n == Vec3f(0.0f)) {
+                        int g[3] = {0, 0, 0};
+                        for (const Coord& d : neighbours26())
+                            if (insideAcc.isValueOn(c + d)) {
+                                g[0] += d.x();
+                                g[1] += d.y();
+                                g[2] += d.z();
+                            }
+                        n = detail::normalFromGradient(g[0], g[1], g[2]);
+                    }
+                    s.normals[std::size_t((x << 6) | bit)] = n;
+                }
+            }
+        });
+
+        // ---- decisions (state t only): F ∈ {0, γ} and τ(t+1), written per point
+        tbb::parallel_for(std::size_t(0), leaves.size(), [&](std::size_t i) {
+            if (progress.stopRequested()) return;
+            LeafState& s = leaves[i];
+            const Coord o = s.phi->origin();
+            const Bits caps = capAt(o);
+            for (auto& w : s.move.w) w = 0;
+            // Rows of the W boxes: for local (x, y) in [−k, 8+k), the front / bone-front bits of
+            // z in [−k, 8+k) as one word.
+            const int span = kLeaf + 2 * k;
+            std::vector<std::uint64_t> rowF, rowB;
+            const LeafState* around[7][7][7] = {};
+            if (s.nearBone) {
+                rowF.assign(std::size_t(span * span), 0);
+                rowB.assign(std::size_t(span * span), 0);
+                for (int dx = -K; dx <= K; ++dx)
+                    for (int dy = -K; dy <= K; ++dy)
+                        for (int dz = -K; dz <= K; ++dz)
+                            around[dx + K][dy + K][dz + K] = find(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf));
+                for (int x = 0; x < span; ++x)
+                    for (int y = 0; y < span; ++y) {
+                        const int gx = x - k, gy = y - k;  // relative to o
+                        const int lx = (gx + 8 * K) / 8 - K, ly = (gy + 8 * K) / 8 - K;
+                        std::uint64_t f = 0, b = 0;
+                        for (int lz = -K; lz <= K; ++lz) {
+                            const LeafState* t = around[lx + K][ly + K][lz + K];
+                            if (!t) continue;
+                            const int wx = gx - lx * 8, wy = gy - ly * 8;
+                            const std::uint64_t fb = (t->front.w[wx] >> (wy * 8)) & 0xffu;
+                            const std::uint64_t bb = (t->bone.w[wx] >> (wy * 8)) & 0xffu;
+                            const int shift = lz * 8 + k;  // row bit of the leaf's z = 0
+                            if (shift >= 0) {
+                                f |= fb << shift;
+                                b |= bb << shift;
+                            } else {
+                                f |= fb >> -shift;
+                                b |= bb >> -shift;
+                            }
+                        }
+                        const std::uint64_t keep = span >= 64 ? ~std::uint64_t(0) : ((std::uint64_t(1) << span) - 1);
+                        rowF[std::size_t(x * span + y)] = f & keep;
+                        rowB[std::size_t(x * span + y)] = b & keep;
+                    }
+            }
+            const std::uint64_t zwindow = (std::uint64_t(1) << (2 * k + 1)) - 1;
+            for (int x = 0; x < 8; ++x) {
+                std::uint64_t bits = s.front.w[x];
+                while (bits) {
+                    const int bit = __builtin_ctzll(bits);
+                    bits &= bits - 1;
+                    const std::uint64_t one = std::uint64_t(1) << bit;
+                    const openvdb::Index offset = openvdb::Index((x << 6) | bit);
+                    const bool isBone = s.bone.w[x] & one;
+                    int& t = s.tau->buffer().data()[offset];
+                    if (caps.w[x] & one) {  // Z ∩ (C_s ∪ C_e): F = 0, τ := 0
+                        t = 0;
+                        continue;
+                    }
+                    bool supported = true;  // no bone in the box: W is all air, λ = 1
+                    if (s.nearBone) {
+                        ++s.counted;
+                        const int y = bit >> 3, z = bit & 7;
+                        const std::uint64_t zmask = zwindow << z;
+                        std::uint32_t total = 0, same = 0;
+                        for (int bx = x; bx <= x + 2 * k; ++bx)
+                            for (int by = y; by <= y + 2 * k; ++by) {
+                                const std::size_t r = std::size_t(bx * span + by);
+                                total += std::uint32_t(__builtin_popcountll(rowF[r] & zmask));
+                                if (!isBone) same += std::uint32_t(__builtin_popcountll(rowF[r] & ~rowB[r] & zmask));
+                            }
+                        total -= 1;  // W excludes p
+                        if (!isBone) {
+                            same -= 1;
+                        } else {
+                            // Ŵ: bone front points of the box whose normal agrees with n(p).
+                            const Vec3f np = s.normals[offset];
+                            for (int bx = x; bx <= x + 2 * k; ++bx)
+                                for (int by = y; by <= y + 2 * k; ++by) {
+                                    std::uint64_t q = rowB[std::size_t(bx * span + by)] & zmask;
+                                    while (q) {
+                                        const int qz = __builtin_ctzll(q);
+                                        q &= q - 1;
+                                        const int gx = bx - k, gy = by - k, gz = qz - k;  // relative to o
+                                        if (gx == x && gy == y && gz == z) continue;
+                                        const int lx = (gx + 8 * K) / 8 - K, ly = (gy + 8 * K) / 8 - K,
+                                                  lz = (gz + 8 * K) / 8 - K;
+                                        const LeafState* tq = around[lx + K][ly + K][lz + K];
+                                        const int qi = ((gx - lx * 8) << 6) | ((gy - ly * 8) << 3) | (gz - lz * 8);
+                                        if (detail::aligned(tq->normals[std::size_t(qi)], np, alpha)) ++same;
+                                    }
+                                }
+                        }
+                        supported = detail::enoughSupport(same, total, rp.supportThreshold);
+                    }
+                    bool moves;
+                    if (supported) {  // λ ≥ 1/4: air moves on, bone holds
+                        moves = !isBone;
+                        t = 0;
+                    } else if (t < rp.tauMax) {  // wait
+                        moves = false;
+                        t = t + 1;
+                        ++s.waiting;
+                    } else {  // waited τ_max: bone gives way, air holds (a bridge)
+                        moves = isBone;
+                        t = 0;
+                    }
+                    if (moves) s.move.w[x] |= one;
+                }
+            }
+        });
+        scope.throwIfCancelled();
+
+        // ---- φ += F; points reaching φ ≥ 0 leave the inside
+        std::atomic<std::uint32_t> flips{0}, waiting{0}, counted{0};
+        tbb::parallel_for(std::size_t(0), leaves.size(), [&](std::size_t i) {
+            LeafState& s = leaves[i];
+            float* values = s.phi->buffer().data();
+            std::uint32_t n = 0;
+            for (int x = 0; x < 8; ++x) {
+                s.flipped.w[x] = 0;
+                std::uint64_t bits = s.move.w[x];
+                while (bits) {
+                    const int bit = __builtin_ctzll(bits);
+                    bits &= bits - 1;
+                    float& v = values[(x << 6) | bit];
+                    v = v + gamma;
+                    if (v >= 0.0f) s.flipped.w[x] |= std::uint64_t(1) << bit;
+                }
+                n += std::uint32_t(__builtin_popcountll(s.flipped.w[x]));
+            }
+            flips += n;
+            waiting += s.waiting;
+            counted += s.counted;
+        });
+        FrontStep stats;
+        stats.boneFront = boneTotal;
+        stats.flipped = flips;
+        stats.waiting = waiting;
+        stats.supportComputed = counted;
+        for (const auto& s : leaves)
+            for (int x = 0; x < 8; ++x) stats.front += std::uint32_t(__builtin_popcountll(s.front.w[x]));
+        result.history.push_back(stats);
+
+        if (stats.flipped == 0) {
+            if (++stall >= rp.tauMax + 1) {
+                result.converged = true;
+                ++step;
+                break;
+            }
+        } else {
+            stall = 0;
+        }
+
+        // ---- topology: flipped points leave inside and the front; their inside neighbours join
+        std::vector<Coord> affected;
+        for (const auto& s : leaves) {
+            if (!s.flipped.any()) continue;
+            const Coord o = s.phi->origin();
+            affected.push_back(o);
+            for (const Coord& d : neighbours6()) affected.push_back(o + Coord(d.x() * kLeaf, d.y() * kLeaf, d.z() * kLeaf));
+        }
+        tbb::parallel_for(std::size_t(0), leaves.size(), [&](std::size_t i) {
+            LeafState& s = leaves[i];
+            if (!s.flipped.any()) return;
+            MaskLeaf* insideLeaf = inside->tree().probeLeaf(s.phi->origin());
+            ENGINE_ASSERT(insideLeaf, "level set: a front leaf without inside leaf");
+            for (int x = 0; x < 8; ++x) {
+                std::uint64_t bits = s.flipped.w[x];
+                while (bits) {
+                    const int bit = __builtin_ctzll(bits);
+                    bits &= bits - 1;
+                    const openvdb::Index offset = openvdb::Index((x << 6) | bit);
+                    insideLeaf->setValueOff(offset, false);
+                    s.phi->setValueOff(offset);
+                    s.tau->setValueOff(offset);
+                }
+            }
+        });
+        std::sort(affected.begin(), affected.end());
+        affected.erase(std::unique(affected.begin(), affected.end()), affected.end());
+        addFrontLeaves(affected, step + 1);
+        // Drop front leaves that emptied.
+        for (const auto& s : leaves) {
+            if (!s.flipped.any() || !s.phi->isEmpty()) continue;
+            const Coord o = s.phi->origin();
+            float bg = 0;
+            bool active = false;
+            delete phi->tree().stealNode<PhiLeaf>(o, bg, active);
+            int tbg = 0;
+            delete tau->tree().stealNode<TauLeaf>(o, tbg, active);
+        }
+        scope.setFraction(std::min(1.0, double(step + 1) / double(rp.maxIterations)));
+    }
+    result.iterations = step;
+
+    // ---- outputs
+    openvdb::tools::pruneInactive(inside->tree());
+    const detail::FrontOutput out = detail::buildFrontOutput(*in.chi, *inside, frontValues(*phi, *tau), float(h),
+                                                             result.iterations, "phi", "tau");
+    result.phi = out.phi;
+    result.front = out.front;
+    result.tau = out.tau;
+    result.inside = inside;
+    return result;
+}
+
+}  // namespace engine

@@ -1,0 +1,99 @@
+// SPDX-License-Identifier: Apache-2.0
+// Inner-surface removal: the paper's shrinking level set (§4) on a sparse, parallel narrow band.
+#pragma once
+
+#include "engine/core/grid_types.h"
+#include "engine/core/progress.h"
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace engine {
+
+/// The grids the level set reads (all with the CT's transform and volume box).
+struct FrontInputs {
+    const ChiGrid* chi = nullptr;        ///< χ
+    const MaskGrid* boundary = nullptr;  ///< B
+    const NormalGrid* normals = nullptr; ///< n = ∇ρ̃/|∇ρ̃| on (at least) the B points inside the sphere
+    const MaskGrid* region = nullptr;    ///< M: the initial sphere is built around its box (§4.2)
+    const MaskGrid* capStart = nullptr;  ///< C_s
+    const MaskGrid* capEnd = nullptr;    ///< C_e
+};
+
+struct OuterFrontParams {
+    double holeDiameterMm = 2.5;  ///< δ [mm]: the W box half-width is ⌈δ/Δg⌉ voxels (§4.1)
+    double normalAlignment = 0.5; ///< α: q supports p if n(q)·n(p) > α (§4.1)
+    std::optional<double> speedMm;  ///< γ [mm/step]; default Δg; must be ≤ Δg (CFL, Eq. 4.2)
+    std::optional<int> tauMax;      ///< τ_max [steps]; default ⌈δ/γ⌉ (Eq. 4.3)
+    double supportThreshold = 0.25; ///< λ ≥ this counts as enough support (§4.3: 1/4)
+    std::optional<int> maxIterations;  ///< default: 2r/γ + 20(τ_max+1) + 100
+    int snapshotEvery = 0;          ///< keep φ and τ every N steps (0: none)
+};
+
+/// The parameters after defaults, in the units the stage uses.
+struct ResolvedFrontParams {
+    double voxelSizeMm = 1.0;   ///< Δg
+    double holeDiameterMm = 0.0;
+    int boxHalfWidth = 1;       ///< ⌈δ/Δg⌉
+    double normalAlignment = 0.5;
+    double speedMm = 1.0;       ///< γ
+    int tauMax = 0;
+    double supportThreshold = 0.25;
+    int maxIterations = 0;
+};
+
+/// @throw InvalidInput naming the parameter (γ > Δg, α outside [−1, 1), τ_max < 0 …).
+ResolvedFrontParams resolve(const OuterFrontParams& params, double voxelSizeMm, double sphereRadiusMm);
+
+/// The sphere of §4.2 (index space): centre of M's box, radius half its diagonal.
+struct InitialSphere {
+    Vec3d centre{0.0};
+    double radiusVoxels = 0.0;
+};
+InitialSphere initialSphere(const MaskGrid& region);
+
+/// A snapshot of the evolution for inspection.
+struct FrontSnapshot {
+    int step = 0;
+    PhiGrid::Ptr phi;
+    TauGrid::Ptr tau;
+};
+
+/// Per-step statistics (for the report and benchmarks).
+struct FrontStep {
+    std::uint32_t front = 0;     ///< |Z(t)|
+    std::uint32_t boneFront = 0; ///< |Z(t) ∩ χ|
+    std::uint32_t flipped = 0;   ///< points that left the inside
+    std::uint32_t waiting = 0;   ///< front points whose τ grew
+    std::uint32_t supportComputed = 0;  ///< points whose W box held bone (λ computed in full)
+};
+
+struct OuterFrontResult {
+    ResolvedFrontParams params;
+    InitialSphere sphere;
+    PhiGrid::Ptr phiInitial;  ///< φ(0): narrow-band level set of the sphere
+    PhiGrid::Ptr phi;         ///< φ at the end: exact on the front, narrow band, GRID_LEVEL_SET
+    MaskGrid::Ptr inside;     ///< {p : φ < 0}
+    MaskGrid::Ptr front;      ///< Z
+    TauGrid::Ptr tau;         ///< τ on Z
+    int iterations = 0;
+    bool converged = false;   ///< false: stopped at the iteration cap
+    std::vector<FrontStep> history;
+    std::vector<FrontSnapshot> snapshots;
+};
+
+/// @brief Evolve φ from the sphere around M until the front stops (§4): each step decides
+/// F for every front point from state t only (double-buffered), then applies φ += F. Only the
+/// front is stored and visited; the interior's φ follows in closed form (docs/algorithm.md).
+/// @throw InvalidInput on bad parameters or inputs; Cancelled on a stop.
+OuterFrontResult evolveOuterFront(const FrontInputs& inputs, const OuterFrontParams& params,
+                                  Progress& progress = Progress::none());
+
+/// @brief The same evolution on dense arrays, serial, line by line after the paper's
+/// pseudo-code: the test oracle and the performance baseline. Returns the same grids.
+OuterFrontResult evolveOuterFrontDense(const FrontInputs& inputs, const OuterFrontParams& params,
+                                       Progress& progress = Progress::none());
+
+}  // namespace engine

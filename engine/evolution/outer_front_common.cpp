@@ -1,0 +1,130 @@
+// SPDX-License-Identifier: Apache-2.0
+// What the sparse engine and the dense reference share: parameters, the initial sphere, and the
+// output grids built from a final state.
+#include "engine/core/dense_mask.h"
+#include "engine/core/errors.h"
+#include "engine/core/mask_ops.h"
+#include "engine/core/volume_info.h"
+#include "engine/evolution/detail/front_output.h"
+#include "engine/evolution/detail/front_rules.h"
+#include "engine/evolution/outer_front.h"
+
+#include <openvdb/tools/Prune.h>
+#include <openvdb/tools/SignedFloodFill.h>
+
+#include <cmath>
+#include <sstream>
+
+namespace engine {
+
+ResolvedFrontParams resolve(const OuterFrontParams& p, double h, double sphereRadiusMm) {
+    ResolvedFrontParams r;
+    r.voxelSizeMm = h;
+    if (!std::isfinite(p.holeDiameterMm) || p.holeDiameterMm < h) {
+        std::ostringstream msg;
+        msg << "--hole-diameter must be at least one voxel (" << h << " mm), got " << p.holeDiameterMm << " mm";
+        throw InvalidInput(msg.str());
+    }
+    r.holeDiameterMm = p.holeDiameterMm;
+    r.boxHalfWidth = int(std::ceil(p.holeDiameterMm / h - 1e-9));
+    if (r.boxHalfWidth > 24) {
+        std::ostringstream msg;
+        msg << "--hole-diameter " << p.holeDiameterMm << " mm is " << r.boxHalfWidth
+            << " voxels; at most 24 voxels are supported (use a coarser --voxel-size)";
+        throw InvalidInput(msg.str());
+    }
+    if (!(p.normalAlignment >= -1.0 && p.normalAlignment < 1.0))
+        throw InvalidInput("--normal-alignment (α) must be in [−1, 1), got " + std::to_string(p.normalAlignment));
+    r.normalAlignment = p.normalAlignment;
+    r.speedMm = p.speedMm.value_or(h);
+    if (!(r.speedMm > 0.0) || r.speedMm > h * (1.0 + 1e-9)) {
+        std::ostringstream msg;
+        msg << "--speed (γ) must be in (0, Δg] = (0, " << h << "] mm per step (CFL condition, Eq. 4.2), got "
+            << r.speedMm << " mm";
+        throw InvalidInput(msg.str());
+    }
+    r.tauMax = p.tauMax.value_or(int(std::ceil(p.holeDiameterMm / r.speedMm - 1e-9)));
+    if (r.tauMax < 0 || r.tauMax > 10000)
+        throw InvalidInput("--tau-max must be 0 … 10000 steps, got " + std::to_string(r.tauMax));
+    if (!(p.supportThreshold > 0.0 && p.supportThreshold <= 1.0))
+        throw InvalidInput("--support-threshold must be in (0, 1], got " + std::to_string(p.supportThreshold));
+    r.supportThreshold = p.supportThreshold;
+    const int defaultCap = int(std::ceil(2.0 * sphereRadiusMm / r.speedMm)) + 20 * (r.tauMax + 1) + 100;
+    r.maxIterations = p.maxIterations.value_or(defaultCap);
+    if (r.maxIterations < 1) throw InvalidInput("--max-iterations must be at least 1");
+    if (p.snapshotEvery < 0) throw InvalidInput("--snapshot-every must be ≥ 0");
+    return r;
+}
+
+InitialSphere initialSphere(const MaskGrid& region) {
+    const CoordBBox box = region.evalActiveVoxelBoundingBox();
+    if (box.empty()) throw InvalidInput("level set: the region M is empty");
+    InitialSphere s;
+    s.centre = (box.min().asVec3d() + box.max().asVec3d()) * 0.5;
+    s.radiusVoxels = 0.5 * (box.max().asVec3d() - box.min().asVec3d()).length();
+    return s;
+}
+
+namespace detail {
+
+void checkInputs(const FrontInputs& in) {
+    if (!in.chi || !in.boundary || !in.normals || !in.region || !in.capStart || !in.capEnd)
+        throw InvalidInput("level set: missing input grid");
+    if (in.region->empty()) throw InvalidInput("level set: the region M is empty");
+}
+
+PhiGrid::Ptr initialPhiGrid(const openvdb::GridBase& like, const InitialSphere& s, double h,
+                            const CoordBBox& volume) {
+    const float band = float(3.0 * h);
+    auto phi = PhiGrid::create(band);
+    copyVolumeInfo(like, *phi, "phi_initial");
+    phi->setGridClass(openvdb::GRID_LEVEL_SET);
+    const double reach = s.radiusVoxels + 4.0;
+    CoordBBox box(Coord::floor(s.centre - Vec3d(reach)), Coord::ceil(s.centre + Vec3d(reach)));
+    box.intersect(volume);
+    auto acc = phi->getAccessor();
+    for (int x = box.min().x(); x <= box.max().x(); ++x)
+        for (int y = box.min().y(); y <= box.max().y(); ++y)
+            for (int z = box.min().z(); z <= box.max().z(); ++z) {
+                const Coord c(x, y, z);
+                const float v = initialPhi(s.centre, s.radiusVoxels, h, c);
+                if (std::abs(v) < band) acc.setValue(c, v);
+            }
+    openvdb::tools::signedFloodFill(phi->tree());
+    return phi;
+}
+
+FrontOutput buildFrontOutput(const openvdb::GridBase& like, const MaskGrid& inside,
+                             const FrontValues& front, float voxelSize, int step, const char* phiName,
+                             const char* tauName) {
+    FrontOutput out;
+    out.front = emptyMaskLike(like, "front");
+    out.tau = TauGrid::create(0);
+    copyVolumeInfo(like, *out.tau, tauName);
+    out.phi = PhiGrid::create(float(2.0 * voxelSize));
+    copyVolumeInfo(like, *out.phi, phiName);
+    out.phi->setGridClass(openvdb::GRID_LEVEL_SET);
+    auto frontAcc = out.front->getAccessor();
+    auto tauAcc = out.tau->getAccessor();
+    auto phiAcc = out.phi->getAccessor();
+    auto insideAcc = inside.getConstAccessor();
+    for (const auto& [c, v] : front.points) {
+        frontAcc.setValueOn(c, true);
+        tauAcc.setValue(c, v.tau);
+        phiAcc.setValue(c, v.phi);
+    }
+    // Outside 6-neighbours of the front close the band (their φ is not tracked: Δg), then the
+    // interior and exterior become tiles of ∓ background.
+    for (const auto& [c, v] : front.points)
+        for (const Coord& d : neighbours6()) {
+            const Coord q = c + d;
+            if (!insideAcc.isValueOn(q) && !phiAcc.isValueOn(q)) phiAcc.setValue(q, voxelSize);
+        }
+    openvdb::tools::signedFloodFill(out.phi->tree());
+    for (auto* g : std::initializer_list<openvdb::GridBase*>{out.front.get(), out.tau.get(), out.phi.get()})
+        g->insertMeta("step", openvdb::Int32Metadata(step));
+    return out;
+}
+
+}  // namespace detail
+}  // namespace engine

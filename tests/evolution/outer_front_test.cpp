@@ -1,0 +1,304 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "engine/core/errors.h"
+#include "engine/core/mask_ops.h"
+#include "engine/core/volume_info.h"
+#include "engine/evolution/outer_front.h"
+#include "engine/pipeline/pipeline.h"
+#include "tests/support/test_support.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+using namespace engine;
+
+namespace {
+
+struct Scene {
+    PhantomParams params;
+    std::unique_ptr<Phantom> phantom;
+    VolumeStages volume;
+    CutResult cut;
+    double h = 1.0;
+};
+
+Scene makeScene(PhantomParams p, double deltaMm = -1.0) {
+    Scene s;
+    s.params = p;
+    s.h = p.spacingMm[0];
+    s.phantom = std::make_unique<Phantom>(p);
+    CtLoadParams load;
+    const float rho0 = testing_support::suggestedThreshold(p);
+    load.boneBandThreshold = rho0;
+    s.volume.ct = testing_support::loadPhantom(*s.phantom, load);
+    ThresholdParams t;
+    t.boneThreshold = rho0;
+    s.volume.chi = threshold(*s.volume.ct, t);
+    s.volume.boundary = boundaryPoints(*s.volume.chi);
+    CuttingParams c;
+    c.holeDiameterMm = deltaMm > 0 ? deltaMm : p.suggestedHoleDiameterMm;
+    StageLog log;
+    s.cut = runCut(s.volume, p.pickStartMm, p.pickEndMm, c, log, Progress::none());
+    return s;
+}
+
+OuterFrontResult evolve(const Scene& s, OuterFrontParams p, FrontEngine engine = FrontEngine::Sparse) {
+    if (p.holeDiameterMm <= 0) p.holeDiameterMm = s.params.suggestedHoleDiameterMm;
+    StageLog log;
+    return runOuterFront(s.volume, s.cut, p, engine, log, Progress::none()).front;
+}
+
+OuterFrontParams defaults(const Scene& s) {
+    OuterFrontParams p;
+    p.holeDiameterMm = s.params.suggestedHoleDiameterMm;
+    return p;
+}
+
+/// Voxels that differ between two masks.
+std::size_t maskDifferences(const MaskGrid& a, const MaskGrid& b) {
+    std::size_t n = 0;
+    auto bAcc = b.getConstAccessor();
+    for (auto it = a.cbeginValueOn(); it; ++it) n += !bAcc.isValueOn(it.getCoord());
+    auto aAcc = a.getConstAccessor();
+    for (auto it = b.cbeginValueOn(); it; ++it) n += !aAcc.isValueOn(it.getCoord());
+    return n;
+}
+
+void expectSameEvolution(const OuterFrontResult& a, const OuterFrontResult& b) {
+    EXPECT_EQ(a.iterations, b.iterations);
+    EXPECT_EQ(a.converged, b.converged);
+    ASSERT_EQ(a.history.size(), b.history.size());
+    for (std::size_t i = 0; i < a.history.size(); ++i) {
+        ASSERT_EQ(a.history[i].front, b.history[i].front) << "step " << i;
+        ASSERT_EQ(a.history[i].flipped, b.history[i].flipped) << "step " << i;
+        ASSERT_EQ(a.history[i].waiting, b.history[i].waiting) << "step " << i;
+    }
+    EXPECT_EQ(maskDifferences(*a.inside, *b.inside), 0u) << "sign of φ differs";
+    EXPECT_EQ(maskDifferences(*a.front, *b.front), 0u);
+    auto tauB = b.tau->getConstAccessor();
+    auto phiB = b.phi->getConstAccessor();
+    auto phiA = a.phi->getConstAccessor();
+    for (auto it = a.front->cbeginValueOn(); it; ++it) {
+        ASSERT_EQ(a.tau->tree().getValue(it.getCoord()), tauB.getValue(it.getCoord())) << it.getCoord();
+        ASSERT_EQ(phiA.getValue(it.getCoord()), phiB.getValue(it.getCoord())) << it.getCoord();
+    }
+}
+
+/// Front points strictly between the planes (δ away from both) on the picked bone.
+template <typename Fn>
+void forFrontBetweenPlanes(const Scene& s, const OuterFrontResult& f, Fn fn) {
+    const double margin = s.params.suggestedHoleDiameterMm / s.h + 1.0;
+    for (auto it = f.front->cbeginValueOn(); it; ++it) {
+        const Coord c = it.getCoord();
+        if (s.cut.planeStart.plane.signedDistance(c) < margin || s.cut.planeEnd.plane.signedDistance(c) > -margin)
+            continue;
+        const Vec3d x = s.volume.ct->transform().indexToWorld(c);
+        const double d = s.phantom->outerWallDistance(x);
+        if (d > 3.0 * s.params.suggestedHoleDiameterMm) continue;  // not this bone
+        if (std::abs(s.phantom->otherBonesDistance(x)) < std::abs(d)) continue;  // nearer the other bone
+        fn(c, x);
+    }
+}
+
+PhantomParams smallBone(std::uint64_t seed = 1) {
+    PhantomParams p = testing_support::presetParams("long-bone", 80, 80, 96, Vec3d(0.7));
+    p.seed = seed;
+    return p;
+}
+
+TEST(OuterFront, SparseEqualsDenseReference) {
+    const Scene s = makeScene(smallBone());
+    const OuterFrontResult sparse = evolve(s, defaults(s));
+    const OuterFrontResult dense = evolve(s, defaults(s), FrontEngine::DenseReference);
+    EXPECT_TRUE(sparse.converged);
+    expectSameEvolution(sparse, dense);
+}
+
+struct ParamCase {
+    const char* name;
+    double alpha;
+    double speedFraction;  // γ / Δg
+    int tauMax;            // -1: default
+    double support;
+};
+
+class OuterFrontEquality : public ::testing::TestWithParam<ParamCase> {};
+
+TEST_P(OuterFrontEquality, SparseEqualsDenseWithOneAndTwoThreads) {
+    const ParamCase pc = GetParam();
+    PhantomParams p = testing_support::presetParams(std::string(pc.name) == "bar" ? "bar" : "long-bone", 64, 64, 72,
+                                                    Vec3d(0.8));
+    const Scene s = makeScene(p);
+    OuterFrontParams fp = defaults(s);
+    fp.normalAlignment = pc.alpha;
+    fp.speedMm = pc.speedFraction * s.h;
+    if (pc.tauMax >= 0) fp.tauMax = pc.tauMax;
+    fp.supportThreshold = pc.support;
+    const OuterFrontResult dense = evolve(s, fp, FrontEngine::DenseReference);
+    OuterFrontResult one, two;
+    {
+        testing_support::ThreadLimit limit(1);
+        one = evolve(s, fp);
+    }
+    {
+        testing_support::ThreadLimit limit(2);
+        two = evolve(s, fp);
+    }
+    expectSameEvolution(one, dense);
+    expectSameEvolution(two, dense);
+}
+
+INSTANTIATE_TEST_SUITE_P(Parameters, OuterFrontEquality,
+                         ::testing::Values(ParamCase{"defaults", 0.5, 1.0, -1, 0.25},
+                                           ParamCase{"slow", 0.6, 0.5, -1, 0.25},
+                                           ParamCase{"nowait", 0.4, 1.0, 0, 0.25},
+                                           ParamCase{"strict", 0.8, 0.75, 2, 0.5},
+                                           ParamCase{"bar", 0.5, 1.0, -1, 0.25}),
+                         [](const ::testing::TestParamInfo<ParamCase>& i) { return std::string(i.param.name); });
+
+TEST(OuterFront, ShrinksToNothingInOpenAir) {
+    // No bone at all: M only shapes the sphere.
+    PhantomParams p = testing_support::presetParams("long-bone", 48, 48, 48, Vec3d(1.0));
+    Phantom phantom(p);
+    const CtGrid::Ptr ct = testing_support::loadPhantom(phantom);
+    auto chi = emptyMaskLike(*ct, "chi");
+    auto region = emptyMaskLike(*ct, "region");
+    region->tree().setValueOn(Coord(10, 12, 9), true);
+    region->tree().setValueOn(Coord(37, 33, 40), true);
+    auto none = emptyMaskLike(*ct, "none");
+    auto normals = NormalGrid::create(Vec3f(0.0f));
+    FrontInputs in;
+    in.chi = chi.get();
+    in.boundary = none.get();
+    in.normals = normals.get();
+    in.region = region.get();
+    in.capStart = none.get();
+    in.capEnd = none.get();
+    OuterFrontParams fp;
+    fp.holeDiameterMm = 3.0;
+    for (FrontEngine engine : {FrontEngine::Sparse, FrontEngine::DenseReference}) {
+        const OuterFrontResult r = engine == FrontEngine::Sparse ? evolveOuterFront(in, fp) : evolveOuterFrontDense(in, fp);
+        EXPECT_TRUE(r.converged);
+        EXPECT_EQ(r.inside->activeVoxelCount(), 0u) << "the front stalled in open air";
+        EXPECT_EQ(r.front->activeVoxelCount(), 0u);
+        EXPECT_LT(r.iterations, 60);
+    }
+}
+
+TEST(OuterFront, StopsOnTheOuterSurfaceAndBridgesForamina) {
+    const Scene s = makeScene(smallBone());
+    const OuterFrontResult f = evolve(s, defaults(s));
+    ASSERT_TRUE(f.converged);
+    std::size_t n = 0, awayFromHoles = 0, offWall = 0, farOffWall = 0, inCanal = 0, intoForamen = 0;
+    const double cortex = s.params.longBones[0].cortexMm;
+    forFrontBetweenPlanes(s, f, [&](const Coord&, const Vec3d& x) {
+        ++n;
+        // Away from the foramina the front lies on the outer wall (within one voxel).
+        bool nearHole = false;
+        for (std::size_t hIdx = 0; hIdx < s.params.longBones[0].holes.size(); ++hIdx)
+            nearHole |= (x - s.phantom->holeCentreOnWall(hIdx)).length() <
+                        s.params.longBones[0].holes[hIdx].diameterMm + 2.0 * s.h;
+        const double d = s.phantom->outerWallDistance(x);
+        if (!nearHole) {
+            ++awayFromHoles;
+            if (std::abs(d) > s.h) ++offWall;
+            if (std::abs(d) > 1.5 * s.h) ++farOffWall;
+        }
+        if (s.phantom->canalDistance(x) < 0.0) ++inCanal;
+        if (d < -0.5 * cortex) ++intoForamen;
+    });
+    EXPECT_GT(n, 1000u);
+    // Front points are voxel centres: bone voxels of B sit up to about a voxel inside the wall,
+    // and a few air voxels in the digital surface's crevices keep too little support to move.
+    EXPECT_LE(double(offWall), 0.005 * double(awayFromHoles)) << "front points more than one voxel off the outer wall";
+    EXPECT_EQ(farOffWall, 0u) << "front points more than 1.5 voxels off the outer wall";
+    EXPECT_EQ(inCanal, 0u) << "the front reached the medullary canal";
+    EXPECT_EQ(intoForamen, 0u) << "the front went down a foramen";
+}
+
+TEST(OuterFront, CapsHoldTheCutEnds) {
+    PhantomParams p = smallBone();
+    p.longBones[0].holes.clear();  // the canal is open only at the volume's ends
+    const Scene s = makeScene(p);
+    const OuterFrontResult f = evolve(s, defaults(s));
+    std::size_t inCanal = 0, n = 0;
+    forFrontBetweenPlanes(s, f, [&](const Coord&, const Vec3d& x) {
+        ++n;
+        inCanal += s.phantom->canalDistance(x) < 0.0;
+    });
+    EXPECT_GT(n, 1000u);
+    EXPECT_EQ(inCanal, 0u) << "the front entered the canal through a cut end";
+    // Without caps it does: the canal is open at the sphere.
+    Scene open = makeScene(p);
+    open.cut.capStart = emptyMaskLike(*open.volume.chi, "cap_start");
+    open.cut.capEnd = emptyMaskLike(*open.volume.chi, "cap_end");
+    const OuterFrontResult g = evolve(open, defaults(open));
+    std::size_t openInCanal = 0;
+    forFrontBetweenPlanes(open, g, [&](const Coord&, const Vec3d& x) { openInCanal += open.phantom->canalDistance(x) < 0.0; });
+    EXPECT_GT(openInCanal, 100u) << "the test should show what the caps prevent";
+}
+
+TEST(OuterFront, EntersAnOpeningWiderThanDelta) {
+    const Scene s = makeScene(testing_support::presetParams("defect-bone", 80, 80, 96, Vec3d(0.7)));
+    const OuterFrontResult f = evolve(s, defaults(s));
+    std::size_t inCanal = 0;
+    forFrontBetweenPlanes(s, f, [&](const Coord&, const Vec3d& x) { inCanal += s.phantom->canalDistance(x) < 0.0; });
+    EXPECT_GT(inCanal, 50u) << "an opening much wider than δ should be entered";
+}
+
+TEST(OuterFront, WaitingTimeKeepsTheFrontOutOfCorners) {
+    // The paper's Fig. 10: a bar whose edges the shrinking sphere touches first.
+    const Scene s = makeScene(testing_support::presetParams("bar", 72, 72, 80, Vec3d(0.8)));
+    const auto bonesLost = [&](const OuterFrontResult& f) {
+        std::size_t lost = 0;
+        auto insideAcc = f.inside->getConstAccessor();
+        for (auto it = s.cut.region->cbeginValueOn(); it; ++it) lost += !insideAcc.isValueOn(it.getCoord());
+        return lost;
+    };
+    OuterFrontParams noWait = defaults(s);
+    noWait.tauMax = 0;
+    const std::size_t without = bonesLost(evolve(s, noWait));
+    const std::size_t with = bonesLost(evolve(s, defaults(s)));
+    EXPECT_GT(without, 20u) << "with τ_max = 0 the front should cut into the edges";
+    EXPECT_EQ(with, 0u) << "with the default waiting time the front should hold at the edges";
+}
+
+TEST(OuterFront, RejectsParametersOutOfRange) {
+    const Scene s = makeScene(testing_support::presetParams("long-bone", 48, 48, 56, Vec3d(1.0)));
+    OuterFrontParams p = defaults(s);
+    p.speedMm = 1.5;  // > Δg
+    EXPECT_THROW(evolve(s, p), InvalidInput);
+    p = defaults(s);
+    p.normalAlignment = 1.0;
+    EXPECT_THROW(evolve(s, p), InvalidInput);
+    p = defaults(s);
+    p.tauMax = -3;
+    EXPECT_THROW(evolve(s, p), InvalidInput);
+    p = defaults(s);
+    p.supportThreshold = 0.0;
+    EXPECT_THROW(evolve(s, p), InvalidInput);
+    p = defaults(s);
+    p.maxIterations = 5;
+    const OuterFrontResult capped = evolve(s, p);
+    EXPECT_FALSE(capped.converged);
+    EXPECT_EQ(capped.iterations, 5);
+}
+
+TEST(OuterFront, SnapshotsAreTheStatesOfTheirSteps) {
+    const Scene s = makeScene(testing_support::presetParams("long-bone", 48, 48, 56, Vec3d(1.0)));
+    OuterFrontParams p = defaults(s);
+    p.snapshotEvery = 10;
+    const OuterFrontResult sparse = evolve(s, p);
+    const OuterFrontResult dense = evolve(s, p, FrontEngine::DenseReference);
+    ASSERT_EQ(sparse.snapshots.size(), dense.snapshots.size());
+    ASSERT_GE(sparse.snapshots.size(), 3u);
+    for (std::size_t i = 0; i < sparse.snapshots.size(); ++i) {
+        EXPECT_EQ(sparse.snapshots[i].step, int(10 * i));
+        EXPECT_EQ(sparse.snapshots[i].phi->getName(), dense.snapshots[i].phi->getName());
+        EXPECT_EQ(sparse.snapshots[i].phi->activeVoxelCount(), dense.snapshots[i].phi->activeVoxelCount());
+    }
+    EXPECT_EQ(sparse.snapshots[1].phi->getName(), "phi_0010");
+    EXPECT_EQ(sparse.snapshots[1].phi->getGridClass(), openvdb::GRID_LEVEL_SET);
+}
+
+}  // namespace
