@@ -8,6 +8,7 @@ add_library(engine STATIC
     cutting/cutting_plane.cpp
     cutting/region.cpp
     evolution/dense_reference.cpp
+    evolution/front_leaks.cpp
     evolution/outer_front.cpp
     evolution/outer_front_common.cpp
     io/ct_volume.cpp

@@ -91,6 +91,22 @@ struct OuterFrontResult {
 OuterFrontResult evolveOuterFront(const FrontInputs& inputs, const OuterFrontParams& params,
                                   Progress& progress = Progress::none());
 
+/// The front went through an opening wider than δ and settled on an inner surface.
+struct FrontLeak {
+    Vec3d positionLps{0.0};        ///< centre of the inner-surface points the front reached
+    std::size_t points = 0;        ///< how many front points lie on that inner surface
+    Vec3d openingLps{0.0};         ///< the narrowest point of the passage it came through
+    double openingDiameterMm = 0.0;    ///< width of that passage
+    double bridgingHoleDiameterMm = 0.0;  ///< a --hole-diameter that would have bridged it
+};
+
+/// @brief Find where the final front lies on an inner surface of the bone between the planes:
+/// bone front points of M from which almost no direction of the outward hemisphere reaches open
+/// space (the caps count as closed). Each cluster of them is a leak; its opening is the widest
+/// passage through the outside region from the cluster to the exterior (a bottleneck search on
+/// the distance to bone).
+std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& inputs, const OuterFrontResult& result);
+
 /// @brief The same evolution on dense arrays, serial, line by line after the paper's
 /// pseudo-code: the test oracle and the performance baseline. Returns the same grids.
 OuterFrontResult evolveOuterFrontDense(const FrontInputs& inputs, const OuterFrontParams& params,

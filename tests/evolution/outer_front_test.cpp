@@ -214,6 +214,12 @@ TEST(OuterFront, StopsOnTheOuterSurfaceAndBridgesForamina) {
     EXPECT_EQ(farOffWall, 0u) << "front points more than 1.5 voxels off the outer wall";
     EXPECT_EQ(inCanal, 0u) << "the front reached the medullary canal";
     EXPECT_EQ(intoForamen, 0u) << "the front went down a foramen";
+    // No false alarm: bridged foramina are not leaks.
+    StageLog log;
+    const FrontStageResult fs = runOuterFront(s.volume, s.cut, defaults(s), FrontEngine::Sparse, log, Progress::none());
+    FrontInputs in{s.volume.chi.get(), s.volume.boundary.get(), fs.normals.get(), s.cut.region.get(),
+                   s.cut.capStart.get(), s.cut.capEnd.get()};
+    EXPECT_TRUE(detectFrontLeaks(in, fs.front).empty());
 }
 
 TEST(OuterFront, CapsHoldTheCutEnds) {
@@ -244,6 +250,20 @@ TEST(OuterFront, EntersAnOpeningWiderThanDelta) {
     std::size_t inCanal = 0;
     forFrontBetweenPlanes(s, f, [&](const Coord&, const Vec3d& x) { inCanal += s.phantom->canalDistance(x) < 0.0; });
     EXPECT_GT(inCanal, 50u) << "an opening much wider than δ should be entered";
+    // … and reported: where the opening is and which δ would have bridged it.
+    FrontInputs in{s.volume.chi.get(), s.volume.boundary.get(), nullptr, s.cut.region.get(), s.cut.capStart.get(),
+                   s.cut.capEnd.get()};
+    StageLog log;
+    const FrontStageResult fs = runOuterFront(s.volume, s.cut, defaults(s), FrontEngine::Sparse, log, Progress::none());
+    in.normals = fs.normals.get();
+    const std::vector<FrontLeak> leaks = detectFrontLeaks(in, fs.front);
+    ASSERT_FALSE(leaks.empty()) << "the leak went unreported";
+    const auto& defect = s.params.longBones[0].holes.back();
+    EXPECT_LT((leaks[0].openingLps - s.phantom->holeCentreOnWall(s.params.longBones[0].holes.size() - 1)).length(),
+              0.5 * defect.diameterMm + 2.0);
+    EXPECT_GT(leaks[0].openingDiameterMm, 0.7 * defect.diameterMm);
+    EXPECT_LT(leaks[0].openingDiameterMm, 1.3 * defect.diameterMm);
+    EXPECT_GT(leaks[0].bridgingHoleDiameterMm, leaks[0].openingDiameterMm);
 }
 
 TEST(OuterFront, WaitingTimeKeepsTheFrontOutOfCorners) {

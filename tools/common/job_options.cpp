@@ -6,6 +6,8 @@
 #include "tools/common/cli_helpers.h"
 #include "tools/common/exit_codes.h"
 
+#include <sstream>
+
 namespace tools {
 
 void CtOptions::add(CLI::App& sub) {
@@ -174,6 +176,23 @@ nlohmann::json toJson(const engine::OuterFrontResult& f) {
             {"front_size", f.history.empty() ? 0u : f.history.back().front},
             {"history_columns", {"front", "bone_front", "flipped", "waiting"}},
             {"history", history}};
+}
+
+nlohmann::json frontLeakWarning(const engine::FrontLeak& leak) {
+    std::ostringstream msg;
+    msg.precision(4);
+    msg << "the front passed an opening of about " << leak.openingDiameterMm << " mm at ("
+        << leak.openingLps[0] << ", " << leak.openingLps[1] << ", " << leak.openingLps[2]
+        << ") LPS mm and reached an inner surface of the bone (" << leak.points << " points around ("
+        << leak.positionLps[0] << ", " << leak.positionLps[1] << ", " << leak.positionLps[2]
+        << ")); --hole-diameter " << leak.bridgingHoleDiameterMm << " would have bridged it";
+    return {{"code", "front_leak"},
+            {"message", msg.str()},
+            {"position_lps_mm", toJson(leak.openingLps)},
+            {"inner_surface_centre_lps_mm", toJson(leak.positionLps)},
+            {"points", leak.points},
+            {"opening_diameter_mm", leak.openingDiameterMm},
+            {"bridging_hole_diameter_mm", leak.bridgingHoleDiameterMm}};
 }
 
 nlohmann::json toJson(const engine::StageLog& log) {

@@ -64,6 +64,9 @@ struct FrontOptions {
 
 nlohmann::json toJson(const engine::OuterFrontResult& front);
 
+/// The report's warning for a leak: code "front_leak", where, and the δ that would bridge it.
+nlohmann::json frontLeakWarning(const engine::FrontLeak& leak);
+
 nlohmann::json toJson(const engine::CutResult& cut, const engine::CuttingParams& params,
                       const openvdb::math::Transform& xform);
 nlohmann::json toJson(const engine::StageLog& log);

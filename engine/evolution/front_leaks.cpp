@@ -1,0 +1,257 @@
+// SPDX-License-Identifier: Apache-2.0
+// Diagnostics: did the front enter the bone through an opening wider than δ?
+#include "engine/core/dense_mask.h"
+#include "engine/core/errors.h"
+#include "engine/core/volume_info.h"
+#include "engine/evolution/outer_front.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <queue>
+
+namespace engine {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kEscapeFraction = 0.2;  // below this share of open directions a point is enclosed
+constexpr std::size_t kMinLeakPoints = 8;
+
+/// Directions of the outward hemisphere around `axis`: the axis and rings at 30°, 55°, 80°.
+std::vector<Vec3d> hemisphere(const Vec3d& axis) {
+    Vec3d t1 = std::abs(axis[0]) < 0.9 ? Vec3d(1, 0, 0).cross(axis) : Vec3d(0, 1, 0).cross(axis);
+    t1.normalize();
+    const Vec3d t2 = axis.cross(t1);
+    std::vector<Vec3d> dirs{axis};
+    for (const auto& [theta, count] : {std::make_pair(30.0, 6), std::make_pair(55.0, 9), std::make_pair(80.0, 12)}) {
+        const double t = theta * kPi / 180.0;
+        for (int i = 0; i < count; ++i) {
+            const double p = 2.0 * kPi * (double(i) + 0.5 * (theta == 55.0)) / double(count);
+            dirs.push_back(axis * std::cos(t) + (t1 * std::cos(p) + t2 * std::sin(p)) * std::sin(t));
+        }
+    }
+    return dirs;
+}
+
+}  // namespace
+
+std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontResult& result) {
+    std::vector<FrontLeak> leaks;
+    if (!result.front || result.front->empty()) return leaks;
+    const double h = result.params.voxelSizeMm;
+    const double reach = std::max(4.0 * result.params.boxHalfWidth, 40.0 / h);
+    CoordBBox box = in.region->evalActiveVoxelBoundingBox();
+    box.expand(int(std::ceil(reach)) + 2);
+    box.intersect(volumeIndexBox(*in.chi));
+    DenseMask solid(box);  // χ and the caps block rays
+    solid.load(*in.chi);
+    solid.load(*in.capStart);
+    solid.load(*in.capEnd);
+
+    // Candidates: bone front points of M (the front on the picked bone between the planes).
+    std::vector<Coord> enclosed;
+    auto regionAcc = in.region->getConstAccessor();
+    auto chiAcc = in.chi->getConstAccessor();
+    auto normalAcc = in.normals->getConstAccessor();
+    for (auto it = result.front->cbeginValueOn(); it; ++it) {
+        const Coord p = it.getCoord();
+        if (!regionAcc.isValueOn(p) || !chiAcc.isValueOn(p)) continue;
+        Vec3f n(0.0f);
+        if (!normalAcc.probeValue(p, n) || n == Vec3f(0.0f)) continue;
+        Vec3d out = -Vec3d(n);  // n points into the bone
+        out.normalize();
+        int open = 0, total = 0;
+        for (const Vec3d& d : hemisphere(out)) {
+            ++total;
+            bool blocked = false;
+            for (double s = 1.5; s <= reach && !blocked; s += 0.5) {
+                const Coord q = Coord::round(p.asVec3d() + d * s);
+                if (!box.isInside(q)) break;
+                blocked = solid.test(q);
+            }
+            open += !blocked;
+        }
+        if (double(open) < kEscapeFraction * double(total)) enclosed.push_back(p);
+    }
+    if (enclosed.size() < kMinLeakPoints) return leaks;
+
+    // Clusters of enclosed points (26-connected).
+    std::sort(enclosed.begin(), enclosed.end());
+    std::vector<int> cluster(enclosed.size(), -1);
+    DenseMask isEnclosed(box);
+    for (const Coord& c : enclosed) isEnclosed.set(c);
+    const auto indexOf = [&](const Coord& c) {
+        return std::size_t(std::lower_bound(enclosed.begin(), enclosed.end(), c) - enclosed.begin());
+    };
+    int clusters = 0;
+    for (std::size_t i = 0; i < enclosed.size(); ++i) {
+        if (cluster[i] >= 0) continue;
+        std::vector<std::size_t> stack{i};
+        cluster[i] = clusters;
+        while (!stack.empty()) {
+            const std::size_t j = stack.back();
+            stack.pop_back();
+            for (const Coord& d : neighbours26()) {
+                const Coord q = enclosed[j] + d;
+                if (!isEnclosed.test(q)) continue;
+                const std::size_t qi = indexOf(q);
+                if (cluster[qi] < 0) {
+                    cluster[qi] = clusters;
+                    stack.push_back(qi);
+                }
+            }
+        }
+        ++clusters;
+    }
+
+    // Distance to bone over the outside region of the box (Dijkstra with voxel step lengths).
+    const CoordBBox& b = box;
+    const Coord dim = b.dim();
+    const auto linear = [&](const Coord& c) {
+        return (std::size_t(c.x() - b.min().x()) * std::size_t(dim.y()) + std::size_t(c.y() - b.min().y())) *
+                   std::size_t(dim.z()) +
+               std::size_t(c.z() - b.min().z());
+    };
+    const std::size_t n = std::size_t(b.volume());
+    std::vector<float> dist(n, std::numeric_limits<float>::infinity());
+    std::vector<std::uint8_t> outside(n, 0);
+    auto insideAcc = result.inside->getConstAccessor();
+    using Item = std::pair<float, std::size_t>;
+    std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
+    std::vector<Coord> coordOf(n);
+    for (int x = b.min().x(); x <= b.max().x(); ++x)
+        for (int y = b.min().y(); y <= b.max().y(); ++y)
+            for (int z = b.min().z(); z <= b.max().z(); ++z) {
+                const Coord c(x, y, z);
+                const std::size_t i = linear(c);
+                coordOf[i] = c;
+                if (chiAcc.isValueOn(c)) {
+                    dist[i] = 0.0f;
+                    queue.push({0.0f, i});
+                } else if (!insideAcc.isValueOn(c)) {
+                    outside[i] = 1;
+                }
+            }
+    while (!queue.empty()) {
+        const auto [d, i] = queue.top();
+        queue.pop();
+        if (d > dist[i]) continue;
+        for (const Coord& o : neighbours26()) {
+            const Coord q = coordOf[i] + o;
+            if (!b.isInside(q)) continue;
+            const std::size_t j = linear(q);
+            const float nd = d + float(o.asVec3d().length());
+            if (nd < dist[j]) {
+                dist[j] = nd;
+                queue.push({nd, j});
+            }
+        }
+    }
+
+    for (int c = 0; c < clusters; ++c) {
+        FrontLeak leak;
+        Vec3d sum(0.0);
+        std::vector<std::size_t> seeds;
+        for (std::size_t i = 0; i < enclosed.size(); ++i) {
+            if (cluster[i] != c) continue;
+            ++leak.points;
+            sum += in.chi->transform().indexToWorld(enclosed[i]);
+            for (const Coord& d : neighbours26()) {
+                const Coord q = enclosed[i] + d;
+                if (b.isInside(q) && outside[linear(q)]) seeds.push_back(linear(q));
+            }
+        }
+        if (leak.points < kMinLeakPoints || seeds.empty()) continue;
+        leak.positionLps = sum / double(leak.points);
+        // The cavity: outside voxels reached from the cluster through enclosed outside voxels
+        // (most directions blocked by bone or caps); its core is the one farthest from bone.
+        const auto enclosedVoxel = [&](std::size_t i) {
+            int open = 0;
+            for (const Coord& d : neighbours26()) {
+                Vec3d dir = d.asVec3d();
+                dir.normalize();
+                bool blocked = false;
+                for (double st = 1.0; st <= reach && !blocked; st += 0.5) {
+                    const Coord q = Coord::round(coordOf[i].asVec3d() + dir * st);
+                    if (!b.isInside(q)) break;
+                    blocked = solid.test(q);
+                }
+                open += !blocked;
+            }
+            return double(open) < kEscapeFraction * 26.0;
+        };
+        std::vector<std::uint8_t> state(n, 0);  // 1: in the cavity, 2: rejected
+        std::vector<std::size_t> stack;
+        for (std::size_t sIdx : seeds)
+            if (!state[sIdx]) {
+                state[sIdx] = enclosedVoxel(sIdx) ? 1 : 2;
+                if (state[sIdx] == 1) stack.push_back(sIdx);
+            }
+        std::size_t core = n;
+        while (!stack.empty()) {
+            const std::size_t i = stack.back();
+            stack.pop_back();
+            if (core == n || dist[i] > dist[core] || (dist[i] == dist[core] && i < core)) core = i;
+            for (const Coord& o : neighbours6()) {
+                const Coord q = coordOf[i] + o;
+                if (!b.isInside(q)) continue;
+                const std::size_t j = linear(q);
+                if (!outside[j] || state[j]) continue;
+                state[j] = enclosedVoxel(j) ? 1 : 2;
+                if (state[j] == 1) stack.push_back(j);
+            }
+        }
+        seeds.clear();
+        if (core != n) seeds.push_back(core);
+        if (seeds.empty()) continue;
+        // Widest passage from the cavity to the exterior: add outside voxels from the widest
+        // down (union-find) until the seeds meet the box boundary.
+        std::vector<std::size_t> order;
+        for (std::size_t i = 0; i < n; ++i)
+            if (outside[i]) order.push_back(i);
+        std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t bb) {
+            return dist[a] != dist[bb] ? dist[a] > dist[bb] : a < bb;
+        });
+        std::vector<std::size_t> parent(n);
+        std::iota(parent.begin(), parent.end(), std::size_t(0));
+        std::vector<std::uint8_t> added(n, 0);
+        const std::size_t exterior = n;  // virtual node: the box boundary
+        const std::size_t cavity = n + 1;
+        parent.push_back(exterior);
+        parent.push_back(cavity);
+        const auto find = [&](std::size_t x) {
+            while (parent[x] != x) x = parent[x] = parent[parent[x]];
+            return x;
+        };
+        const auto unite = [&](std::size_t x, std::size_t y) { parent[find(x)] = find(y); };
+        std::vector<std::uint8_t> isSeed(n, 0);
+        for (std::size_t s : seeds) isSeed[s] = 1;
+        double bottleneck = 0.0;
+        for (std::size_t i : order) {
+            added[i] = 1;
+            const Coord ci = coordOf[i];
+            if (ci.x() == b.min().x() || ci.x() == b.max().x() || ci.y() == b.min().y() || ci.y() == b.max().y() ||
+                ci.z() == b.min().z() || ci.z() == b.max().z())
+                unite(i, exterior);
+            if (isSeed[i]) unite(i, cavity);
+            for (const Coord& o : neighbours6()) {
+                const Coord q = ci + o;
+                if (b.isInside(q) && added[linear(q)]) unite(i, linear(q));
+            }
+            if (find(exterior) == find(cavity)) {
+                bottleneck = dist[i];
+                leak.openingLps = in.chi->transform().indexToWorld(ci);
+                break;
+            }
+        }
+        leak.openingDiameterMm = 2.0 * bottleneck * h;
+        leak.bridgingHoleDiameterMm = std::ceil((leak.openingDiameterMm + h) * 10.0) / 10.0;
+        leaks.push_back(leak);
+    }
+    std::sort(leaks.begin(), leaks.end(), [](const FrontLeak& a, const FrontLeak& b) { return a.points > b.points; });
+    return leaks;
+}
+
+}  // namespace engine
