@@ -3,6 +3,7 @@ add_executable(engine_bench
     bench_main.cpp
     support/bench_support.cpp
     cutting/cutting_bench.cpp
+    evolution/outer_front_bench.cpp
     io/load_bench.cpp
     meshing/dual_contouring_bench.cpp
 )

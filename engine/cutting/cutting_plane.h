@@ -3,6 +3,7 @@
 #pragma once
 
 #include "engine/core/grid_types.h"
+#include "engine/core/plane.h"
 #include "engine/core/progress.h"
 
 #include <string>
@@ -10,14 +11,6 @@
 
 namespace engine {
 
-/// π(q, v): a plane through q with unit normal v, in index space (voxels).
-struct Plane {
-    Vec3d point{0.0};
-    Vec3d normal{0.0, 0.0, 1.0};
-    /// dis(x, π) in voxels: > 0 on the front side (where the normal points).
-    double signedDistance(const Vec3d& x) const { return (x - point).dot(normal); }
-    double signedDistance(const Coord& x) const { return signedDistance(x.asVec3d()); }
-};
 
 enum class PlaneSearch {
     Paper,   ///< the hemisphere of normals sampled every 30° in θ and φ (§3)

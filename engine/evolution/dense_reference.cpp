@@ -60,6 +60,8 @@ OuterFrontResult evolveOuterFrontDense(const FrontInputs& in, const OuterFrontPa
         const std::vector<std::uint8_t> capEnd = denseMask(d, *in.capEnd);
         for (std::size_t i = 0; i < cap.size(); ++i) cap[i] = cap[i] || capEnd[i];
     }
+    std::vector<std::uint8_t> watched(d.size(), 1);
+    if (in.watch) watched = denseMask(d, *in.watch);
     std::vector<Vec3f> imageNormal(d.size(), Vec3f(0.0f));
     {
         auto acc = in.normals->getConstAccessor();
@@ -119,14 +121,14 @@ OuterFrontResult evolveOuterFrontDense(const FrontInputs& in, const OuterFrontPa
             result.snapshots.push_back({step, snap.first.phi, snap.first.tau});
         }
         FrontStep stats;
-        // n(p) of bone front points: the image normal on B, else the inside's own normal.
+        // n(p) of front points: the image normal on B for bone, else the inside's own normal.
         for (int x = 0; x < d.nx; ++x)
             for (int y = 0; y < d.ny; ++y)
                 for (int z = 0; z < d.nz; ++z) {
                     const std::size_t i = d.at(x, y, z);
-                    if (!front[i] || !chi[i]) continue;
-                    ++stats.boneFront;
-                    if (imageNormal[i] != Vec3f(0.0f)) {
+                    if (!front[i]) continue;
+                    if (chi[i]) ++stats.boneFront;
+                    if (chi[i] && imageNormal[i] != Vec3f(0.0f)) {
                         n[i] = imageNormal[i];
                         continue;
                     }
@@ -158,8 +160,8 @@ OuterFrontResult evolveOuterFrontDense(const FrontInputs& in, const OuterFrontPa
                         continue;
                     }
                     // W: front points q ≠ p with D_max(p, q) ≤ ⌈δ/Δg⌉; Ŵ: those with χ(q) = χ(p)
-                    // and, between bone points, n(q)·n(p) > α.
-                    std::uint32_t w = 0, supported = 0;
+                    // and n(q)·n(p) > α. An air point with no bone in W is in free space: λ = 1.
+                    std::uint32_t w = 0, boneInW = 0, supported = 0;
                     for (int qx = x - k; qx <= x + k; ++qx)
                         for (int qy = y - k; qy <= y + k; ++qy)
                             for (int qz = z - k; qz <= z + k; ++qz) {
@@ -167,9 +169,10 @@ OuterFrontResult evolveOuterFrontDense(const FrontInputs& in, const OuterFrontPa
                                 const std::size_t j = d.at(qx, qy, qz);
                                 if (!front[j]) continue;
                                 ++w;
-                                if (chi[j] != chi[i]) continue;
-                                if (!chi[i] || detail::aligned(n[j], n[i], alpha)) ++supported;
+                                if (chi[j]) ++boneInW;
+                                if (chi[j] == chi[i] && detail::aligned(n[j], n[i], alpha)) ++supported;
                             }
+                    if (!chi[i] && boneInW == 0) supported = w;
                     const bool isBone = chi[i];
                     if (detail::enoughSupport(supported, w, rp.supportThreshold)) {  // λ ≥ 1/4
                         F[i] = isBone ? 0.0f : gamma;
@@ -184,15 +187,21 @@ OuterFrontResult evolveOuterFrontDense(const FrontInputs& in, const OuterFrontPa
                     }
                 }
         // φ(t+1) = φ(t) + F(t) (slip 1), τ(t+1); count points that left the inside.
-        for (std::size_t i = 0; i < phi.size(); ++i) {
-            const bool wasInside = phi[i] < 0.0f;
-            phi[i] = phi[i] + F[i];
-            tau[i] = tauNext[i];
-            if (wasInside && phi[i] >= 0.0f) ++stats.flipped;
-        }
+        for (int x = 0; x < d.nx; ++x)
+            for (int y = 0; y < d.ny; ++y)
+                for (int z = 0; z < d.nz; ++z) {
+                    const std::size_t i = d.at(x, y, z);
+                    const bool wasInside = phi[i] < 0.0f;
+                    phi[i] = phi[i] + F[i];
+                    tau[i] = tauNext[i];
+                    if (wasInside && phi[i] >= 0.0f) {
+                        ++stats.flipped;
+                        stats.flippedWatched += watched[i];
+                    }
+                }
         stats.supportComputed = stats.front;
         result.history.push_back(stats);
-        if (stats.flipped == 0) {
+        if (stats.flippedWatched == 0) {
             if (++stall >= rp.tauMax + 1) {
                 result.converged = true;
                 ++step;

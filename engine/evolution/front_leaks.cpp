@@ -66,7 +66,7 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
         for (const Vec3d& d : hemisphere(out)) {
             ++total;
             bool blocked = false;
-            for (double s = 1.5; s <= reach && !blocked; s += 0.5) {
+            for (double s = 1.5; s <= reach && !blocked; s += 1.0) {
                 const Coord q = Coord::round(p.asVec3d() + d * s);
                 if (!box.isInside(q)) break;
                 blocked = solid.test(q);
@@ -106,65 +106,71 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
         ++clusters;
     }
 
-    // Distance to bone over the outside region of the box (Dijkstra with voxel step lengths).
-    const CoordBBox& b = box;
-    const Coord dim = b.dim();
-    const auto linear = [&](const Coord& c) {
-        return (std::size_t(c.x() - b.min().x()) * std::size_t(dim.y()) + std::size_t(c.y() - b.min().y())) *
-                   std::size_t(dim.z()) +
-               std::size_t(c.z() - b.min().z());
-    };
-    const std::size_t n = std::size_t(b.volume());
-    std::vector<float> dist(n, std::numeric_limits<float>::infinity());
-    std::vector<std::uint8_t> outside(n, 0);
     auto insideAcc = result.inside->getConstAccessor();
-    using Item = std::pair<float, std::size_t>;
-    std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
-    std::vector<Coord> coordOf(n);
-    for (int x = b.min().x(); x <= b.max().x(); ++x)
-        for (int y = b.min().y(); y <= b.max().y(); ++y)
-            for (int z = b.min().z(); z <= b.max().z(); ++z) {
-                const Coord c(x, y, z);
-                const std::size_t i = linear(c);
-                coordOf[i] = c;
-                if (chiAcc.isValueOn(c)) {
-                    dist[i] = 0.0f;
-                    queue.push({0.0f, i});
-                } else if (!insideAcc.isValueOn(c)) {
-                    outside[i] = 1;
-                }
-            }
-    while (!queue.empty()) {
-        const auto [d, i] = queue.top();
-        queue.pop();
-        if (d > dist[i]) continue;
-        for (const Coord& o : neighbours26()) {
-            const Coord q = coordOf[i] + o;
-            if (!b.isInside(q)) continue;
-            const std::size_t j = linear(q);
-            const float nd = d + float(o.asVec3d().length());
-            if (nd < dist[j]) {
-                dist[j] = nd;
-                queue.push({nd, j});
-            }
-        }
-    }
-
+    const int margin = int(std::ceil(std::max(4.0 * result.params.boxHalfWidth, 10.0 / h)));
     for (int c = 0; c < clusters; ++c) {
         FrontLeak leak;
         Vec3d sum(0.0);
-        std::vector<std::size_t> seeds;
+        CoordBBox b;  // the cluster's box, with room for the opening and the space beyond it
         for (std::size_t i = 0; i < enclosed.size(); ++i) {
             if (cluster[i] != c) continue;
             ++leak.points;
             sum += in.chi->transform().indexToWorld(enclosed[i]);
+            b.expand(enclosed[i]);
+        }
+        if (leak.points < kMinLeakPoints) continue;
+        leak.positionLps = sum / double(leak.points);
+        b.expand(margin);
+        b.intersect(box);
+        const Coord dim = b.dim();
+        const auto linear = [&](const Coord& q) {
+            return (std::size_t(q.x() - b.min().x()) * std::size_t(dim.y()) + std::size_t(q.y() - b.min().y())) *
+                       std::size_t(dim.z()) +
+                   std::size_t(q.z() - b.min().z());
+        };
+        const std::size_t n = std::size_t(b.volume());
+        std::vector<Coord> coordOf(n);
+        std::vector<std::uint8_t> outside(n, 0);
+        std::vector<float> dist(n, std::numeric_limits<float>::infinity());
+        using Item = std::pair<float, std::size_t>;
+        std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
+        for (int x = b.min().x(); x <= b.max().x(); ++x)
+            for (int y = b.min().y(); y <= b.max().y(); ++y)
+                for (int z = b.min().z(); z <= b.max().z(); ++z) {
+                    const Coord q(x, y, z);
+                    const std::size_t i = linear(q);
+                    coordOf[i] = q;
+                    if (chiAcc.isValueOn(q)) {
+                        dist[i] = 0.0f;
+                        queue.push({0.0f, i});
+                    } else if (!insideAcc.isValueOn(q)) {
+                        outside[i] = 1;
+                    }
+                }
+        // Distance to bone over the box (Dijkstra with voxel step lengths).
+        while (!queue.empty()) {
+            const auto [d, i] = queue.top();
+            queue.pop();
+            if (d > dist[i]) continue;
+            for (const Coord& o : neighbours26()) {
+                const Coord q = coordOf[i] + o;
+                if (!b.isInside(q)) continue;
+                const std::size_t j = linear(q);
+                const float nd = d + float(o.asVec3d().length());
+                if (nd < dist[j]) {
+                    dist[j] = nd;
+                    queue.push({nd, j});
+                }
+            }
+        }
+        std::vector<std::size_t> seeds;
+        for (std::size_t i = 0; i < enclosed.size(); ++i) {
+            if (cluster[i] != c) continue;
             for (const Coord& d : neighbours26()) {
                 const Coord q = enclosed[i] + d;
                 if (b.isInside(q) && outside[linear(q)]) seeds.push_back(linear(q));
             }
         }
-        if (leak.points < kMinLeakPoints || seeds.empty()) continue;
-        leak.positionLps = sum / double(leak.points);
         // The cavity: outside voxels reached from the cluster through enclosed outside voxels
         // (most directions blocked by bone or caps); its core is the one farthest from bone.
         const auto enclosedVoxel = [&](std::size_t i) {
@@ -173,9 +179,9 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
                 Vec3d dir = d.asVec3d();
                 dir.normalize();
                 bool blocked = false;
-                for (double st = 1.0; st <= reach && !blocked; st += 0.5) {
+                for (double st = 1.0; st <= reach && !blocked; st += 1.0) {
                     const Coord q = Coord::round(coordOf[i].asVec3d() + dir * st);
-                    if (!b.isInside(q)) break;
+                    if (!box.isInside(q)) break;
                     blocked = solid.test(q);
                 }
                 open += !blocked;
@@ -203,31 +209,24 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
                 if (state[j] == 1) stack.push_back(j);
             }
         }
-        seeds.clear();
-        if (core != n) seeds.push_back(core);
-        if (seeds.empty()) continue;
-        // Widest passage from the cavity to the exterior: add outside voxels from the widest
-        // down (union-find) until the seeds meet the box boundary.
+        if (core == n) continue;  // no cavity behind these points: not a leak
+        // Widest passage from the core to the box boundary: add outside voxels from the widest
+        // down (union-find) until the two meet; the last one added is the bottleneck.
         std::vector<std::size_t> order;
         for (std::size_t i = 0; i < n; ++i)
             if (outside[i]) order.push_back(i);
         std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t bb) {
             return dist[a] != dist[bb] ? dist[a] > dist[bb] : a < bb;
         });
-        std::vector<std::size_t> parent(n);
+        std::vector<std::size_t> parent(n + 1);
         std::iota(parent.begin(), parent.end(), std::size_t(0));
-        std::vector<std::uint8_t> added(n, 0);
-        const std::size_t exterior = n;  // virtual node: the box boundary
-        const std::size_t cavity = n + 1;
-        parent.push_back(exterior);
-        parent.push_back(cavity);
+        const std::size_t exterior = n;
         const auto find = [&](std::size_t x) {
             while (parent[x] != x) x = parent[x] = parent[parent[x]];
             return x;
         };
         const auto unite = [&](std::size_t x, std::size_t y) { parent[find(x)] = find(y); };
-        std::vector<std::uint8_t> isSeed(n, 0);
-        for (std::size_t s : seeds) isSeed[s] = 1;
+        std::vector<std::uint8_t> added(n, 0);
         double bottleneck = 0.0;
         for (std::size_t i : order) {
             added[i] = 1;
@@ -235,12 +234,11 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
             if (ci.x() == b.min().x() || ci.x() == b.max().x() || ci.y() == b.min().y() || ci.y() == b.max().y() ||
                 ci.z() == b.min().z() || ci.z() == b.max().z())
                 unite(i, exterior);
-            if (isSeed[i]) unite(i, cavity);
             for (const Coord& o : neighbours6()) {
                 const Coord q = ci + o;
                 if (b.isInside(q) && added[linear(q)]) unite(i, linear(q));
             }
-            if (find(exterior) == find(cavity)) {
+            if (added[core] && find(exterior) == find(core)) {
                 bottleneck = dist[i];
                 leak.openingLps = in.chi->transform().indexToWorld(ci);
                 break;

@@ -105,8 +105,9 @@ struct LeafState {
     TauLeaf* tau = nullptr;
     Bits front{};     ///< Z
     Bits bone{};      ///< Z ∩ χ
-    bool nearBone = false;
-    std::unique_ptr<Vec3f[]> normals;  ///< n of the bone front points (512 entries)
+    bool nearBone = false;     ///< a bone front point within K leaves: count support in full
+    bool needsNormals = false; ///< within 2K leaves of bone front: neighbours may ask for n
+    std::unique_ptr<Vec3f[]> normals;  ///< n of the front points (512 entries), where needed
     Bits move{};      ///< F = γ
     Bits flipped{};   ///< left the inside this step
     std::uint32_t waiting = 0, counted = 0;
@@ -251,34 +252,38 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             }
             boneTotal += n;
         });
-        // Leaves within K leaves of a bone front point count support in full.
+        // Leaves within K leaves of a bone front point count support in full; their neighbours'
+        // normals (within 2K) may be asked for.
         tbb::parallel_for(std::size_t(0), leaves.size(), [&](std::size_t i) {
             LeafState& s = leaves[i];
             const Coord o = s.phi->origin();
-            for (int dx = -K; dx <= K && !s.nearBone; ++dx)
-                for (int dy = -K; dy <= K && !s.nearBone; ++dy)
-                    for (int dz = -K; dz <= K && !s.nearBone; ++dz) {
+            for (int dx = -2 * K; dx <= 2 * K; ++dx)
+                for (int dy = -2 * K; dy <= 2 * K; ++dy)
+                    for (int dz = -2 * K; dz <= 2 * K; ++dz) {
                         const LeafState* t = find(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf));
-                        if (t && t->bone.any()) s.nearBone = true;
+                        if (!t || !t->bone.any()) continue;
+                        s.needsNormals = true;
+                        if (std::abs(dx) <= K && std::abs(dy) <= K && std::abs(dz) <= K) s.nearBone = true;
                     }
         });
-        // Normals of bone front points: the image normal on B, else the inside's own normal.
+        // n of front points near bone: the image normal on B, else the inside's own normal.
         tbb::parallel_for(std::size_t(0), leaves.size(), [&](std::size_t i) {
             LeafState& s = leaves[i];
-            if (!s.bone.any()) return;
+            if (!s.needsNormals) return;
             s.normals.reset(new Vec3f[512]);
             auto normalAcc = in.normals->getConstAccessor();
             auto boundaryAcc = in.boundary->getConstAccessor();
             auto insideAcc = inside->getConstAccessor();
             const Coord o = s.phi->origin();
             for (int x = 0; x < 8; ++x) {
-                std::uint64_t bits = s.bone.w[x];
+                std::uint64_t bits = s.front.w[x];
                 while (bits) {
                     const int bit = __builtin_ctzll(bits);
+                    const bool isBone = (s.bone.w[x] >> bit) & 1u;
                     bits &= bits - 1;
                     const Coord c = o + Coord(x, bit >> 3, bit & 7);
                     Vec3f n(0.0f);
-                    if (!boundaryAcc.isValueOn(c) || !normalAcc.probeValue(c, n) || n == Vec3f(0.0f)) {
+                    if (!isBone || !boundaryAcc.isValueOn(c) || !normalAcc.probeValue(c, n) || n == Vec3f(0.0f)) {
                         int g[3] = {0, 0, 0};
                         for (const Coord& d : neighbours26())
                             if (insideAcc.isValueOn(c + d)) {
@@ -356,22 +361,23 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         ++s.counted;
                         const int y = bit >> 3, z = bit & 7;
                         const std::uint64_t zmask = zwindow << z;
-                        std::uint32_t total = 0, same = 0;
+                        std::uint32_t total = 0, bone = 0, same = 0;
                         for (int bx = x; bx <= x + 2 * k; ++bx)
                             for (int by = y; by <= y + 2 * k; ++by) {
                                 const std::size_t r = std::size_t(bx * span + by);
                                 total += std::uint32_t(__builtin_popcountll(rowF[r] & zmask));
-                                if (!isBone) same += std::uint32_t(__builtin_popcountll(rowF[r] & ~rowB[r] & zmask));
+                                bone += std::uint32_t(__builtin_popcountll(rowB[r] & zmask));
                             }
                         total -= 1;  // W excludes p
-                        if (!isBone) {
-                            same -= 1;
-                        } else {
-                            // Ŵ: bone front points of the box whose normal agrees with n(p).
+                        if (isBone) bone -= 1;
+                        // Ŵ: front points of p's kind whose normal agrees with n(p) (an air point
+                        // with no bone in its box is in free space: λ = 1).
+                        if (isBone || bone > 0) {
                             const Vec3f np = s.normals[offset];
                             for (int bx = x; bx <= x + 2 * k; ++bx)
                                 for (int by = y; by <= y + 2 * k; ++by) {
-                                    std::uint64_t q = rowB[std::size_t(bx * span + by)] & zmask;
+                                    const std::size_t r = std::size_t(bx * span + by);
+                                    std::uint64_t q = (isBone ? rowB[r] : rowF[r] & ~rowB[r]) & zmask;
                                     while (q) {
                                         const int qz = __builtin_ctzll(q);
                                         q &= q - 1;
@@ -384,6 +390,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                                         if (detail::aligned(tq->normals[std::size_t(qi)], np, alpha)) ++same;
                                     }
                                 }
+                        } else {
+                            same = total;
                         }
                         supported = detail::enoughSupport(same, total, rp.supportThreshold);
                     }
@@ -406,11 +414,12 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         scope.throwIfCancelled();
 
         // ---- φ += F; points reaching φ ≥ 0 leave the inside
-        std::atomic<std::uint32_t> flips{0}, waiting{0}, counted{0};
+        std::atomic<std::uint32_t> flips{0}, flipsWatched{0}, waiting{0}, counted{0};
         tbb::parallel_for(std::size_t(0), leaves.size(), [&](std::size_t i) {
             LeafState& s = leaves[i];
             float* values = s.phi->buffer().data();
-            std::uint32_t n = 0;
+            std::uint32_t n = 0, watched = 0;
+            const Bits watch = in.watch ? leafBits(in.watch->tree(), s.phi->origin()) : Bits{};
             for (int x = 0; x < 8; ++x) {
                 s.flipped.w[x] = 0;
                 std::uint64_t bits = s.move.w[x];
@@ -422,29 +431,22 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     if (v >= 0.0f) s.flipped.w[x] |= std::uint64_t(1) << bit;
                 }
                 n += std::uint32_t(__builtin_popcountll(s.flipped.w[x]));
+                watched += std::uint32_t(__builtin_popcountll(in.watch ? s.flipped.w[x] & watch.w[x] : s.flipped.w[x]));
             }
             flips += n;
+            flipsWatched += watched;
             waiting += s.waiting;
             counted += s.counted;
         });
         FrontStep stats;
         stats.boneFront = boneTotal;
         stats.flipped = flips;
+        stats.flippedWatched = flipsWatched;
         stats.waiting = waiting;
         stats.supportComputed = counted;
         for (const auto& s : leaves)
             for (int x = 0; x < 8; ++x) stats.front += std::uint32_t(__builtin_popcountll(s.front.w[x]));
         result.history.push_back(stats);
-
-        if (stats.flipped == 0) {
-            if (++stall >= rp.tauMax + 1) {
-                result.converged = true;
-                ++step;
-                break;
-            }
-        } else {
-            stall = 0;
-        }
 
         // ---- topology: flipped points leave inside and the front; their inside neighbours join
         std::vector<Coord> affected;
@@ -485,6 +487,15 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             delete tau->tree().stealNode<TauLeaf>(o, tbg, active);
         }
         scope.setFraction(std::min(1.0, double(step + 1) / double(rp.maxIterations)));
+        if (stats.flippedWatched == 0) {
+            if (++stall >= rp.tauMax + 1) {
+                result.converged = true;
+                ++step;
+                break;
+            }
+        } else {
+            stall = 0;
+        }
     }
     result.iterations = step;
 

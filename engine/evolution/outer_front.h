@@ -20,6 +20,10 @@ struct FrontInputs {
     const MaskGrid* region = nullptr;    ///< M: the initial sphere is built around its box (§4.2)
     const MaskGrid* capStart = nullptr;  ///< C_s
     const MaskGrid* capEnd = nullptr;    ///< C_e
+    /// If given, "the front stopped moving" (§4.3, note 8) is judged on these voxels only: the
+    /// part of the front that becomes R (around M). Elsewhere — the bone's ends where the sphere
+    /// cuts it, a neighbouring bone — low-support bone can erode slowly for long after.
+    const MaskGrid* watch = nullptr;
 };
 
 struct OuterFrontParams {
@@ -66,6 +70,7 @@ struct FrontStep {
     std::uint32_t front = 0;     ///< |Z(t)|
     std::uint32_t boneFront = 0; ///< |Z(t) ∩ χ|
     std::uint32_t flipped = 0;   ///< points that left the inside
+    std::uint32_t flippedWatched = 0;  ///< of those, in the watched region
     std::uint32_t waiting = 0;   ///< front points whose τ grew
     std::uint32_t supportComputed = 0;  ///< points whose W box held bone (λ computed in full)
 };

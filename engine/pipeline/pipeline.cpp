@@ -6,6 +6,7 @@
 #include "engine/core/volume_info.h"
 
 #include <openvdb/tools/Count.h>
+#include <openvdb/tools/Morphology.h>
 
 #include <sstream>
 
@@ -145,10 +146,18 @@ FrontStageResult runOuterFront(const VolumeStages& volume, const CutResult& cut,
     in.region = cut.region.get();
     in.capStart = cut.capStart.get();
     in.capEnd = cut.capEnd.get();
+    // Termination watches the front around M: within ⌈δ/Δg⌉ + 1 voxels of it.
+    auto watch = cut.region->deepCopy();
+    openvdb::tools::dilateActiveValues(watch->tree(), int(std::ceil(params.holeDiameterMm / volume.chi->voxelSize()[0])) + 1,
+                                       openvdb::tools::NN_FACE_EDGE_VERTEX, openvdb::tools::IGNORE_TILES);
+    in.watch = watch.get();
+    r.watch = watch;
     r.front = log.run("level set", [&] {
         return engine == FrontEngine::Sparse ? evolveOuterFront(in, params, progress)
                                              : evolveOuterFrontDense(in, params, progress);
     });
+    r.inputs = in;
+    r.leaks = log.run("leak check", [&] { return detectFrontLeaks(in, r.front); });
     return r;
 }
 

@@ -65,6 +65,9 @@ enum class FrontEngine { Sparse, DenseReference };
 struct FrontStageResult {
     OuterFrontResult front;
     NormalGrid::Ptr normals;  ///< n on B within the sphere's box
+    FrontInputs inputs;       ///< what the level set read (grids owned by the volume stages and cut)
+    MaskGrid::Ptr watch;      ///< where termination is judged (M dilated by ⌈δ/Δg⌉ + 1)
+    std::vector<FrontLeak> leaks;  ///< the front reached an inner surface (front_leak warnings)
 };
 FrontStageResult runOuterFront(const VolumeStages& volume, const CutResult& cut, const OuterFrontParams& params,
                                FrontEngine engine, StageLog& log, Progress& progress);

@@ -217,9 +217,7 @@ TEST(OuterFront, StopsOnTheOuterSurfaceAndBridgesForamina) {
     // No false alarm: bridged foramina are not leaks.
     StageLog log;
     const FrontStageResult fs = runOuterFront(s.volume, s.cut, defaults(s), FrontEngine::Sparse, log, Progress::none());
-    FrontInputs in{s.volume.chi.get(), s.volume.boundary.get(), fs.normals.get(), s.cut.region.get(),
-                   s.cut.capStart.get(), s.cut.capEnd.get()};
-    EXPECT_TRUE(detectFrontLeaks(in, fs.front).empty());
+    EXPECT_TRUE(fs.leaks.empty());
 }
 
 TEST(OuterFront, CapsHoldTheCutEnds) {
@@ -251,12 +249,9 @@ TEST(OuterFront, EntersAnOpeningWiderThanDelta) {
     forFrontBetweenPlanes(s, f, [&](const Coord&, const Vec3d& x) { inCanal += s.phantom->canalDistance(x) < 0.0; });
     EXPECT_GT(inCanal, 50u) << "an opening much wider than δ should be entered";
     // … and reported: where the opening is and which δ would have bridged it.
-    FrontInputs in{s.volume.chi.get(), s.volume.boundary.get(), nullptr, s.cut.region.get(), s.cut.capStart.get(),
-                   s.cut.capEnd.get()};
     StageLog log;
     const FrontStageResult fs = runOuterFront(s.volume, s.cut, defaults(s), FrontEngine::Sparse, log, Progress::none());
-    in.normals = fs.normals.get();
-    const std::vector<FrontLeak> leaks = detectFrontLeaks(in, fs.front);
+    const std::vector<FrontLeak>& leaks = fs.leaks;
     ASSERT_FALSE(leaks.empty()) << "the leak went unreported";
     const auto& defect = s.params.longBones[0].holes.back();
     EXPECT_LT((leaks[0].openingLps - s.phantom->holeCentreOnWall(s.params.longBones[0].holes.size() - 1)).length(),

@@ -50,10 +50,7 @@ int runWrap(const WrapOptions& o, const GlobalOptions& g) {
                                 " steps) before it stopped moving";
         warnings.push_back({{"code", "iteration_cap"}, {"message", msg}});
     }
-    engine::FrontInputs leakInputs{volume.chi.get(), volume.boundary.get(), fs.normals.get(), cut.region.get(),
-                                   cut.capStart.get(), cut.capEnd.get()};
-    for (const auto& leak : engine::detectFrontLeaks(leakInputs, f))
-        warnings.push_back(frontLeakWarning(leak));
+    for (const auto& leak : fs.leaks) warnings.push_back(frontLeakWarning(leak));
     for (const auto& w : warnings) progress.note("warning: " + w["message"].get<std::string>());
 
     log.run("write", [&] {
