@@ -48,8 +48,9 @@ void run(benchmark::State& state, engine::FrontEngine which, int n, int picksOf)
         const auto r = engine::runOuterFront(p.volume, p.cut, fp, which, log, engine::Progress::none());
         steps = r.front.iterations;
         finalFront = r.front.history.empty() ? 0 : r.front.history.back().front;
-        // Only the level set itself: the normals are part of the inputs.
-        state.SetIterationTime(log.records().back().seconds);
+        // Only the level set itself: the normals and the leak check are not part of it.
+        for (const auto& rec : log.records())
+            if (rec.name == "level set") state.SetIterationTime(rec.seconds);
     }
     state.counters["steps"] = steps;
     state.counters["final_front"] = double(finalFront);

@@ -99,6 +99,13 @@ FrontSnapshot snapshotOf(const openvdb::GridBase& like, const MaskGrid& inside, 
     return {step, out.phi, out.tau};
 }
 
+/// λ ≥ s as last computed, per front point: valid while the inside set does not change within
+/// ⌈δ/Δg⌉ + 2 voxels (W, χ and the normals in the box depend on nothing else).
+struct SupportCache {
+    Bits known{};
+    Bits supported{};
+};
+
 /// Per front leaf, the data one step needs.
 struct LeafState {
     PhiLeaf* phi = nullptr;
@@ -108,6 +115,7 @@ struct LeafState {
     bool nearBone = false;     ///< a bone front point within K leaves: count support in full
     bool needsNormals = false; ///< within 2K leaves of bone front: neighbours may ask for n
     std::unique_ptr<Vec3f[]> normals;  ///< n of the front points (512 entries), where needed
+    SupportCache* cache = nullptr;  ///< λ ≥ s of earlier steps, for this leaf
     Bits move{};      ///< F = γ
     Bits flipped{};   ///< left the inside this step
     std::uint32_t waiting = 0, counted = 0;
@@ -220,6 +228,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     int stall = 0;
     int step = 0;
     std::vector<LeafState> leaves;
+    std::unordered_map<std::uint64_t, SupportCache> supportCache;
+    const int R = (k + 2 + kLeaf - 1) / kLeaf;           // leaves within which a flip matters
     std::unordered_map<std::uint64_t, std::uint32_t> index;
     for (; step < rp.maxIterations; ++step) {
         if (scope.stopRequested()) scope.throwIfCancelled();
@@ -254,18 +264,25 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         });
         // Leaves within K leaves of a bone front point count support in full; their neighbours'
         // normals (within 2K) may be asked for.
-        tbb::parallel_for(std::size_t(0), leaves.size(), [&](std::size_t i) {
-            LeafState& s = leaves[i];
-            const Coord o = s.phi->origin();
+        // Marked from the (few) leaves holding bone front points outwards.
+        for (const auto& b : leaves) {
+            if (!b.bone.any()) continue;
+            const Coord o = b.phi->origin();
             for (int dx = -2 * K; dx <= 2 * K; ++dx)
                 for (int dy = -2 * K; dy <= 2 * K; ++dy)
                     for (int dz = -2 * K; dz <= 2 * K; ++dz) {
-                        const LeafState* t = find(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf));
-                        if (!t || !t->bone.any()) continue;
-                        s.needsNormals = true;
-                        if (std::abs(dx) <= K && std::abs(dy) <= K && std::abs(dz) <= K) s.nearBone = true;
+                        const auto it = index.find(leafKey(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf)));
+                        if (it == index.end()) continue;
+                        LeafState& t = leaves[it->second];
+                        t.needsNormals = true;
+                        if (std::abs(dx) <= K && std::abs(dy) <= K && std::abs(dz) <= K) t.nearBone = true;
                     }
-        });
+        }
+        // Support caches: a near-bone leaf reuses λ ≥ s unless the inside changed within R leaves.
+        for (auto& st : leaves) {
+            if (!st.nearBone) continue;
+            st.cache = &supportCache[leafKey(st.phi->origin())];
+        }
         // n of front points near bone: the image normal on B, else the inside's own normal.
         tbb::parallel_for(std::size_t(0), leaves.size(), [&](std::size_t i) {
             LeafState& s = leaves[i];
@@ -273,24 +290,28 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             s.normals.reset(new Vec3f[512]);
             auto normalAcc = in.normals->getConstAccessor();
             auto boundaryAcc = in.boundary->getConstAccessor();
-            auto insideAcc = inside->getConstAccessor();
             const Coord o = s.phi->origin();
+            BitNeighbourhood insideNb;
+            insideNb.load(inside->tree(), o);
             for (int x = 0; x < 8; ++x) {
                 std::uint64_t bits = s.front.w[x];
                 while (bits) {
                     const int bit = __builtin_ctzll(bits);
                     const bool isBone = (s.bone.w[x] >> bit) & 1u;
                     bits &= bits - 1;
-                    const Coord c = o + Coord(x, bit >> 3, bit & 7);
+                    const int y = bit >> 3, z = bit & 7;
+                    const Coord c = o + Coord(x, y, z);
                     Vec3f n(0.0f);
                     if (!isBone || !boundaryAcc.isValueOn(c) || !normalAcc.probeValue(c, n) || n == Vec3f(0.0f)) {
                         int g[3] = {0, 0, 0};
-                        for (const Coord& d : neighbours26())
-                            if (insideAcc.isValueOn(c + d)) {
-                                g[0] += d.x();
-                                g[1] += d.y();
-                                g[2] += d.z();
-                            }
+                        for (int dx = -1; dx <= 1; ++dx)
+                            for (int dy = -1; dy <= 1; ++dy)
+                                for (int dz = -1; dz <= 1; ++dz)
+                                    if ((dx || dy || dz) && insideNb.test(x + dx, y + dy, z + dz)) {
+                                        g[0] += dx;
+                                        g[1] += dy;
+                                        g[2] += dz;
+                                    }
                         n = detail::normalFromGradient(g[0], g[1], g[2]);
                     }
                     s.normals[std::size_t((x << 6) | bit)] = n;
@@ -310,7 +331,9 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             const int span = kLeaf + 2 * k;
             std::vector<std::uint64_t> rowF, rowB;
             const LeafState* around[7][7][7] = {};
-            if (s.nearBone) {
+            bool allCached = s.nearBone;
+            for (int x = 0; x < 8 && allCached; ++x) allCached = (s.front.w[x] & ~s.cache->known.w[x]) == 0;
+            if (s.nearBone && !allCached) {
                 rowF.assign(std::size_t(span * span), 0);
                 rowB.assign(std::size_t(span * span), 0);
                 for (int dx = -K; dx <= K; ++dx)
@@ -343,6 +366,50 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     }
             }
             const std::uint64_t zwindow = (std::uint64_t(1) << (2 * k + 1)) - 1;
+            // λ(p) ≥ s: counts in the W box (rows), then Ŵ until the answer is certain.
+            const auto supportOf = [&](const LeafState& st, int x, int bit, bool isBone) {
+                const int y = bit >> 3, z = bit & 7;
+                const std::uint64_t zmask = zwindow << z;
+                std::uint32_t total = 0, bone = 0;
+                for (int bx = x; bx <= x + 2 * k; ++bx)
+                    for (int by = y; by <= y + 2 * k; ++by) {
+                        const std::size_t r = std::size_t(bx * span + by);
+                        total += std::uint32_t(__builtin_popcountll(rowF[r] & zmask));
+                        bone += std::uint32_t(__builtin_popcountll(rowB[r] & zmask));
+                    }
+                total -= 1;  // W excludes p
+                if (isBone) bone -= 1;
+                // An air point with no bone in its box is in free space: λ = 1.
+                if (!isBone && bone == 0) return true;
+                // Ŵ: front points of p's kind whose normal agrees with n(p).
+                const double needed = rp.supportThreshold * double(total);
+                std::uint32_t candidates = isBone ? bone : total - bone;
+                std::uint32_t same = 0;
+                if (total == 0 || double(same) >= needed) return true;
+                if (double(candidates) < needed) return false;
+                const Vec3f np = st.normals[std::size_t((x << 6) | bit)];
+                for (int bx = x; bx <= x + 2 * k; ++bx)
+                    for (int by = y; by <= y + 2 * k; ++by) {
+                        const std::size_t r = std::size_t(bx * span + by);
+                        std::uint64_t q = (isBone ? rowB[r] : rowF[r] & ~rowB[r]) & zmask;
+                        while (q) {
+                            const int qz = __builtin_ctzll(q);
+                            q &= q - 1;
+                            const int gx = bx - k, gy = by - k, gz = qz - k;  // relative to o
+                            if (gx == x && gy == y && gz == z) continue;
+                            const int lx = (gx + 8 * K) / 8 - K, ly = (gy + 8 * K) / 8 - K, lz = (gz + 8 * K) / 8 - K;
+                            const LeafState* tq = around[lx + K][ly + K][lz + K];
+                            const int qi = ((gx - lx * 8) << 6) | ((gy - ly * 8) << 3) | (gz - lz * 8);
+                            --candidates;
+                            if (detail::aligned(tq->normals[std::size_t(qi)], np, alpha)) {
+                                if (double(++same) >= needed) return true;
+                            } else if (double(same + candidates) < needed) {
+                                return false;
+                            }
+                        }
+                    }
+                return double(same) >= needed;
+            };
             for (int x = 0; x < 8; ++x) {
                 std::uint64_t bits = s.front.w[x];
                 while (bits) {
@@ -358,42 +425,17 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     }
                     bool supported = true;  // no bone in the box: W is all air, λ = 1
                     if (s.nearBone) {
-                        ++s.counted;
-                        const int y = bit >> 3, z = bit & 7;
-                        const std::uint64_t zmask = zwindow << z;
-                        std::uint32_t total = 0, bone = 0, same = 0;
-                        for (int bx = x; bx <= x + 2 * k; ++bx)
-                            for (int by = y; by <= y + 2 * k; ++by) {
-                                const std::size_t r = std::size_t(bx * span + by);
-                                total += std::uint32_t(__builtin_popcountll(rowF[r] & zmask));
-                                bone += std::uint32_t(__builtin_popcountll(rowB[r] & zmask));
-                            }
-                        total -= 1;  // W excludes p
-                        if (isBone) bone -= 1;
-                        // Ŵ: front points of p's kind whose normal agrees with n(p) (an air point
-                        // with no bone in its box is in free space: λ = 1).
-                        if (isBone || bone > 0) {
-                            const Vec3f np = s.normals[offset];
-                            for (int bx = x; bx <= x + 2 * k; ++bx)
-                                for (int by = y; by <= y + 2 * k; ++by) {
-                                    const std::size_t r = std::size_t(bx * span + by);
-                                    std::uint64_t q = (isBone ? rowB[r] : rowF[r] & ~rowB[r]) & zmask;
-                                    while (q) {
-                                        const int qz = __builtin_ctzll(q);
-                                        q &= q - 1;
-                                        const int gx = bx - k, gy = by - k, gz = qz - k;  // relative to o
-                                        if (gx == x && gy == y && gz == z) continue;
-                                        const int lx = (gx + 8 * K) / 8 - K, ly = (gy + 8 * K) / 8 - K,
-                                                  lz = (gz + 8 * K) / 8 - K;
-                                        const LeafState* tq = around[lx + K][ly + K][lz + K];
-                                        const int qi = ((gx - lx * 8) << 6) | ((gy - ly * 8) << 3) | (gz - lz * 8);
-                                        if (detail::aligned(tq->normals[std::size_t(qi)], np, alpha)) ++same;
-                                    }
-                                }
+                        if (s.cache->known.w[x] & one) {
+                            supported = s.cache->supported.w[x] & one;
                         } else {
-                            same = total;
+                            ++s.counted;
+                            supported = supportOf(s, x, bit, isBone);
+                            s.cache->known.w[x] |= one;
+                            if (supported)
+                                s.cache->supported.w[x] |= one;
+                            else
+                                s.cache->supported.w[x] &= ~one;
                         }
-                        supported = detail::enoughSupport(same, total, rp.supportThreshold);
                     }
                     bool moves;
                     if (supported) {  // λ ≥ 1/4: air moves on, bone holds
@@ -449,6 +491,17 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         result.history.push_back(stats);
 
         // ---- topology: flipped points leave inside and the front; their inside neighbours join
+        // The inside changes where points flipped: forget λ within R leaves of them.
+        for (const auto& st : leaves) {
+            if (!st.flipped.any()) continue;
+            const Coord o = st.phi->origin();
+            for (int dx = -R; dx <= R; ++dx)
+                for (int dy = -R; dy <= R; ++dy)
+                    for (int dz = -R; dz <= R; ++dz) {
+                        const auto it = supportCache.find(leafKey(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf)));
+                        if (it != supportCache.end()) it->second.known = Bits{};
+                    }
+        }
         std::vector<Coord> affected;
         for (const auto& s : leaves) {
             if (!s.flipped.any()) continue;
@@ -497,6 +550,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             stall = 0;
         }
     }
+    DBG_T(15);
     result.iterations = step;
 
     // ---- outputs

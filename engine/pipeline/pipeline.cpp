@@ -8,6 +8,7 @@
 #include <openvdb/tools/Count.h>
 #include <openvdb/tools/Morphology.h>
 
+#include <algorithm>
 #include <sstream>
 
 namespace engine {
@@ -137,7 +138,12 @@ FrontStageResult runOuterFront(const VolumeStages& volume, const CutResult& cut,
         auto where = volume.boundary->deepCopy();
         const double reach = sphere.radiusVoxels + 2.0;
         where->clip(CoordBBox(Coord::floor(sphere.centre - Vec3d(reach)), Coord::ceil(sphere.centre + Vec3d(reach))));
-        return boundaryNormals(*volume.ct, *where, NormalParams{}, progress);
+        // Support asks whether the front lies on one smooth surface at the scale of δ: the normals
+        // are taken from ρ smoothed at that scale (σ = δ/2), so a hole narrower than δ does not
+        // tear the surface's normal field (its rim would otherwise lack support and be cut).
+        NormalParams np;
+        np.smoothingVoxels = std::clamp(0.5 * params.holeDiameterMm / volume.chi->voxelSize()[0], 1.0, 6.0);
+        return boundaryNormals(*volume.ct, *where, np, progress);
     });
     FrontInputs in;
     in.chi = volume.chi.get();

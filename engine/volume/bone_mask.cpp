@@ -84,8 +84,8 @@ std::vector<float> gaussianTaps(double sigma) {
 
 NormalGrid::Ptr boundaryNormals(const CtGrid& ct, const MaskGrid& where, const NormalParams& params,
                                 Progress& progress) {
-    if (!(params.smoothingVoxels > 0.0) || params.smoothingVoxels > 4.0)
-        throw InvalidInput("normals: smoothing must be in (0, 4] voxels");
+    if (!(params.smoothingVoxels > 0.0) || params.smoothingVoxels > 6.0)
+        throw InvalidInput("normals: smoothing must be in (0, 6] voxels");
     ProgressScope scope(progress, "normals");
     const std::vector<float> taps = gaussianTaps(params.smoothingVoxels);
     const int r = int(taps.size() / 2);
