@@ -550,7 +550,6 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             stall = 0;
         }
     }
-    DBG_T(15);
     result.iterations = step;
 
     // ---- outputs
