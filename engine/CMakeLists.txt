@@ -2,6 +2,7 @@
 add_library(engine STATIC
     core/atomic_output.cpp
     core/dense_mask.cpp
+    core/distance_transform.cpp
     core/mask_ops.cpp
     core/progress.cpp
     core/volume_info.cpp
@@ -11,6 +12,7 @@ add_library(engine STATIC
     evolution/front_leaks.cpp
     evolution/outer_front.cpp
     evolution/outer_front_common.cpp
+    holes/hole_filling.cpp
     io/ct_volume.cpp
     io/ct_writer.cpp
     io/dicom_io.cpp

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # SPDX-License-Identifier: Apache-2.0
-# Runs ctfix's main job on the embedded default input: a generated long-bone phantom.
-# Installs missing Debian packages and builds first. Idempotent: re-running replaces the
-# previous demo output. Usage: scripts/demo.sh [output-folder]
+# Runs ctfix's main job on the embedded default input: a generated long-bone phantom, from CT
+# to the outer bone surface R (cut, level set, hole filling). Installs missing Debian packages
+# and builds first. Idempotent: re-running replaces the previous demo output.
+# Usage: scripts/demo.sh [output-folder]
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$here"
@@ -11,14 +12,22 @@ out="${1:-$here/demo-output}"
 ctfix="$here/build/bin/ctfix"
 mkdir -p "$out"
 "$ctfix" phantom --preset long-bone --out "$out/phantom.nii.gz" --force -q
-threshold=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['suggested']['threshold_hu'])" "$out/phantom.nii.gz.json")
-"$ctfix" mesh --ct "$out/phantom.nii.gz" --threshold "$threshold" --out "$out/bone.stl" \
-    --stages "$out/stages.vdb" --report "$out/mesh-report.json" --preview "$out/bone.png" --force -q
+# The phantom's suggested threshold, δ and picks (points on the bone surface, LPS mm).
+read -r threshold delta start end < <(/usr/bin/python3 - "$out/phantom.nii.gz.json" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1]))["suggested"]
+xyz = lambda v: ",".join(repr(float(c)) for c in v)
+print(s["threshold_hu"], s["hole_diameter_mm"], xyz(s["start_lps_mm"]), xyz(s["end_lps_mm"]))
+PY
+)
+"$ctfix" extract --ct "$out/phantom.nii.gz" --threshold "$threshold" --hole-diameter "$delta" \
+    --start="$start" --end="$end" --out "$out/extract" --force
 echo
 echo "Demo outputs in $out:"
-echo "  phantom.nii.gz       the default input (a long bone with canal, foramina, a second bone)"
-echo "  phantom.nii.gz.json  its exact geometry and suggested picks"
-echo "  bone.stl             iso-surface of the bone (dual contouring), LPS mm"
-echo "  stages.vdb           grids ct, chi, boundary (open with vdb_view)"
-echo "  mesh-report.json     mesh quality and stage timings"
-echo "  bone.png             a picture of the mesh (anterior view)"
+echo "  phantom.nii.gz               the default input (a long bone with canal, foramina, a second bone)"
+echo "  phantom.nii.gz.json          its exact geometry and suggested picks"
+echo "  extract/outer_surface.stl    the outer bone surface R between the picks, LPS mm (also .ply)"
+echo "  extract/stages.vdb           every stage grid (ct, chi, boundary, region, caps, phi, front, tau, ...);"
+echo "                               open with vdb_view"
+echo "  extract/report.json          parameters, planes, counts, timings, memory, quality of R"
+echo "  extract/preview/             pictures of R and slices through the stages"

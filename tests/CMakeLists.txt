@@ -9,12 +9,15 @@ target_compile_definitions(engine_test_support PUBLIC CTFIX_BINARY="$<TARGET_FIL
 # Fast unit tests (each well under a second).
 add_executable(engine_tests
     support/test_main.cpp
+    core/distance_transform_test.cpp
     cutting/cutting_test.cpp
     evolution/outer_front_test.cpp
+    holes/outer_surface_test.cpp
     io/ct_reader_test.cpp
     meshing/dual_contouring_test.cpp
     pipeline/cli_bad_input_test.cpp
     pipeline/cli_cut_test.cpp
+    pipeline/cli_extract_test.cpp
     volume/bone_mask_test.cpp
 )
 target_link_libraries(engine_tests PRIVATE engine_test_support engine_warnings

@@ -3,6 +3,7 @@ add_library(tools_common STATIC
     common/cli_helpers.cpp
     common/console_progress.cpp
     common/exit_codes.cpp
+    common/extract_job.cpp
     common/job_options.cpp
     common/output_set.cpp
     common/previews.cpp
@@ -14,9 +15,9 @@ target_link_libraries(tools_common PUBLIC engine nlohmann_json::nlohmann_json CL
 add_executable(ctfix
     ctfix/main.cpp
     ctfix/cmd_cut.cpp
+    ctfix/cmd_extract.cpp
     ctfix/cmd_info.cpp
     ctfix/cmd_mesh.cpp
     ctfix/cmd_phantom.cpp
-    ctfix/cmd_wrap.cpp
 )
 target_link_libraries(ctfix PRIVATE tools_common engine engine_warnings)

@@ -495,4 +495,60 @@ SurfaceMesh dualContour(const CtGrid& ct, const ChiGrid& chi, const DualContouri
     return out;
 }
 
+SurfaceMesh keepLargestComponent(const SurfaceMesh& in, std::size_t* dropped) {
+    const Mesh& m = in.mesh;
+    std::vector<std::uint32_t> parent(m.points.size());
+    std::iota(parent.begin(), parent.end(), 0u);
+    const auto find = [&](std::uint32_t x) {
+        while (parent[x] != x) x = parent[x] = parent[parent[x]];
+        return x;
+    };
+    for (const auto& t : m.triangles) {
+        parent[find(t[0])] = find(t[1]);
+        parent[find(t[1])] = find(t[2]);
+    }
+    std::vector<std::size_t> size(m.points.size(), 0);
+    for (const auto& t : m.triangles) ++size[find(t[0])];
+    std::uint32_t best = 0;
+    for (std::uint32_t v = 0; v < size.size(); ++v)
+        if (size[v] > size[best]) best = v;
+    SurfaceMesh out;
+    std::vector<std::int64_t> remap(m.points.size(), -1);
+    const std::size_t edges = in.relation.edgeVoxel.size();
+    auto first = IndexGrid::create(-1);
+    if (in.relation.firstTriangle) first->setTransform(in.relation.firstTriangle->transform().copy());
+    auto acc = first->getAccessor();
+    std::size_t kept = 0;
+    for (std::size_t e = 0; e < edges; ++e) {
+        const std::size_t t0 = e * GridTriangleRelation::kTrianglesPerEdge;
+        if (m.triangles.empty() || find(m.triangles[t0][0]) != find(best)) continue;
+        const Coord p = in.relation.edgeVoxel[e];
+        const std::size_t newEdge = out.relation.edgeVoxel.size();
+        if (newEdge == 0 || out.relation.edgeVoxel.back() != p)
+            acc.setValue(p, int(newEdge * GridTriangleRelation::kTrianglesPerEdge));
+        out.relation.edgeVoxel.push_back(p);
+        out.relation.edgeDirection.push_back(in.relation.edgeDirection[e]);
+        for (std::size_t k = 0; k < GridTriangleRelation::kTrianglesPerEdge; ++k) {
+            openvdb::Vec3I t = m.triangles[t0 + k];
+            for (int c = 0; c < 3; ++c) {
+                if (remap[t[c]] < 0) {
+                    remap[t[c]] = std::int64_t(out.mesh.points.size());
+                    out.mesh.points.push_back(m.points[t[c]]);
+                }
+                t[c] = std::uint32_t(remap[t[c]]);
+            }
+            out.mesh.triangles.push_back(t);
+            ++kept;
+        }
+    }
+    if (in.relation.firstTriangle) {
+        for (auto it = in.relation.firstTriangle->beginMeta(); it != in.relation.firstTriangle->endMeta(); ++it)
+            first->insertMeta(it->first, *it->second);
+        first->setName(in.relation.firstTriangle->getName());
+    }
+    out.relation.firstTriangle = first;
+    if (dropped) *dropped = m.triangles.size() - kept;
+    return out;
+}
+
 }  // namespace engine

@@ -45,6 +45,11 @@ struct DualContouringParams {
     float isoValue = 226.0f;  ///< ρ0 [HU]; must be the threshold that produced χ
 };
 
+/// @brief The largest connected component of a mesh (by triangles), with its relation: whole
+/// edges are kept or dropped (an edge's four triangles share its crossing vertex).
+/// @param dropped if given, receives the number of triangles dropped.
+SurfaceMesh keepLargestComponent(const SurfaceMesh& surface, std::size_t* dropped = nullptr);
+
 /// @brief Dual contouring of χ with vertices placed on ρ = ρ0: each sign-changing grid edge
 /// gets a vertex at its linearly interpolated crossing and four triangles fanned to the
 /// vertices of the four cells around it (Fig. 3); each cell gets one vertex per surface patch

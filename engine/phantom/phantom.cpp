@@ -185,6 +185,8 @@ PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3
     const double lateral = std::min(extent[0], extent[1]);
     p.beadCentreMm = Vec3d(-0.32 * extent[0], 0.30 * extent[1], 0.1 * extent[2]);
     p.beadRadiusMm = std::max(1.5, 2.0 * std::max({spacingMm[0], spacingMm[1], spacingMm[2]}));
+    // Partial volume follows the coarsest sampling (a thick slice integrates over its thickness).
+    p.blurMm = std::max(p.blurMm, 0.45 * std::max({spacingMm[0], spacingMm[1], spacingMm[2]}));
     // The body: soft tissue in an elliptic cylinder, air around it (background in the grid).
     p.bodySemiAxisLMm = 0.47 * extent[0];
     p.bodySemiAxisPMm = 0.45 * extent[1];
@@ -233,7 +235,7 @@ PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3
     second.radiusVariation = 0.0;
     // Wider than 2δ (δ the suggested hole diameter), so the level set may pass between the bones.
     const double voxelMax = std::max({spacingMm[0], spacingMm[1], spacingMm[2]});
-    const double gap = std::max(0.7 * bone.outerRadiusMm, 3.0 * std::max(2.5, 3.4 * voxelMax));
+    const double gap = std::max(0.7 * bone.outerRadiusMm, 3.0 * std::max(2.5, 1.25 * std::max(1.4, 2.0 * voxelMax)));
     // Place both bones symmetrically about the volume centre, along L.
     const double separation = bone.outerRadiusMm + gap + second.outerRadiusMm;
     bone.centreMm = Vec3d(-0.35 * separation, -0.1 * separation, 0.0);
@@ -252,7 +254,8 @@ PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3
     bone.holes = {{-0.45 * pickStation, 150.0, smallHole},
                   {0.0, 220.0, std::max(1.4, 2.0 * voxel)},
                   {0.45 * pickStation, 300.0, smallHole}};
-    p.suggestedHoleDiameterMm = std::max(2.5, 3.4 * voxel);
+    // δ: a quarter wider than the widest foramen (and at least 2.5 mm).
+    p.suggestedHoleDiameterMm = std::max(2.5, 1.25 * std::max(1.4, 2.0 * voxel));
     if (preset == "defect-bone")
         bone.holes.push_back({0.1 * pickStation, 270.0, std::max(8.0, 2.6 * p.suggestedHoleDiameterMm)});
     p.longBones = {bone, second};

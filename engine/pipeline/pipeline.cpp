@@ -167,4 +167,40 @@ FrontStageResult runOuterFront(const VolumeStages& volume, const CutResult& cut,
     return r;
 }
 
+OuterSurfaceResult runOuterSurface(const VolumeStages& volume, const CutResult& cut, const FrontStageResult& front,
+                                   const HoleFillingParams& params, const std::optional<SmoothingParams>& smoothing,
+                                   StageLog& log, Progress& progress) {
+    OuterSurfaceResult r;
+    HoleFillingInputs in;
+    in.ct = volume.ct.get();
+    in.region = cut.region.get();
+    in.capStart = cut.capStart.get();
+    in.capEnd = cut.capEnd.get();
+    in.planeStart = &cut.planeStart.plane;
+    in.planeEnd = &cut.planeEnd.plane;
+    in.front = front.front.front.get();
+    in.inside = front.front.inside.get();
+    in.pickStart = cut.start.voxel;
+    r.holes = log.run("hole filling", [&] { return fillHoles(in, params, progress); });
+    r.surface = log.run("outer surface", [&] {
+        ThresholdParams t;
+        t.boneThreshold = params.boneThreshold;
+        r.chiFilled = threshold(*r.holes.ctFilled, t, progress);
+        r.chiFilled->setName("chi_filled");
+        DualContouringParams dc;
+        dc.isoValue = params.boneThreshold;
+        // R is one surface: smaller pieces are islands of a voxel or two that the front left
+        // in the air next to the bone, edited into bone by step 1 of §5.
+        return keepLargestComponent(
+            dualContour(*r.holes.ctFilled, *r.chiFilled, dc, r.holes.surfaceLayer.get(), progress),
+            &r.droppedTriangles);
+    });
+    if (smoothing)
+        r.smoothing = log.run("smoothing", [&] {
+            return smoothBounded(r.surface.mesh, uniformVoxelSize(*volume.ct, "smoothing"), *smoothing);
+        });
+    r.quality = analyzeMesh(r.surface.mesh);
+    return r;
+}
+
 }  // namespace engine

@@ -5,12 +5,14 @@
 #include "engine/cutting/cutting_plane.h"
 #include "engine/cutting/region.h"
 #include "engine/evolution/outer_front.h"
+#include "engine/holes/hole_filling.h"
 #include "engine/io/ct_volume.h"
 #include "engine/meshing/dual_contouring.h"
 #include "engine/meshing/mesh_quality.h"
 #include "engine/pipeline/stage_log.h"
 #include "engine/volume/bone_mask.h"
 
+#include <optional>
 #include <string>
 
 namespace engine {
@@ -71,5 +73,18 @@ struct FrontStageResult {
 };
 FrontStageResult runOuterFront(const VolumeStages& volume, const CutResult& cut, const OuterFrontParams& params,
                                FrontEngine engine, StageLog& log, Progress& progress);
+
+/// §5: Ẑ, K, H, the edited CT, and R — the triangles of its iso-surface whose inside voxel is in Ẑ.
+struct OuterSurfaceResult {
+    HoleFillingResult holes;
+    ChiGrid::Ptr chiFilled;      ///< χ of the edited CT
+    SurfaceMesh surface;         ///< R with its relation g (its largest connected piece)
+    std::size_t droppedTriangles = 0;  ///< in smaller pieces (dust: single air voxels the front left)
+    MeshQuality quality;
+    std::optional<SmoothingReport> smoothing;
+};
+OuterSurfaceResult runOuterSurface(const VolumeStages& volume, const CutResult& cut, const FrontStageResult& front,
+                                   const HoleFillingParams& params, const std::optional<SmoothingParams>& smoothing,
+                                   StageLog& log, Progress& progress);
 
 }  // namespace engine

@@ -58,7 +58,7 @@ Image renderMeshes(const std::vector<MeshLayer>& layers, const RenderParams& par
                 w[k] = Vec3d(m.points[t[k]]);
                 sx[k] = 0.5 * params.width + (w[k].dot(right) - cu) * scale;
                 sy[k] = 0.5 * params.height - (w[k].dot(upv) - cv) * scale;
-                sz[k] = w[k].dot(forward);
+                sz[k] = w[k].dot(forward) - layer.depthBiasMm;
             }
             Vec3d n = (w[1] - w[0]).cross(w[2] - w[0]);
             const double len = n.length();
@@ -92,7 +92,7 @@ Image renderMeshes(const std::vector<MeshLayer>& layers, const RenderParams& par
 }
 
 Image renderSlice(const CtGrid& ct, int axis, int index, float low, float high,
-                  const std::vector<MaskOverlay>& overlays, int zoom) {
+                  const std::vector<MaskOverlay>& overlays, int zoom, const std::vector<MeshSliceOverlay>& meshes) {
     const CoordBBox box = volumeIndexBox(ct);
     const int ua = axis == 0 ? 1 : 0, va = axis == 2 ? 1 : 2;  // image x and y axes
     const int nu = box.dim()[ua], nv = box.dim()[va];
@@ -131,6 +131,37 @@ Image renderSlice(const CtGrid& ct, int axis, int index, float low, float high,
                     img.set(u * zoom + dx, v * zoom + dy, std::uint8_t(255 * rgb[0]),
                             std::uint8_t(255 * rgb[1]), std::uint8_t(255 * rgb[2]));
         }
+    // Mesh curves: each triangle that straddles the plane gives one segment, in index space;
+    // pixel (u, v) covers voxel centre (min[ua] + u, max[va] - v).
+    const auto toPixel = [&](const Vec3d& idx) {
+        return Vec3d((idx[ua] - box.min()[ua] + 0.5) * zoom, (box.max()[va] - idx[va] + 0.5) * zoom, 0.0);
+    };
+    const auto& xf = ct.transform();
+    for (const auto& layer : meshes) {
+        const Mesh& m = *layer.mesh;
+        std::vector<Vec3d> idx(m.points.size());
+        for (std::size_t i = 0; i < m.points.size(); ++i) idx[i] = xf.worldToIndex(Vec3d(m.points[i]));
+        for (const auto& t : m.triangles) {
+            Vec3d ends[2];
+            int n = 0;
+            for (int e = 0; e < 3 && n < 2; ++e) {
+                const Vec3d& a = idx[t[e]];
+                const Vec3d& b = idx[t[(e + 1) % 3]];
+                const double da = a[axis] - index, db = b[axis] - index;
+                if ((da < 0) == (db < 0)) continue;  // both on one side (a vertex on the plane counts as above)
+                const double f = da / (da - db);
+                ends[n++] = a + (b - a) * f;
+            }
+            if (n < 2) continue;
+            const Vec3d p0 = toPixel(ends[0]), p1 = toPixel(ends[1]);
+            const int steps = std::max(1, int(std::ceil((p1 - p0).length() * 2.0)));
+            for (int s = 0; s <= steps; ++s) {
+                const Vec3d q = p0 + (p1 - p0) * (double(s) / steps);
+                img.set(int(std::floor(q[0])), int(std::floor(q[1])), std::uint8_t(255 * layer.colour[0]),
+                        std::uint8_t(255 * layer.colour[1]), std::uint8_t(255 * layer.colour[2]));
+            }
+        }
+    }
     return img;
 }
 

@@ -25,6 +25,8 @@ struct Image {
 struct MeshLayer {
     const Mesh* mesh = nullptr;
     Vec3f colour{0.9f, 0.85f, 0.75f};
+    /// Drawn this many mm nearer the eye: wins over a coincident layer (R over the bone's T).
+    double depthBiasMm = 0.0;
 };
 
 struct RenderParams {
@@ -47,10 +49,18 @@ struct MaskOverlay {
     bool outlineOnly = false;  ///< draw only the mask's boundary pixels
 };
 
+/// A mesh drawn on a slice picture as its intersection with the slice plane (LPS mm points).
+struct MeshSliceOverlay {
+    const Mesh* mesh = nullptr;
+    Vec3f colour{1.0f, 0.8f, 0.2f};
+};
+
 /// @brief A slice of `ct` through index plane `index` of `axis` (0: sagittal i, 1: coronal j,
 /// 2: axial k), windowed to [low, high] HU, with overlays; one pixel per voxel, scaled ×`zoom`.
+/// Meshes are drawn last, as the curves where they cut the slice plane.
 Image renderSlice(const CtGrid& ct, int axis, int index, float low, float high,
-                  const std::vector<MaskOverlay>& overlays = {}, int zoom = 2);
+                  const std::vector<MaskOverlay>& overlays = {}, int zoom = 2,
+                  const std::vector<MeshSliceOverlay>& meshes = {});
 
 /// @throw IoError if the file cannot be written.
 void writePng(const std::string& path, const Image& image);

@@ -7,14 +7,15 @@ namespace tools {
 
 std::vector<std::string> writeSlicePreviews(const std::string& dir, const std::string& prefix,
                                             const engine::CtGrid& ct, const engine::Coord& centre,
-                                            const std::vector<engine::MaskOverlay>& overlays) {
+                                            const std::vector<engine::MaskOverlay>& overlays,
+                                            const std::vector<engine::MeshSliceOverlay>& meshes) {
     const char* names[3] = {"sagittal", "coronal", "axial"};
     std::vector<std::string> written;
     const engine::CoordBBox box = engine::volumeIndexBox(ct);
     for (int axis = 0; axis < 3; ++axis) {
         const int index = std::min(std::max(centre[axis], box.min()[axis]), box.max()[axis]);
         const std::string name = prefix + "-" + names[axis] + ".png";
-        engine::writePng(dir + "/" + name, engine::renderSlice(ct, axis, index, -200.0f, 1800.0f, overlays, 3));
+        engine::writePng(dir + "/" + name, engine::renderSlice(ct, axis, index, -200.0f, 1800.0f, overlays, 3, meshes));
         written.push_back(name);
     }
     return written;

@@ -13,6 +13,7 @@ namespace tools {
 /// written as `<dir>/<prefix>-axial.png` etc. Returns the file names written.
 std::vector<std::string> writeSlicePreviews(const std::string& dir, const std::string& prefix,
                                             const engine::CtGrid& ct, const engine::Coord& centre,
-                                            const std::vector<engine::MaskOverlay>& overlays);
+                                            const std::vector<engine::MaskOverlay>& overlays,
+                                            const std::vector<engine::MeshSliceOverlay>& meshes = {});
 
 }  // namespace tools

@@ -21,7 +21,7 @@ void addInfoCommand(CLI::App& app, GlobalOptions& globals, Runner& runner);
 void addPhantomCommand(CLI::App& app, GlobalOptions& globals, Runner& runner);
 void addMeshCommand(CLI::App& app, GlobalOptions& globals, Runner& runner);
 void addCutCommand(CLI::App& app, GlobalOptions& globals, Runner& runner);
-void addWrapCommand(CLI::App& app, GlobalOptions& globals, Runner& runner);
+void addExtractCommand(CLI::App& app, GlobalOptions& globals, Runner& runner);
 
 /// Adds --threads and --quiet to a subcommand (they may come after the subcommand name).
 void addGlobalOptions(CLI::App& sub, GlobalOptions& globals);

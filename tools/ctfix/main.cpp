@@ -32,7 +32,7 @@ int run(int argc, char** argv) {
     addPhantomCommand(app, globals, runner);
     addMeshCommand(app, globals, runner);
     addCutCommand(app, globals, runner);
-    addWrapCommand(app, globals, runner);
+    addExtractCommand(app, globals, runner);
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {

@@ -1,0 +1,371 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "engine/holes/hole_filling.h"
+
+#include "engine/core/dense_mask.h"
+#include "engine/core/distance_transform.h"
+#include "engine/core/errors.h"
+#include "engine/core/mask_ops.h"
+#include "engine/core/volume_info.h"
+
+#include <openvdb/tools/Morphology.h>
+#include <openvdb/tools/Prune.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <deque>
+#include <limits>
+#include <optional>
+#include <sstream>
+
+namespace engine {
+namespace {
+
+struct FlushedPatches {
+    DenseMask removed, added;
+};
+
+/// Flush patches (beyond the paper; docs/algorithm.md). The front stops a little above the
+/// wall next to a hole and a little below it over the hole. The closing of M by a ball of
+/// radius r = δ/2 is the wall the hole interrupts: near H, voxels of that closing the front
+/// left outside join the solid. Solid voxels outside M that the closing by a ball of radius δ
+/// does not reach (so not in a hole) and that reach the air within ⌈r⌉ face steps leave it.
+/// The removal is depth-limited, so however thin the wall it can only deepen a dimple, never
+/// open the canal; nothing joins in a cap or beyond a plane.
+FlushedPatches flushPatches(const HoleFillingInputs& in, const DenseMask& region, const DenseMask& caps,
+                            const MaskGrid& holePatch, double r, float rho0, const CoordBBox& box) {
+    FlushedPatches f{DenseMask(box), DenseMask(box)};
+    const double rKeep = 2.0 * r;
+    const int reach = std::max(1, int(std::ceil(r - 1e-9)));
+    const int windowRadius = reach + 2;
+    const int support = 2 * int(std::ceil(rKeep)) + 1;
+
+    // The window: H dilated by ⌈r⌉ + 2 (Chebyshev), and one local box per 26-component of H.
+    auto near = holePatch.deepCopy();
+    openvdb::tools::dilateActiveValues(near->tree(), windowRadius, openvdb::tools::NN_FACE_EDGE_VERTEX,
+                                       openvdb::tools::IGNORE_TILES);
+    DenseMask inWindow(box);
+    std::vector<Coord> window;
+    for (auto it = near->cbeginValueOn(); it; ++it)
+        if (box.isInside(it.getCoord())) {
+            window.push_back(it.getCoord());
+            inWindow.set(it.getCoord());
+        }
+    struct LocalBox {
+        CoordBBox inner;  ///< the component's part of the window: exact results
+        CoordBBox outer;  ///< with the support of the closings around it
+    };
+    std::vector<LocalBox> boxes;
+    {
+        DenseMask h(box), seen(box);
+        h.load(holePatch);
+        for (auto it = holePatch.cbeginValueOn(); it; ++it) {
+            if (!box.isInside(it.getCoord()) || !seen.testAndSet(it.getCoord())) continue;
+            CoordBBox b(it.getCoord(), it.getCoord());
+            std::deque<Coord> queue{it.getCoord()};
+            while (!queue.empty()) {
+                const Coord x = queue.front();
+                queue.pop_front();
+                b.expand(x);
+                for (const Coord& d : neighbours26())
+                    if (h.test(x + d) && seen.testAndSet(x + d)) queue.push_back(x + d);
+            }
+            b.expand(windowRadius);
+            CoordBBox outer = b;
+            outer.expand(support);
+            b.intersect(box);
+            outer.intersect(box);
+            boxes.push_back({b, outer});
+        }
+    }
+    // Closings by balls of radius r and rKeep in each box, with exact distance transforms:
+    // D = {d(·, M) ≤ ρ}, closing = {d(·, complement of D) > ρ}. Outside a box counts as D.
+    DenseMask closedR(box), closedKeep(box);
+    for (const LocalBox& lb : boxes) {
+        const CoordBBox& b = lb.outer;
+        const DenseField toM = squaredDistanceToSet(b, [&](const Coord& c) { return region.test(c); });
+        const auto closing = [&](double rho, DenseMask& out) {
+            const float rho2 = float(rho * rho) + 1e-4f;
+            const DenseField toOutside =
+                squaredDistanceToSet(b, [&](const Coord& c) { return !(toM.at(c) <= rho2); });
+            // Only the inner box: nearer the outer box's faces the closings are not exact.
+            for (int x = lb.inner.min().x(); x <= lb.inner.max().x(); ++x)
+                for (int y = lb.inner.min().y(); y <= lb.inner.max().y(); ++y)
+                    for (int z = lb.inner.min().z(); z <= lb.inner.max().z(); ++z) {
+                        const Coord c(x, y, z);
+                        if (inWindow.test(c) && toOutside.at(c) > rho2) out.set(c);
+                    }
+        };
+        closing(r, closedR);
+        closing(rKeep, closedKeep);
+    }
+
+    auto insideAcc = in.inside->getConstAccessor();
+    auto ctAcc = in.ct->getConstAccessor();
+    const auto solid = [&](const Coord& v) { return insideAcc.isValueOn(v); };
+    const auto bone = [&](const Coord& v) { return region.test(v) || ctAcc.getValue(v) >= rho0; };
+    const auto between = [&](const Coord& v) {
+        return in.planeStart->signedDistance(v) >= 0.0 && in.planeEnd->signedDistance(v) < 0.0;
+    };
+    const auto exterior = [&](const Coord& v) { return !solid(v) && !bone(v) && !caps.test(v); };
+    const auto candidate = [&](const Coord& v) {
+        return inWindow.test(v) && solid(v) && !bone(v) && !caps.test(v) && !closedKeep.test(v) && between(v);
+    };
+    // Removal: breadth-first from the air, face steps, at most `reach` layers deep.
+    std::vector<Coord> layer;
+    for (const Coord& w : window) {
+        if (!candidate(w)) continue;
+        for (const Coord& d : neighbours6())
+            if (exterior(w + d)) {
+                if (f.removed.testAndSet(w)) layer.push_back(w);
+                break;
+            }
+    }
+    for (int depth = 1; depth < reach && !layer.empty(); ++depth) {
+        std::vector<Coord> next;
+        for (const Coord& v : layer)
+            for (const Coord& d : neighbours6()) {
+                const Coord u = v + d;
+                if (candidate(u) && f.removed.testAndSet(u)) next.push_back(u);
+            }
+        layer.swap(next);
+    }
+    // Addition: the closing where the front left air, between the planes.
+    for (const Coord& w : window) {
+        if (closedR.test(w) && !solid(w) && !bone(w) && !caps.test(w) && between(w)) f.added.set(w);
+    }
+    return f;
+}
+
+}  // namespace
+
+float resolveFillValue(const HoleFillingParams& params) {
+    const float rho0 = params.boneThreshold;
+    const float rho1 = params.fillValue.value_or(rho0 + kDefaultFillMarginHu);
+    if (!std::isfinite(rho1) || rho1 < rho0) {
+        std::ostringstream msg;
+        msg << "--fill-value (ρ1) must be at least the bone threshold ρ0 = " << rho0 << " HU, got " << rho1;
+        throw InvalidInput(msg.str());
+    }
+    return rho1;
+}
+
+HoleFillingResult fillHoles(const HoleFillingInputs& in, const HoleFillingParams& params, Progress& progress) {
+    if (!in.ct || !in.region || !in.capStart || !in.capEnd || !in.planeStart || !in.planeEnd || !in.front ||
+        !in.inside)
+        throw InvalidInput("hole filling: missing input");
+    const float rho0 = params.boneThreshold;
+    const float rho1 = resolveFillValue(params);
+    const double h = uniformVoxelSize(*in.ct, "hole filling");
+    const double delta = params.holeDiameterMm / h;
+    const int k = int(std::ceil(delta - 1e-9));
+    ProgressScope scope(progress, "hole filling");
+    HoleFillingResult r;
+    r.fillValue = rho1;
+
+    // Where Ẑ may be: within ⌈δ/Δg⌉ + 1 voxels of M.
+    auto near = in.region->deepCopy();
+    openvdb::tools::dilateActiveValues(near->tree(), k + 1, openvdb::tools::NN_FACE_EDGE_VERTEX,
+                                       openvdb::tools::IGNORE_TILES);
+    CoordBBox box = near->evalActiveVoxelBoundingBox();
+    DenseMask domain(box), barrier(box), reached(box);
+    {
+        auto z = in.front->deepCopy();
+        z->tree().topologyIntersection(near->tree());
+        domain.load(*z);
+    }
+    DenseMask caps(box);
+    caps.load(*in.capStart);
+    caps.load(*in.capEnd);
+    std::deque<Coord> queue;
+    for (int x = box.min().x(); x <= box.max().x(); ++x)
+        for (int y = box.min().y(); y <= box.max().y(); ++y)
+            for (int z = box.min().z(); z <= box.max().z(); ++z) {
+                const Coord c(x, y, z);
+                if (!domain.test(c)) continue;
+                const double ds = in.planeStart->signedDistance(c), de = in.planeEnd->signedDistance(c);
+                // The barrier on both sides (slip 4), and the caps themselves.
+                if ((ds > -delta && ds < 0.0) || (de >= 0.0 && de < delta) || caps.test(c)) {
+                    barrier.set(c);
+                    continue;
+                }
+                // Seeds: "N+(π_s)" of Z: within δ in front of π_s.
+                if (ds >= 0.0 && ds < delta && reached.testAndSet(c)) queue.push_back(c);
+            }
+    while (!queue.empty()) {
+        const Coord x = queue.front();
+        queue.pop_front();
+        for (const Coord& d : neighbours26()) {
+            const Coord y = x + d;
+            if (domain.test(y) && !barrier.test(y) && reached.testAndSet(y)) queue.push_back(y);
+        }
+    }
+    scope.throwIfCancelled();
+    r.frontBetweenCaps = reached.toGrid(*in.ct, "front_between_caps");
+    if (r.frontBetweenCaps->empty())
+        throw InvalidInput("hole filling: the final front has no part between the caps (Ẑ is empty)");
+
+    // K = Ẑ ∩ M, H = Ẑ \ K.
+    r.frontOnBone = r.frontBetweenCaps->deepCopy();
+    r.frontOnBone->setName("front_on_bone");
+    r.frontOnBone->tree().topologyIntersection(in.region->tree());
+    r.holePatch = r.frontBetweenCaps->deepCopy();
+    r.holePatch->setName("hole_patch");
+    r.holePatch->tree().topologyDifference(in.region->tree());
+    openvdb::tools::pruneInactive(r.frontOnBone->tree());
+    openvdb::tools::pruneInactive(r.holePatch->tree());
+
+    // Flush patches, then the voxels that take the value of the nearest point of K.
+    DenseMask regionD(box);
+    regionD.load(*in.region);
+    std::optional<FlushedPatches> flush;
+    if (params.flushPatches && !r.holePatch->empty())
+        flush = flushPatches(in, regionD, caps, *r.holePatch, 0.5 * delta, rho0, box);
+    std::vector<Coord> patchVoxels;
+    for (auto it = r.holePatch->cbeginValueOn(); it; ++it)
+        if (!flush || !flush->removed.test(it.getCoord())) patchVoxels.push_back(it.getCoord());
+    if (flush) {
+        r.patchRemoved = flush->removed.toGrid(*in.ct, "patch_removed");
+        r.patchAdded = flush->added.toGrid(*in.ct, "patch_added");
+        for (auto it = r.patchAdded->cbeginValueOn(); it; ++it) patchVoxels.push_back(it.getCoord());
+        // The outer layer of the corrected solid: Ẑ without the removed voxels, the added
+        // ones, and the solid voxels the removal laid bare.
+        DenseMask layer(box);
+        layer.load(*r.frontBetweenCaps);
+        auto insideAcc = in.inside->getConstAccessor();
+        for (auto it = r.patchRemoved->cbeginValueOn(); it; ++it) {
+            layer.reset(it.getCoord());
+            for (const Coord& d : neighbours6()) {
+                const Coord u = it.getCoord() + d;
+                if (!box.isInside(u) || caps.test(u) || flush->removed.test(u) || !insideAcc.isValueOn(u)) continue;
+                if (in.planeStart->signedDistance(u) < 0.0 || in.planeEnd->signedDistance(u) >= 0.0) continue;
+                layer.set(u);
+            }
+        }
+        for (auto it = r.patchAdded->cbeginValueOn(); it; ++it) layer.set(it.getCoord());
+        r.surfaceLayer = layer.toGrid(*in.ct, "surface_layer");
+    } else {
+        r.surfaceLayer = r.frontBetweenCaps->deepCopy();
+        r.surfaceLayer->setName("surface_layer");
+    }
+    {
+        DenseMask pm(box);
+        for (const Coord& c : patchVoxels) pm.set(c);
+        r.patch = pm.toGrid(*in.ct, "patch");
+    }
+
+    // The CT edit. Step 1: ρ(p) := ρ(nearest point of K) for every patch voxel (shells
+    // outwards, ties to the smallest coordinate, so the result is deterministic).
+    r.ctFilled = in.ct->deepCopy();
+    r.ctFilled->setName("ct_filled");
+    {
+        DenseMask k2(box);
+        k2.load(*r.frontOnBone);
+        std::vector<float> values(patchVoxels.size(), std::numeric_limits<float>::quiet_NaN());
+        tbb::parallel_for(std::size_t(0), patchVoxels.size(), [&](std::size_t i) {
+            auto acc = in.ct->getConstAccessor();
+            const Coord p = patchVoxels[i];
+            double best = std::numeric_limits<double>::max();
+            Coord bestK;
+            for (int radius = 1; radius <= 4 * k + 4; ++radius) {
+                for (int x = -radius; x <= radius; ++x)
+                    for (int y = -radius; y <= radius; ++y)
+                        for (int z = -radius; z <= radius; ++z) {
+                            if (std::max({std::abs(x), std::abs(y), std::abs(z)}) != radius) continue;
+                            const Coord q = p.offsetBy(x, y, z);
+                            if (!k2.test(q)) continue;
+                            const double d = double(x * x + y * y + z * z);
+                            if (d < best || (d == best && q < bestK)) {
+                                best = d;
+                                bestK = q;
+                            }
+                        }
+                if (best <= double(radius) * double(radius)) break;  // later shells are farther
+            }
+            if (best < std::numeric_limits<double>::max()) values[i] = acc.getValue(bestK);
+        });
+        auto acc = r.ctFilled->getAccessor();
+        for (std::size_t i = 0; i < patchVoxels.size(); ++i)
+            if (!std::isnan(values[i])) acc.setValueOn(patchVoxels[i], values[i]);
+    }
+    // Step 2: ρ := ρ1 for every point with ρ < ρ0 and φ < 0 (not the removed voxels).
+    {
+        auto inside = in.inside->deepCopy();
+        inside->tree().voxelizeActiveTiles();
+        if (r.patchRemoved) inside->tree().topologyDifference(r.patchRemoved->tree());
+        std::vector<Coord> origins;
+        for (auto it = inside->tree().cbeginLeaf(); it; ++it) origins.push_back(it->origin());
+        for (const Coord& o : origins) r.ctFilled->tree().touchLeaf(o);
+        tbb::parallel_for(std::size_t(0), origins.size(), [&](std::size_t i) {
+            if (progress.stopRequested()) return;
+            const auto* mask = inside->tree().probeConstLeaf(origins[i]);
+            auto* leaf = r.ctFilled->tree().probeLeaf(origins[i]);
+            for (auto it = mask->cbeginValueOn(); it; ++it) {
+                const openvdb::Index offset = it.pos();
+                if (!leaf->isValueOn(offset) || leaf->getValue(offset) < rho0) leaf->setValueOn(offset, rho1);
+            }
+        });
+    }
+    scope.throwIfCancelled();
+    return r;
+}
+
+SmoothingReport smoothBounded(Mesh& mesh, double voxelSizeMm, const SmoothingParams& params) {
+    SmoothingReport rep;
+    if (!(params.maxDisplacementVoxels >= 0.0) || params.iterations < 0)
+        throw InvalidInput("--smooth: the maximum displacement and iterations must be ≥ 0");
+    const std::size_t n = mesh.points.size();
+    // Neighbours and boundary vertices.
+    std::vector<std::vector<std::uint32_t>> adj(n);
+    std::vector<std::pair<std::uint32_t, std::uint32_t>> edges;
+    for (const auto& t : mesh.triangles)
+        for (int e = 0; e < 3; ++e) {
+            const std::uint32_t a = t[e], b = t[(e + 1) % 3];
+            edges.emplace_back(std::min(a, b), std::max(a, b));
+        }
+    std::sort(edges.begin(), edges.end());
+    std::vector<char> boundary(n, 0);
+    for (std::size_t i = 0; i < edges.size();) {
+        std::size_t j = i;
+        while (j < edges.size() && edges[j] == edges[i]) ++j;
+        if (j - i == 1) boundary[edges[i].first] = boundary[edges[i].second] = 1;
+        adj[edges[i].first].push_back(edges[i].second);
+        adj[edges[i].second].push_back(edges[i].first);
+        i = j;
+    }
+    const std::vector<Vec3f> original(mesh.points.begin(), mesh.points.end());
+    const double bound = params.maxDisplacementVoxels * voxelSizeMm;
+    std::vector<Vec3d> next(n);
+    const auto pass = [&](double factor) {
+        for (std::size_t v = 0; v < n; ++v) {
+            const Vec3d p(mesh.points[v]);
+            if (boundary[v] || adj[v].empty()) {
+                next[v] = p;
+                continue;
+            }
+            Vec3d mean(0.0);
+            for (auto u : adj[v]) mean += Vec3d(mesh.points[u]);
+            mean /= double(adj[v].size());
+            Vec3d q = p + (mean - p) * factor;
+            Vec3d moved = q - Vec3d(original[v]);
+            const double len = moved.length();
+            if (len > bound) q = Vec3d(original[v]) + moved * (bound / len);
+            next[v] = q;
+        }
+        for (std::size_t v = 0; v < n; ++v) mesh.points[v] = Vec3f(next[v]);
+    };
+    for (int it = 0; it < params.iterations; ++it) {
+        pass(0.5);
+        pass(-0.53);
+    }
+    double sum = 0.0;
+    for (std::size_t v = 0; v < n; ++v) {
+        const double d = (Vec3d(mesh.points[v]) - Vec3d(original[v])).length();
+        rep.maxDisplacementMm = std::max(rep.maxDisplacementMm, d);
+        sum += d;
+    }
+    rep.meanDisplacementMm = n ? sum / double(n) : 0.0;
+    return rep;
+}
+
+}  // namespace engine

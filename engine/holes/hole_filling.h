@@ -1,0 +1,80 @@
+// SPDX-License-Identifier: Apache-2.0
+// Hole filling and the outer bone surface R (paper §5).
+#pragma once
+
+#include "engine/core/grid_types.h"
+#include "engine/core/mesh.h"
+#include "engine/core/plane.h"
+#include "engine/core/progress.h"
+
+#include <optional>
+
+namespace engine {
+
+struct HoleFillingParams {
+    float boneThreshold = 226.0f;       ///< ρ0 [HU]
+    std::optional<float> fillValue;     ///< ρ1 [HU] ≥ ρ0; default ρ0 + kDefaultFillMarginHu
+    double holeDiameterMm = 2.5;        ///< δ [mm]: the slabs that bound Ẑ, as for M (§3)
+    /// Beyond the paper: make the patches over the holes flush with the wall around them
+    /// (docs/algorithm.md, "flush patches"). Off: H exactly as §5 defines it.
+    bool flushPatches = true;
+};
+inline constexpr float kDefaultFillMarginHu = 100.0f;
+
+/// ρ1 as the stage will use it. @throw InvalidInput if it is not finite or below ρ0.
+float resolveFillValue(const HoleFillingParams& params);
+
+/// What the stage reads: the CT, and the results of cutting and of the level set.
+struct HoleFillingInputs {
+    const CtGrid* ct = nullptr;
+    const MaskGrid* region = nullptr;    ///< M
+    const MaskGrid* capStart = nullptr;  ///< C_s
+    const MaskGrid* capEnd = nullptr;    ///< C_e
+    const Plane* planeStart = nullptr;   ///< π_s (oriented towards p_e)
+    const Plane* planeEnd = nullptr;     ///< π_e
+    const MaskGrid* front = nullptr;     ///< Z, the final front
+    const MaskGrid* inside = nullptr;    ///< {φ < 0}
+    Coord pickStart;                     ///< p_s (seeds Ẑ's propagation, as N+(π_s) seeds M's)
+};
+
+struct HoleFillingResult {
+    MaskGrid::Ptr frontBetweenCaps;  ///< Ẑ
+    MaskGrid::Ptr frontOnBone;       ///< K = Ẑ ∩ M
+    MaskGrid::Ptr holePatch;         ///< H = Ẑ \ K
+    /// The voxels the edit gave the value of the nearest point of K: H, or with flush patches
+    /// (H \ patchRemoved) ∪ patchAdded.
+    MaskGrid::Ptr patch;
+    MaskGrid::Ptr patchRemoved;      ///< flush patches: front voxels standing above the wall
+    MaskGrid::Ptr patchAdded;        ///< flush patches: the dimples of the front over holes
+    /// The outermost layer of the final solid between the caps: Ẑ, corrected by the flush
+    /// patches. R is the part of the iso-surface whose inside voxel lies in this layer.
+    MaskGrid::Ptr surfaceLayer;
+    CtGrid::Ptr ctFilled;            ///< the edited CT, "ct_filled"
+    float fillValue = 0.0f;          ///< ρ1 used
+};
+
+/// @brief Ẑ by the propagation of §3 over Z (seeds: Z within δ in front of π_s near p_s;
+/// barrier: Z within δ behind π_s, within δ in front of π_e, and in the caps; 26-connected;
+/// within ⌈δ/Δg⌉ + 1 voxels of M, so a neighbouring bone the front also wraps is not reached),
+/// K = Ẑ ∩ M, H = Ẑ \ K, then the CT edit: ρ(p) := ρ(nearest point of K) for p ∈ H, and ρ := ρ1
+/// wherever ρ < ρ0 and φ < 0 (slip 11). With `flushPatches`, before the edit: front voxels
+/// outside M that a closing of M by a ball of diameter δ does not reach, and that connect to
+/// the air within ⌈δ/2Δg⌉ steps, leave the solid; voxels of that closing next to H join it.
+/// @throw InvalidInput if ρ1 < ρ0 or Ẑ comes out empty; Cancelled on a stop.
+HoleFillingResult fillHoles(const HoleFillingInputs& inputs, const HoleFillingParams& params,
+                            Progress& progress = Progress::none());
+
+/// Bounded smoothing of R (the authors name its rough edges as a weakness).
+struct SmoothingParams {
+    double maxDisplacementVoxels = 0.25;  ///< no vertex moves farther than this from where it was
+    int iterations = 10;                  ///< Taubin λ/μ pairs
+};
+struct SmoothingReport {
+    double maxDisplacementMm = 0.0;
+    double meanDisplacementMm = 0.0;
+};
+/// @brief Taubin smoothing (λ = 0.5, μ = −0.53) of interior vertices; boundary vertices stay.
+/// Each vertex's total displacement is clamped to the bound.
+SmoothingReport smoothBounded(Mesh& mesh, double voxelSizeMm, const SmoothingParams& params);
+
+}  // namespace engine

@@ -1,0 +1,266 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "engine/core/errors.h"
+#include "engine/core/volume_info.h"
+#include "engine/io/ct_writer.h"
+#include "engine/meshing/mesh_quality.h"
+#include "engine/pipeline/pipeline.h"
+#include "tests/support/test_support.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+
+using namespace engine;
+
+namespace {
+
+struct Extracted {
+    PhantomParams params;
+    std::unique_ptr<Phantom> phantom;
+    VolumeStages volume;
+    CutResult cut;
+    FrontStageResult front;
+    OuterSurfaceResult surface;
+    double h = 1.0;  // output voxel size
+};
+
+Extracted extract(PhantomParams p, const std::string& viaFile = "", std::optional<SmoothingParams> smooth = {},
+                  bool flushPatches = true) {
+    Extracted e;
+    e.params = p;
+    e.phantom = std::make_unique<Phantom>(p);
+    const float rho0 = testing_support::suggestedThreshold(p);
+    VolumeJob job;
+    job.threshold.boneThreshold = rho0;
+    StageLog log;
+    testing_support::TempDir dir;
+    if (!viaFile.empty()) {
+        job.ctPath = dir.file(viaFile);
+        writeCtVolume(job.ctPath, formatFromPath(job.ctPath), *e.phantom);
+        e.volume = runVolumeStages(job, log, Progress::none());
+    } else {
+        CtLoadParams load;
+        load.boneBandThreshold = rho0;
+        e.volume.ct = testing_support::loadPhantom(*e.phantom, load);
+        e.volume.chi = threshold(*e.volume.ct, job.threshold);
+        e.volume.boundary = boundaryPoints(*e.volume.chi);
+    }
+    e.h = uniformVoxelSize(*e.volume.ct, "test");
+    CuttingParams c;
+    c.holeDiameterMm = p.suggestedHoleDiameterMm;
+    e.cut = runCut(e.volume, p.pickStartMm, p.pickEndMm, c, log, Progress::none());
+    OuterFrontParams fp;
+    fp.holeDiameterMm = c.holeDiameterMm;
+    e.front = runOuterFront(e.volume, e.cut, fp, FrontEngine::Sparse, log, Progress::none());
+    HoleFillingParams hp;
+    hp.boneThreshold = rho0;
+    hp.holeDiameterMm = c.holeDiameterMm;
+    hp.flushPatches = flushPatches;
+    e.surface = runOuterSurface(e.volume, e.cut, e.front, hp, smooth, log, Progress::none());
+    return e;
+}
+
+PhantomParams bone(double spacing = 0.7, int n = 80) {
+    return testing_support::presetParams("long-bone", n, n, n * 6 / 5, Vec3d(spacing));
+}
+
+/// Area-weighted distances of R to the phantom's true outer wall (triangle centroids), mm.
+std::vector<std::pair<double, double>> wallDistances(const Extracted& e) {
+    std::vector<std::pair<double, double>> out;
+    const Mesh& m = e.surface.surface.mesh;
+    for (const auto& t : m.triangles) {
+        const Vec3d a(m.points[t[0]]), b(m.points[t[1]]), c(m.points[t[2]]);
+        const double area = 0.5 * (b - a).cross(c - a).length();
+        out.emplace_back(std::abs(e.phantom->outerWallDistance((a + b + c) / 3.0)), area);
+    }
+    return out;
+}
+
+struct WallStats {
+    double mean = 0.0, p99 = 0.0;  // voxels
+};
+
+WallStats wallStats(const Extracted& e) {
+    auto d = wallDistances(e);
+    double sum = 0, area = 0;
+    for (const auto& [dist, a] : d) {
+        sum += dist * a;
+        area += a;
+    }
+    WallStats s;
+    if (area <= 0.0) return s;
+    s.mean = sum / area / e.h;
+    std::sort(d.begin(), d.end());
+    double acc = 0;
+    for (const auto& [dist, a] : d) {
+        acc += a;
+        if (acc >= 0.99 * area) {
+            s.p99 = dist / e.h;
+            break;
+        }
+    }
+    return s;
+}
+
+void expectCloseToTheOuterWall(const Extracted& e) {
+    ASSERT_FALSE(e.surface.surface.mesh.triangles.empty());
+    const WallStats s = wallStats(e);
+    EXPECT_LE(s.mean, 0.25) << "area-weighted mean distance to the true outer wall, voxels";
+    EXPECT_LE(s.p99, 0.6) << "99th percentile distance to the true outer wall, voxels";
+}
+
+/// Fraction of the true outer wall between the planes (3 mm margins) within one voxel of R.
+double coverage(const Extracted& e) {
+    // Sample R densely (vertices and triangle centroids) into a hash of voxels for lookups.
+    const Mesh& m = e.surface.surface.mesh;
+    std::vector<Vec3d> samples;
+    for (const auto& p : m.points) samples.emplace_back(p);
+    for (const auto& t : m.triangles)
+        samples.push_back((Vec3d(m.points[t[0]]) + Vec3d(m.points[t[1]]) + Vec3d(m.points[t[2]])) / 3.0);
+    auto grid = openvdb::Int32Grid::create(-1);
+    grid->setTransform(e.volume.ct->transform().copy());
+    std::vector<std::vector<Vec3d>> buckets;
+    auto acc = grid->getAccessor();
+    for (const Vec3d& s : samples) {
+        const Coord c = Coord::round(e.volume.ct->transform().worldToIndex(s));
+        int idx = acc.getValue(c);
+        if (idx < 0) {
+            idx = int(buckets.size());
+            buckets.emplace_back();
+            acc.setValue(c, idx);
+        }
+        buckets[std::size_t(idx)].push_back(s);
+    }
+    const auto nearest = [&](const Vec3d& x) {
+        const Coord c = Coord::round(e.volume.ct->transform().worldToIndex(x));
+        double best = 1e9;
+        for (int dx = -2; dx <= 2; ++dx)
+            for (int dy = -2; dy <= 2; ++dy)
+                for (int dz = -2; dz <= 2; ++dz) {
+                    const int idx = acc.getValue(c.offsetBy(dx, dy, dz));
+                    if (idx < 0) continue;
+                    for (const Vec3d& s : buckets[std::size_t(idx)]) best = std::min(best, (s - x).length());
+                }
+        return best;
+    };
+    const auto& b = e.params.longBones[0];
+    const Vec3d axis = e.phantom->axisTangentAt(e.params.pickStartMm);
+    const double s0 = e.phantom->stationOf(e.params.pickStartMm), s1 = e.phantom->stationOf(e.params.pickEndMm);
+    Vec3d w = axis.cross(Vec3d(0, 0, 1));
+    w.normalize();
+    const Vec3d v = axis.cross(w);
+    std::size_t n = 0, covered = 0;
+    const double margin = 3.0 + e.params.suggestedHoleDiameterMm;
+    for (double st = std::min(s0, s1) + margin; st <= std::max(s0, s1) - margin; st += 0.5 * e.h)
+        for (double a = 0; a < 2 * M_PI; a += 0.5 * e.h / b.outerRadiusMm) {
+            // Find the wall along this ray by bisection on the analytic distance.
+            const Vec3d centre = b.centreMm + axis * st;
+            const Vec3d dir = w * std::cos(a) + v * std::sin(a);
+            double lo = 0.2 * b.outerRadiusMm, hi = 2.0 * b.outerRadiusMm;
+            for (int i = 0; i < 40; ++i) {
+                const double mid = 0.5 * (lo + hi);
+                (e.phantom->outerWallDistance(centre + dir * mid) < 0 ? lo : hi) = mid;
+            }
+            const Vec3d x = centre + dir * lo;
+            if (std::abs(e.phantom->otherBonesDistance(x)) < 2.0 * e.h) continue;
+            ++n;
+            covered += nearest(x) <= e.h;
+        }
+    return n ? double(covered) / double(n) : 0.0;
+}
+
+void expectOuterSurfaceOnly(const Extracted& e) {
+    std::size_t onCanal = 0, onOther = 0;
+    for (const auto& p : e.surface.surface.mesh.points) {
+        const Vec3d x(p);
+        if (e.phantom->canalDistance(x) < 1.0 * e.h) ++onCanal;
+        if (std::abs(e.phantom->otherBonesDistance(x)) < 2.0 * e.h) ++onOther;
+    }
+    EXPECT_EQ(onCanal, 0u) << "R has vertices on the canal wall";
+    EXPECT_EQ(onOther, 0u) << "R has vertices on the second bone";
+}
+
+void expectOneTube(const Extracted& e) {
+    const MeshQuality& q = e.surface.quality;
+    EXPECT_EQ(q.components, 1u);
+    EXPECT_EQ(q.boundaryLoops, 2u) << "the two cut ends";
+    EXPECT_EQ(q.nonManifoldEdges, 0u);
+    EXPECT_EQ(q.nonManifoldVertices, 0u);
+    EXPECT_EQ(q.misorientedEdges, 0u);
+    EXPECT_EQ(q.eulerCharacteristic, 0) << "a tube (annulus) has χ = 0: every foramen is sealed";
+}
+
+TEST(OuterSurface, IsOneTubeOnTheOuterWallWithForaminaSealed) {
+    const Extracted e = extract(bone());
+    expectOuterSurfaceOnly(e);
+    expectOneTube(e);
+    expectCloseToTheOuterWall(e);
+    EXPECT_GE(coverage(e), 0.99);
+    EXPECT_GT(e.surface.holes.holePatch->activeVoxelCount(), 0u) << "the foramina should be patched";
+}
+
+TEST(OuterSurface, SameFromAnAnisotropicDicomSeries) {
+    PhantomParams p = testing_support::presetParams("long-bone", 80, 80, 48, Vec3d(0.7, 0.7, 1.4));
+    const Extracted e = extract(p, "series");
+    EXPECT_NEAR(e.h, 0.7, 1e-6);
+    expectOuterSurfaceOnly(e);
+    expectOneTube(e);
+    expectCloseToTheOuterWall(e);
+    EXPECT_GE(coverage(e), 0.99);
+}
+
+TEST(OuterSurface, BoundedSmoothingNeverMovesAVertexFartherThanTheBound) {
+    SmoothingParams sp;
+    sp.maxDisplacementVoxels = 0.25;
+    const Extracted plain = extract(bone());
+    const Extracted smooth = extract(bone(), "", sp);
+    ASSERT_EQ(plain.surface.surface.mesh.points.size(), smooth.surface.surface.mesh.points.size());
+    double worst = 0;
+    for (std::size_t i = 0; i < plain.surface.surface.mesh.points.size(); ++i)
+        worst = std::max(worst, (Vec3d(plain.surface.surface.mesh.points[i]) -
+                                 Vec3d(smooth.surface.surface.mesh.points[i])).length());
+    EXPECT_LE(worst, 0.25 * plain.h + 1e-4);
+    EXPECT_GT(worst, 0.0) << "smoothing should move something";
+    ASSERT_TRUE(smooth.surface.smoothing.has_value());
+    EXPECT_NEAR(smooth.surface.smoothing->maxDisplacementMm, worst, 1e-4);
+    expectOneTube(smooth);  // smoothing keeps the topology
+}
+
+TEST(OuterSurface, FlushPatchesLieCloserToTheWallThanThePapersPatches) {
+    const PhantomParams p = testing_support::presetParams("long-bone", 80, 80, 48, Vec3d(0.7, 0.7, 1.4));
+    const Extracted paper = extract(p, "", {}, false);
+    const Extracted flush = extract(p, "", {}, true);
+    // The paper's reading alone already seals the foramina and stays off the inner wall.
+    expectOuterSurfaceOnly(paper);
+    expectOneTube(paper);
+    EXPECT_FALSE(paper.surface.holes.patchRemoved);
+    ASSERT_TRUE(flush.surface.holes.patchRemoved && flush.surface.holes.patchAdded);
+    EXPECT_GT(flush.surface.holes.patchRemoved->activeVoxelCount() + flush.surface.holes.patchAdded->activeVoxelCount(), 0u);
+    const WallStats a = wallStats(paper), b = wallStats(flush);
+    EXPECT_LT(b.p99, a.p99);
+    EXPECT_LE(b.mean, a.mean);
+    // Removed: only voxels standing above the true wall (partial-volume voxels whose centre
+    // lies up to half a voxel inside it are not bone in the CT); added: only voxels within it.
+    const auto& xf = flush.volume.ct->transform();
+    for (auto it = flush.surface.holes.patchRemoved->cbeginValueOn(); it; ++it)
+        EXPECT_GT(flush.phantom->outerWallDistance(xf.indexToWorld(it.getCoord())), -0.5 * flush.h);
+    for (auto it = flush.surface.holes.patchAdded->cbeginValueOn(); it; ++it)
+        EXPECT_LT(flush.phantom->outerWallDistance(xf.indexToWorld(it.getCoord())), 0.5 * flush.h);
+}
+
+TEST(HoleFilling, OnlyAddsBoneAndKeepsEveryBoneVoxel) {
+    const Extracted e = extract(bone());
+    auto filled = e.surface.holes.ctFilled->getConstAccessor();
+    const float rho0 = testing_support::suggestedThreshold(e.params);
+    for (auto it = e.volume.chi->cbeginValueOn(); it; ++it) ASSERT_GE(filled.getValue(it.getCoord()), rho0);
+    // The canal between the caps is solid now: no inner surface left to mesh.
+    EXPECT_GT(e.surface.chiFilled->activeVoxelCount(), e.volume.chi->activeVoxelCount());
+    HoleFillingParams bad;
+    bad.boneThreshold = rho0;
+    bad.fillValue = rho0 - 1.0f;
+    StageLog log;
+    EXPECT_THROW(runOuterSurface(e.volume, e.cut, e.front, bad, {}, log, Progress::none()), InvalidInput);
+}
+
+}  // namespace

@@ -1,0 +1,183 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "tools/common/extract_job.h"
+
+#include "engine/core/mask_ops.h"
+#include "engine/core/volume_info.h"
+#include "engine/io/mesh_io.h"
+#include "engine/io/vdb_io.h"
+#include "engine/preview/render.h"
+#include "tools/common/cli_helpers.h"
+#include "tools/common/exit_codes.h"
+#include "tools/common/previews.h"
+
+#include <filesystem>
+
+namespace tools {
+
+void ExtractJobOptions::add(CLI::App& sub) {
+    ct.add(sub);
+    picks.add(sub);
+    cut.add(sub);
+    front.add(sub);
+    sub.add_option("--fill-value", fillValue, "ρ1: CT value written into sealed and filled points, HU (default ρ0 + 100)");
+    sub.add_option("--patches", patches,
+                   "Patches over the holes: 'flush' with the wall around them (default), or 'paper' (H exactly as §5)")
+        ->check(CLI::IsMember({"flush", "paper"}));
+    sub.add_option("--smooth", smooth,
+                   "Smooth R, moving no vertex farther than this many voxels (e.g. 0.25); off by default")
+        ->expected(0, 1)
+        ->default_str("0.25");
+}
+
+void ExtractJobOptions::protectInputs(OutputSet& outputs) const {
+    outputs.protectInput(ct.ct);
+    if (!picks.picksFile.empty()) outputs.protectInput(picks.picksFile);
+}
+
+ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& progress) {
+    o.picks.check();
+    const engine::CuttingParams cutParams = o.cut.params();
+    const engine::OuterFrontParams frontParams = o.front.params(o.cut.holeDiameter);
+    const engine::FrontEngine which = o.front.which();
+    engine::HoleFillingParams holeParams;
+    holeParams.boneThreshold = float(o.ct.threshold);
+    holeParams.holeDiameterMm = o.cut.holeDiameter;
+    if (std::isfinite(o.fillValue)) holeParams.fillValue = float(o.fillValue);
+    holeParams.flushPatches = o.patches == "flush";
+    engine::resolveFillValue(holeParams);  // refuse a bad ρ1 before hours of work
+    std::optional<engine::SmoothingParams> smoothing;
+    if (o.smooth >= 0.0) {
+        smoothing.emplace();
+        smoothing->maxDisplacementVoxels = o.smooth;
+    }
+
+    ExtractJobResult r;
+    r.volume = engine::runVolumeStages(o.ct.job(), r.log, progress);
+    const auto [startLps, endLps] = o.picks.resolve(r.volume, float(o.ct.threshold));
+    r.cut = engine::runCut(r.volume, startLps, endLps, cutParams, r.log, progress);
+    r.front = engine::runOuterFront(r.volume, r.cut, frontParams, which, r.log, progress);
+    r.surface = engine::runOuterSurface(r.volume, r.cut, r.front, holeParams, smoothing, r.log, progress);
+
+    nlohmann::json warnings = nlohmann::json::array();
+    for (const auto& w : r.cut.warnings) warnings.push_back({{"code", "cutting"}, {"message", w}});
+    const auto& f = r.front.front;
+    if (!f.converged)
+        warnings.push_back({{"code", "iteration_cap"},
+                            {"message", "the level set hit the iteration cap (" + std::to_string(f.params.maxIterations) +
+                                            " steps) before it stopped moving; R may be incomplete"}});
+    for (const auto& leak : r.front.leaks) warnings.push_back(frontLeakWarning(leak));
+    const auto& q = r.surface.quality;
+    if (q.components != 1 || q.boundaryLoops != 2 || !q.isManifold())
+        warnings.push_back({{"code", "surface_topology"},
+                            {"message", "R is not one manifold tube with two boundary loops (" + std::to_string(q.components) +
+                                            " components, " + std::to_string(q.boundaryLoops) + " loops, " +
+                                            std::to_string(q.nonManifoldEdges) + " non-manifold edges)"}});
+
+    nlohmann::json& rep = r.report;
+    rep["command"] = "extract";
+    rep["inputs"] = {{"ct", o.ct.ct},
+                     {"format", engine::toString(r.volume.header.format)},
+                     {"threshold_hu", o.ct.threshold},
+                     {"voxel_size_mm", engine::uniformVoxelSize(*r.volume.ct, "report")},
+                     {"picks", o.picks.describe()}};
+    rep["cut"] = toJson(r.cut, cutParams, r.volume.ct->transform());
+    rep["level_set"] = toJson(f);
+    rep["level_set"]["engine"] = o.front.engine;
+    rep["hole_filling"] = {{"fill_value_hu", r.surface.holes.fillValue}, {"patches", o.patches}};
+    rep["counts"] = {{"boundary", engine::countVoxels(*r.volume.boundary)},
+                     {"region", engine::countVoxels(*r.cut.region)},
+                     {"front_between_caps", engine::countVoxels(*r.surface.holes.frontBetweenCaps)},
+                     {"front_on_bone", engine::countVoxels(*r.surface.holes.frontOnBone)},
+                     {"hole_patch", engine::countVoxels(*r.surface.holes.holePatch)},
+                     {"patch", engine::countVoxels(*r.surface.holes.patch)},
+                     {"patch_removed", r.surface.holes.patchRemoved ? engine::countVoxels(*r.surface.holes.patchRemoved) : 0},
+                     {"patch_added", r.surface.holes.patchAdded ? engine::countVoxels(*r.surface.holes.patchAdded) : 0},
+                     {"iterations", f.iterations}};
+    rep["outer_surface"] = {{"triangles", q.triangles},
+                            {"vertices", q.vertices},
+                            {"components", q.components},
+                            {"boundary_loops", q.boundaryLoops},
+                            {"non_manifold_edges", q.nonManifoldEdges},
+                            {"non_manifold_vertices", q.nonManifoldVertices},
+                            {"misoriented_edges", q.misorientedEdges},
+                            {"dropped_island_triangles", r.surface.droppedTriangles},
+                            {"area_mm2", q.area}};
+    if (r.surface.smoothing)
+        rep["outer_surface"]["smoothing"] = {{"max_displacement_bound_voxels", o.smooth},
+                                             {"max_displacement_mm", r.surface.smoothing->maxDisplacementMm},
+                                             {"mean_displacement_mm", r.surface.smoothing->meanDisplacementMm}};
+    rep["warnings"] = warnings;
+    return r;
+}
+
+void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, ExtractJobResult& r) {
+    const auto& f = r.front.front;
+    const auto& holes = r.surface.holes;
+    r.log.run("write", [&] {
+        engine::writeMesh(dir + "/outer_surface.stl", r.surface.surface.mesh);
+        engine::writeMesh(dir + "/outer_surface.ply", r.surface.surface.mesh);
+        openvdb::GridCPtrVec grids{r.volume.ct,      r.volume.chi,          r.volume.boundary,     r.cut.region,
+                                   r.cut.capStart,   r.cut.capEnd,          f.phiInitial,          f.phi,
+                                   f.front,          f.tau,                 holes.frontBetweenCaps, holes.holePatch,
+                                   holes.patch,      holes.surfaceLayer,    holes.ctFilled};
+        if (holes.patchRemoved) grids.push_back(holes.patchRemoved);
+        if (holes.patchAdded) grids.push_back(holes.patchAdded);
+        for (const auto& s : f.snapshots) {
+            grids.push_back(s.phi);
+            grids.push_back(s.tau);
+        }
+        for (const auto& g : grids) {
+            auto* m = const_cast<openvdb::GridBase*>(g.get());
+            m->insertMeta("ctfix_hole_diameter_mm", openvdb::DoubleMetadata(f.params.holeDiameterMm));
+            m->insertMeta("ctfix_threshold_hu", openvdb::DoubleMetadata(o.ct.threshold));
+        }
+        for (openvdb::GridBase* g : std::initializer_list<openvdb::GridBase*>{f.phi.get(), f.tau.get(), f.front.get()}) {
+            g->insertMeta("normal_alignment", openvdb::DoubleMetadata(f.params.normalAlignment));
+            g->insertMeta("speed_mm_per_step", openvdb::DoubleMetadata(f.params.speedMm));
+            g->insertMeta("tau_max_steps", openvdb::Int32Metadata(f.params.tauMax));
+            g->insertMeta("support_threshold", openvdb::DoubleMetadata(f.params.supportThreshold));
+        }
+        engine::writeVdb(dir + "/stages.vdb", grids);
+        const std::string preview = dir + "/preview";
+        std::filesystem::create_directory(preview);
+        // R alone, and R (yellow) on the whole bone surface T (grey), drawn a voxel nearer.
+        const double h = engine::uniformVoxelSize(*r.volume.ct, "preview");
+        engine::writePng(preview + "/outer-surface.png",
+                         engine::renderMeshes({{&r.surface.surface.mesh, {0.95f, 0.8f, 0.35f}}}));
+        engine::DualContouringParams dc;
+        dc.isoValue = float(o.ct.threshold);
+        const engine::SurfaceMesh all = engine::dualContour(*r.volume.ct, *r.volume.chi, dc);
+        engine::writePng(preview + "/outer-surface-on-bone.png",
+                         engine::renderMeshes({{&all.mesh, {0.55f, 0.55f, 0.58f}},
+                                               {&r.surface.surface.mesh, {0.95f, 0.8f, 0.35f}, h}}));
+        // Slices: caps (green), φ's zero set (yellow outline), Ẑ (red), the patch (blue), R (orange).
+        const std::vector<engine::MaskOverlay> overlays{{r.cut.capStart.get(), {0.1f, 0.8f, 0.2f}, 0.35f},
+                                                        {r.cut.capEnd.get(), {0.1f, 0.8f, 0.2f}, 0.35f},
+                                                        {f.inside.get(), {1.0f, 0.85f, 0.0f}, 1.0f, true},
+                                                        {holes.frontBetweenCaps.get(), {1.0f, 0.2f, 0.1f}, 0.9f},
+                                                        {holes.patch.get(), {0.2f, 0.5f, 1.0f}, 1.0f}};
+        const std::vector<engine::MeshSliceOverlay> curves{{&r.surface.surface.mesh, {1.0f, 0.55f, 0.0f}}};
+        writeSlicePreviews(preview, "stages", *r.volume.ct, engine::Coord::round(f.sphere.centre), overlays, curves);
+        // Through a hole: the patch voxel nearest the middle of the patch.
+        if (!holes.patch->empty()) {
+            engine::Vec3d mean(0.0);
+            std::size_t n = 0;
+            for (auto it = holes.patch->cbeginValueOn(); it; ++it, ++n) mean += it.getCoord().asVec3d();
+            mean /= double(n);
+            engine::Coord best;
+            double bestD = std::numeric_limits<double>::max();
+            for (auto it = holes.patch->cbeginValueOn(); it; ++it) {
+                const double d = (it.getCoord().asVec3d() - mean).lengthSqr();
+                if (d < bestD) {
+                    bestD = d;
+                    best = it.getCoord();
+                }
+            }
+            writeSlicePreviews(preview, "patch", *r.volume.ct, best, overlays, curves);
+        }
+    });
+    r.report["stages"] = toJson(r.log);
+    writeJsonFile(dir + "/report.json", r.report);
+}
+
+}  // namespace tools

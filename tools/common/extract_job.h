@@ -1,0 +1,42 @@
+// SPDX-License-Identifier: Apache-2.0
+// The extract job (CT → R) shared by `ctfix extract` and `ctfix run`: options, running, outputs.
+#pragma once
+
+#include "engine/pipeline/pipeline.h"
+#include "tools/common/job_options.h"
+#include "tools/common/output_set.h"
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <string>
+
+namespace tools {
+
+struct ExtractJobOptions {
+    CtOptions ct;
+    PickOptions picks;
+    CutOptions cut;
+    FrontOptions front;
+    double fillValue = std::numeric_limits<double>::quiet_NaN();
+    std::string patches = "flush";  ///< flush | paper
+    double smooth = -1.0;  ///< < 0: off; otherwise the maximum displacement in voxels
+    void add(CLI::App& sub);
+    void protectInputs(OutputSet& outputs) const;
+};
+
+struct ExtractJobResult {
+    engine::StageLog log;
+    engine::VolumeStages volume;
+    engine::CutResult cut;
+    engine::FrontStageResult front;
+    engine::OuterSurfaceResult surface;
+    nlohmann::json report;  ///< everything report.json says (written by writeExtractOutputs)
+};
+
+ExtractJobResult runExtractJob(const ExtractJobOptions& options, engine::Progress& progress);
+
+/// outer_surface.stl/.ply, stages.vdb, report.json and preview/ into `dir`.
+void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& options, ExtractJobResult& result);
+
+}  // namespace tools
