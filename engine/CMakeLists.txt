@@ -9,6 +9,9 @@ add_library(engine STATIC
     cutting/cutting_plane.cpp
     cutting/region.cpp
     evolution/dense_reference.cpp
+    fixture/cgal_backend.cpp
+    fixture/fixture.cpp
+    fixture/plate.cpp
     evolution/front_leaks.cpp
     evolution/outer_front.cpp
     evolution/outer_front_common.cpp
@@ -36,7 +39,7 @@ target_include_directories(engine PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(engine
     PUBLIC OpenVDB::openvdb TBB::tbb engine_options
     PRIVATE engine_warnings ${ITK_LIBRARIES} gdcmMSFF ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY}
-            ZLIB::ZLIB nlohmann_json::nlohmann_json PNG::PNG PkgConfig::LIB3MF)
+            ZLIB::ZLIB nlohmann_json::nlohmann_json PNG::PNG PkgConfig::LIB3MF PkgConfig::ASSIMP CGAL::CGAL)
 # Third-party headers are not ours to warn about.
 target_include_directories(engine SYSTEM PRIVATE ${ITK_INCLUDE_DIRS} ${GDCM_INCLUDE_DIRS}
                            ${NIFTI_INCLUDE_DIR}/.. ${NIFTI_INCLUDE_DIR})

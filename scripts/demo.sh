@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # SPDX-License-Identifier: Apache-2.0
 # Runs ctfix's main job on the embedded default input: a generated long-bone phantom, from CT
-# to the outer bone surface R (cut, level set, hole filling). Installs missing Debian packages
+# to the outer bone surface R (cut, level set, hole filling), then a locking plate fitted to R
+# (the fixture, ready to print). Installs missing Debian packages
 # and builds first. Idempotent: re-running replaces the previous demo output.
 # Usage: scripts/demo.sh [output-folder]
 set -euo pipefail
@@ -22,6 +23,10 @@ PY
 )
 "$ctfix" extract --ct "$out/phantom.nii.gz" --threshold "$threshold" --hole-diameter "$delta" \
     --start="$start" --end="$end" --out "$out/extract" --force
+# A preliminary plate (what a CAD tool would give), placed between the picks along the bone.
+"$ctfix" plate --length 40 --width 10 --thickness 3 --holes 3 --hole-diameter 3 --waist 0.2 \
+    --out "$out/plate.stl" --force -q
+"$ctfix" fixture --surface-from "$out/extract" --plate "$out/plate.stl" --out "$out/fixture" --force
 echo
 echo "Demo outputs in $out:"
 echo "  phantom.nii.gz               the default input (a long bone with canal, foramina, a second bone)"
@@ -31,3 +36,8 @@ echo "  extract/stages.vdb           every stage grid (ct, chi, boundary, region
 echo "                               open with vdb_view"
 echo "  extract/report.json          parameters, planes, counts, timings, memory, quality of R"
 echo "  extract/preview/             pictures of R and slices through the stages"
+echo "  plate.stl                    the preliminary plate model (ctfix plate)"
+echo "  fixture/fixture.stl          the fixture: the plate with its bottom fitted to R, watertight,"
+echo "                               LPS mm (also fixture.3mf); plate_posed.stl is the plate as placed"
+echo "  fixture/report.json          volume, thickness, contact area, fit to R, pose"
+echo "  fixture/preview/             the fixture on the bone"

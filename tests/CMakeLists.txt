@@ -12,12 +12,14 @@ add_executable(engine_tests
     core/distance_transform_test.cpp
     cutting/cutting_test.cpp
     evolution/outer_front_test.cpp
+    fixture/fixture_test.cpp
     holes/outer_surface_test.cpp
     io/ct_reader_test.cpp
     meshing/dual_contouring_test.cpp
     pipeline/cli_bad_input_test.cpp
     pipeline/cli_cut_test.cpp
     pipeline/cli_extract_test.cpp
+    pipeline/cli_fixture_test.cpp
     volume/bone_mask_test.cpp
 )
 target_link_libraries(engine_tests PRIVATE engine_test_support engine_warnings
@@ -29,3 +31,4 @@ gtest_discover_tests(engine_tests DISCOVERY_TIMEOUT 60)
 # The stage grids as users inspect them: vdb_print and python3-openvdb (Debian's python).
 add_test(NAME cli.stages_readable_by_vdb_tools
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/pipeline/check_stages.py $<TARGET_FILE:ctfix>)
+

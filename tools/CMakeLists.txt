@@ -4,6 +4,7 @@ add_library(tools_common STATIC
     common/console_progress.cpp
     common/exit_codes.cpp
     common/extract_job.cpp
+    common/fixture_job.cpp
     common/job_options.cpp
     common/output_set.cpp
     common/previews.cpp
@@ -16,6 +17,8 @@ add_executable(ctfix
     ctfix/main.cpp
     ctfix/cmd_cut.cpp
     ctfix/cmd_extract.cpp
+    ctfix/cmd_fixture.cpp
+    ctfix/cmd_run.cpp
     ctfix/cmd_info.cpp
     ctfix/cmd_mesh.cpp
     ctfix/cmd_phantom.cpp

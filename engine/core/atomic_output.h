@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 #pragma once
 
+#include <cstddef>
 #include <string>
 
 namespace engine {
@@ -31,5 +32,10 @@ private:
     bool mOverwrite;
     bool mCommitted = false;
 };
+
+/// @brief Remove the temporaries of every live, uncommitted StagedOutput of this process (for a
+/// watchdog that has to end the process at once, e.g. a second Ctrl-C or a stage that does not
+/// stop in time). Not async-signal-safe: call it from a normal thread. Returns how many it removed.
+std::size_t removeAllStagedOutputs() noexcept;
 
 }  // namespace engine

@@ -30,6 +30,12 @@ public:
     explicit Cancelled(const std::string& stage) : std::runtime_error(stage + ": cancelled") {}
 };
 
+/// @brief The run needs more than the user allowed (--max-memory). Tools map it to exit code 3.
+class ResourceLimit : public std::runtime_error {
+public:
+    using std::runtime_error::runtime_error;
+};
+
 /// @brief A broken internal invariant (a bug, not bad input).
 class InternalError : public std::logic_error {
 public:

@@ -26,7 +26,10 @@ ProgressScope::ProgressScope(Progress& progress, const char* stage)
 ProgressScope::~ProgressScope() { mProgress.end(); }
 
 void ProgressScope::throwIfCancelled() const {
-    if (mProgress.stopRequested()) throw Cancelled(mStage);
+    if (!mProgress.stopRequested()) return;
+    const std::string reason = mProgress.stopReason();
+    if (!reason.empty()) throw ResourceLimit(std::string(mStage) + ": " + reason);
+    throw Cancelled(mStage);
 }
 
 }  // namespace engine

@@ -36,6 +36,9 @@ public:
     virtual void setFraction(double) {}
     /// A free-form note for the user (e.g. a warning); tools print it.
     virtual void note(const std::string&) {}
+    /// Why a stop was requested, if not by the user (e.g. "memory use 600 MiB exceeds
+    /// --max-memory 512 MiB"): the stage then throws ResourceLimit instead of Cancelled.
+    virtual std::string stopReason() const { return {}; }
 
 protected:
     virtual void onStart(const std::string&) {}

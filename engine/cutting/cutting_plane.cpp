@@ -43,7 +43,8 @@ void validate(const CuttingParams& p, double h) {
         throw InvalidInput(msg.str());
     }
     if (!(p.searchRadiusMm > 2.0 * p.holeDiameterMm))
-        throw InvalidInput("cutting: the search radius must exceed 2δ");
+        throw InvalidInput("cutting: --search-radius (" + std::to_string(p.searchRadiusMm) +
+                           " mm) must exceed twice --hole-diameter (" + std::to_string(2.0 * p.holeDiameterMm) + " mm)");
     if (!(p.refinedToleranceDeg > 0.0 && p.refinedToleranceDeg <= 0.5))
         throw InvalidInput("cutting: the refined search tolerance must be in (0, 0.5] degrees");
     if (!(p.paperStepDeg > 0.0 && p.paperStepDeg <= 90.0))
@@ -101,7 +102,7 @@ Pick snapPick(const MaskGrid& boundary, const Vec3d& lps, const CuttingParams& p
         else
             msg << mm(best * h);
         msg << " from the nearest bone surface point; picks must lie within "
-            << mm(params.maxSnapVoxels * h) << " of the bone (check --threshold and the coordinates"
+            << mm(params.maxSnapVoxels * h) << " of the bone (check --threshold and the coordinate"
             << " system: --ras for RAS viewers)";
         throw InvalidInput(msg.str());
     }

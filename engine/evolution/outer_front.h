@@ -48,6 +48,10 @@ struct ResolvedFrontParams {
     int maxIterations = 0;
 };
 
+/// @brief The checks of resolve() that do not need the voxel size, so that tools can refuse a
+/// bad parameter before loading the CT. @throw InvalidInput naming the option.
+void validateVoxelIndependent(const OuterFrontParams& params);
+
 /// @throw InvalidInput naming the parameter (γ > Δg, α outside [−1, 1), τ_max < 0 …).
 ResolvedFrontParams resolve(const OuterFrontParams& params, double voxelSizeMm, double sphereRadiusMm);
 

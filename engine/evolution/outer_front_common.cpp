@@ -33,8 +33,7 @@ ResolvedFrontParams resolve(const OuterFrontParams& p, double h, double sphereRa
             << " voxels; at most 24 voxels are supported (use a coarser --voxel-size)";
         throw InvalidInput(msg.str());
     }
-    if (!(p.normalAlignment >= -1.0 && p.normalAlignment < 1.0))
-        throw InvalidInput("--normal-alignment (α) must be in [−1, 1), got " + std::to_string(p.normalAlignment));
+    validateVoxelIndependent(p);
     r.normalAlignment = p.normalAlignment;
     r.speedMm = p.speedMm.value_or(h);
     if (!(r.speedMm > 0.0) || r.speedMm > h * (1.0 + 1e-9)) {
@@ -46,14 +45,23 @@ ResolvedFrontParams resolve(const OuterFrontParams& p, double h, double sphereRa
     r.tauMax = p.tauMax.value_or(int(std::ceil(p.holeDiameterMm / r.speedMm - 1e-9)));
     if (r.tauMax < 0 || r.tauMax > 10000)
         throw InvalidInput("--tau-max must be 0 … 10000 steps, got " + std::to_string(r.tauMax));
-    if (!(p.supportThreshold > 0.0 && p.supportThreshold <= 1.0))
-        throw InvalidInput("--support-threshold must be in (0, 1], got " + std::to_string(p.supportThreshold));
     r.supportThreshold = p.supportThreshold;
     const int defaultCap = int(std::ceil(2.0 * sphereRadiusMm / r.speedMm)) + 20 * (r.tauMax + 1) + 100;
     r.maxIterations = p.maxIterations.value_or(defaultCap);
-    if (r.maxIterations < 1) throw InvalidInput("--max-iterations must be at least 1");
-    if (p.snapshotEvery < 0) throw InvalidInput("--snapshot-every must be ≥ 0");
     return r;
+}
+
+void validateVoxelIndependent(const OuterFrontParams& p) {
+    if (!(p.normalAlignment >= -1.0 && p.normalAlignment < 1.0))
+        throw InvalidInput("--normal-alignment (α) must be in [−1, 1), got " + std::to_string(p.normalAlignment));
+    if (p.tauMax && (*p.tauMax < 0 || *p.tauMax > 10000))
+        throw InvalidInput("--tau-max must be 0 … 10000 steps, got " + std::to_string(*p.tauMax));
+    if (p.speedMm && !(*p.speedMm > 0.0))
+        throw InvalidInput("--speed (γ) must be positive, got " + std::to_string(*p.speedMm) + " mm");
+    if (!(p.supportThreshold > 0.0 && p.supportThreshold <= 1.0))
+        throw InvalidInput("--support-threshold must be in (0, 1], got " + std::to_string(p.supportThreshold));
+    if (p.maxIterations && *p.maxIterations < 1) throw InvalidInput("--max-iterations must be at least 1");
+    if (p.snapshotEvery < 0) throw InvalidInput("--snapshot-every must be ≥ 0");
 }
 
 InitialSphere initialSphere(const MaskGrid& region) {

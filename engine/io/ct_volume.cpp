@@ -12,6 +12,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <limits>
 #include <cctype>
 #include <cmath>
 #include <cstring>
@@ -466,11 +467,17 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
     };
 
     std::int64_t nextSlab = 0;
+    float lowest = std::numeric_limits<float>::infinity(), highest = -lowest;
     for (std::int64_t kk = 0; kk < nz; ++kk) {
         if (scope.stopRequested()) scope.throwIfCancelled();
         WindowSlice slice;
         slice.k = kk;
         resampleSlice(kk, slice.values);
+        const auto [lo, hi] = std::minmax_element(slice.values.begin(), slice.values.end());
+        if (lo != slice.values.end()) {
+            lowest = std::min(lowest, *lo);
+            highest = std::max(highest, *hi);
+        }
         if (band) {
             bone.assign(std::size_t(planeOut), 0);
             for (std::int64_t v = 0; v < planeOut; ++v) bone[v] = slice.values[v] >= rho0;
@@ -486,6 +493,10 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
         scope.setFraction(double(kk + 1) / double(nz));
     }
     scope.throwIfCancelled();
+    // The range of the whole (resampled) volume, kept voxels or not: a threshold above it is
+    // reported with the range users can act on.
+    ct->insertMeta("ct_min_hu", openvdb::FloatMetadata(lowest));
+    ct->insertMeta("ct_max_hu", openvdb::FloatMetadata(highest));
     return ct;
 }
 

@@ -226,8 +226,17 @@ public:
         }
 
         VolumeGeometry& g = mHeader.geometry;
-        g.dims[0] = std::stoll(cols);
-        g.dims[1] = std::stoll(rows);
+        const auto dimension = [&](const std::string& text, const char* tag) {
+            try {
+                std::size_t used = 0;
+                const long long v = std::stoll(text, &used);
+                if (v > 0 && v <= 65535) return std::int64_t(v);
+            } catch (const std::exception&) {
+            }
+            throw InvalidInput(mHeader.path + ": DICOM " + tag + " is missing or not a size in 1..65535 ('" + text + "')");
+        };
+        g.dims[0] = dimension(cols, "Columns (0028,0011)");
+        g.dims[1] = dimension(rows, "Rows (0028,0010)");
         g.dims[2] = std::int64_t(mSlices.size());
         // PixelSpacing is (row spacing, column spacing): between rows = along j, columns = i.
         g.spacing = Vec3d(ps[1], ps[0], spacing);

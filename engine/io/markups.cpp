@@ -28,6 +28,8 @@ std::vector<MarkupPoint> readSlicerMarkups(const std::string& path, std::size_t 
         const auto& cps = m["controlPoints"];
         most = std::max(most, cps.size());
         if (cps.size() < minPoints) continue;
+        if (m.contains("coordinateSystem") && !m["coordinateSystem"].is_string())
+            throw InvalidInput(path + ": coordinateSystem must be a string (\"LPS\" or \"RAS\")");
         const std::string system = m.value("coordinateSystem", std::string("RAS"));
         if (system != "LPS" && system != "RAS")
             throw InvalidInput(path + ": coordinateSystem '" + system + "' is neither LPS nor RAS");
@@ -37,7 +39,7 @@ std::vector<MarkupPoint> readSlicerMarkups(const std::string& path, std::size_t 
                 cp["position"].size() != 3)
                 throw InvalidInput(path + ": a control point has no 3-number \"position\"");
             MarkupPoint p;
-            p.label = cp.value("label", std::string());
+            if (cp.contains("label") && cp["label"].is_string()) p.label = cp["label"].get<std::string>();
             for (int a = 0; a < 3; ++a) {
                 const auto& v = cp["position"][std::size_t(a)];
                 if (!v.is_number() || !std::isfinite(v.get<double>()))

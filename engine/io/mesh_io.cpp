@@ -4,7 +4,16 @@
 #include "engine/core/atomic_output.h"
 #include "engine/core/errors.h"
 
+#include <Model/COM/NMR_DLLInterfaces.h>
+#include <assimp/Importer.hpp>
+#include <assimp/postprocess.h>
+#include <assimp/scene.h>
+
 #include <algorithm>
+#include <cstdio>
+#include <cmath>
+#include <filesystem>
+#include <unordered_map>
 #include <cctype>
 #include <cstdint>
 #include <cstring>
@@ -24,7 +33,8 @@ MeshFormat meshFormatFromPath(const std::string& path) {
     if (endsWith(".stl")) return MeshFormat::Stl;
     if (endsWith(".ply")) return MeshFormat::Ply;
     if (endsWith(".obj")) return MeshFormat::Obj;
-    throw InvalidInput(path + ": unknown mesh format (expected .stl, .ply or .obj)");
+    if (endsWith(".3mf")) return MeshFormat::ThreeMf;
+    throw InvalidInput(path + ": unknown mesh format (expected .stl, .ply, .obj or .3mf)");
 }
 
 namespace {
@@ -69,7 +79,162 @@ void writeObj(std::ofstream& out, const Mesh& mesh) {
     for (const auto& t : mesh.triangles)
         out << "f " << t[0] + 1 << ' ' << t[1] + 1 << ' ' << t[2] + 1 << '\n';
 }
+/// Owns one lib3mf object.
+struct Lib3mf {
+    NMR::PLib3MFBase* p = nullptr;
+    ~Lib3mf() {
+        if (p) NMR::lib3mf_release(p);
+    }
+};
+
+void check3mf(LIB3MFRESULT r, const std::string& path, const char* what) {
+    if (r != LIB3MF_OK) throw IoError(path, std::string("3MF: ") + what + " failed");
+}
+
+/// A UUID derived from the mesh's bytes and a salt (FNV-1a, 2 × 64 bit), formatted as an RFC 4122
+/// name-based UUID: equal meshes give equal files (lib3mf would otherwise draw random ones).
+std::string contentUuid(const Mesh& mesh, std::uint64_t salt) {
+    std::uint64_t h[2] = {0xcbf29ce484222325ull ^ salt, 0x84222325cbf29ce4ull + salt};
+    const auto mix = [&](const void* data, std::size_t n) {
+        const auto* b = static_cast<const unsigned char*>(data);
+        for (std::size_t i = 0; i < n; ++i) {
+            h[0] = (h[0] ^ b[i]) * 0x100000001b3ull;
+            h[1] = (h[1] ^ b[i]) * 0x100000001b3ull + 0x9e3779b97f4a7c15ull;
+        }
+    };
+    mix(mesh.points.data(), mesh.points.size() * sizeof(mesh.points[0]));
+    mix(mesh.triangles.data(), mesh.triangles.size() * sizeof(mesh.triangles[0]));
+    unsigned char u[16];
+    for (int i = 0; i < 16; ++i) u[i] = (unsigned char)(h[i / 8] >> (8 * (i % 8)));
+    u[6] = (unsigned char)((u[6] & 0x0f) | 0x50);  // version 5 (name-based)
+    u[8] = (unsigned char)((u[8] & 0x3f) | 0x80);  // RFC 4122 variant
+    char buf[40];
+    std::snprintf(buf, sizeof buf, "%02x%02x%02x%02x-%02x%02x-%02x%02x-%02x%02x-%02x%02x%02x%02x%02x%02x", u[0], u[1],
+                  u[2], u[3], u[4], u[5], u[6], u[7], u[8], u[9], u[10], u[11], u[12], u[13], u[14], u[15]);
+    return buf;
+}
+
+void write3mf(const std::string& tempPath, const std::string& path, const Mesh& mesh) {
+    Lib3mf model, object, item, writer;
+    check3mf(NMR::lib3mf_createmodel(&model.p), path, "creating the model");
+    check3mf(NMR::lib3mf_model_setunit(model.p, NMR::MODELUNIT_MILLIMETER), path, "setting the unit");
+    check3mf(NMR::lib3mf_model_addmeshobject(model.p, &object.p),
+             path, "adding the mesh");
+    std::vector<NMR::MODELMESHVERTEX> v(mesh.points.size());
+    for (std::size_t i = 0; i < v.size(); ++i)
+        for (int k = 0; k < 3; ++k) v[i].m_fPosition[k] = mesh.points[i][k];
+    std::vector<NMR::MODELMESHTRIANGLE> t(mesh.triangles.size());
+    for (std::size_t i = 0; i < t.size(); ++i)
+        for (int k = 0; k < 3; ++k) t[i].m_nIndices[k] = DWORD(mesh.triangles[i][k]);
+    check3mf(NMR::lib3mf_meshobject_setgeometry(object.p, v.data(), DWORD(v.size()), t.data(), DWORD(t.size())),
+             path, "setting the geometry");
+    check3mf(NMR::lib3mf_model_addbuilditem(model.p, object.p, nullptr,
+                                            &item.p),
+             path, "adding the build item");
+    check3mf(NMR::lib3mf_object_setuuidutf8(object.p, contentUuid(mesh, 1).c_str()), path, "setting the object UUID");
+    check3mf(NMR::lib3mf_builditem_setuuidutf8(item.p, contentUuid(mesh, 2).c_str()), path, "setting the item UUID");
+    check3mf(NMR::lib3mf_model_setbuilduuidutf8(model.p, contentUuid(mesh, 3).c_str()), path, "setting the build UUID");
+    check3mf(NMR::lib3mf_model_querywriter(model.p, "3mf", &writer.p),
+             path, "creating the writer");
+    check3mf(NMR::lib3mf_writer_writetofileutf8(writer.p, tempPath.c_str()), path, "writing");
+}
+
+Mesh read3mf(const std::string& path) {
+    Lib3mf model, reader, iterator;
+    check3mf(NMR::lib3mf_createmodel(&model.p), path, "creating the model");
+    check3mf(NMR::lib3mf_model_queryreader(model.p, "3mf", &reader.p), path,
+             "creating the reader");
+    if (NMR::lib3mf_reader_readfromfileutf8(reader.p, path.c_str()) != LIB3MF_OK)
+        throw IoError(path, "not a readable 3MF file");
+    check3mf(NMR::lib3mf_model_getmeshobjects(model.p, &iterator.p),
+             path, "listing the meshes");
+    Mesh out;
+    BOOL more = false;
+    while (NMR::lib3mf_resourceiterator_movenext(iterator.p, &more) == LIB3MF_OK && more) {
+        Lib3mf resource;
+        check3mf(NMR::lib3mf_resourceiterator_getcurrent(iterator.p, &resource.p),
+                 path, "reading a mesh");
+        DWORD nv = 0, nt = 0;
+        check3mf(NMR::lib3mf_meshobject_getvertexcount(resource.p, &nv), path, "counting vertices");
+        check3mf(NMR::lib3mf_meshobject_gettrianglecount(resource.p, &nt), path, "counting triangles");
+        std::vector<NMR::MODELMESHVERTEX> v(nv);
+        std::vector<NMR::MODELMESHTRIANGLE> t(nt);
+        if (nv) check3mf(NMR::lib3mf_meshobject_getvertices(resource.p, v.data(), nv, nullptr), path, "reading vertices");
+        if (nt) check3mf(NMR::lib3mf_meshobject_gettriangleindices(resource.p, t.data(), nt, nullptr), path, "reading triangles");
+        const std::uint32_t base = std::uint32_t(out.points.size());
+        for (const auto& p : v) out.points.emplace_back(p.m_fPosition[0], p.m_fPosition[1], p.m_fPosition[2]);
+        for (const auto& tri : t) {
+            for (int k = 0; k < 3; ++k)
+                if (tri.m_nIndices[k] >= nv) throw InvalidInput(path + ": a triangle refers to a missing vertex");
+            out.triangles.emplace_back(base + tri.m_nIndices[0], base + tri.m_nIndices[1], base + tri.m_nIndices[2]);
+        }
+    }
+    return out;
+}
+
+/// Weld vertices at bit-identical positions; drop triangles that collapse.
+Mesh weld(const Mesh& in) {
+    struct Hash {
+        std::size_t operator()(const openvdb::Vec3f& p) const {
+            std::uint32_t b[3];
+            const float f[3] = {p[0], p[1], p[2]};
+            std::memcpy(b, f, sizeof b);
+            return std::size_t(b[0]) * 73856093u ^ std::size_t(b[1]) * 19349663u ^ std::size_t(b[2]) * 83492791u;
+        }
+    };
+    std::unordered_map<openvdb::Vec3f, std::uint32_t, Hash> id;
+    std::vector<std::uint32_t> remap(in.points.size());
+    Mesh out;
+    for (std::size_t i = 0; i < in.points.size(); ++i) {
+        const openvdb::Vec3f p = in.points[i] + openvdb::Vec3f(0.0f);  // -0 == +0
+        auto [it, fresh] = id.emplace(p, std::uint32_t(out.points.size()));
+        if (fresh) out.points.push_back(p);
+        remap[i] = it->second;
+    }
+    for (const auto& t : in.triangles) {
+        const openvdb::Vec3I r(remap[t[0]], remap[t[1]], remap[t[2]]);
+        if (r[0] == r[1] || r[1] == r[2] || r[0] == r[2]) continue;
+        out.triangles.push_back(r);
+    }
+    return out;
+}
+
 }  // namespace
+
+Mesh readMesh(const std::string& path) {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) throw IoError(path, "no such file");
+    const MeshFormat format = meshFormatFromPath(path);
+    Mesh raw;
+    if (format == MeshFormat::ThreeMf) {
+        raw = read3mf(path);
+    } else {
+        Assimp::Importer importer;
+        const aiScene* scene = importer.ReadFile(path, aiProcess_Triangulate | aiProcess_SortByPType);
+        if (!scene || !scene->mRootNode)
+            throw IoError(path, std::string("not a readable mesh: ") + importer.GetErrorString());
+        for (unsigned m = 0; m < scene->mNumMeshes; ++m) {
+            const aiMesh* mesh = scene->mMeshes[m];
+            const std::uint32_t base = std::uint32_t(raw.points.size());
+            for (unsigned v = 0; v < mesh->mNumVertices; ++v)
+                raw.points.emplace_back(mesh->mVertices[v].x, mesh->mVertices[v].y, mesh->mVertices[v].z);
+            for (unsigned f = 0; f < mesh->mNumFaces; ++f) {
+                const aiFace& face = mesh->mFaces[f];
+                if (face.mNumIndices != 3) continue;  // points and lines
+                for (int k = 0; k < 3; ++k)
+                    if (face.mIndices[k] >= mesh->mNumVertices)
+                        throw InvalidInput(path + ": a face refers to a missing vertex");
+                raw.triangles.emplace_back(base + face.mIndices[0], base + face.mIndices[1], base + face.mIndices[2]);
+            }
+        }
+    }
+    for (const auto& p : raw.points)
+        if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
+            throw InvalidInput(path + ": the mesh has a non-finite vertex coordinate");
+    Mesh welded = weld(raw);
+    if (welded.triangles.empty()) throw InvalidInput(path + ": the file holds no triangles");
+    return welded;
+}
 
 void writeMesh(const std::string& path, const Mesh& mesh, bool overwrite) {
     writeMesh(path, meshFormatFromPath(path), mesh, overwrite);
@@ -77,6 +242,11 @@ void writeMesh(const std::string& path, const Mesh& mesh, bool overwrite) {
 
 void writeMesh(const std::string& path, MeshFormat format, const Mesh& mesh, bool overwrite) {
     StagedOutput staged(path, StagedOutput::Kind::File, overwrite);
+    if (format == MeshFormat::ThreeMf) {
+        write3mf(staged.tempPath(), path, mesh);
+        staged.commit();
+        return;
+    }
     {
         std::ofstream out(staged.tempPath(), std::ios::binary);
         if (!out) throw IoError(path, "cannot open for writing");
@@ -84,6 +254,7 @@ void writeMesh(const std::string& path, MeshFormat format, const Mesh& mesh, boo
             case MeshFormat::Stl: writeStl(out, mesh); break;
             case MeshFormat::Ply: writePly(out, mesh); break;
             case MeshFormat::Obj: writeObj(out, mesh); break;
+            case MeshFormat::ThreeMf: break;  // above
         }
         out.flush();
         if (!out) throw IoError(path, "write failed (disk full?)");

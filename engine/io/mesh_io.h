@@ -7,15 +7,22 @@
 
 namespace engine {
 
-enum class MeshFormat { Stl, Ply, Obj };
+enum class MeshFormat { Stl, Ply, Obj, ThreeMf };
 
-/// Format from the extension (.stl, .ply, .obj); throws InvalidInput for anything else.
+/// Format from the extension (.stl, .ply, .obj, .3mf); throws InvalidInput for anything else.
 MeshFormat meshFormatFromPath(const std::string& path);
 
-/// @brief Write `mesh` (LPS mm) as binary STL, binary little-endian PLY or OBJ, atomically.
+/// @brief Write `mesh` (LPS mm) as binary STL, binary little-endian PLY, OBJ or 3MF (lib3mf,
+/// millimetres), atomically.
 /// Output bytes depend only on the mesh (no dates), so equal meshes give equal files.
 /// @throw IoError if the file exists (unless overwrite) or cannot be written.
 void writeMesh(const std::string& path, const Mesh& mesh, bool overwrite = false);
 void writeMesh(const std::string& path, MeshFormat format, const Mesh& mesh, bool overwrite = false);
+
+/// @brief Read a triangle mesh (STL ASCII or binary, OBJ, PLY through assimp; 3MF through
+/// lib3mf), in the file's units taken as mm. Vertices at the same position are welded, so a
+/// closed STL comes back as a closed indexed mesh; polygons are triangulated.
+/// @throw IoError if unreadable; InvalidInput if the file holds no triangles or non-finite points.
+Mesh readMesh(const std::string& path);
 
 }  // namespace engine

@@ -24,10 +24,10 @@ VolumeStages runVolumeStages(const VolumeJob& job, StageLog& log, Progress& prog
     source.reset();
     v.chi = log.run("threshold", [&] { return threshold(*v.ct, job.threshold, progress); });
     if (v.chi->empty()) {
-        const auto range = openvdb::tools::minMax(v.ct->tree());
+        const auto lo = v.ct->metaValue<float>("ct_min_hu"), hi = v.ct->metaValue<float>("ct_max_hu");
         std::ostringstream msg;
         msg << "--threshold " << job.threshold.boneThreshold << " HU: no voxel of " << job.ctPath
-            << " reaches it (CT values range from " << range.min() << " to " << range.max()
+            << " reaches it (CT values range from " << lo << " to " << hi
             << " HU); choose a lower bone threshold";
         throw InvalidInput(msg.str());
     }

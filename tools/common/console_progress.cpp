@@ -3,8 +3,14 @@
 
 #include <unistd.h>
 
+#include "engine/core/atomic_output.h"
+#include "engine/core/errors.h"
+
 #include <atomic>
+#include <chrono>
 #include <csignal>
+#include <cstdlib>
+#include <thread>
 #include <cstdio>
 #include <iostream>
 
@@ -13,10 +19,38 @@ namespace tools {
 namespace {
 // Set from the signal handler; the one piece of global state, as in any CLI.
 std::atomic<bool> gStop{false};
-extern "C" void onStopSignal(int) { gStop.store(true); }
+std::atomic<int> gSignals{0};
+int gWakePipe[2] = {-1, -1};
+
+extern "C" void onStopSignal(int) {
+    gStop.store(true);
+    gSignals.fetch_add(1);
+    if (gWakePipe[1] >= 0) {
+        const char c = 1;
+        [[maybe_unused]] const ssize_t n = ::write(gWakePipe[1], &c, 1);  // async-signal-safe
+    }
+}
+
+/// Stops the process if the running stage does not: every stage polls Progress and throws
+/// Cancelled, which removes its partial outputs; a stage inside a library call that cannot be
+/// interrupted (a DICOM decoder, a CGAL query) would not. So, 0.8 s after the first signal,
+/// or at once on a second one, this thread removes every staged output and exits with 130.
+void watchdog() {
+    char c;
+    while (::read(gWakePipe[0], &c, 1) != 1) {
+    }
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(800);
+    while (std::chrono::steady_clock::now() < deadline && gSignals.load() < 2)
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    engine::removeAllStagedOutputs();
+    static const char msg[] = "ctfix: cancelled\n";
+    [[maybe_unused]] const ssize_t n = ::write(STDERR_FILENO, msg, sizeof msg - 1);
+    std::_Exit(130);
+}
 }  // namespace
 
 void installStopSignalHandlers() {
+    if (::pipe(gWakePipe) == 0) std::thread(watchdog).detach();
     struct sigaction sa {};
     sa.sa_handler = onStopSignal;
     sigemptyset(&sa.sa_mask);
@@ -26,9 +60,61 @@ void installStopSignalHandlers() {
 
 bool stopSignalReceived() { return gStop.load(); }
 
+
+namespace {
+std::atomic<std::uint64_t> gMemoryLimit{0};
+std::atomic<std::uint64_t> gMemoryExceededAt{0};  ///< the RSS seen when over the limit
+std::atomic<std::int64_t> gLastMemoryPoll{0};
+}  // namespace
+
+void setMemoryLimit(std::uint64_t bytes) { gMemoryLimit.store(bytes); }
+
+std::uint64_t currentRssBytes() {
+    std::FILE* f = std::fopen("/proc/self/statm", "r");
+    if (!f) return 0;
+    unsigned long long pages = 0, resident = 0;
+    const int n = std::fscanf(f, "%llu %llu", &pages, &resident);
+    std::fclose(f);
+    return n == 2 ? std::uint64_t(resident) * std::uint64_t(::sysconf(_SC_PAGESIZE)) : 0;
+}
+
+namespace {
+bool memoryExceeded() {
+    const std::uint64_t limit = gMemoryLimit.load(std::memory_order_relaxed);
+    if (limit == 0) return false;
+    if (gMemoryExceededAt.load(std::memory_order_relaxed)) return true;
+    const std::int64_t now = std::chrono::duration_cast<std::chrono::milliseconds>(
+                                 std::chrono::steady_clock::now().time_since_epoch()).count();
+    std::int64_t last = gLastMemoryPoll.load(std::memory_order_relaxed);
+    if (now - last < 20 || !gLastMemoryPoll.compare_exchange_strong(last, now)) return false;
+    const std::uint64_t rss = currentRssBytes();
+    if (rss > limit) {
+        gMemoryExceededAt.store(rss);
+        return true;
+    }
+    return false;
+}
+}  // namespace
+
 ConsoleProgress::ConsoleProgress(bool quiet) : mShow(!quiet && ::isatty(STDERR_FILENO)) {}
 
-bool ConsoleProgress::pollStop() const { return gStop.load(std::memory_order_relaxed); }
+bool ConsoleProgress::pollStop() const { return gStop.load(std::memory_order_relaxed) || memoryExceeded(); }
+
+void throwIfStopSignal(const char* stage) {
+    if (gStop.load()) throw engine::Cancelled(stage);
+    if (gMemoryLimit.load() && (gMemoryExceededAt.load() || currentRssBytes() > gMemoryLimit.load())) {
+        if (!gMemoryExceededAt.load()) gMemoryExceededAt.store(currentRssBytes());
+        throw engine::ResourceLimit(std::string(stage) + ": " + ConsoleProgress(true).stopReason());
+    }
+}
+
+std::string ConsoleProgress::stopReason() const {
+    const std::uint64_t at = gMemoryExceededAt.load();
+    if (!at || gStop.load()) return {};
+    return "memory use " + std::to_string(at >> 20) + " MiB exceeds --max-memory " +
+           std::to_string(gMemoryLimit.load() >> 20) +
+           " MiB (raise it, or use a coarser --voxel-size; docs/benchmarks.md lists typical peaks)";
+}
 
 void ConsoleProgress::onStart(const std::string& stage) {
     std::lock_guard<std::mutex> lock(mMutex);

@@ -18,6 +18,9 @@ int reportAndGetExitCode(std::exception_ptr error) {
     } catch (const engine::Cancelled& e) {
         std::cerr << "ctfix: " << e.what() << "\n";
         return kExitCancelled;
+    } catch (const engine::ResourceLimit& e) {
+        std::cerr << "ctfix: error: " << e.what() << "\n";
+        return kExitBadInput;
     } catch (const engine::InvalidInput& e) {
         std::cerr << "ctfix: error: " << e.what() << "\n";
         return kExitBadInput;
@@ -28,9 +31,9 @@ int reportAndGetExitCode(std::exception_ptr error) {
         std::cerr << "ctfix: error: " << e.what() << "\n";
         return kExitBadInput;
     } catch (const std::bad_alloc&) {
-        std::cerr << "ctfix: error: out of memory (try --max-memory, a coarser --voxel-size or a "
-                     "smaller region)\n";
-        return kExitInternal;
+        std::cerr << "ctfix: error: out of memory (try a coarser --voxel-size, or a machine with more memory; "
+                     "--max-memory MB stops a run cleanly before the system runs out)\n";
+        return kExitBadInput;
     } catch (const std::exception& e) {
         std::cerr << "ctfix: internal error: " << e.what() << "\n";
         return kExitInternal;

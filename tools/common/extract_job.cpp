@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "tools/common/extract_job.h"
 
+#include "engine/core/errors.h"
 #include "engine/core/mask_ops.h"
 #include "engine/core/volume_info.h"
 #include "engine/io/mesh_io.h"
@@ -24,7 +25,8 @@ void ExtractJobOptions::add(CLI::App& sub) {
                    "Patches over the holes: 'flush' with the wall around them (default), or 'paper' (H exactly as §5)")
         ->check(CLI::IsMember({"flush", "paper"}));
     sub.add_option("--smooth", smooth,
-                   "Smooth R, moving no vertex farther than this many voxels (e.g. 0.25); off by default")
+                   "Smooth R, moving no vertex farther than this many voxels, in (0, 1]; 0.25 when given without "
+                   "a value; off when not given")
         ->expected(0, 1)
         ->default_str("0.25");
 }
@@ -38,6 +40,7 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
     o.picks.check();
     const engine::CuttingParams cutParams = o.cut.params();
     const engine::OuterFrontParams frontParams = o.front.params(o.cut.holeDiameter);
+    engine::validateVoxelIndependent(frontParams);  // before hours of work, like ρ1 below
     const engine::FrontEngine which = o.front.which();
     engine::HoleFillingParams holeParams;
     holeParams.boneThreshold = float(o.ct.threshold);
@@ -46,7 +49,9 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
     holeParams.flushPatches = o.patches == "flush";
     engine::resolveFillValue(holeParams);  // refuse a bad ρ1 before hours of work
     std::optional<engine::SmoothingParams> smoothing;
-    if (o.smooth >= 0.0) {
+    if (!std::isnan(o.smooth)) {
+        if (!(o.smooth > 0.0 && o.smooth <= 1.0))
+            throw engine::InvalidInput("--smooth must be a displacement bound in (0, 1] voxels, got " + std::to_string(o.smooth));
         smoothing.emplace();
         smoothing->maxDisplacementVoxels = o.smooth;
     }

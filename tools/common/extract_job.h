@@ -9,6 +9,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include <limits>
 #include <string>
 
 namespace tools {
@@ -20,7 +21,7 @@ struct ExtractJobOptions {
     FrontOptions front;
     double fillValue = std::numeric_limits<double>::quiet_NaN();
     std::string patches = "flush";  ///< flush | paper
-    double smooth = -1.0;  ///< < 0: off; otherwise the maximum displacement in voxels
+    double smooth = std::numeric_limits<double>::quiet_NaN();  ///< NaN: off; else the maximum displacement, voxels
     void add(CLI::App& sub);
     void protectInputs(OutputSet& outputs) const;
 };

@@ -21,7 +21,7 @@ engine::VolumeJob CtOptions::job() const {
     engine::VolumeJob j;
     j.ctPath = ct;
     j.threshold.boneThreshold = float(threshold);
-    if (voxelSize > 0.0) j.load.voxelSize = voxelSize;
+    if (voxelSize != 0.0) j.load.voxelSize = voxelSize;  // ≤ 0 or NaN: refused by the loader, naming it
     j.load.seriesUid = series;
     return j;
 }

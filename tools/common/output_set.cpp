@@ -2,6 +2,7 @@
 #include "tools/common/output_set.h"
 
 #include "engine/core/errors.h"
+#include "tools/common/console_progress.h"
 
 #include <filesystem>
 
@@ -33,6 +34,7 @@ std::string OutputSet::add(const std::string& finalPath, engine::StagedOutput::K
 }
 
 void OutputSet::commitAll() {
+    throwIfStopSignal("write");  // a Ctrl-C or the memory limit during the last stage: no outputs
     for (auto& out : mOutputs) out->commit();
 }
 

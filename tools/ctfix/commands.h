@@ -12,6 +12,7 @@ namespace tools {
 struct GlobalOptions {
     bool quiet = false;
     int threads = 0;  ///< 0: all cores
+    double maxMemoryMb = 0;  ///< 0: no limit
 };
 
 using Runner = std::function<int()>;
@@ -22,6 +23,9 @@ void addPhantomCommand(CLI::App& app, GlobalOptions& globals, Runner& runner);
 void addMeshCommand(CLI::App& app, GlobalOptions& globals, Runner& runner);
 void addCutCommand(CLI::App& app, GlobalOptions& globals, Runner& runner);
 void addExtractCommand(CLI::App& app, GlobalOptions& globals, Runner& runner);
+void addPlateCommand(CLI::App& app, GlobalOptions& globals, Runner& runner);
+void addFixtureCommand(CLI::App& app, GlobalOptions& globals, Runner& runner);
+void addRunCommand(CLI::App& app, GlobalOptions& globals, Runner& runner);
 
 /// Adds --threads and --quiet to a subcommand (they may come after the subcommand name).
 void addGlobalOptions(CLI::App& sub, GlobalOptions& globals);

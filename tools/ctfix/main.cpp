@@ -16,6 +16,9 @@ void addGlobalOptions(CLI::App& sub, GlobalOptions& globals) {
     sub.add_option("--threads", globals.threads, "Worker threads (default: all cores)")
         ->check(CLI::Range(0, 1024));
     sub.add_flag("-q,--quiet", globals.quiet, "No progress display");
+    sub.add_option("--max-memory", globals.maxMemoryMb,
+                   "Stop with an error (exit 3, no outputs) once the process uses more than this many MiB")
+        ->check(CLI::PositiveNumber);
 }
 
 namespace {
@@ -25,6 +28,7 @@ int run(int argc, char** argv) {
                  "on sparse OpenVDB grids. Coordinates are LPS millimetres (DICOM patient system).",
                  "ctfix"};
     app.require_subcommand(1);
+    installStopSignalHandlers();
     app.set_version_flag("--version", "ctfix 0.1.0");
     GlobalOptions globals;
     Runner runner;
@@ -33,6 +37,9 @@ int run(int argc, char** argv) {
     addMeshCommand(app, globals, runner);
     addCutCommand(app, globals, runner);
     addExtractCommand(app, globals, runner);
+    addPlateCommand(app, globals, runner);
+    addFixtureCommand(app, globals, runner);
+    addRunCommand(app, globals, runner);
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {
@@ -49,7 +56,7 @@ int run(int argc, char** argv) {
     std::optional<tbb::global_control> threadLimit;
     if (globals.threads > 0)
         threadLimit.emplace(tbb::global_control::max_allowed_parallelism, std::size_t(globals.threads));
-    installStopSignalHandlers();
+    if (globals.maxMemoryMb > 0) setMemoryLimit(std::uint64_t(globals.maxMemoryMb * 1048576.0));
     return runner ? runner() : kExitUsage;
 }
 }  // namespace

@@ -1,0 +1,91 @@
+// SPDX-License-Identifier: Apache-2.0
+// libFuzzer targets for every input parser. One source, compiled once per target with
+// CTFIX_FUZZ_TARGET set (tests/fuzz/CMakeLists.txt). Each writes the input to a file with the
+// right name and runs the reader as `ctfix` does; the only acceptable outcomes are a result or
+// one of the documented exceptions (InvalidInput, IoError). Anything else — a crash, a
+// sanitizer report, another exception, a hang or a huge allocation — is a finding.
+#include "engine/core/errors.h"
+#include "engine/fixture/plate.h"
+#include "engine/io/ct_volume.h"
+#include "engine/io/library_setup.h"
+#include "engine/io/markups.h"
+#include "engine/io/mesh_io.h"
+#include "engine/io/vdb_io.h"
+#include "tools/common/exit_codes.h"
+#include "tools/common/fixture_job.h"
+
+#include <unistd.h>
+
+#include <cstddef>
+#include <cstdint>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+namespace {
+
+std::string workDir() {
+    static const std::string dir = [] {
+        const std::string d = std::filesystem::temp_directory_path().string() + "/ctfix-fuzz-" + std::to_string(::getpid());
+        std::filesystem::create_directories(d);
+        return d;
+    }();
+    return dir;
+}
+
+std::string writeInput(const std::uint8_t* data, std::size_t size, const std::string& name) {
+    const std::string path = workDir() + "/" + name;
+    std::ofstream(path, std::ios::binary | std::ios::trunc).write(reinterpret_cast<const char*>(data), std::streamsize(size));
+    return path;
+}
+
+void loadCt(const std::string& path) {
+    engine::CtLoadParams params;
+    params.maxDenseBytes = std::uint64_t(256) << 20;  // the fuzzer's memory, not the user's
+    const engine::CtHeader header = engine::readCtHeader(path, params);
+    (void)header;
+    auto grid = engine::loadCt(path, params);
+    (void)grid;
+}
+
+}  // namespace
+
+extern "C" int LLVMFuzzerInitialize(int*, char***) {
+    engine::initializeLibraries();
+    return 0;
+}
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+    try {
+#if CTFIX_FUZZ_TARGET == 1
+        loadCt(writeInput(data, size, "input.nii"));
+#elif CTFIX_FUZZ_TARGET == 2
+        loadCt(writeInput(data, size, "input.nrrd"));
+#elif CTFIX_FUZZ_TARGET == 3
+        loadCt(writeInput(data, size, "input.mha"));
+#elif CTFIX_FUZZ_TARGET == 4
+        // A DICOM series folder with this one file in it.
+        std::filesystem::create_directories(workDir() + "/dicom");
+        writeInput(data, size, "dicom/slice.dcm");
+        loadCt(workDir() + "/dicom");
+#elif CTFIX_FUZZ_TARGET == 5
+        loadCt(writeInput(data, size, "input.vdb"));
+#elif CTFIX_FUZZ_TARGET == 6
+        engine::analyzePlate(engine::readMesh(writeInput(data, size, "plate.stl")), "plate.stl");
+#elif CTFIX_FUZZ_TARGET == 7
+        engine::analyzePlate(engine::readMesh(writeInput(data, size, "plate.obj")), "plate.obj");
+#elif CTFIX_FUZZ_TARGET == 8
+        engine::analyzePlate(engine::readMesh(writeInput(data, size, "plate.ply")), "plate.ply");
+#elif CTFIX_FUZZ_TARGET == 9
+        engine::readSlicerMarkups(writeInput(data, size, "picks.mrk.json"));
+#elif CTFIX_FUZZ_TARGET == 10
+        tools::readPoseFile(writeInput(data, size, "pose.json"));
+#else
+#error "CTFIX_FUZZ_TARGET must be 1..10"
+#endif
+    } catch (const engine::InvalidInput&) {
+    } catch (const engine::IoError&) {
+    }
+    return 0;
+}

@@ -1,0 +1,386 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "tools/common/fixture_job.h"
+
+#include "engine/core/errors.h"
+#include "engine/io/mesh_io.h"
+#include "engine/meshing/mesh_quality.h"
+#include "engine/preview/render.h"
+#include "tools/common/cli_helpers.h"
+#include "tools/common/exit_codes.h"
+
+#include <openvdb/math/Mat3.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+
+namespace tools {
+
+using engine::InvalidInput;
+using engine::Vec3d;
+
+void FixtureJobOptions::add(CLI::App& sub) {
+    sub.add_option("--plate", plate,
+                   "Preliminary plate model (STL, OBJ, PLY or 3MF, mm) with two flat main faces; "
+                   "default: the plate 'ctfix plate' makes with its defaults");
+    sub.add_option("--pose", pose,
+                   "Pose JSON: the plate model's rigid motion into patient space (see docs/cli.md)");
+    sub.add_option("--place-at", placeAt,
+                   "Place the plate automatically, centred at this LPS point on the bone, along the bone axis")
+        ->delimiter(',')
+        ->expected(3);
+    sub.add_option("--lift", lift, "With --place-at: lift the plate's bottom this far off the bone, mm (default 0)");
+    sub.add_option("--thickness-mode", mode,
+                   "flat-top: keep the plate's flat top, thickness varies (default); "
+                   "uniform: a constant thickness along the bone's normal")
+        ->check(CLI::IsMember({"flat-top", "uniform"}));
+    sub.add_option("--thickness", thickness,
+                   "Plate thickness, mm (default: the plate model's; flat-top: the top face sits this far above the "
+                   "posed bottom face)")
+        ->default_str("the model's");
+    sub.add_option("--clearance", clearance, "Gap between fixture and bone, mm, ≥ 0 (default 0)");
+    sub.add_option("--min-thickness", minThickness, "Refuse a fixture thinner than this anywhere, mm (default 0.5)");
+    sub.add_option("--max-gap", maxGap, "Refuse a plate posed farther than this from the bone, mm (default 10)");
+}
+
+void FixtureJobOptions::protectInputs(OutputSet& outputs) const {
+    if (!plate.empty()) outputs.protectInput(plate);
+    if (!pose.empty()) outputs.protectInput(pose);
+}
+
+namespace {
+
+double number(const nlohmann::json& j, const std::string& path, const std::string& field) {
+    if (!j.is_number()) throw InvalidInput(path + ": '" + field + "' must be a number");
+    const double v = j.get<double>();
+    if (!std::isfinite(v)) throw InvalidInput(path + ": '" + field + "' must be finite");
+    return v;
+}
+
+Vec3d vec3(const nlohmann::json& j, const std::string& path, const std::string& field) {
+    if (!j.is_array() || j.size() != 3) throw InvalidInput(path + ": '" + field + "' must be an array of three numbers");
+    return Vec3d(number(j[0], path, field), number(j[1], path, field), number(j[2], path, field));
+}
+
+openvdb::Mat3d mat3(const nlohmann::json& j, const std::string& path, const std::string& field) {
+    if (!j.is_array() || j.size() != 3) throw InvalidInput(path + ": '" + field + "' must be 3 rows of 3 numbers");
+    openvdb::Mat3d m;
+    for (int i = 0; i < 3; ++i) {
+        const Vec3d row = vec3(j[std::size_t(i)], path, field);
+        for (int k = 0; k < 3; ++k) m(i, k) = row[k];
+    }
+    return m;
+}
+
+nlohmann::json poseJson(const engine::RigidPose& p) {
+    nlohmann::json rows = nlohmann::json::array();
+    for (int i = 0; i < 3; ++i)
+        rows.push_back({p.rotation(i, 0), p.rotation(i, 1), p.rotation(i, 2), p.translation[i]});
+    rows.push_back({0.0, 0.0, 0.0, 1.0});
+    return {{"coordinate_system", "LPS"}, {"matrix", rows}};
+}
+
+}  // namespace
+
+engine::RigidPose readPoseFile(const std::string& path) {
+    std::ifstream in(path);
+    if (!in) throw engine::IoError(path, "cannot open the pose file");
+    nlohmann::json j;
+    try {
+        j = nlohmann::json::parse(in);
+    } catch (const nlohmann::json::exception& e) {
+        throw InvalidInput(path + ": not valid JSON (" + std::string(e.what()) + ")");
+    }
+    if (!j.is_object()) throw InvalidInput(path + ": a pose file holds a JSON object");
+    engine::RigidPose pose;
+    if (j.contains("matrix") && !j.contains("rotation")) {
+        const auto& m = j["matrix"];
+        if (!m.is_array() || m.size() != 4)
+            throw InvalidInput(path + ": 'matrix' must be 4 rows of 4 numbers (a homogeneous rigid transform)");
+        for (int i = 0; i < 4; ++i) {
+            const auto& row = m[std::size_t(i)];
+            if (!row.is_array() || row.size() != 4) throw InvalidInput(path + ": 'matrix' must be 4 rows of 4 numbers");
+            for (int k = 0; k < 4; ++k) {
+                const double v = number(row[std::size_t(k)], path, "matrix");
+                if (i < 3 && k < 3) pose.rotation(i, k) = v;
+                else if (i < 3) pose.translation[i] = v;
+                else if (std::abs(v - (k == 3 ? 1.0 : 0.0)) > 1e-9)
+                    throw InvalidInput(path + ": the last row of 'matrix' must be 0 0 0 1 (no projection)");
+            }
+        }
+    } else {
+        if (!j.contains("translation")) throw InvalidInput(path + ": give 'matrix' (4×4), or 'translation' and 'rotation'");
+        pose.translation = vec3(j["translation"], path, "translation");
+        if (j.contains("rotation")) {
+            const auto& r = j["rotation"];
+            if (r.is_object() && r.contains("axis")) {
+                const Vec3d axis = vec3(r["axis"], path, "rotation.axis");
+                if (!(axis.length() > 0.0)) throw InvalidInput(path + ": 'rotation.axis' must not be zero");
+                if (!r.contains("angle_deg")) throw InvalidInput(path + ": 'rotation' with 'axis' needs 'angle_deg'");
+                const double a = number(r["angle_deg"], path, "rotation.angle_deg") * M_PI / 180.0;
+                // Rodrigues: R = cos a·I + sin a·[k]× + (1 − cos a)·k kᵀ (right-handed, column vectors).
+                const Vec3d k = axis.unit();
+                const double c = std::cos(a), s = std::sin(a);
+                const double cross[3][3] = {{0, -k[2], k[1]}, {k[2], 0, -k[0]}, {-k[1], k[0], 0}};
+                for (int i = 0; i < 3; ++i)
+                    for (int m = 0; m < 3; ++m)
+                        pose.rotation(i, m) = (i == m ? c : 0.0) + s * cross[i][m] + (1.0 - c) * k[i] * k[m];
+            } else if (r.is_object() && r.contains("matrix")) {
+                pose.rotation = mat3(r["matrix"], path, "rotation.matrix");
+            } else if (r.is_object() && r.contains("quaternion")) {
+                const auto& q = r["quaternion"];
+                if (!q.is_array() || q.size() != 4)
+                    throw InvalidInput(path + ": 'rotation.quaternion' must be [w, x, y, z]");
+                double w = number(q[0], path, "quaternion"), x = number(q[1], path, "quaternion"),
+                       y = number(q[2], path, "quaternion"), z = number(q[3], path, "quaternion");
+                const double n = std::sqrt(w * w + x * x + y * y + z * z);
+                if (std::abs(n - 1.0) > 1e-6)
+                    throw InvalidInput(path + ": 'rotation.quaternion' must be a unit quaternion (|q| = " + std::to_string(n) + ")");
+                pose.rotation = openvdb::Mat3d(1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+                                               2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+                                               2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y));
+            } else {
+                throw InvalidInput(path + ": 'rotation' must hold 'axis' + 'angle_deg', 'matrix' (3×3) or 'quaternion'");
+            }
+        }
+    }
+    if (j.contains("coordinate_system") && !j["coordinate_system"].is_string())
+        throw InvalidInput(path + ": 'coordinate_system' must be \"LPS\" or \"RAS\"");
+    const std::string cs = j.value("coordinate_system", std::string("LPS"));
+    if (cs == "RAS") {
+        // Conjugate by F = diag(−1, −1, 1): the same motion expressed in LPS.
+        const double f[3] = {-1.0, -1.0, 1.0};
+        for (int i = 0; i < 3; ++i) {
+            for (int k = 0; k < 3; ++k) pose.rotation(i, k) *= f[i] * f[k];
+            pose.translation[i] *= f[i];
+        }
+    } else if (cs != "LPS") {
+        throw InvalidInput(path + ": 'coordinate_system' must be \"LPS\" or \"RAS\", got \"" + cs + "\"");
+    }
+    pose.validate(path);
+    return pose;
+}
+
+PreparedFixture prepareFixture(const FixtureJobOptions& o) {
+    PreparedFixture p;
+    if (!o.pose.empty() && !o.placeAt.empty()) throw UsageError("give either --pose or --place-at, not both");
+    if (o.lift != 0.0 && !o.pose.empty()) throw UsageError("--lift applies to automatic placement, not to --pose");
+    p.params.mode = o.mode == "uniform" ? engine::ThicknessMode::Uniform : engine::ThicknessMode::FlatTop;
+    if (!std::isnan(o.thickness)) p.params.thicknessMm = o.thickness;
+    p.params.clearanceMm = o.clearance;
+    p.params.minThicknessMm = o.minThickness;
+    p.params.maxGapMm = o.maxGap;
+    engine::validate(p.params);
+    if (!std::isfinite(o.lift)) throw InvalidInput("--lift must be finite");
+    if (o.plate.empty()) {
+        const engine::PlateParams gp;
+        p.plate = engine::analyzePlate(engine::generatePlate(gp), "generated plate");
+        p.plateSource = {{"generated", {{"length_mm", gp.lengthMm}, {"width_mm", gp.widthMm},
+                                        {"thickness_mm", gp.thicknessMm}, {"holes", gp.holes},
+                                        {"hole_diameter_mm", gp.holeDiameterMm}, {"waist", gp.waist}}}};
+    } else {
+        p.plate = engine::analyzePlate(engine::readMesh(o.plate), o.plate);
+        p.plateSource = {{"file", o.plate}};
+    }
+    if (!o.pose.empty()) p.pose = readPoseFile(o.pose);
+    if (!o.placeAt.empty()) p.placeAt = toVec3(o.placeAt, "--place-at");
+    p.lift = o.lift;
+    return p;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+SurfaceSource surfaceFromExtract(const std::string& dir) {
+    namespace fs = std::filesystem;
+    if (!fs::is_directory(dir)) throw engine::IoError(dir, "is not a folder (expected the output folder of ctfix extract)");
+    const std::string reportPath = dir + "/report.json";
+    std::string meshPath = dir + "/outer_surface.ply";
+    if (!fs::exists(meshPath)) meshPath = dir + "/outer_surface.stl";
+    if (!fs::exists(meshPath) || !fs::exists(reportPath))
+        throw engine::IoError(dir, "holds no outer_surface.ply/.stl and report.json (is it a ctfix extract output?)");
+    std::ifstream in(reportPath);
+    nlohmann::json rep;
+    try {
+        rep = nlohmann::json::parse(in);
+    } catch (const nlohmann::json::exception& e) {
+        throw InvalidInput(reportPath + ": not valid JSON (" + std::string(e.what()) + ")");
+    }
+    SurfaceSource s;
+    s.mesh = engine::readMesh(meshPath);
+    try {
+        s.voxelSizeMm = rep.at("inputs").at("voxel_size_mm").get<double>();
+        const auto& planes = rep.at("cut").at("planes");
+        const auto v3 = [](const nlohmann::json& a) { return Vec3d(a[0].get<double>(), a[1].get<double>(), a[2].get<double>()); };
+        const Vec3d ns = v3(planes.at("start").at("normal_lps")), ne = v3(planes.at("end").at("normal_lps"));
+        s.boneAxis = (ns + ne).unit();  // v_s points toward p_e, v_e away from p_s: both along start → end
+        const auto& picks = rep.at("cut").at("picks");
+        s.defaultPlace = (v3(picks.at("start").at("snapped_lps_mm")) + v3(picks.at("end").at("snapped_lps_mm"))) * 0.5;
+    } catch (const nlohmann::json::exception& e) {
+        throw InvalidInput(reportPath + ": not a ctfix extract report (" + std::string(e.what()) + ")");
+    }
+    s.description = {{"from", dir}, {"mesh", meshPath}, {"voxel_size_mm", s.voxelSizeMm}};
+    return s;
+}
+
+SurfaceSource surfaceFromFile(const std::string& path, double voxelSizeMm, const std::vector<double>& axis) {
+    SurfaceSource s;
+    s.mesh = engine::readMesh(path);
+    if (voxelSizeMm > 0.0) {
+        s.voxelSizeMm = voxelSizeMm;
+    } else {
+        std::vector<double> edges;
+        for (const auto& t : s.mesh.triangles)
+            edges.push_back((Vec3d(s.mesh.points[t[0]]) - Vec3d(s.mesh.points[t[1]])).length());
+        std::nth_element(edges.begin(), edges.begin() + std::ptrdiff_t(edges.size() / 2), edges.end());
+        s.voxelSizeMm = edges[edges.size() / 2];
+        if (!(s.voxelSizeMm > 0.0)) throw InvalidInput(path + ": the surface's triangles have no extent");
+    }
+    if (!axis.empty()) {
+        s.boneAxis = toVec3(axis, "--axis");
+        if (!(s.boneAxis->length() > 0.0)) throw UsageError("--axis must not be zero");
+        s.boneAxis->normalize();
+    } else {
+        // The principal axis of R (area-weighted triangle centroids).
+        Vec3d mean(0.0);
+        double total = 0.0;
+        for (const auto& t : s.mesh.triangles) {
+            const Vec3d a(s.mesh.points[t[0]]), b(s.mesh.points[t[1]]), c(s.mesh.points[t[2]]);
+            const double w = 0.5 * (b - a).cross(c - a).length();
+            mean += (a + b + c) * (w / 3.0);
+            total += w;
+        }
+        mean /= total;
+        openvdb::Mat3d cov = openvdb::Mat3d::zero();
+        for (const auto& t : s.mesh.triangles) {
+            const Vec3d a(s.mesh.points[t[0]]), b(s.mesh.points[t[1]]), c(s.mesh.points[t[2]]);
+            const double w = 0.5 * (b - a).cross(c - a).length();
+            const Vec3d d = (a + b + c) / 3.0 - mean;
+            for (int i = 0; i < 3; ++i)
+                for (int k = 0; k < 3; ++k) cov(i, k) += w * d[i] * d[k];
+        }
+        openvdb::Mat3d q;
+        Vec3d eig;
+        openvdb::math::diagonalizeSymmetricMatrix(cov, q, eig);
+        int big = 0;
+        for (int k = 1; k < 3; ++k)
+            if (eig[k] > eig[big]) big = k;
+        s.boneAxis = Vec3d(q(0, big), q(1, big), q(2, big)).unit();
+    }
+    s.description = {{"mesh", path}, {"voxel_size_mm", s.voxelSizeMm}};
+    return s;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+FixtureJobResult runFixtureJob(const PreparedFixture& p, const SurfaceSource& surface, engine::StageLog& log) {
+    FixtureJobResult r;
+    engine::FixtureParams params = p.params;
+    params.voxelSizeMm = surface.voxelSizeMm;
+    log.run("fixture", [&] {
+        const engine::SurfaceQuery query(surface.mesh);
+        engine::RigidPose pose;
+        std::string how;
+        if (p.pose) {
+            pose = *p.pose;
+            how = "pose file";
+        } else {
+            engine::Placement where;
+            if (p.placeAt) {
+                where.pointLps = *p.placeAt;
+            } else if (surface.defaultPlace) {
+                where.pointLps = *surface.defaultPlace;
+            } else {
+                throw UsageError("give --pose FILE.json or --place-at X,Y,Z (the surface has no picks to place it between)");
+            }
+            if (!surface.boneAxis) throw UsageError("--place-at needs the bone axis: give --axis X,Y,Z");
+            where.boneAxisLps = *surface.boneAxis;
+            where.liftMm = p.lift;
+            pose = engine::placePlate(query, p.plate, where);
+            how = p.placeAt ? "placed at --place-at" : "placed between the picks";
+            r.report["placement"] = {{"point_lps_mm", toJson(where.pointLps)},
+                                     {"bone_axis_lps", toJson(where.boneAxisLps)},
+                                     {"lift_mm", where.liftMm}};
+        }
+        r.fixture = engine::designFixture(query, p.plate, pose, params);
+        r.report["pose_source"] = how;
+    });
+    const engine::FixtureResult& f = r.fixture;
+    r.posedPlate = p.plate.mesh;
+    for (auto& pt : r.posedPlate.points) pt = openvdb::Vec3f(f.pose.apply(Vec3d(pt)));
+    const engine::MeshQuality& q = f.quality;
+    nlohmann::json warnings = nlohmann::json::array();
+    for (const auto& w : f.warnings) warnings.push_back({{"code", "fixture"}, {"message", w}});
+    nlohmann::json& rep = r.report;
+    rep["plate"] = p.plateSource;
+    rep["plate"]["thickness_mm"] = p.plate.thicknessMm;
+    rep["plate"]["main_face_area_mm2"] = p.plate.faces[f.bottomFace].areaMm2;
+    rep["plate"]["bottom_face"] = f.bottomFace;
+    rep["pose"] = poseJson(f.pose);
+    rep["frame_lps"] = {{"origin", toJson(f.frameOrigin)}, {"long_axis", toJson(f.frameU)},
+                        {"width_axis", toJson(f.frameV)}, {"normal", toJson(f.frameW)}};
+    rep["parameters"] = {{"thickness_mode", params.mode == engine::ThicknessMode::Uniform ? "uniform" : "flat-top"},
+                         {"thickness_mm", f.thicknessMm},
+                         {"clearance_mm", params.clearanceMm},
+                         {"min_thickness_mm", params.minThicknessMm},
+                         {"max_gap_mm", params.maxGapMm},
+                         {"voxel_size_mm", params.voxelSizeMm}};
+    rep["surface"] = surface.description;
+    rep["volume_mm3"] = q.signedVolume;
+    rep["contact_area_mm2"] = f.contactAreaMm2;
+    rep["thickness"] = {{"min_mm", f.minThicknessMm}, {"max_mm", f.maxThicknessMm},
+                        {"thinnest_lps_mm", toJson(f.thinnestLps)}, {"thickest_lps_mm", toJson(f.thickestLps)},
+                        {"measured", "distance from each top vertex to the bottom surface"}};
+    rep["fit"] = {{"mean_error_mm", f.fit.meanErrorMm}, {"max_error_mm", f.fit.maxErrorMm},
+                  {"samples", f.fit.samples}, {"tolerance_max_mm", 0.1 * params.voxelSizeMm},
+                  {"measured", "| distance to R − clearance | at the bottom's vertices and triangle centroids"}};
+    rep["quality"] = {{"triangles", q.triangles}, {"vertices", q.vertices}, {"bottom_triangles", f.bottomTriangles},
+                      {"top_triangles", f.topTriangles}, {"wall_triangles", f.wallTriangles},
+                      {"closed", q.isClosed()}, {"manifold", q.isManifold()},
+                      {"consistently_oriented", q.isConsistentlyOriented()}, {"components", q.components},
+                      {"genus", q.genus()}, {"self_intersections", f.selfIntersections},
+                      {"degenerate_triangles", q.degenerateTriangles}};
+    rep["warnings"] = warnings;
+    return r;
+}
+
+void writeFixtureOutputs(const std::string& dir, const SurfaceSource& surface, const FixtureJobResult& r,
+                         engine::StageLog& log) {
+    log.run("write fixture", [&] {
+        engine::writeMesh(dir + "/fixture.stl", r.fixture.mesh);
+        engine::writeMesh(dir + "/fixture.3mf", r.fixture.mesh);
+        engine::writeMesh(dir + "/plate_posed.stl", r.posedPlate);
+        const std::string preview = dir + "/preview";
+        std::filesystem::create_directories(preview);
+        const engine::Vec3f bone{0.86f, 0.84f, 0.78f}, plate{0.25f, 0.5f, 0.95f};
+        const auto& f = r.fixture;
+        engine::RenderParams top;
+        top.viewDirection = -f.frameW;  // looking down onto the plate
+        top.up = f.frameU;
+        engine::writePng(preview + "/fixture-on-bone.png",
+                         engine::renderMeshes({{&surface.mesh, bone}, {&f.mesh, plate, 0.05}}, top));
+        engine::RenderParams side;
+        side.viewDirection = f.frameV;  // along the plate's width: the bottom hugging the bone
+        side.up = f.frameW;
+        engine::writePng(preview + "/fixture-side.png",
+                         engine::renderMeshes({{&surface.mesh, bone}, {&f.mesh, plate, 0.05}}, side));
+        engine::RenderParams under;
+        under.viewDirection = f.frameW;  // from below: the fitted bottom
+        under.up = f.frameU;
+        engine::writePng(preview + "/fixture-bottom.png", engine::renderMeshes({{&f.mesh, plate}}, under));
+    });
+}
+
+void printFixtureSummary(const FixtureJobResult& r) {
+    const auto& rep = r.report;
+    std::cout << "fixture: " << rep["quality"]["triangles"] << " triangles, volume " << rep["volume_mm3"].get<double>()
+              << " mm³, genus " << rep["quality"]["genus"] << ", thickness " << rep["thickness"]["min_mm"].get<double>()
+              << "–" << rep["thickness"]["max_mm"].get<double>() << " mm, contact area "
+              << rep["contact_area_mm2"].get<double>() << " mm²\n"
+              << "fit to R: mean " << rep["fit"]["mean_error_mm"].get<double>() << " mm, max "
+              << rep["fit"]["max_error_mm"].get<double>() << " mm (clearance "
+              << rep["parameters"]["clearance_mm"].get<double>() << " mm)\n";
+}
+
+}  // namespace tools

@@ -1,0 +1,83 @@
+// SPDX-License-Identifier: Apache-2.0
+// The fixture job (R + plate + pose → a printable fixture, §6) shared by `ctfix fixture` and
+// `ctfix run`: options, reading the plate and pose, running, outputs.
+#pragma once
+
+#include "engine/fixture/fixture.h"
+#include "engine/pipeline/stage_log.h"
+#include "tools/common/output_set.h"
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <limits>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace tools {
+
+struct FixtureJobOptions {
+    std::string plate;            ///< model file; empty: a generated default plate
+    std::string pose;             ///< pose JSON; or
+    std::vector<double> placeAt;  ///< automatic placement at this LPS point
+    double lift = 0.0;
+    std::string mode = "flat-top";
+    double thickness = std::numeric_limits<double>::quiet_NaN();  ///< NaN: the plate model's
+    double clearance = 0.0;
+    double minThickness = 0.5;
+    double maxGap = 10.0;
+    void add(CLI::App& sub);
+    void protectInputs(OutputSet& outputs) const;
+};
+
+/// The plate, pose and parameters, read and checked before any heavy work.
+struct PreparedFixture {
+    engine::PlateModel plate;
+    nlohmann::json plateSource;              ///< file or generated parameters
+    std::optional<engine::RigidPose> pose;   ///< from --pose
+    std::optional<engine::Vec3d> placeAt;    ///< from --place-at
+    double lift = 0.0;
+    engine::FixtureParams params;            ///< voxel size filled in later
+};
+
+/// @throw UsageError / InvalidInput / IoError naming the option or file.
+PreparedFixture prepareFixture(const FixtureJobOptions& options);
+
+/// @brief Read a pose file: {"matrix": 4×4 rows} or {"translation": [x,y,z], "rotation": {"axis":
+/// [..], "angle_deg": a} | {"matrix": 3×3 rows} | {"quaternion": [w,x,y,z]}}, optional
+/// "coordinate_system": "LPS" (default) or "RAS". Maps model mm to patient mm.
+/// @throw InvalidInput naming the file and the field.
+engine::RigidPose readPoseFile(const std::string& path);
+
+/// The outer surface the fixture is fitted to, and what is known about it.
+struct SurfaceSource {
+    engine::Mesh mesh;
+    double voxelSizeMm = 0.5;
+    std::optional<engine::Vec3d> boneAxis;      ///< LPS, start → end
+    std::optional<engine::Vec3d> defaultPlace;  ///< LPS, between the picks
+    nlohmann::json description;
+};
+
+/// R from an `extract` output folder (outer_surface.ply and report.json).
+SurfaceSource surfaceFromExtract(const std::string& dir);
+/// R from a mesh file; the voxel size is R's median edge length unless given, the axis its
+/// principal axis unless given.
+SurfaceSource surfaceFromFile(const std::string& path, double voxelSizeMm, const std::vector<double>& axis);
+
+struct FixtureJobResult {
+    engine::FixtureResult fixture;
+    engine::Mesh posedPlate;
+    nlohmann::json report;  ///< the "fixture" section of report.json
+};
+
+FixtureJobResult runFixtureJob(const PreparedFixture& prepared, const SurfaceSource& surface, engine::StageLog& log);
+
+/// fixture.stl, fixture.3mf, plate_posed.stl and preview/fixture-*.png into `dir`.
+void writeFixtureOutputs(const std::string& dir, const SurfaceSource& surface, const FixtureJobResult& result,
+                         engine::StageLog& log);
+
+/// One line per fact for the terminal.
+void printFixtureSummary(const FixtureJobResult& result);
+
+}  // namespace tools

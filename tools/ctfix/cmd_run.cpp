@@ -1,0 +1,72 @@
+// SPDX-License-Identifier: Apache-2.0
+// ctfix run: CT → cut → level set → hole filling → R → fixture, in one command and one folder.
+#include "tools/common/cli_helpers.h"
+#include "tools/common/console_progress.h"
+#include "tools/common/exit_codes.h"
+#include "tools/common/extract_job.h"
+#include "tools/common/fixture_job.h"
+#include "tools/common/job_options.h"
+#include "tools/common/output_set.h"
+#include "tools/ctfix/commands.h"
+
+#include <iostream>
+
+namespace tools {
+
+namespace {
+struct RunOptions {
+    ExtractJobOptions extract;
+    FixtureJobOptions fixture;
+    std::string out;
+    bool force = false;
+};
+
+int runRun(const RunOptions& o, const GlobalOptions& g) {
+    ConsoleProgress progress(g.quiet);
+    OutputSet outputs(o.force);
+    o.extract.protectInputs(outputs);
+    o.fixture.protectInputs(outputs);
+    const PreparedFixture prepared = prepareFixture(o.fixture);  // a bad plate or pose fails before the CT is read
+    const std::string dir = outputs.add(o.out, engine::StagedOutput::Kind::Directory);
+    ExtractJobResult x = runExtractJob(o.extract, progress);
+    for (const auto& w : x.report["warnings"]) progress.note("warning: " + w["message"].get<std::string>());
+    SurfaceSource surface;
+    surface.mesh = x.surface.surface.mesh;
+    surface.voxelSizeMm = x.report["inputs"]["voxel_size_mm"].get<double>();
+    const auto v3 = [](const nlohmann::json& a) {
+        return engine::Vec3d(a[0].get<double>(), a[1].get<double>(), a[2].get<double>());
+    };
+    const auto& cut = x.report["cut"];
+    surface.boneAxis = (v3(cut["planes"]["start"]["normal_lps"]) + v3(cut["planes"]["end"]["normal_lps"])).unit();
+    surface.defaultPlace = (v3(cut["picks"]["start"]["snapped_lps_mm"]) + v3(cut["picks"]["end"]["snapped_lps_mm"])) * 0.5;
+    surface.description = {{"from", "this run"}, {"voxel_size_mm", surface.voxelSizeMm}};
+    FixtureJobResult f = runFixtureJob(prepared, surface, x.log);
+    for (const auto& w : f.report["warnings"]) progress.note("warning: " + w["message"].get<std::string>());
+    writeFixtureOutputs(dir, surface, f, x.log);
+    x.report["command"] = "run";
+    x.report["fixture"] = f.report;
+    for (const auto& w : f.report["warnings"]) x.report["warnings"].push_back(w);
+    writeExtractOutputs(dir, o.extract, x);  // also writes report.json, with every stage's timing
+    outputs.commitAll();
+    const auto& q = x.surface.quality;
+    std::cout << "outer surface R: " << q.triangles << " triangles, " << q.components << " component(s), "
+              << q.boundaryLoops << " boundary loop(s)\n";
+    printFixtureSummary(f);
+    std::cout << "written: " << o.out << "/fixture.stl, fixture.3mf, plate_posed.stl, outer_surface.stl, "
+              << "outer_surface.ply, stages.vdb, report.json, preview/\n";
+    return kExitOk;
+}
+}  // namespace
+
+void addRunCommand(CLI::App& app, GlobalOptions& globals, Runner& runner) {
+    auto o = std::make_shared<RunOptions>();
+    auto* sub = app.add_subcommand("run", "CT to a printable fixture in one command: extract (§3–5), then fixture (§6)");
+    o->extract.add(*sub);
+    o->fixture.add(*sub);
+    sub->add_option("--out", o->out, "Output folder")->required();
+    sub->add_flag("--force", o->force, "Replace an existing output folder");
+    addGlobalOptions(*sub, globals);
+    sub->callback([o, &globals, &runner] { runner = [o, &globals] { return runRun(*o, globals); }; });
+}
+
+}  // namespace tools
