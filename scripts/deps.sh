@@ -11,6 +11,7 @@ CTFIX_PACKAGES=(
     lib3mf-dev libzip-dev libassimp-dev libcgal-dev libcli11-dev nlohmann-json3-dev libpng-dev
     libgtest-dev libgmock-dev libbenchmark-dev
     python3-numpy admesh
+    snakemake
 )
 
 ctfix_install_packages() {

@@ -32,3 +32,8 @@ gtest_discover_tests(engine_tests DISCOVERY_TIMEOUT 60)
 add_test(NAME cli.stages_readable_by_vdb_tools
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/pipeline/check_stages.py $<TARGET_FILE:ctfix>)
 
+# The batch workflow (issue 9): workflows/Snakefile on three small phantom cases, one broken.
+# Needs the snakemake package (scripts/deps.sh); skipped (77) without it.
+add_test(NAME workflow.snakemake
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/workflow/test_workflow.sh $<TARGET_FILE:ctfix>)
+set_tests_properties(workflow.snakemake PROPERTIES LABELS "slow;workflow" TIMEOUT 600 SKIP_RETURN_CODE 77)
