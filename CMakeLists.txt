@@ -58,8 +58,10 @@ if(ENGINE_ENABLE_ASSERTS)
 endif()
 if(ENGINE_SANITIZE)
     string(REPLACE ";" "," _san "${ENGINE_SANITIZE}")
+    # UBSan stops at the first report, except for alignment, which tests/sanitizers/ubsan.supp
+    # filters: oneTBB's concurrent_hash_map iterators (inside OpenVDB's trees) are tagged pointers.
     target_compile_options(engine_options INTERFACE -fsanitize=${_san} -fno-omit-frame-pointer
-                           -fno-sanitize-recover=undefined)
+                           -fno-sanitize-recover=undefined $<$<CXX_COMPILER_ID:Clang>:-fsanitize-recover=alignment>)
     target_link_options(engine_options INTERFACE -fsanitize=${_san})
 endif()
 

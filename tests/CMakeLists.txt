@@ -20,6 +20,7 @@ add_executable(engine_tests
     pipeline/cli_cut_test.cpp
     pipeline/cli_extract_test.cpp
     pipeline/cli_fixture_test.cpp
+    pipeline/cli_robustness_test.cpp
     volume/bone_mask_test.cpp
 )
 target_link_libraries(engine_tests PRIVATE engine_test_support engine_warnings

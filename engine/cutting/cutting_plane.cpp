@@ -294,6 +294,8 @@ CuttingPlane optimalCuttingPlane(const ChiGrid& chi, const MaskGrid& boundary, c
         // iterate to a fixed point. Unlike Σ|⟨v,n⟩| this is exact for tapering (conical) bones,
         // where |⟨v,n⟩| is nearly constant for tilts below the taper angle.
         const double tolerance = std::cos(radians(0.5 * params.refinedToleranceDeg));
+        const Vec3d sample = v;
+        bool settled = false;
         for (int iteration = 0; iteration < kMaxRefinements; ++iteration) {
             std::vector<Coord>& n = scratch.local();
             bool touched = false;
@@ -318,10 +320,20 @@ CuttingPlane optimalCuttingPlane(const ChiGrid& chi, const MaskGrid& boundary, c
             ++result.evaluations;
             const bool converged = w.dot(v) >= tolerance;
             v = w;
-            if (converged) break;
+            if (converged) {
+                settled = true;
+                break;
+            }
         }
-        current = evaluate(v);
-        ++result.evaluations;
+        // A fixed point belongs to the sample it started from: one that did not settle, or that
+        // wandered past the neighbouring samples, is not trusted over the sample itself.
+        if (!settled || v.dot(sample) < std::cos(radians(params.paperStepDeg))) {
+            v = sample;
+            result.refinementFellBack = true;
+        } else {
+            current = evaluate(v);
+            ++result.evaluations;
+        }
     }
     result.plane = Plane{q, v};
     result.objective = current.objective;

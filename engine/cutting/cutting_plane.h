@@ -56,6 +56,9 @@ struct CuttingPlane {
     std::size_t neighbourhoodSize = 0;  ///< |N(π)|
     int evaluations = 0;            ///< candidate normals evaluated
     bool reachedSearchBox = false;  ///< N(π) touched the search box (the bone may be wider)
+    /// Refined search only: it did not settle within its iteration limit, or moved farther from
+    /// the best paper sample than the sampling step; the best sample was kept instead.
+    bool refinementFellBack = false;
 };
 
 /// @brief π(p, v*) by Eq. 3.1: v* minimises Σ_{p_j ∈ N(π(p,v))} |⟨v, n(p_j)⟩| over the candidate

@@ -54,8 +54,15 @@ void VolumeGeometry::validate(const std::string& where) const {
                 << ", " << spacing[1] << ", " << spacing[2] << ") mm";
             throw InvalidInput(msg.str());
         }
-        if (!std::isfinite(origin[a]))
-            throw InvalidInput(where + ": volume origin is not finite");
+        // CT voxels are 0.1–10 mm; outside 1 µm … 1 m the header is broken (or not in mm).
+        if (spacing[a] < 1e-3 || spacing[a] > 1e3) {
+            std::ostringstream msg;
+            msg << where << ": voxel spacing (" << spacing[0] << ", " << spacing[1] << ", " << spacing[2]
+                << ") mm is outside 0.001 … 1000 mm; is the header broken, or not in millimetres?";
+            throw InvalidInput(msg.str());
+        }
+        if (!std::isfinite(origin[a]) || std::abs(origin[a]) > 1e7)
+            throw InvalidInput(where + ": volume origin is not finite or absurdly far (over 10 km)");
     }
     for (int a = 0; a < 3; ++a) {
         for (int b = a; b < 3; ++b) {
@@ -88,7 +95,11 @@ openvdb::math::Transform::Ptr makeTransform(const VolumeGeometry& cubic) {
     for (int a = 0; a < 3; ++a)
         for (int r = 0; r < 3; ++r) m(a, r) = cubic.direction(r, a) * cubic.spacing[a];
     for (int r = 0; r < 3; ++r) m(3, r) = cubic.origin[r];
-    return openvdb::math::Transform::createLinearTransform(m);
+    try {
+        return openvdb::math::Transform::createLinearTransform(m);
+    } catch (const openvdb::Exception& e) {  // a geometry validate() let through: still bad input
+        throw InvalidInput(std::string("the volume's geometry cannot be represented (") + e.what() + ")");
+    }
 }
 
 CtFormat formatFromPath(const std::string& path) {

@@ -3,6 +3,7 @@
 // slice normal, validate the geometry, and stream decoded slices (any transfer syntax GDCM
 // decodes: uncompressed, JPEG lossless, JPEG-LS, JPEG 2000, RLE).
 #include "engine/core/atomic_output.h"
+#include "engine/core/abort_guard.h"
 #include "engine/core/errors.h"
 #include "engine/io/detail/readers.h"
 
@@ -18,6 +19,7 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <random>
 #include <sstream>
@@ -85,14 +87,39 @@ public:
 
         gdcm::Directory dir;
         dir.Load(folder, true);
-        const auto& files = dir.GetFilenames();
-        if (files.empty()) throw InvalidInput(folder + ": folder holds no files (expected a DICOM series)");
+        if (dir.GetFilenames().empty()) throw InvalidInput(folder + ": folder holds no files (expected a DICOM series)");
+        // Only DICOM Part 10 files ("DICM" after the 128-byte preamble; every CT scanner and PACS
+        // export writes them). Debian's GDCM is built with assertions, and its path for older
+        // preamble-less files aborts the process on malformed input (found by fuzz_dicom).
+        std::vector<std::string> files;
+        std::size_t skipped = 0;
+        for (const auto& f : dir.GetFilenames()) {
+            char magic[4] = {0, 0, 0, 0};
+            std::ifstream in(f, std::ios::binary);
+            in.seekg(128);
+            in.read(magic, 4);
+            if (in && std::memcmp(magic, "DICM", 4) == 0)
+                files.push_back(f);
+            else
+                ++skipped;
+        }
+        if (files.empty())
+            throw InvalidInput(folder + ": no DICOM Part 10 file (\"DICM\" at byte 128) among its " +
+                               std::to_string(skipped) + " files (expected a DICOM series)");
+        if (skipped)
+            mHeader.notes.push_back(std::to_string(skipped) + " file(s) in " + folder +
+                                    " are not DICOM Part 10 files and were ignored");
 
         gdcm::Scanner scanner;
         for (const auto& t : {kSopClassUid, kModality, kSeriesDescription, kSeriesUid, kImagePosition,
                               kImageOrientation, kRows, kColumns, kPixelSpacing, kNumberOfFrames})
             scanner.AddTag(t);
-        if (!scanner.Scan(files)) throw IoError(folder, "cannot scan the folder for DICOM files");
+        bool scanned = false;
+        {
+            const AbortGuard guard(folder);
+            scanned = scanner.Scan(files);
+        }
+        if (!scanned) throw IoError(folder, "cannot scan the folder for DICOM files");
 
         std::map<std::string, std::vector<std::string>> bySeries;
         std::map<std::string, std::string> modalityOf;
@@ -257,6 +284,7 @@ public:
         const SliceFile& s = mSlices.at(std::size_t(k));
         gdcm::ImageReader reader;
         reader.SetFileName(s.path.c_str());
+        const AbortGuard guard(s.path);  // reading and decoding
         if (!reader.Read()) throw IoError(s.path, "cannot read DICOM image (corrupt or truncated)");
         const gdcm::Image& image = reader.GetImage();
         const auto& d = mHeader.geometry.dims;

@@ -5,11 +5,13 @@
 #include "engine/core/errors.h"
 #include "engine/io/detail/readers.h"
 
+#include "engine/io/detail/itk_compiler_fix.h"  // first: before any ITK header
 #include <itkImageIOBase.h>
 #include <itkMetaImageIO.h>
 #include <itkNrrdImageIO.h>
 #include <metaImage.h>
 
+#include <cctype>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -39,6 +41,44 @@ itk::ImageIOBase::Pointer makeIo(CtFormat format) {
     return itk::MetaImageIO::New().GetPointer();
 }
 
+/// @brief Check a MetaImage header before ITK's MetaIO reads it. MetaIO copies field names and
+/// values into fixed 255-byte buffers with strcpy, so an over-long line crashes it (found by
+/// fuzz_metaimage); a header has short `Key = Value` lines, up to ElementDataFile.
+void checkMetaImageHeader(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw IoError(path, "cannot open");
+    std::string line;
+    std::size_t total = 0;
+    for (int n = 0; std::getline(in, line); ++n) {
+        total += line.size() + 1;
+        if (!line.empty() && line.back() == '\r') line.pop_back();
+        if (line.size() > 250)
+            throw InvalidInput(path + ": MetaImage header line " + std::to_string(n + 1) + " is longer than 250 characters");
+        const std::size_t eq = line.find('=');
+        if (line.empty()) continue;
+        if (eq == std::string::npos)
+            throw InvalidInput(path + ": MetaImage header line " + std::to_string(n + 1) + " is not 'Key = Value'");
+        for (char c : line)
+            if (static_cast<unsigned char>(c) < 0x20 && c != '\t')
+                throw InvalidInput(path + ": MetaImage header line " + std::to_string(n + 1) + " holds control characters");
+        std::string key = line.substr(0, eq);
+        while (!key.empty() && (key.back() == ' ' || key.back() == '\t')) key.pop_back();
+        for (char c : key)
+            if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_'))
+                throw InvalidInput(path + ": MetaImage header line " + std::to_string(n + 1) + ": '" + key +
+                                   "' is not a field name");
+        if (key == "NDims") {  // MetaIO loops on a negative or absurd count (found by fuzz_metaimage)
+            std::istringstream v(line.substr(eq + 1));
+            int nd = 0;
+            if (!(v >> nd) || nd < 2 || nd > 3)
+                throw InvalidInput(path + ": NDims must be 2 or 3 (a CT volume), got '" + line.substr(eq + 1) + "'");
+        }
+        if (key == "ElementDataFile") return;  // the binary data follows
+        if (total > 65536) break;
+    }
+    throw InvalidInput(path + ": not a MetaImage header (no ElementDataFile line in its first 64 KiB)");
+}
+
 /// MetaImage with access to the compressed size it read from the header.
 struct MetaImageHeader : MetaImage {
     std::streamoff compressedSize() const { return m_CompressedDataSize; }
@@ -51,6 +91,7 @@ public:
         mHeader.format = format;
         const char* formatName = format == CtFormat::Nrrd ? "NRRD" : "MetaImage";
         if (!std::filesystem::exists(path)) throw IoError(path, "no such file");
+        if (format == CtFormat::MetaImage) checkMetaImageHeader(path);
         if (!mIo->CanReadFile(path.c_str()))
             throw InvalidInput(path + ": not a readable " + formatName + " file");
         mIo->SetFileName(path);

@@ -2,6 +2,7 @@
 #include "engine/io/library_setup.h"
 
 #include <gdcmTrace.h>
+#include "engine/io/detail/itk_compiler_fix.h"  // first: before any ITK header
 #include <itkObject.h>
 #include <nifti/nifti2_io.h>
 #include <openvdb/openvdb.h>

@@ -201,10 +201,30 @@ Mesh weld(const Mesh& in) {
 
 }  // namespace
 
+namespace {
+/// A PLY header must be printable text from "ply" to "end_header" within 64 KiB: assimp's PLY
+/// reader loops on a header without its end (found by fuzz_ply).
+void checkPlyHeader(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    std::string head(65536, '\0');
+    in.read(&head[0], std::streamsize(head.size()));
+    head.resize(std::size_t(in.gcount()));
+    if (head.compare(0, 3, "ply") != 0) throw InvalidInput(path + ": not a PLY file (no 'ply' magic)");
+    const std::size_t end = head.find("end_header");
+    if (end == std::string::npos) throw InvalidInput(path + ": PLY header without 'end_header' in its first 64 KiB");
+    for (std::size_t i = 0; i < end; ++i) {
+        const auto c = static_cast<unsigned char>(head[i]);
+        if ((c < 0x20 && c != '\n' && c != '\r' && c != '\t') || c >= 0x7f)
+            throw InvalidInput(path + ": the PLY header holds a non-text byte at offset " + std::to_string(i));
+    }
+}
+}  // namespace
+
 Mesh readMesh(const std::string& path) {
     std::error_code ec;
     if (!std::filesystem::is_regular_file(path, ec)) throw IoError(path, "no such file");
     const MeshFormat format = meshFormatFromPath(path);
+    if (format == MeshFormat::Ply) checkPlyHeader(path);
     Mesh raw;
     if (format == MeshFormat::ThreeMf) {
         raw = read3mf(path);

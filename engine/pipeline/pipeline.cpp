@@ -20,6 +20,16 @@ VolumeStages runVolumeStages(const VolumeJob& job, StageLog& log, Progress& prog
     load.boneBandThreshold = job.threshold.boneThreshold;
     auto source = openCtSource(job.ctPath, load);
     v.header = source->header();
+    {
+        const auto& d = v.header.geometry.dims;
+        if (d[0] < 2 || d[1] < 2 || d[2] < 2) {
+            std::ostringstream msg;
+            msg << job.ctPath << ": " << d[0] << " x " << d[1] << " x " << d[2]
+                << " voxels is not a 3-D volume (a single slice or line); a CT series of at least two "
+                   "slices is needed";
+            throw InvalidInput(msg.str());
+        }
+    }
     v.ct = log.run("load", [&] { return buildCtGrid(*source, load, progress); });
     source.reset();
     v.chi = log.run("threshold", [&] { return threshold(*v.ct, job.threshold, progress); });
@@ -104,10 +114,14 @@ CutResult runCut(const VolumeStages& volume, const Vec3d& startLps, const Vec3d&
     const auto& xf = volume.ct->transform();
     r.planeStartNeighbourhood = maskOf(*volume.boundary, r.neighbourhoodStart, "plane_start_neighborhood", r.planeStart.plane, xf);
     r.planeEndNeighbourhood = maskOf(*volume.boundary, r.neighbourhoodEnd, "plane_end_neighborhood", r.planeEnd.plane, xf);
-    for (const auto* p : {&r.planeStart, &r.planeEnd})
+    for (const auto* p : {&r.planeStart, &r.planeEnd}) {
+        const std::string which = p == &r.planeStart ? "start" : "end";
         if (p->reachedSearchBox)
-            r.warnings.push_back("the bone at the " + std::string(p == &r.planeStart ? "start" : "end") +
-                                 " pick is wider than the search box; N(π) was cut off at its edge");
+            r.warnings.push_back("the bone at the " + which + " pick is wider than the search box; N(π) was cut off at its edge");
+        if (p->refinementFellBack)
+            r.warnings.push_back("the refined plane search at the " + which +
+                                 " pick did not settle near the best 30° sample; that sample was kept (--plane-search paper)");
+    }
     // The barrier must separate the two sides: the planes' slabs may not overlap on the bone.
     if (r.planeStart.plane.signedDistance(r.end.voxel) < params.holeDiameterMm / h ||
         r.planeEnd.plane.signedDistance(r.start.voxel) > -params.holeDiameterMm / h)

@@ -12,5 +12,6 @@ foreach(name IN LISTS CTFIX_FUZZ_TARGETS)
     target_link_libraries(fuzz_${name} PRIVATE tools_common engine)
     # Every corpus file (seeds and regressions) must be handled cleanly: a plain ctest run.
     add_test(NAME fuzz.${name}.corpus COMMAND fuzz_${name} -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name})
-    set_tests_properties(fuzz.${name}.corpus PROPERTIES LABELS "fuzz")
+    set_tests_properties(fuzz.${name}.corpus PROPERTIES LABELS "fuzz" ENVIRONMENT
+                         "LSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tests/sanitizers/lsan.supp:print_suppressions=0;UBSAN_OPTIONS=halt_on_error=1:suppressions=${PROJECT_SOURCE_DIR}/tests/sanitizers/ubsan.supp")
 endforeach()

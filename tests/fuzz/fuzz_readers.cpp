@@ -42,7 +42,9 @@ std::string writeInput(const std::uint8_t* data, std::size_t size, const std::st
 
 void loadCt(const std::string& path) {
     engine::CtLoadParams params;
-    params.maxDenseBytes = std::uint64_t(256) << 20;  // the fuzzer's memory, not the user's
+    // Small enough that a header claiming a large (but legal) volume is refused at once instead
+    // of being read slowly under the sanitizers: the fuzzer looks for crashes, not for big CTs.
+    params.maxDenseBytes = std::uint64_t(16) << 20;
     const engine::CtHeader header = engine::readCtHeader(path, params);
     (void)header;
     auto grid = engine::loadCt(path, params);

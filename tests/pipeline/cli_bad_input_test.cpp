@@ -13,6 +13,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <limits>
 
 using namespace engine;
 using testing_support::runCtfix;
@@ -100,14 +101,13 @@ TEST(CliBadInput, HeaderSizeDoesNotMatchData) {
     expectRefused(m, "", 3, "s.mha");
 }
 
-TEST(CliBadInput, NanVoxels) {
-    TempDir dir;
-    const std::string p = dir.file("nan.nii");
-    const int64_t dims[8] = {3, 8, 8, 8, 1, 1, 1, 1};
+/// A float NIfTI of `nz` slices of 8×8 voxels at 1000 HU, with voxel 77 set to `odd`.
+std::string writeFloatNifti(const std::string& p, int nz, float odd) {
+    const int64_t dims[8] = {3, 8, 8, nz, 1, 1, 1, 1};
     nifti_image* nim = nifti_make_new_nim(dims, DT_FLOAT32, 1);
     auto* v = static_cast<float*>(nim->data);
-    for (int i = 0; i < 512; ++i) v[i] = 1000.0f;
-    v[77] = std::nanf("");
+    for (int i = 0; i < 64 * nz; ++i) v[i] = 1000.0f;
+    if (64 * nz > 77) v[77] = odd;
     free(nim->fname);
     free(nim->iname);
     nim->fname = strdup(p.c_str());
@@ -115,7 +115,21 @@ TEST(CliBadInput, NanVoxels) {
     nim->nifti_type = NIFTI_FTYPE_NIFTI1_1;
     nifti_image_write(nim);
     nifti_image_free(nim);
-    expectRefused(p, "", 3, "not a finite number");
+    return p;
+}
+
+TEST(CliBadInput, NanAndInfVoxels) {
+    TempDir dir;
+    expectRefused(writeFloatNifti(dir.file("nan.nii"), 8, std::nanf("")), "", 3, "not a finite number");
+    expectRefused(writeFloatNifti(dir.file("inf.nii"), 8, std::numeric_limits<float>::infinity()), "", 3,
+                  "not a finite number");
+    expectRefused(writeFloatNifti(dir.file("ninf.nii"), 8, -std::numeric_limits<float>::infinity()), "", 3,
+                  "not a finite number");
+}
+
+TEST(CliBadInput, OneSliceVolume) {
+    TempDir dir;
+    expectRefused(writeFloatNifti(dir.file("one.nii"), 1, 1000.0f), "", 3, "one.nii");
 }
 
 TEST(CliBadInput, ZeroOrNegativeSpacing) {
@@ -162,6 +176,18 @@ TEST(CliBadInput, MixedDicomSeries) {
     expectRefused(d, "", 3, "mixed");
 }
 
+TEST(CliBadInput, DicomSliceWithAnotherOrientationOrSpacing) {
+    TempDir dir;
+    const std::string d = dir.file("tilted");
+    writeTiny(d, CtFormat::Dicom);
+    setDicomString(d + "/slice_5.dcm", 0x0020, 0x0037, "1\\0\\0\\0\\0.8\\0.6");
+    expectRefused(d, "", 3, "orientation");
+    const std::string e = dir.file("spacing");
+    writeTiny(e, CtFormat::Dicom);
+    setDicomString(e + "/slice_5.dcm", 0x0028, 0x0030, "0.5\\0.5");
+    expectRefused(e, "", 3, "spacing");
+}
+
 TEST(CliBadInput, DicomMissingAndDuplicatedSlice) {
     TempDir dir;
     const std::string d = dir.file("gap");
@@ -185,6 +211,64 @@ TEST(CliBadInput, ThresholdAboveTheMaximum) {
     EXPECT_EQ(rc, 3);
     EXPECT_NE(err.find("--threshold 9000"), std::string::npos) << err;
     EXPECT_EQ(testing_support::entriesIn(out.path()), 0u);
+}
+
+/// Every byte-level corruption of a valid file — a flipped bit, a random byte, a cut — is either
+/// read (exit 0) or refused (exit 3) with nothing left behind: never a crash, an internal error
+/// or a hang. Seeded, so a failure names a reproducible case.
+TEST(CliBadInput, CorruptedFilesAreReadOrRefusedNeverCrash) {
+    TempDir dir;
+    std::vector<std::pair<std::string, std::string>> files;  // original, extension
+    for (const auto& [format, ext] : std::vector<std::pair<CtFormat, std::string>>{
+             {CtFormat::Nifti, ".nii"}, {CtFormat::Nrrd, ".nrrd"}, {CtFormat::MetaImage, ".mha"}}) {
+        const std::string p = dir.file("orig" + ext);
+        writeTiny(p, format);
+        files.emplace_back(p, ext);
+    }
+    writeTiny(dir.file("origdcm"), CtFormat::Dicom);
+    files.emplace_back(dir.file("origdcm/slice_7.dcm"), ".dcm");
+    std::uint64_t state = 12345;
+    const auto next = [&] {
+        state = state * 6364136223846793005ull + 1442695040888963407ull;
+        return state >> 33;
+    };
+    int run = 0;
+    for (const auto& [orig, ext] : files) {
+        std::ifstream in(orig, std::ios::binary);
+        const std::string bytes{std::istreambuf_iterator<char>(in), {}};
+        for (int trial = 0; trial < 24; ++trial, ++run) {
+            std::string bad = bytes;
+            const std::size_t header = std::min<std::size_t>(bad.size(), 1024);  // headers are where parsers break
+            const int kind = trial % 3;
+            if (kind == 0) {
+                bad[next() % header] ^= char(1u << (next() % 8));
+            } else if (kind == 1) {
+                for (int k = 0; k < 4; ++k) bad[next() % header] = char(next() & 0xff);
+            } else {
+                bad.resize(next() % bad.size());
+            }
+            std::string target;
+            if (ext == ".dcm") {  // the corrupted slice inside a copy of the series
+                target = dir.file("dcm" + std::to_string(run));
+                fs::copy(dir.file("origdcm"), target);
+                std::ofstream(target + "/slice_7.dcm", std::ios::binary | std::ios::trunc) << bad;
+            } else {
+                target = dir.file("bad" + std::to_string(run) + ext);
+                std::ofstream(target, std::ios::binary) << bad;
+            }
+            TempDir out;
+            std::string err;
+            const int rc = runCtfix("mesh --ct '" + target + "' --threshold 775 --out " + out.file("m.stl") + " -q",
+                                    nullptr, &err);
+            EXPECT_TRUE(rc == 0 || rc == 3) << target << " (" << kind << "): exit " << rc << ": " << err;
+            if (rc != 0) {
+                EXPECT_EQ(testing_support::entriesIn(out.path()), 0u) << target;
+            }
+            if (rc == 3) {
+                EXPECT_NE(err.find("ctfix: error: "), std::string::npos) << err;
+            }
+        }
+    }
 }
 
 TEST(CliBadInput, UsageErrorsExitWithTwo) {

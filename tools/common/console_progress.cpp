@@ -10,6 +10,7 @@
 #include <chrono>
 #include <csignal>
 #include <cstdlib>
+#include <system_error>
 #include <thread>
 #include <cstdio>
 #include <iostream>
@@ -50,9 +51,18 @@ void watchdog() {
 }  // namespace
 
 void installStopSignalHandlers() {
-    if (::pipe(gWakePipe) == 0) std::thread(watchdog).detach();
+    if (::pipe(gWakePipe) == 0) {
+        try {
+            std::thread(watchdog).detach();
+        } catch (const std::system_error&) {  // no thread (ulimit): stages still stop by polling
+            ::close(gWakePipe[0]);
+            ::close(gWakePipe[1]);
+            gWakePipe[0] = gWakePipe[1] = -1;
+        }
+    }
     struct sigaction sa {};
     sa.sa_handler = onStopSignal;
+    sa.sa_flags = SA_RESTART;  // a read in progress continues; the stage stops at its next poll
     sigemptyset(&sa.sa_mask);
     sigaction(SIGINT, &sa, nullptr);
     sigaction(SIGTERM, &sa, nullptr);

@@ -133,8 +133,8 @@ engine::RigidPose readPoseFile(const std::string& path) {
                 const auto& q = r["quaternion"];
                 if (!q.is_array() || q.size() != 4)
                     throw InvalidInput(path + ": 'rotation.quaternion' must be [w, x, y, z]");
-                double w = number(q[0], path, "quaternion"), x = number(q[1], path, "quaternion"),
-                       y = number(q[2], path, "quaternion"), z = number(q[3], path, "quaternion");
+                double w = number(q[0], path, "rotation.quaternion"), x = number(q[1], path, "rotation.quaternion"),
+                       y = number(q[2], path, "rotation.quaternion"), z = number(q[3], path, "rotation.quaternion");
                 const double n = std::sqrt(w * w + x * x + y * y + z * z);
                 if (std::abs(n - 1.0) > 1e-6)
                     throw InvalidInput(path + ": 'rotation.quaternion' must be a unit quaternion (|q| = " + std::to_string(n) + ")");
@@ -227,6 +227,8 @@ SurfaceSource surfaceFromExtract(const std::string& dir) {
 SurfaceSource surfaceFromFile(const std::string& path, double voxelSizeMm, const std::vector<double>& axis) {
     SurfaceSource s;
     s.mesh = engine::readMesh(path);
+    if (voxelSizeMm < 0.0 || std::isnan(voxelSizeMm))
+        throw InvalidInput("--voxel-size must be a positive number of mm, got " + std::to_string(voxelSizeMm));
     if (voxelSizeMm > 0.0) {
         s.voxelSizeMm = voxelSizeMm;
     } else {

@@ -25,7 +25,7 @@ struct InfoOptions {
 int runInfo(const InfoOptions& o, const GlobalOptions& g) {
     ConsoleProgress progress(g.quiet);
     engine::CtLoadParams load;
-    if (o.voxelSize > 0.0) load.voxelSize = o.voxelSize;
+    if (o.voxelSize != 0.0) load.voxelSize = o.voxelSize;  // ≤ 0: refused by the loader, naming it
     load.seriesUid = o.series;
     if (std::isfinite(o.threshold)) load.boneBandThreshold = float(o.threshold);
     auto source = engine::openCtSource(o.ct, load);

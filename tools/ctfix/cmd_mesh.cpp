@@ -40,7 +40,7 @@ int runMeshCommand(const MeshOptions& o, const GlobalOptions& g) {
     engine::VolumeJob job;
     job.ctPath = o.ct;
     job.threshold.boneThreshold = float(o.threshold);
-    if (o.voxelSize > 0.0) job.load.voxelSize = o.voxelSize;
+    if (o.voxelSize != 0.0) job.load.voxelSize = o.voxelSize;  // ≤ 0: refused by the loader, naming it
     job.load.seriesUid = o.series;
     engine::StageLog log;
     engine::MeshResult r = engine::runMesh(job, log, progress);

@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: Apache-2.0
 // ctfix: patient-specific bone fixtures from CT (Liu, Suzuki, Ohtake 2011).
+#include "engine/core/abort_guard.h"
 #include "engine/io/library_setup.h"
 #include "tools/common/console_progress.h"
 #include "tools/common/exit_codes.h"
@@ -7,6 +8,7 @@
 
 #include <tbb/global_control.h>
 
+#include <cmath>
 #include <iostream>
 #include <optional>
 
@@ -18,7 +20,17 @@ void addGlobalOptions(CLI::App& sub, GlobalOptions& globals) {
     sub.add_flag("-q,--quiet", globals.quiet, "No progress display");
     sub.add_option("--max-memory", globals.maxMemoryMb,
                    "Stop with an error (exit 3, no outputs) once the process uses more than this many MiB")
-        ->check(CLI::PositiveNumber);
+        ->check(CLI::Validator(
+            [](std::string& v) {
+                try {
+                    std::size_t used = 0;
+                    const double mb = std::stod(v, &used);
+                    if (used == v.size() && mb > 0.0 && std::isfinite(mb)) return std::string();
+                } catch (const std::exception&) {
+                }
+                return "--max-memory expects a positive number of MiB, got '" + v + "'";
+            },
+            "MiB > 0"));
 }
 
 namespace {
@@ -28,7 +40,6 @@ int run(int argc, char** argv) {
                  "on sparse OpenVDB grids. Coordinates are LPS millimetres (DICOM patient system).",
                  "ctfix"};
     app.require_subcommand(1);
-    installStopSignalHandlers();
     app.set_version_flag("--version", "ctfix 0.1.0");
     GlobalOptions globals;
     Runner runner;
@@ -64,6 +75,8 @@ int run(int argc, char** argv) {
 
 int main(int argc, char** argv) {
     try {
+        tools::installStopSignalHandlers();  // first: a Ctrl-C while libraries load exits 130 too
+        engine::installLibraryAbortHandler();
         engine::initializeLibraries();
         return tools::run(argc, argv);
     } catch (...) {
