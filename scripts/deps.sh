@@ -10,7 +10,7 @@ CTFIX_PACKAGES=(
     libgdcm-dev libnifti2-dev libinsighttoolkit5-dev
     lib3mf-dev libzip-dev libassimp-dev libcgal-dev libcli11-dev nlohmann-json3-dev libpng-dev
     libgtest-dev libgmock-dev libbenchmark-dev
-    python3-numpy admesh
+    python3-numpy admesh clang libclang-rt-14-dev
     snakemake
 )
 

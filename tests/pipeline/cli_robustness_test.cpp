@@ -120,7 +120,12 @@ TEST(Cancellation, SigintOrSigtermAtAnyMomentLeavesNoPartialOutput) {
             continue;
         }
         ++cancelled;
-        EXPECT_EQ(code, 130) << "signal " << sig << " after " << delaysMs[i] << " ms";
+        // Before main() (the dynamic loader, a sanitizer's start-up) no handler exists yet and the
+        // default action ends the process (128 + signal) — with nothing written, as checked below.
+        if (delaysMs[i] >= 600)
+            EXPECT_EQ(code, 130) << "signal " << sig << " after " << delaysMs[i] << " ms";
+        else
+            EXPECT_TRUE(code == 130 || code == 128 + sig) << "exit " << code << " after " << delaysMs[i] << " ms";
         EXPECT_LT(seconds, 1.0) << "took " << seconds << " s to stop after " << delaysMs[i] << " ms";
         EXPECT_FALSE(exists(out)) << "partial output after a signal at " << delaysMs[i] << " ms";
     }
