@@ -277,6 +277,8 @@ TEST(CliBadInput, UsageErrorsExitWithTwo) {
     EXPECT_NE(err.find("--ct"), std::string::npos) << err;
     EXPECT_EQ(runCtfix("mesh --ct a.nii --threshold abc --out x.stl", nullptr, &err), 2);
     EXPECT_EQ(runCtfix("frobnicate", nullptr, &err), 2);
+    EXPECT_NE(err.find("unknown command 'frobnicate'"), std::string::npos) << err;
+    EXPECT_NE(err.find("extract"), std::string::npos) << err;
     EXPECT_EQ(runCtfix("--help", nullptr, &err), 0);
 }
 

@@ -51,6 +51,21 @@ int run(int argc, char** argv) {
     addPlateCommand(app, globals, runner);
     addFixtureCommand(app, globals, runner);
     addRunCommand(app, globals, runner);
+    // An unknown first word is a mistyped command: say so (CLI11 would only say that a
+    // subcommand is required).
+    if (argc > 1 && argv[1][0] != '-') {
+        std::string known;
+        bool found = false;
+        for (const CLI::App* sub : app.get_subcommands({})) {
+            found |= sub->get_name() == argv[1];
+            known += (known.empty() ? "" : ", ") + sub->get_name();
+        }
+        if (!found) {
+            std::cerr << "ctfix: usage error: unknown command '" << argv[1] << "'; the commands are " << known
+                      << ".\nRun 'ctfix --help'.\n";
+            return kExitUsage;
+        }
+    }
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {
