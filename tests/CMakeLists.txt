@@ -3,7 +3,7 @@ include(GoogleTest)
 
 add_library(engine_test_support STATIC support/test_support.cpp)
 target_include_directories(engine_test_support PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(engine_test_support PUBLIC engine GTest::gtest PRIVATE engine_warnings)
+target_link_libraries(engine_test_support PUBLIC engine GTest::gtest nlohmann_json::nlohmann_json PRIVATE engine_warnings)
 target_compile_definitions(engine_test_support PUBLIC CTFIX_BINARY="$<TARGET_FILE:ctfix>")
 
 # Fast unit tests (each well under a second).

@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "engine/meshing/mesh_quality.h"
 
+#include "engine/core/detail/union_find.h"
+
 #include <algorithm>
 #include <numeric>
 #include <vector>
@@ -14,15 +16,7 @@ struct HalfEdge {
     bool forward;  ///< lo → hi in the triangle's winding
 };
 
-struct UnionFind {
-    std::vector<std::uint32_t> parent;
-    explicit UnionFind(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0u); }
-    std::uint32_t find(std::uint32_t x) {
-        while (parent[x] != x) x = parent[x] = parent[parent[x]];
-        return x;
-    }
-    void unite(std::uint32_t a, std::uint32_t b) { parent[find(a)] = find(b); }
-};
+using detail::UnionFind;
 }  // namespace
 
 MeshQuality analyzeMesh(const Mesh& mesh) {

@@ -8,20 +8,14 @@
 
 #include <fstream>
 
+using testing_support::commaTriple;
+using testing_support::readBytes;
+using testing_support::readJson;
+using testing_support::suggestedPipelineArgs;
 using testing_support::runCtfix;
 using testing_support::TempDir;
 
 namespace {
-
-nlohmann::json readJson(const std::string& path) {
-    std::ifstream in(path);
-    return nlohmann::json::parse(in);
-}
-
-std::string triple(const nlohmann::json& v) {
-    return std::to_string(v[0].get<double>()) + "," + std::to_string(v[1].get<double>()) + "," +
-           std::to_string(v[2].get<double>());
-}
 
 TEST(CliCut, PicksAsLpsRasMarkupsAndTrianglesAgree) {
     TempDir dir;
@@ -30,8 +24,8 @@ TEST(CliCut, PicksAsLpsRasMarkupsAndTrianglesAgree) {
     const auto& s = truth["suggested"];
     const std::string common = " --ct " + dir.file("p.nii.gz") + " --threshold 775 --hole-diameter 2.5 -q";
     std::string err;
-    ASSERT_EQ(runCtfix("cut" + common + " --start=" + triple(s["start_lps_mm"]) + " --end=" +
-                           triple(s["end_lps_mm"]) + " --out " + dir.file("a"),
+    ASSERT_EQ(runCtfix("cut" + common + " --start=" + commaTriple(s["start_lps_mm"]) + " --end=" +
+                           commaTriple(s["end_lps_mm"]) + " --out " + dir.file("a"),
                        nullptr, &err),
               0)
         << err;

@@ -10,30 +10,21 @@
 #include <fstream>
 
 using testing_support::exists;
+using testing_support::commaTriple;
+using testing_support::readBytes;
+using testing_support::readJson;
+using testing_support::suggestedPipelineArgs;
 using testing_support::runCtfix;
 using testing_support::TempDir;
 
 namespace {
-
-nlohmann::json readJson(const std::string& path) {
-    std::ifstream in(path);
-    return nlohmann::json::parse(in);
-}
-
-std::string triple(const nlohmann::json& v) {
-    return std::to_string(v[0].get<double>()) + "," + std::to_string(v[1].get<double>()) + "," +
-           std::to_string(v[2].get<double>());
-}
 
 struct Phantom {
     TempDir dir;
     std::string args;  // --ct … --threshold … --hole-diameter … --start … --end …
     Phantom() {
         EXPECT_EQ(runCtfix("phantom --size 64,64,76 --spacing 0.7 --out " + dir.file("p.nii.gz") + " -q"), 0);
-        const auto s = readJson(dir.file("p.nii.gz.json"))["suggested"];
-        args = " --ct " + dir.file("p.nii.gz") + " --threshold " + std::to_string(s["threshold_hu"].get<double>()) +
-               " --hole-diameter " + std::to_string(s["hole_diameter_mm"].get<double>()) +
-               " --start=" + triple(s["start_lps_mm"]) + " --end=" + triple(s["end_lps_mm"]) + " -q";
+        args = suggestedPipelineArgs(dir.file("p.nii.gz")) + " -q";
     }
 };
 

@@ -14,25 +14,14 @@
 
 using testing_support::entriesIn;
 using testing_support::exists;
+using testing_support::commaTriple;
+using testing_support::readBytes;
+using testing_support::readJson;
+using testing_support::suggestedPipelineArgs;
 using testing_support::runCtfix;
 using testing_support::TempDir;
 
 namespace {
-
-nlohmann::json readJson(const std::string& path) {
-    std::ifstream in(path);
-    return nlohmann::json::parse(in);
-}
-
-std::string triple(const nlohmann::json& v) {
-    return std::to_string(v[0].get<double>()) + "," + std::to_string(v[1].get<double>()) + "," +
-           std::to_string(v[2].get<double>());
-}
-
-std::string slurp(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    return {std::istreambuf_iterator<char>(in), {}};
-}
 
 /// One phantom, one small plate and one `ctfix run` shared by the tests below.
 struct Shared {
@@ -43,10 +32,7 @@ struct Shared {
     std::string runErr;
     Shared() {
         EXPECT_EQ(runCtfix("phantom --size 64,64,76 --spacing 0.7 --out " + dir.file("p.nii.gz") + " -q"), 0);
-        const auto s = readJson(dir.file("p.nii.gz.json"))["suggested"];
-        extractArgs = " --ct " + dir.file("p.nii.gz") + " --threshold " + std::to_string(s["threshold_hu"].get<double>()) +
-                      " --hole-diameter " + std::to_string(s["hole_diameter_mm"].get<double>()) +
-                      " --start=" + triple(s["start_lps_mm"]) + " --end=" + triple(s["end_lps_mm"]) + " -q";
+        extractArgs = suggestedPipelineArgs(dir.file("p.nii.gz")) + " -q";
         plate = dir.file("plate.stl");
         EXPECT_EQ(runCtfix("plate --length 22 --width 8 --thickness 2.5 --holes 2 --hole-diameter 2.5 --out " + plate + " -q"), 0);
         runExit = runCtfix("run" + extractArgs + " --plate " + plate + " --out " + dir.file("run"), nullptr, &runErr);
@@ -83,7 +69,7 @@ TEST(CliFixture, RunWritesAPrintableFixtureThatAdmeshAccepts) {
     // one part, and the volume we report.
     const std::string log = s.dir.file("admesh.txt");
     ASSERT_EQ(std::system(("admesh " + s.dir.file("run/fixture.stl") + " > " + log + " 2>&1").c_str()), 0);
-    const std::string out = slurp(log);
+    const std::string out = readBytes(log);
     const auto stat = [&](const std::string& label) {
         std::smatch m;
         const std::regex re(label + R"(\s*:\s*([-0-9.]+))");
@@ -143,16 +129,16 @@ TEST(CliFixture, OutputsAreByteIdenticalForOneAndTwoThreads) {
             << err;
     }
     for (const char* f : {"fixture.stl", "fixture.3mf"})
-        EXPECT_TRUE(slurp(s.dir.file(std::string("t1/") + f)) == slurp(s.dir.file(std::string("t2/") + f))) << f;
+        EXPECT_TRUE(readBytes(s.dir.file(std::string("t1/") + f)) == readBytes(s.dir.file(std::string("t2/") + f))) << f;
     // … and equal to the fixture `run` made from the same R.
-    EXPECT_TRUE(slurp(s.dir.file("t1/fixture.stl")) == slurp(s.dir.file("run/fixture.stl")));
+    EXPECT_TRUE(readBytes(s.dir.file("t1/fixture.stl")) == readBytes(s.dir.file("run/fixture.stl")));
 }
 
 TEST(CliFixture, BadPlatesPosesAndParametersExitThreeAndWriteNothing) {
     Shared& s = shared();
     ASSERT_EQ(s.runExit, 0) << s.runErr;
     // An open plate: a binary STL with its last triangle cut off (count patched to match).
-    std::string stl = slurp(s.plate);
+    std::string stl = readBytes(s.plate);
     std::uint32_t count = 0;
     std::memcpy(&count, stl.data() + 80, 4);
     --count;

@@ -18,27 +18,16 @@
 #include <thread>
 
 using testing_support::exists;
+using testing_support::commaTriple;
+using testing_support::readBytes;
+using testing_support::readJson;
+using testing_support::suggestedPipelineArgs;
 using testing_support::runCtfix;
 using testing_support::TempDir;
 
 namespace fs = std::filesystem;
 
 namespace {
-
-nlohmann::json readJson(const std::string& path) {
-    std::ifstream in(path);
-    return nlohmann::json::parse(in);
-}
-
-std::string slurp(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    return {std::istreambuf_iterator<char>(in), {}};
-}
-
-std::string triple(const nlohmann::json& v) {
-    return std::to_string(v[0].get<double>()) + "," + std::to_string(v[1].get<double>()) + "," +
-           std::to_string(v[2].get<double>());
-}
 
 /// A small phantom and the arguments of `ctfix run` on it (with a plate that fits).
 struct Case {
@@ -49,11 +38,7 @@ struct Case {
         EXPECT_EQ(runCtfix("plate --length 22 --width 8 --thickness 2.5 --holes 2 --hole-diameter 2.5 --out " +
                            dir.file("plate.stl") + " -q"),
                   0);
-        const auto s = readJson(dir.file("p.nii.gz.json"))["suggested"];
-        args = " --ct " + dir.file("p.nii.gz") + " --threshold " + std::to_string(s["threshold_hu"].get<double>()) +
-               " --hole-diameter " + std::to_string(s["hole_diameter_mm"].get<double>()) + " --start=" +
-               triple(s["start_lps_mm"]) + " --end=" + triple(s["end_lps_mm"]) + " --plate " + dir.file("plate.stl") +
-               " -q";
+        args = suggestedPipelineArgs(dir.file("p.nii.gz")) + " --plate " + dir.file("plate.stl") + " -q";
     }
 };
 
@@ -75,10 +60,10 @@ TEST(Determinism, RunOutputsAreByteIdenticalForOneTwoAndFourThreadsAndAcrossRuns
     }
     for (const char* f : {"fixture.stl", "fixture.3mf", "plate_posed.stl", "outer_surface.stl", "outer_surface.ply",
                           "stages.vdb", "preview/fixture-on-bone.png", "preview/stages-axial.png"}) {
-        const std::string first = slurp(c.dir.file(std::string("r0/") + f));
+        const std::string first = readBytes(c.dir.file(std::string("r0/") + f));
         ASSERT_FALSE(first.empty()) << f;
         for (std::size_t i = 1; i < runs.size(); ++i)
-            EXPECT_TRUE(first == slurp(c.dir.file("r" + std::to_string(i) + "/" + f)))
+            EXPECT_TRUE(first == readBytes(c.dir.file("r" + std::to_string(i) + "/" + f)))
                 << f << " differs between --threads 1 and run " << i << " (--threads " << runs[i] << ")";
     }
     const nlohmann::json first = comparable(readJson(c.dir.file("r0/report.json")));

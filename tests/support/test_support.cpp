@@ -82,4 +82,26 @@ std::size_t entriesIn(const std::string& dir) {
     return n;
 }
 
+nlohmann::json readJson(const std::string& path) {
+    std::ifstream in(path);
+    return nlohmann::json::parse(in);
+}
+
+std::string readBytes(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return {std::istreambuf_iterator<char>(in), {}};
+}
+
+std::string commaTriple(const nlohmann::json& v) {
+    return std::to_string(v[0].get<double>()) + "," + std::to_string(v[1].get<double>()) + "," +
+           std::to_string(v[2].get<double>());
+}
+
+std::string suggestedPipelineArgs(const std::string& ct) {
+    const auto s = readJson(ct + ".json")["suggested"];
+    return " --ct " + ct + " --threshold " + std::to_string(s["threshold_hu"].get<double>()) + " --hole-diameter " +
+           std::to_string(s["hole_diameter_mm"].get<double>()) + " --start=" + commaTriple(s["start_lps_mm"]) +
+           " --end=" + commaTriple(s["end_lps_mm"]);
+}
+
 }  // namespace testing_support

@@ -7,6 +7,7 @@
 #include "engine/io/ct_volume.h"
 #include "engine/phantom/phantom.h"
 
+#include <nlohmann/json.hpp>
 #include <tbb/global_control.h>
 
 #include <memory>
@@ -50,6 +51,16 @@ float suggestedThreshold(const engine::PhantomParams& p);
 
 /// Run the ctfix binary with arguments; returns the exit code, and stderr text in `err`.
 int runCtfix(const std::string& args, std::string* out = nullptr, std::string* err = nullptr);
+
+/// A JSON file, parsed.
+nlohmann::json readJson(const std::string& path);
+/// A file's bytes ("" if unreadable).
+std::string readBytes(const std::string& path);
+/// A JSON array of three numbers as "x,y,z".
+std::string commaTriple(const nlohmann::json& v);
+/// The pipeline arguments for a phantom `ctfix phantom` wrote to `ct` (with `ct`.json):
+/// " --ct … --threshold … --hole-diameter … --start=… --end=…", from its suggested values.
+std::string suggestedPipelineArgs(const std::string& ct);
 
 /// True if a path exists.
 bool exists(const std::string& path);

@@ -33,6 +33,10 @@ void writeJsonFile(const std::string& path, const nlohmann::json& doc, bool over
     staged.commit();
 }
 
+void noteWarnings(engine::Progress& progress, const nlohmann::json& warnings) {
+    for (const auto& w : warnings) progress.note("warning: " + w["message"].get<std::string>());
+}
+
 std::string formatBytes(double bytes) {
     const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB"};
     int u = 0;

@@ -2,6 +2,7 @@
 #pragma once
 
 #include "engine/core/grid_types.h"
+#include "engine/core/progress.h"
 
 #include <nlohmann/json.hpp>
 
@@ -18,6 +19,9 @@ nlohmann::json toJson(const engine::Vec3d& v);
 
 /// Write a JSON document atomically (pretty-printed, trailing newline).
 void writeJsonFile(const std::string& path, const nlohmann::json& doc, bool overwrite = false);
+
+/// Pass every warning of a report ({"message": …} objects) to the progress display.
+void noteWarnings(engine::Progress& progress, const nlohmann::json& warnings);
 
 /// Human-readable byte count ("12.3 MiB").
 std::string formatBytes(double bytes);

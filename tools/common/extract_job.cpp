@@ -12,6 +12,7 @@
 #include "tools/common/previews.h"
 
 #include <filesystem>
+#include <iostream>
 
 namespace tools {
 
@@ -113,6 +114,15 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
                                              {"mean_displacement_mm", r.surface.smoothing->meanDisplacementMm}};
     rep["warnings"] = warnings;
     return r;
+}
+
+void printOuterSurfaceSummary(const ExtractJobResult& r) {
+    const auto& q = r.surface.quality;
+    std::cout << "outer surface R: " << q.triangles << " triangles, " << q.components << " component(s), "
+              << q.boundaryLoops << " boundary loop(s), " << (q.isManifold() ? "manifold" : "NOT manifold")
+              << ", area " << q.area << " mm²\n"
+              << "level set: " << r.front.front.iterations << " steps"
+              << (r.front.front.converged ? "" : " (iteration cap)") << "\n";
 }
 
 void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, ExtractJobResult& r) {

@@ -37,6 +37,9 @@ struct ExtractJobResult {
 
 ExtractJobResult runExtractJob(const ExtractJobOptions& options, engine::Progress& progress);
 
+/// R's quality and the level set's step count, for the terminal.
+void printOuterSurfaceSummary(const ExtractJobResult& result);
+
 /// outer_surface.stl/.ply, stages.vdb, report.json and preview/ into `dir`.
 void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& options, ExtractJobResult& result);
 

@@ -192,6 +192,23 @@ PreparedFixture prepareFixture(const FixtureJobOptions& o) {
 
 // ---------------------------------------------------------------------------------------------
 
+SurfaceSource surfaceFromReport(engine::Mesh mesh, const nlohmann::json& rep, const std::string& where) {
+    SurfaceSource s;
+    s.mesh = std::move(mesh);
+    try {
+        s.voxelSizeMm = rep.at("inputs").at("voxel_size_mm").get<double>();
+        const auto& planes = rep.at("cut").at("planes");
+        const auto v3 = [](const nlohmann::json& a) { return Vec3d(a[0].get<double>(), a[1].get<double>(), a[2].get<double>()); };
+        const Vec3d ns = v3(planes.at("start").at("normal_lps")), ne = v3(planes.at("end").at("normal_lps"));
+        s.boneAxis = (ns + ne).unit();  // v_s points toward p_e, v_e away from p_s: both along start → end
+        const auto& picks = rep.at("cut").at("picks");
+        s.defaultPlace = (v3(picks.at("start").at("snapped_lps_mm")) + v3(picks.at("end").at("snapped_lps_mm"))) * 0.5;
+    } catch (const nlohmann::json::exception& e) {
+        throw InvalidInput(where + ": not a ctfix extract report (" + std::string(e.what()) + ")");
+    }
+    return s;
+}
+
 SurfaceSource surfaceFromExtract(const std::string& dir) {
     namespace fs = std::filesystem;
     if (!fs::is_directory(dir)) throw engine::IoError(dir, "is not a folder (expected the output folder of ctfix extract)");
@@ -207,19 +224,7 @@ SurfaceSource surfaceFromExtract(const std::string& dir) {
     } catch (const nlohmann::json::exception& e) {
         throw InvalidInput(reportPath + ": not valid JSON (" + std::string(e.what()) + ")");
     }
-    SurfaceSource s;
-    s.mesh = engine::readMesh(meshPath);
-    try {
-        s.voxelSizeMm = rep.at("inputs").at("voxel_size_mm").get<double>();
-        const auto& planes = rep.at("cut").at("planes");
-        const auto v3 = [](const nlohmann::json& a) { return Vec3d(a[0].get<double>(), a[1].get<double>(), a[2].get<double>()); };
-        const Vec3d ns = v3(planes.at("start").at("normal_lps")), ne = v3(planes.at("end").at("normal_lps"));
-        s.boneAxis = (ns + ne).unit();  // v_s points toward p_e, v_e away from p_s: both along start → end
-        const auto& picks = rep.at("cut").at("picks");
-        s.defaultPlace = (v3(picks.at("start").at("snapped_lps_mm")) + v3(picks.at("end").at("snapped_lps_mm"))) * 0.5;
-    } catch (const nlohmann::json::exception& e) {
-        throw InvalidInput(reportPath + ": not a ctfix extract report (" + std::string(e.what()) + ")");
-    }
+    SurfaceSource s = surfaceFromReport(engine::readMesh(meshPath), rep, reportPath);
     s.description = {{"from", dir}, {"mesh", meshPath}, {"voxel_size_mm", s.voxelSizeMm}};
     return s;
 }

@@ -59,6 +59,9 @@ struct SurfaceSource {
     nlohmann::json description;
 };
 
+/// R and what an extract report says about it: voxel size, bone axis (v_s + v_e), the midpoint
+/// of the snapped picks. `where` names the report in messages.
+SurfaceSource surfaceFromReport(engine::Mesh mesh, const nlohmann::json& report, const std::string& where);
 /// R from an `extract` output folder (outer_surface.ply and report.json).
 SurfaceSource surfaceFromExtract(const std::string& dir);
 /// R from a mesh file; the voxel size is R's median edge length unless given, the axis its

@@ -29,16 +29,11 @@ int runExtract(const ExtractOptions& o, const GlobalOptions& g) {
     o.job.protectInputs(outputs);
     const std::string dir = outputs.add(o.out, engine::StagedOutput::Kind::Directory);
     ExtractJobResult r = runExtractJob(o.job, progress);
-    for (const auto& w : r.report["warnings"]) progress.note("warning: " + w["message"].get<std::string>());
+    noteWarnings(progress, r.report["warnings"]);
     writeExtractOutputs(dir, o.job, r);
     outputs.commitAll();
-    const auto& q = r.surface.quality;
-    std::cout << "outer surface R: " << q.triangles << " triangles, " << q.components << " component(s), "
-              << q.boundaryLoops << " boundary loop(s), " << (q.isManifold() ? "manifold" : "NOT manifold")
-              << ", area " << q.area << " mm²\n"
-              << "level set: " << r.front.front.iterations << " steps"
-              << (r.front.front.converged ? "" : " (iteration cap)") << "\n"
-              << "written: " << o.out << "/outer_surface.stl, outer_surface.ply, stages.vdb, report.json, preview/\n";
+    printOuterSurfaceSummary(r);
+    std::cout << "written: " << o.out << "/outer_surface.stl, outer_surface.ply, stages.vdb, report.json, preview/\n";
     return kExitOk;
 }
 }  // namespace

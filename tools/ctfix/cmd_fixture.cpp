@@ -64,7 +64,7 @@ int runFixtureCommand(const FixtureCommandOptions& o, const GlobalOptions& g) {
     const std::string dir = outputs.add(o.out, engine::StagedOutput::Kind::Directory);
     engine::StageLog log;
     FixtureJobResult r = runFixtureJob(prepared, surface, log);
-    for (const auto& w : r.report["warnings"]) progress.note("warning: " + w["message"].get<std::string>());
+    noteWarnings(progress, r.report["warnings"]);
     writeFixtureOutputs(dir, surface, r, log);
     nlohmann::json report;
     report["command"] = "fixture";

@@ -29,28 +29,18 @@ int runRun(const RunOptions& o, const GlobalOptions& g) {
     const PreparedFixture prepared = prepareFixture(o.fixture);  // a bad plate or pose fails before the CT is read
     const std::string dir = outputs.add(o.out, engine::StagedOutput::Kind::Directory);
     ExtractJobResult x = runExtractJob(o.extract, progress);
-    for (const auto& w : x.report["warnings"]) progress.note("warning: " + w["message"].get<std::string>());
-    SurfaceSource surface;
-    surface.mesh = x.surface.surface.mesh;
-    surface.voxelSizeMm = x.report["inputs"]["voxel_size_mm"].get<double>();
-    const auto v3 = [](const nlohmann::json& a) {
-        return engine::Vec3d(a[0].get<double>(), a[1].get<double>(), a[2].get<double>());
-    };
-    const auto& cut = x.report["cut"];
-    surface.boneAxis = (v3(cut["planes"]["start"]["normal_lps"]) + v3(cut["planes"]["end"]["normal_lps"])).unit();
-    surface.defaultPlace = (v3(cut["picks"]["start"]["snapped_lps_mm"]) + v3(cut["picks"]["end"]["snapped_lps_mm"])) * 0.5;
+    noteWarnings(progress, x.report["warnings"]);
+    SurfaceSource surface = surfaceFromReport(x.surface.surface.mesh, x.report, "the extract report");
     surface.description = {{"from", "this run"}, {"voxel_size_mm", surface.voxelSizeMm}};
     FixtureJobResult f = runFixtureJob(prepared, surface, x.log);
-    for (const auto& w : f.report["warnings"]) progress.note("warning: " + w["message"].get<std::string>());
+    noteWarnings(progress, f.report["warnings"]);
     writeFixtureOutputs(dir, surface, f, x.log);
     x.report["command"] = "run";
     x.report["fixture"] = f.report;
     for (const auto& w : f.report["warnings"]) x.report["warnings"].push_back(w);
     writeExtractOutputs(dir, o.extract, x);  // also writes report.json, with every stage's timing
     outputs.commitAll();
-    const auto& q = x.surface.quality;
-    std::cout << "outer surface R: " << q.triangles << " triangles, " << q.components << " component(s), "
-              << q.boundaryLoops << " boundary loop(s)\n";
+    printOuterSurfaceSummary(x);
     printFixtureSummary(f);
     std::cout << "written: " << o.out << "/fixture.stl, fixture.3mf, plate_posed.stl, outer_surface.stl, "
               << "outer_surface.ply, stages.vdb, report.json, preview/\n";
