@@ -6,6 +6,9 @@ set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$here"
 source scripts/deps.sh
+# One build at a time on this machine (helpers, benchmarks and tests share two cores).
+exec 9>"${TMPDIR:-/tmp}/ctfix-build.lock"
+flock 9
 preset="${1:-release}"
 shift || true
 cmake --preset "$preset" >/dev/null

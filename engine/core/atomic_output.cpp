@@ -3,7 +3,11 @@
 
 #include "engine/core/errors.h"
 
+#include <fcntl.h>
+#include <stdio.h>
 #include <unistd.h>
+
+#include <cerrno>
 
 #include <cstdint>
 #include <filesystem>
@@ -66,18 +70,105 @@ StagedOutput::~StagedOutput() {
     unregisterTemp(mTemp);
 }
 
-void StagedOutput::commit() {
-    std::error_code ec;
-    if (mOverwrite && fs::exists(mFinal, ec)) {
-        if (mKind == Kind::Directory)
-            fs::remove_all(mFinal, ec);
-        else
-            fs::remove(mFinal, ec);
+void StagedOutput::commit() { commitTogether({this}); }
+
+namespace {
+/// rename(2) that fails with EEXIST instead of replacing `to`.
+bool renameNoReplace(const std::string& from, const std::string& to, std::error_code& ec) {
+    if (::renameat2(AT_FDCWD, from.c_str(), AT_FDCWD, to.c_str(), RENAME_NOREPLACE) == 0) return true;
+    if (errno != EINVAL && errno != ENOSYS) {
+        ec = std::error_code(errno, std::generic_category());
+        return false;
     }
-    fs::rename(mTemp, mFinal, ec);
-    if (ec) throw IoError(mFinal, "cannot move finished output into place: " + ec.message());
-    mCommitted = true;
-    unregisterTemp(mTemp);
+    // A file system without RENAME_NOREPLACE: check, then rename (a small window, as before).
+    if (fs::exists(fs::symlink_status(to, ec))) {
+        ec = std::make_error_code(std::errc::file_exists);
+        return false;
+    }
+    fs::rename(from, to, ec);
+    return !ec;
+}
+}  // namespace
+
+void commitTogether(const std::vector<StagedOutput*>& outputs) {
+    struct Move {
+        StagedOutput* out;
+        std::string aside;  ///< where the replaced output waits, if any
+        bool placed = false;
+    };
+    std::vector<Move> moves;
+    for (StagedOutput* o : outputs)
+        if (o && !o->mCommitted) moves.push_back({o, {}, false});
+    const auto rollBack = [&] {
+        std::error_code ignored;
+        for (auto it = moves.rbegin(); it != moves.rend(); ++it) {
+            if (it->placed) renameNoReplace(it->out->mFinal, it->out->mTemp, ignored);
+            if (!it->aside.empty()) fs::rename(it->aside, it->out->mFinal, ignored);
+        }
+    };
+    // 1. Move the outputs that --force replaces out of the way (kept until all are in place).
+    for (auto& m : moves) {
+        std::error_code ec;
+        if (!fs::exists(fs::symlink_status(m.out->mFinal, ec))) continue;
+        if (!m.out->mOverwrite) {
+            rollBack();
+            throw IoError(m.out->mFinal, "appeared while the outputs were being written; refusing to overwrite it");
+        }
+        const fs::path f(m.out->mFinal);
+        const fs::path parent = f.parent_path().empty() ? fs::path(".") : f.parent_path();
+        const std::string aside = (parent / (".replaced-" + uniqueSuffix(m.out) + "-" + f.filename().string())).string();
+        if (!renameNoReplace(m.out->mFinal, aside, ec)) {
+            rollBack();
+            throw IoError(m.out->mFinal, "cannot move the existing output aside: " + ec.message());
+        }
+        m.aside = aside;
+    }
+    // 2. Move every finished output into place; on a failure, undo steps 2 and 1.
+    for (auto& m : moves) {
+        std::error_code ec;
+        if (!renameNoReplace(m.out->mTemp, m.out->mFinal, ec)) {
+            rollBack();
+            throw IoError(m.out->mFinal, "cannot move finished output into place: " + ec.message() +
+                                             " (no output of this run was kept)");
+        }
+        m.placed = true;
+    }
+    // 3. Done: forget the temporaries, delete what was replaced.
+    for (auto& m : moves) {
+        m.out->mCommitted = true;
+        unregisterTemp(m.out->mTemp);
+        std::error_code ec;
+        if (!m.aside.empty()) fs::remove_all(m.aside, ec);
+    }
+}
+
+std::string withFinalOutputNames(const std::string& text) {
+    // The temporaries are "<folder>/.partial-<digits>-<digits>-<final name>" (uniqueSuffix()).
+    std::string out;
+    out.reserve(text.size());
+    const std::string tag = ".partial-";
+    std::size_t i = 0;
+    while (i < text.size()) {
+        const std::size_t at = text.find(tag, i);
+        if (at == std::string::npos) break;
+        std::size_t j = at + tag.size();
+        const auto digits = [&] {
+            const std::size_t start = j;
+            while (j < text.size() && text[j] >= '0' && text[j] <= '9') ++j;
+            return j > start && j < text.size() && text[j] == '-';
+        };
+        bool isTemp = digits();
+        if (isTemp) {
+            ++j;
+            isTemp = digits();
+            if (isTemp) ++j;
+        }
+        out.append(text, i, at - i);
+        if (!isTemp) out.append(tag);
+        i = isTemp ? j : at + tag.size();
+    }
+    out.append(text, i, std::string::npos);
+    return out;
 }
 
 std::size_t removeAllStagedOutputs() noexcept {

@@ -3,6 +3,7 @@
 
 #include <cstddef>
 #include <string>
+#include <vector>
 
 namespace engine {
 
@@ -22,7 +23,8 @@ public:
 
     const std::string& tempPath() const { return mTemp; }
     const std::string& finalPath() const { return mFinal; }
-    /// @throw IoError if the rename fails.
+    /// Move the finished output into place (same as commitTogether({this})).
+    /// @throw IoError if the rename fails; then nothing has changed on disk.
     void commit();
 
 private:
@@ -31,7 +33,21 @@ private:
     Kind mKind;
     bool mOverwrite;
     bool mCommitted = false;
+    friend void commitTogether(const std::vector<StagedOutput*>& outputs);
 };
+
+/// @brief Move several finished outputs into place as one transaction: either all of them
+/// appear under their final names or none does, and outputs replaced with `overwrite` are
+/// restored if a later one fails. Existing outputs are moved aside first (to hidden
+/// `.replaced-*` siblings, removed at the end); each rename refuses to replace a path that
+/// appeared since the output was staged (RENAME_NOREPLACE), so a file someone else created in
+/// the meantime is never overwritten.
+/// @throw IoError naming the output that could not be moved, after rolling back the others.
+void commitTogether(const std::vector<StagedOutput*>& outputs);
+
+/// @brief `text` with every temporary name of a StagedOutput (`…/.partial-<pid>-<n>-name`)
+/// replaced by its final name (`…/name`), for messages shown to users.
+std::string withFinalOutputNames(const std::string& text);
 
 /// @brief Remove the temporaries of every live, uncommitted StagedOutput of this process (for a
 /// watchdog that has to end the process at once, e.g. a second Ctrl-C or a stage that does not

@@ -2,9 +2,19 @@
 #pragma once
 
 #include <stdexcept>
+#include <cstdio>
 #include <string>
 
 namespace engine {
+
+/// A number for a message: shortest form up to 6 significant digits ("3 mm", "0.25", "1e-05"),
+/// not std::to_string's fixed six decimals ("3.000000").
+inline std::string formatNumber(double v) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.6g", v);
+    return buf;
+}
+
 
 /// @brief Bad input data or parameters. The message names the stage or file, the value and what
 /// was expected. Tools map it to exit code 3.

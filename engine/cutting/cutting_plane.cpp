@@ -43,8 +43,8 @@ void validate(const CuttingParams& p, double h) {
         throw InvalidInput(msg.str());
     }
     if (!(p.searchRadiusMm > 2.0 * p.holeDiameterMm))
-        throw InvalidInput("cutting: --search-radius (" + std::to_string(p.searchRadiusMm) +
-                           " mm) must exceed twice --hole-diameter (" + std::to_string(2.0 * p.holeDiameterMm) + " mm)");
+        throw InvalidInput("cutting: --search-radius (" + formatNumber(p.searchRadiusMm) +
+                           " mm) must exceed twice --hole-diameter (" + formatNumber(2.0 * p.holeDiameterMm) + " mm)");
     if (!(p.refinedToleranceDeg > 0.0 && p.refinedToleranceDeg <= 0.5))
         throw InvalidInput("cutting: the refined search tolerance must be in (0, 0.5] degrees");
     if (!(p.paperStepDeg > 0.0 && p.paperStepDeg <= 90.0))

@@ -25,6 +25,7 @@
 
 #include <openvdb/tools/Prune.h>
 #include <openvdb/tree/LeafManager.h>
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -32,7 +33,9 @@
 #include <cstdio>
 #include <cmath>
 #include <memory>
-#include <unordered_map>
+#include <iterator>
+#include <utility>
+#include <vector>
 
 namespace engine {
 
@@ -47,13 +50,6 @@ using TauLeaf = TauGrid::TreeType::LeafNodeType;
 using MaskLeaf = MaskTree::LeafNodeType;
 constexpr int kLeaf = 8;
 
-std::uint64_t leafKey(const Coord& origin) {
-    const std::uint64_t x = std::uint64_t(std::uint32_t((origin.x() >> 3) + (1 << 20))) & 0x1fffff;
-    const std::uint64_t y = std::uint64_t(std::uint32_t((origin.y() >> 3) + (1 << 20))) & 0x1fffff;
-    const std::uint64_t z = std::uint64_t(std::uint32_t((origin.z() >> 3) + (1 << 20))) & 0x1fffff;
-    return (x << 42) | (y << 21) | z;
-}
-
 Bits maskBits(const MaskLeaf* leaf) {
     Bits b;
     for (int x = 0; x < 8; ++x)
@@ -66,20 +62,6 @@ Bits activeBits(const LeafT& leaf) {
     Bits b;
     for (int x = 0; x < 8; ++x) b.w[x] = leaf.getValueMask().template getWord<std::uint64_t>(openvdb::Index(x));
     return b;
-}
-
-/// The front's inside voxels: I & ~(I at all six neighbours), for the leaf at o.
-Bits frontBitsOf(const MaskTree& inside, const Coord& o) {
-    BitNeighbourhood nb;
-    nb.load(inside, o);
-    Bits all = nb.nb[1][1][1], n;
-    Bits interior = all;
-    for (int d = 0; d < 6; ++d) {
-        nb.neighbour(d, n);
-        for (int x = 0; x < 8; ++x) interior.w[x] &= n.w[x];
-    }
-    for (int x = 0; x < 8; ++x) all.w[x] &= ~interior.w[x];
-    return all;
 }
 
 detail::FrontValues frontValues(const PhiGrid& phi, const TauGrid& tau) {
@@ -106,20 +88,83 @@ struct SupportCache {
     Bits supported{};
 };
 
-/// Per front leaf, the data one step needs.
+/// Per leaf that has been on the front: its OpenVDB leaves (owned by the φ, τ and inside
+/// trees), the static inputs as bits, and what one step needs. Kept for the whole evolution, so
+/// a step neither gathers leaves from the trees nor hashes their origins.
 struct LeafState {
-    PhiLeaf* phi = nullptr;
+    Coord origin;
+    PhiLeaf* phi = nullptr;  ///< null while the leaf holds no front point
     TauLeaf* tau = nullptr;
-    Bits front{};     ///< Z
+    MaskLeaf* inside = nullptr;
+    Bits chi{}, caps{}, watch{};  ///< χ, C_s ∪ C_e, the watched voxels (static)
+    Bits front{};     ///< Z (state t)
     Bits bone{};      ///< Z ∩ χ
     bool nearBone = false;     ///< a bone front point within K leaves: count support in full
     bool needsNormals = false; ///< within 2K leaves of bone front: neighbours may ask for n
     std::unique_ptr<Vec3f[]> normals;  ///< n of the front points (512 entries), where needed
-    SupportCache* cache = nullptr;  ///< λ ≥ s of earlier steps, for this leaf
+    SupportCache cache;  ///< λ ≥ s of earlier steps
     Bits move{};      ///< F = γ
     Bits flipped{};   ///< left the inside this step
     std::uint32_t waiting = 0, counted = 0;
 };
+
+/// Leaf cell → inside leaf and leaf state, over the box of the initial inside set (plus a
+/// margin of empty cells so neighbour look-ups need no special case at its border).
+class LeafIndex {
+public:
+    LeafIndex(const CoordBBox& voxels, int margin) {
+        mLo = Coord((voxels.min().x() >> 3) - margin, (voxels.min().y() >> 3) - margin, (voxels.min().z() >> 3) - margin);
+        const Coord hi((voxels.max().x() >> 3) + margin, (voxels.max().y() >> 3) + margin, (voxels.max().z() >> 3) + margin);
+        mN = hi - mLo + Coord(1);
+        const std::size_t cells = std::size_t(mN.x()) * std::size_t(mN.y()) * std::size_t(mN.z());
+        mInside.assign(cells, nullptr);
+        mSlot.assign(cells, -1);
+    }
+    /// Cell of a leaf origin, or −1 outside the box.
+    std::int64_t cell(const Coord& origin) const {
+        const int x = (origin.x() >> 3) - mLo.x(), y = (origin.y() >> 3) - mLo.y(), z = (origin.z() >> 3) - mLo.z();
+        if (x < 0 || y < 0 || z < 0 || x >= mN.x() || y >= mN.y() || z >= mN.z()) return -1;
+        return (std::int64_t(x) * mN.y() + y) * mN.z() + z;
+    }
+    MaskLeaf*& inside(std::int64_t c) { return mInside[std::size_t(c)]; }
+    const MaskLeaf* insideAt(const Coord& origin) const {
+        const std::int64_t c = cell(origin);
+        return c < 0 ? nullptr : mInside[std::size_t(c)];
+    }
+    std::int32_t& slot(std::int64_t c) { return mSlot[std::size_t(c)]; }
+    std::int32_t slotAt(const Coord& origin) const {
+        const std::int64_t c = cell(origin);
+        return c < 0 ? -1 : mSlot[std::size_t(c)];
+    }
+
+private:
+    Coord mLo, mN;
+    std::vector<MaskLeaf*> mInside;
+    std::vector<std::int32_t> mSlot;
+};
+
+/// The inside bits of a leaf (zero where there is no inside leaf).
+Bits insideBits(const LeafIndex& index, const Coord& origin) { return maskBits(index.insideAt(origin)); }
+
+/// Z of the leaf at o: inside points with a face neighbour outside.
+Bits frontBitsAt(const LeafIndex& index, const Coord& o) {
+    BitNeighbourhood nb;
+    nb.nb[1][1][1] = insideBits(index, o);
+    nb.nb[0][1][1] = insideBits(index, o + Coord(-8, 0, 0));
+    nb.nb[2][1][1] = insideBits(index, o + Coord(8, 0, 0));
+    nb.nb[1][0][1] = insideBits(index, o + Coord(0, -8, 0));
+    nb.nb[1][2][1] = insideBits(index, o + Coord(0, 8, 0));
+    nb.nb[1][1][0] = insideBits(index, o + Coord(0, 0, -8));
+    nb.nb[1][1][2] = insideBits(index, o + Coord(0, 0, 8));
+    Bits all = nb.nb[1][1][1], n;
+    Bits interior = all;
+    for (int d = 0; d < 6; ++d) {
+        nb.neighbour(d, n);
+        for (int x = 0; x < 8; ++x) interior.w[x] &= n.w[x];
+    }
+    for (int x = 0; x < 8; ++x) all.w[x] &= ~interior.w[x];
+    return all;
+}
 
 }  // namespace
 
@@ -135,6 +180,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     const float alpha = float(rp.normalAlignment);
     const int k = rp.boxHalfWidth;
     const int K = (k + kLeaf - 1) / kLeaf;  // neighbour leaves a W box can reach
+    const int R = (k + 2 + kLeaf - 1) / kLeaf;  // leaves within which a flip matters
     const InitialSphere& sphere = result.sphere;
     ProgressScope scope(progress, "level set");
 
@@ -142,15 +188,16 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
 
     // Initial inside: the sphere ∩ volume, voxel by voxel with the float φ(0) < 0 of the rule.
     auto inside = emptyMaskLike(*in.chi, "inside");
+    CoordBBox box;
     {
         const double reach = sphere.radiusVoxels + 1.0;
-        CoordBBox box(Coord::floor(sphere.centre - Vec3d(reach)), Coord::ceil(sphere.centre + Vec3d(reach)));
+        box = CoordBBox(Coord::floor(sphere.centre - Vec3d(reach)), Coord::ceil(sphere.centre + Vec3d(reach)));
         box.intersect(volume);
         std::vector<Coord> origins;
         for (int x = box.min().x() & ~7; x <= box.max().x(); x += kLeaf)
             for (int y = box.min().y() & ~7; y <= box.max().y(); y += kLeaf)
                 for (int z = box.min().z() & ~7; z <= box.max().z(); z += kLeaf) origins.emplace_back(x, y, z);
-        std::vector<MaskLeaf*> leaves(origins.size(), nullptr);
+        std::vector<MaskLeaf*> made(origins.size(), nullptr);
         tbb::parallel_for(std::size_t(0), origins.size(), [&](std::size_t i) {
             auto* leaf = new MaskLeaf(origins[i], false, false);
             bool any = false;
@@ -165,181 +212,195 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         }
                     }
             if (any)
-                leaves[i] = leaf;
+                made[i] = leaf;
             else
                 delete leaf;
         });
-        for (auto* leaf : leaves)
+        for (auto* leaf : made)
             if (leaf) inside->tree().addLeaf(leaf);
     }
+    // The inside only loses points: its leaves (never tiles) are fixed from now on.
+    LeafIndex index(box, 2 * K + R + 1);
+    for (auto it = inside->tree().beginLeaf(); it; ++it) index.inside(index.cell(it->origin())) = &*it;
 
-    // φ and τ on the front.
     auto phi = PhiGrid::create(gamma);
     copyVolumeInfo(*in.chi, *phi, "phi");
     auto tau = TauGrid::create(0);
     copyVolumeInfo(*in.chi, *tau, "tau");
-    const auto addFrontLeaves = [&](const std::vector<Coord>& origins, int step) {
-        // New front voxels of the given leaves get φ(step) in closed form and τ = 0.
-        std::vector<PhiLeaf*> newPhi(origins.size(), nullptr);
-        std::vector<TauLeaf*> newTau(origins.size(), nullptr);
-        for (std::size_t i = 0; i < origins.size(); ++i) {
-            if (!phi->tree().probeLeaf(origins[i]) && inside->tree().probeConstLeaf(origins[i])) {
-                newPhi[i] = new PhiLeaf(origins[i], gamma, false);
-                newTau[i] = new TauLeaf(origins[i], 0, false);
-                phi->tree().addLeaf(newPhi[i]);
-                tau->tree().addLeaf(newTau[i]);
-            }
-        }
+    std::vector<LeafState> leaves;
+    leaves.reserve(4096);
+    const MaskTree& chiTree = in.chi->tree();
+
+    // The front leaves among `origins` (inside leaves with a front point) get their state, and
+    // φ and τ leaves if they had none; new front points get φ(step) in closed form and τ = 0.
+    // Serial where the trees change, parallel per leaf otherwise; slots are made in the order
+    // of `origins` (sorted), so the result does not depend on threads.
+    std::vector<Bits> fronts;
+    const auto joinFront = [&](const std::vector<Coord>& origins, int step) {
+        fronts.assign(origins.size(), Bits{});
         tbb::parallel_for(std::size_t(0), origins.size(), [&](std::size_t i) {
-            PhiLeaf* p = phi->tree().probeLeaf(origins[i]);
-            if (!p) return;
-            TauLeaf* t = tau->tree().probeLeaf(origins[i]);
-            const Bits z = frontBitsOf(inside->tree(), origins[i]);
+            if (index.insideAt(origins[i])) fronts[i] = frontBitsAt(index, origins[i]);
+        });
+        std::vector<std::pair<std::int32_t, std::size_t>> touched;  // slot, position in origins
+        touched.reserve(origins.size());
+        for (std::size_t i = 0; i < origins.size(); ++i) {
+            const std::int64_t c = index.cell(origins[i]);
+            if (c < 0) continue;
+            std::int32_t s = index.slot(c);
+            if (s < 0 && !fronts[i].any()) continue;
+            if (s < 0) {
+                s = std::int32_t(leaves.size());
+                index.slot(c) = s;
+                leaves.emplace_back();
+                LeafState& st = leaves.back();
+                st.origin = origins[i];
+                st.inside = index.inside(c);
+                st.chi = leafBits(chiTree, st.origin);
+                st.caps = leafBits(in.capStart->tree(), st.origin);
+                const Bits e = leafBits(in.capEnd->tree(), st.origin);
+                for (int x = 0; x < 8; ++x) st.caps.w[x] |= e.w[x];
+                if (in.watch) st.watch = leafBits(in.watch->tree(), st.origin);
+            }
+            LeafState& st = leaves[std::size_t(s)];
+            if (!st.phi && fronts[i].any()) {
+                st.phi = new PhiLeaf(st.origin, gamma, false);
+                st.tau = new TauLeaf(st.origin, 0, false);
+                phi->tree().addLeaf(st.phi);
+                tau->tree().addLeaf(st.tau);
+            }
+            if (st.phi) touched.emplace_back(s, i);
+        }
+        tbb::parallel_for(std::size_t(0), touched.size(), [&](std::size_t j) {
+            LeafState& st = leaves[std::size_t(touched[j].first)];
+            const Bits& z = fronts[touched[j].second];
             for (int x = 0; x < 8; ++x) {
-                std::uint64_t fresh = z.w[x] & ~p->getValueMask().template getWord<std::uint64_t>(openvdb::Index(x));
+                std::uint64_t fresh = z.w[x] & ~st.phi->getValueMask().template getWord<std::uint64_t>(openvdb::Index(x));
                 while (fresh) {
                     const int bit = __builtin_ctzll(fresh);
                     fresh &= fresh - 1;
                     const openvdb::Index offset = openvdb::Index((x << 6) | bit);
-                    const Coord c = origins[i] + Coord(x, bit >> 3, bit & 7);
+                    const Coord c = st.origin + Coord(x, bit >> 3, bit & 7);
                     const float phi0 = detail::initialPhi(sphere.centre, sphere.radiusVoxels, h, c);
-                    p->setValueOn(offset, detail::interiorPhi(phi0, step, gamma));
-                    t->setValueOn(offset, 0);
+                    st.phi->setValueOn(offset, detail::interiorPhi(phi0, step, gamma));
+                    st.tau->setValueOn(offset, 0);
                 }
             }
+            st.front = activeBits(*st.phi);
         });
+        std::vector<std::int32_t> slots;
+        slots.reserve(touched.size());
+        for (const auto& t : touched) slots.push_back(t.first);
+        return slots;
     };
+
+    // The front leaves of state t, in slot order.
+    std::vector<std::int32_t> active;
     {
         std::vector<Coord> origins;
         for (auto it = inside->tree().cbeginLeaf(); it; ++it) origins.push_back(it->origin());
-        addFrontLeaves(origins, 0);
-        openvdb::tools::pruneInactive(phi->tree());
-        openvdb::tools::pruneInactive(tau->tree());
+        std::sort(origins.begin(), origins.end());
+        active = joinFront(origins, 0);
+        std::sort(active.begin(), active.end());
     }
-
-    const MaskTree& chiTree = in.chi->tree();
-    const auto capAt = [&](const Coord& o) {
-        Bits c = maskBits(in.capStart->tree().probeConstLeaf(o));
-        const Bits e = maskBits(in.capEnd->tree().probeConstLeaf(o));
-        for (int x = 0; x < 8; ++x) c.w[x] |= e.w[x];
-        return c;
-    };
 
     int stall = 0;
     int step = 0;
-    std::vector<LeafState> leaves;
-    std::unordered_map<std::uint64_t, SupportCache> supportCache;
-    const int R = (k + 2 + kLeaf - 1) / kLeaf;           // leaves within which a flip matters
-    std::unordered_map<std::uint64_t, std::uint32_t> index;
+    const int span = kLeaf + 2 * k;
     for (; step < rp.maxIterations; ++step) {
         if (scope.stopRequested()) scope.throwIfCancelled();
-        // ---- gather the front leaves of state t
-        leaves.clear();
-        index.clear();
-        for (auto it = phi->tree().beginLeaf(); it; ++it) {
-            LeafState s;
-            s.phi = &*it;
-            s.tau = tau->tree().probeLeaf(it->origin());
-            leaves.push_back(std::move(s));
-        }
         if (params.snapshotEvery > 0 && step % params.snapshotEvery == 0)
             result.snapshots.push_back(snapshotOf(*in.chi, *inside, *phi, *tau, h, step));
-        index.reserve(leaves.size() * 2);
-        for (std::uint32_t i = 0; i < leaves.size(); ++i) index.emplace(leafKey(leaves[i].phi->origin()), i);
-        const auto find = [&](const Coord& origin) -> const LeafState* {
-            const auto it = index.find(leafKey(origin));
-            return it == index.end() ? nullptr : &leaves[it->second];
+        const auto stateAt = [&](const Coord& origin) -> const LeafState* {
+            const std::int32_t s = index.slotAt(origin);
+            return s < 0 || !leaves[std::size_t(s)].phi ? nullptr : &leaves[std::size_t(s)];
         };
         std::atomic<std::uint32_t> boneTotal{0};
-        tbb::parallel_for(std::size_t(0), leaves.size(), [&](std::size_t i) {
-            LeafState& s = leaves[i];
-            s.front = activeBits(*s.phi);
-            const Bits chi = leafBits(chiTree, s.phi->origin());
+        tbb::parallel_for(std::size_t(0), active.size(), [&](std::size_t i) {
+            LeafState& s = leaves[std::size_t(active[i])];
             std::uint32_t n = 0;
             for (int x = 0; x < 8; ++x) {
-                s.bone.w[x] = s.front.w[x] & chi.w[x];
+                s.bone.w[x] = s.front.w[x] & s.chi.w[x];
                 n += std::uint32_t(__builtin_popcountll(s.bone.w[x]));
             }
+            s.nearBone = s.needsNormals = false;
+            s.waiting = s.counted = 0;
             boneTotal += n;
         });
         // Leaves within K leaves of a bone front point count support in full; their neighbours'
-        // normals (within 2K) may be asked for.
-        // Marked from the (few) leaves holding bone front points outwards.
-        for (const auto& b : leaves) {
-            if (!b.bone.any()) continue;
-            const Coord o = b.phi->origin();
+        // normals (within 2K) may be asked for. Marked from the leaves holding bone front points.
+        for (const std::int32_t b : active) {
+            if (!leaves[std::size_t(b)].bone.any()) continue;
+            const Coord o = leaves[std::size_t(b)].origin;
             for (int dx = -2 * K; dx <= 2 * K; ++dx)
                 for (int dy = -2 * K; dy <= 2 * K; ++dy)
                     for (int dz = -2 * K; dz <= 2 * K; ++dz) {
-                        const auto it = index.find(leafKey(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf)));
-                        if (it == index.end()) continue;
-                        LeafState& t = leaves[it->second];
+                        const std::int32_t s = index.slotAt(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf));
+                        if (s < 0 || !leaves[std::size_t(s)].phi) continue;
+                        LeafState& t = leaves[std::size_t(s)];
                         t.needsNormals = true;
                         if (std::abs(dx) <= K && std::abs(dy) <= K && std::abs(dz) <= K) t.nearBone = true;
                     }
         }
-        // Support caches: a near-bone leaf reuses λ ≥ s unless the inside changed within R leaves.
-        for (auto& st : leaves) {
-            if (!st.nearBone) continue;
-            st.cache = &supportCache[leafKey(st.phi->origin())];
-        }
         // n of front points near bone: the image normal on B, else the inside's own normal.
-        tbb::parallel_for(std::size_t(0), leaves.size(), [&](std::size_t i) {
-            LeafState& s = leaves[i];
-            if (!s.needsNormals) return;
-            s.normals.reset(new Vec3f[512]);
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size()), [&](const tbb::blocked_range<std::size_t>& range) {
             auto normalAcc = in.normals->getConstAccessor();
             auto boundaryAcc = in.boundary->getConstAccessor();
-            const Coord o = s.phi->origin();
-            BitNeighbourhood insideNb;
-            insideNb.load(inside->tree(), o);
-            for (int x = 0; x < 8; ++x) {
-                std::uint64_t bits = s.front.w[x];
-                while (bits) {
-                    const int bit = __builtin_ctzll(bits);
-                    const bool isBone = (s.bone.w[x] >> bit) & 1u;
-                    bits &= bits - 1;
-                    const int y = bit >> 3, z = bit & 7;
-                    const Coord c = o + Coord(x, y, z);
-                    Vec3f n(0.0f);
-                    if (!isBone || !boundaryAcc.isValueOn(c) || !normalAcc.probeValue(c, n) || n == Vec3f(0.0f)) {
-                        int g[3] = {0, 0, 0};
-                        for (int dx = -1; dx <= 1; ++dx)
-                            for (int dy = -1; dy <= 1; ++dy)
-                                for (int dz = -1; dz <= 1; ++dz)
-                                    if ((dx || dy || dz) && insideNb.test(x + dx, y + dy, z + dz)) {
-                                        g[0] += dx;
-                                        g[1] += dy;
-                                        g[2] += dz;
-                                    }
-                        n = detail::normalFromGradient(g[0], g[1], g[2]);
+            for (std::size_t i = range.begin(); i != range.end(); ++i) {
+                LeafState& s = leaves[std::size_t(active[i])];
+                if (!s.needsNormals) continue;
+                if (!s.normals) s.normals.reset(new Vec3f[512]);
+                const Coord o = s.origin;
+                BitNeighbourhood insideNb;
+                for (int a = 0; a < 3; ++a)
+                    for (int b = 0; b < 3; ++b)
+                        for (int c = 0; c < 3; ++c)
+                            insideNb.nb[a][b][c] = insideBits(index, o + Coord((a - 1) * 8, (b - 1) * 8, (c - 1) * 8));
+                for (int x = 0; x < 8; ++x) {
+                    std::uint64_t bits = s.front.w[x];
+                    while (bits) {
+                        const int bit = __builtin_ctzll(bits);
+                        const bool isBone = (s.bone.w[x] >> bit) & 1u;
+                        bits &= bits - 1;
+                        const int y = bit >> 3, z = bit & 7;
+                        const Coord c = o + Coord(x, y, z);
+                        Vec3f n(0.0f);
+                        if (!isBone || !boundaryAcc.isValueOn(c) || !normalAcc.probeValue(c, n) || n == Vec3f(0.0f)) {
+                            int g[3] = {0, 0, 0};
+                            for (int dx = -1; dx <= 1; ++dx)
+                                for (int dy = -1; dy <= 1; ++dy)
+                                    for (int dz = -1; dz <= 1; ++dz)
+                                        if ((dx || dy || dz) && insideNb.test(x + dx, y + dy, z + dz)) {
+                                            g[0] += dx;
+                                            g[1] += dy;
+                                            g[2] += dz;
+                                        }
+                            n = detail::normalFromGradient(g[0], g[1], g[2]);
+                        }
+                        s.normals[std::size_t((x << 6) | bit)] = n;
                     }
-                    s.normals[std::size_t((x << 6) | bit)] = n;
                 }
             }
         });
 
         // ---- decisions (state t only): F ∈ {0, γ} and τ(t+1), written per point
-        tbb::parallel_for(std::size_t(0), leaves.size(), [&](std::size_t i) {
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size()), [&](const tbb::blocked_range<std::size_t>& range) {
+          // Rows of the W boxes: for local (x, y) in [−k, 8+k), the front / bone-front bits of
+          // z in [−k, 8+k) as one word. One buffer per task, reused for its leaves.
+          std::vector<std::uint64_t> rowF(std::size_t(span * span)), rowB(std::size_t(span * span));
+          for (std::size_t i = range.begin(); i != range.end(); ++i) {
             if (progress.stopRequested()) return;
-            LeafState& s = leaves[i];
-            const Coord o = s.phi->origin();
-            const Bits caps = capAt(o);
+            LeafState& s = leaves[std::size_t(active[i])];
+            const Coord o = s.origin;
+            const Bits& caps = s.caps;
             for (auto& w : s.move.w) w = 0;
-            // Rows of the W boxes: for local (x, y) in [−k, 8+k), the front / bone-front bits of
-            // z in [−k, 8+k) as one word.
-            const int span = kLeaf + 2 * k;
-            std::vector<std::uint64_t> rowF, rowB;
             const LeafState* around[7][7][7] = {};
             bool allCached = s.nearBone;
-            for (int x = 0; x < 8 && allCached; ++x) allCached = (s.front.w[x] & ~s.cache->known.w[x]) == 0;
+            for (int x = 0; x < 8 && allCached; ++x) allCached = (s.front.w[x] & ~s.cache.known.w[x]) == 0;
             if (s.nearBone && !allCached) {
-                rowF.assign(std::size_t(span * span), 0);
-                rowB.assign(std::size_t(span * span), 0);
                 for (int dx = -K; dx <= K; ++dx)
                     for (int dy = -K; dy <= K; ++dy)
                         for (int dz = -K; dz <= K; ++dz)
-                            around[dx + K][dy + K][dz + K] = find(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf));
+                            around[dx + K][dy + K][dz + K] = stateAt(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf));
                 for (int x = 0; x < span; ++x)
                     for (int y = 0; y < span; ++y) {
                         const int gx = x - k, gy = y - k;  // relative to o
@@ -410,31 +471,31 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     }
                 return double(same) >= needed;
             };
+            int* tauValues = s.tau->buffer().data();
             for (int x = 0; x < 8; ++x) {
                 std::uint64_t bits = s.front.w[x];
                 while (bits) {
                     const int bit = __builtin_ctzll(bits);
                     bits &= bits - 1;
                     const std::uint64_t one = std::uint64_t(1) << bit;
-                    const openvdb::Index offset = openvdb::Index((x << 6) | bit);
                     const bool isBone = s.bone.w[x] & one;
-                    int& t = s.tau->buffer().data()[offset];
+                    int& t = tauValues[(x << 6) | bit];
                     if (caps.w[x] & one) {  // Z ∩ (C_s ∪ C_e): F = 0, τ := 0
                         t = 0;
                         continue;
                     }
                     bool supported = true;  // no bone in the box: W is all air, λ = 1
                     if (s.nearBone) {
-                        if (s.cache->known.w[x] & one) {
-                            supported = s.cache->supported.w[x] & one;
+                        if (s.cache.known.w[x] & one) {
+                            supported = s.cache.supported.w[x] & one;
                         } else {
                             ++s.counted;
                             supported = supportOf(s, x, bit, isBone);
-                            s.cache->known.w[x] |= one;
+                            s.cache.known.w[x] |= one;
                             if (supported)
-                                s.cache->supported.w[x] |= one;
+                                s.cache.supported.w[x] |= one;
                             else
-                                s.cache->supported.w[x] &= ~one;
+                                s.cache.supported.w[x] &= ~one;
                         }
                     }
                     bool moves;
@@ -452,16 +513,16 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     if (moves) s.move.w[x] |= one;
                 }
             }
+          }
         });
         scope.throwIfCancelled();
 
         // ---- φ += F; points reaching φ ≥ 0 leave the inside
-        std::atomic<std::uint32_t> flips{0}, flipsWatched{0}, waiting{0}, counted{0};
-        tbb::parallel_for(std::size_t(0), leaves.size(), [&](std::size_t i) {
-            LeafState& s = leaves[i];
+        std::atomic<std::uint32_t> flips{0}, flipsWatched{0}, waiting{0}, counted{0}, frontTotal{0};
+        tbb::parallel_for(std::size_t(0), active.size(), [&](std::size_t i) {
+            LeafState& s = leaves[std::size_t(active[i])];
             float* values = s.phi->buffer().data();
-            std::uint32_t n = 0, watched = 0;
-            const Bits watch = in.watch ? leafBits(in.watch->tree(), s.phi->origin()) : Bits{};
+            std::uint32_t n = 0, watched = 0, f = 0;
             for (int x = 0; x < 8; ++x) {
                 s.flipped.w[x] = 0;
                 std::uint64_t bits = s.move.w[x];
@@ -473,12 +534,14 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     if (v >= 0.0f) s.flipped.w[x] |= std::uint64_t(1) << bit;
                 }
                 n += std::uint32_t(__builtin_popcountll(s.flipped.w[x]));
-                watched += std::uint32_t(__builtin_popcountll(in.watch ? s.flipped.w[x] & watch.w[x] : s.flipped.w[x]));
+                watched += std::uint32_t(__builtin_popcountll(in.watch ? s.flipped.w[x] & s.watch.w[x] : s.flipped.w[x]));
+                f += std::uint32_t(__builtin_popcountll(s.front.w[x]));
             }
             flips += n;
             flipsWatched += watched;
             waiting += s.waiting;
             counted += s.counted;
+            frontTotal += f;
         });
         FrontStep stats;
         stats.boneFront = boneTotal;
@@ -486,58 +549,68 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         stats.flippedWatched = flipsWatched;
         stats.waiting = waiting;
         stats.supportComputed = counted;
-        for (const auto& s : leaves)
-            for (int x = 0; x < 8; ++x) stats.front += std::uint32_t(__builtin_popcountll(s.front.w[x]));
+        stats.front = frontTotal;
         result.history.push_back(stats);
 
         // ---- topology: flipped points leave inside and the front; their inside neighbours join
         // The inside changes where points flipped: forget λ within R leaves of them.
-        for (const auto& st : leaves) {
+        std::vector<Coord> affected;
+        for (const std::int32_t a : active) {
+            const LeafState& st = leaves[std::size_t(a)];
             if (!st.flipped.any()) continue;
-            const Coord o = st.phi->origin();
+            const Coord o = st.origin;
             for (int dx = -R; dx <= R; ++dx)
                 for (int dy = -R; dy <= R; ++dy)
                     for (int dz = -R; dz <= R; ++dz) {
-                        const auto it = supportCache.find(leafKey(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf)));
-                        if (it != supportCache.end()) it->second.known = Bits{};
+                        const std::int32_t s = index.slotAt(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf));
+                        if (s >= 0) leaves[std::size_t(s)].cache.known = Bits{};
                     }
-        }
-        std::vector<Coord> affected;
-        for (const auto& s : leaves) {
-            if (!s.flipped.any()) continue;
-            const Coord o = s.phi->origin();
             affected.push_back(o);
             for (const Coord& d : neighbours6()) affected.push_back(o + Coord(d.x() * kLeaf, d.y() * kLeaf, d.z() * kLeaf));
         }
-        tbb::parallel_for(std::size_t(0), leaves.size(), [&](std::size_t i) {
-            LeafState& s = leaves[i];
+        tbb::parallel_for(std::size_t(0), active.size(), [&](std::size_t i) {
+            LeafState& s = leaves[std::size_t(active[i])];
             if (!s.flipped.any()) return;
-            MaskLeaf* insideLeaf = inside->tree().probeLeaf(s.phi->origin());
-            ENGINE_ASSERT(insideLeaf, "level set: a front leaf without inside leaf");
+            ENGINE_ASSERT(s.inside, "level set: a front leaf without inside leaf");
             for (int x = 0; x < 8; ++x) {
                 std::uint64_t bits = s.flipped.w[x];
                 while (bits) {
                     const int bit = __builtin_ctzll(bits);
                     bits &= bits - 1;
                     const openvdb::Index offset = openvdb::Index((x << 6) | bit);
-                    insideLeaf->setValueOff(offset, false);
+                    s.inside->setValueOff(offset, false);
                     s.phi->setValueOff(offset);
                     s.tau->setValueOff(offset);
                 }
             }
+            s.front = activeBits(*s.phi);
         });
         std::sort(affected.begin(), affected.end());
         affected.erase(std::unique(affected.begin(), affected.end()), affected.end());
-        addFrontLeaves(affected, step + 1);
-        // Drop front leaves that emptied.
-        for (const auto& s : leaves) {
-            if (!s.flipped.any() || !s.phi->isEmpty()) continue;
-            const Coord o = s.phi->origin();
+        std::vector<std::int32_t> joined = joinFront(affected, step + 1);
+        // Drop front leaves that emptied; the next state's front leaves in slot order.
+        std::vector<std::int32_t> next;
+        next.reserve(active.size() + joined.size());
+        std::sort(joined.begin(), joined.end());
+        std::merge(active.begin(), active.end(), joined.begin(), joined.end(), std::back_inserter(next));
+        next.erase(std::unique(next.begin(), next.end()), next.end());
+        active.clear();
+        for (const std::int32_t a : next) {
+            LeafState& st = leaves[std::size_t(a)];
+            if (st.front.any()) {
+                active.push_back(a);
+                continue;
+            }
+            if (!st.phi) continue;
             float bg = 0;
-            bool active = false;
-            delete phi->tree().stealNode<PhiLeaf>(o, bg, active);
+            bool on = false;
+            delete phi->tree().stealNode<PhiLeaf>(st.origin, bg, on);
             int tbg = 0;
-            delete tau->tree().stealNode<TauLeaf>(o, tbg, active);
+            delete tau->tree().stealNode<TauLeaf>(st.origin, tbg, on);
+            st.phi = nullptr;
+            st.tau = nullptr;
+            st.bone = Bits{};
+            st.normals.reset();
         }
         scope.setFraction(std::min(1.0, double(step + 1) / double(rp.maxIterations)));
         if (stats.flippedWatched == 0) {

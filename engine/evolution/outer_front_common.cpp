@@ -53,13 +53,13 @@ ResolvedFrontParams resolve(const OuterFrontParams& p, double h, double sphereRa
 
 void validateVoxelIndependent(const OuterFrontParams& p) {
     if (!(p.normalAlignment >= -1.0 && p.normalAlignment < 1.0))
-        throw InvalidInput("--normal-alignment (α) must be in [−1, 1), got " + std::to_string(p.normalAlignment));
+        throw InvalidInput("--normal-alignment (α) must be in [−1, 1), got " + formatNumber(p.normalAlignment));
     if (p.tauMax && (*p.tauMax < 0 || *p.tauMax > 10000))
         throw InvalidInput("--tau-max must be 0 … 10000 steps, got " + std::to_string(*p.tauMax));
     if (p.speedMm && !(*p.speedMm > 0.0))
-        throw InvalidInput("--speed (γ) must be positive, got " + std::to_string(*p.speedMm) + " mm");
+        throw InvalidInput("--speed (γ) must be positive, got " + formatNumber(*p.speedMm) + " mm");
     if (!(p.supportThreshold > 0.0 && p.supportThreshold <= 1.0))
-        throw InvalidInput("--support-threshold must be in (0, 1], got " + std::to_string(p.supportThreshold));
+        throw InvalidInput("--support-threshold must be in (0, 1], got " + formatNumber(p.supportThreshold));
     if (p.maxIterations && *p.maxIterations < 1) throw InvalidInput("--max-iterations must be at least 1");
     if (p.snapshotEvery < 0) throw InvalidInput("--snapshot-every must be ≥ 0");
 }

@@ -224,7 +224,7 @@ public:
             const double gap = mSlices[i].along - mSlices[i - 1].along;
             if (gap < 1e-3) {
                 throw InvalidInput(folder + ": duplicate slice position " +
-                                   std::to_string(mSlices[i].along) + " mm (" + mSlices[i - 1].path +
+                                   formatNumber(mSlices[i].along) + " mm (" + mSlices[i - 1].path +
                                    " and " + mSlices[i].path + ")");
             }
             gaps.push_back(gap);

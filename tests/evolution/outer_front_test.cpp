@@ -2,6 +2,7 @@
 #include "engine/core/errors.h"
 #include "engine/core/mask_ops.h"
 #include "engine/core/volume_info.h"
+#include "engine/evolution/detail/front_rules.h"
 #include "engine/evolution/outer_front.h"
 #include "engine/pipeline/pipeline.h"
 #include "tests/support/test_support.h"
@@ -9,6 +10,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
+#include <random>
 
 using namespace engine;
 
@@ -317,3 +320,23 @@ TEST(OuterFront, SnapshotsAreTheStatesOfTheirSteps) {
 }
 
 }  // namespace
+
+// The O(1) interior φ must be bit-identical to adding γ step by step (the dense rule), for
+// dyadic speeds (exact closed form) and others (fallback), over the whole range of φ(0).
+TEST(OuterFront, ClosedFormInteriorPhiEqualsStepByStepAdditions) {
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> mag(-9.0f, 9.0f);  // log2 |φ0| in mm
+    std::uniform_int_distribution<int> steps(0, 3000);
+    for (const float gamma : {0.5f, 0.25f, 1.0f, 0.125f, 0.375f, 0.6f, 0.3f, 0.8f, 0.7f, 1.2f}) {
+        for (int i = 0; i < 20000; ++i) {
+            const float phi0 = -std::exp2(mag(rng)) * (i % 7 == 0 ? 300.0f : 1.0f);
+            const int t = steps(rng);
+            const float a = detail::interiorPhi(phi0, t, gamma);
+            const float b = detail::interiorPhiByAdditions(phi0, t, gamma);
+            std::uint32_t ua, ub;
+            std::memcpy(&ua, &a, 4);
+            std::memcpy(&ub, &b, 4);
+            ASSERT_EQ(ua, ub) << "phi0 " << phi0 << " steps " << t << " gamma " << gamma << ": " << a << " vs " << b;
+        }
+    }
+}

@@ -52,7 +52,7 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
     std::optional<engine::SmoothingParams> smoothing;
     if (!std::isnan(o.smooth)) {
         if (!(o.smooth > 0.0 && o.smooth <= 1.0))
-            throw engine::InvalidInput("--smooth must be a displacement bound in (0, 1] voxels, got " + std::to_string(o.smooth));
+            throw engine::InvalidInput("--smooth must be a displacement bound in (0, 1] voxels, got " + engine::formatNumber(o.smooth));
         smoothing.emplace();
         smoothing->maxDisplacementVoxels = o.smooth;
     }

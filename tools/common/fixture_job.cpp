@@ -233,7 +233,7 @@ SurfaceSource surfaceFromFile(const std::string& path, double voxelSizeMm, const
     SurfaceSource s;
     s.mesh = engine::readMesh(path);
     if (voxelSizeMm < 0.0 || std::isnan(voxelSizeMm))
-        throw InvalidInput("--voxel-size must be a positive number of mm, got " + std::to_string(voxelSizeMm));
+        throw InvalidInput("--voxel-size must be a positive number of mm, got " + engine::formatNumber(voxelSizeMm));
     if (voxelSizeMm > 0.0) {
         s.voxelSizeMm = voxelSizeMm;
     } else {

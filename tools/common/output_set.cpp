@@ -35,7 +35,9 @@ std::string OutputSet::add(const std::string& finalPath, engine::StagedOutput::K
 
 void OutputSet::commitAll() {
     throwIfStopSignal("write");  // a Ctrl-C or the memory limit during the last stage: no outputs
-    for (auto& out : mOutputs) out->commit();
+    std::vector<engine::StagedOutput*> all;
+    for (auto& out : mOutputs) all.push_back(out.get());
+    engine::commitTogether(all);  // all outputs or none
 }
 
 }  // namespace tools

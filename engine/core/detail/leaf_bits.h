@@ -19,6 +19,7 @@ struct Bits {
     }
 };
 
+/// The active bits of the leaf at `origin` of a tree (or through a ValueAccessor of it).
 template <typename TreeT>
 Bits leafBits(const TreeT& tree, const Coord& origin) {
     Bits b;
@@ -41,6 +42,17 @@ struct BitNeighbourhood {
         for (int i = 0; i < 3; ++i)
             for (int j = 0; j < 3; ++j)
                 for (int k = 0; k < 3; ++k) nb[i][j][k] = leafBits(tree, o + Coord((i - 1) * 8, (j - 1) * 8, (k - 1) * 8));
+    }
+    /// Only the centre and its six face neighbours: enough for neighbour(), not for test().
+    template <typename TreeOrAccessorT>
+    void loadFaces(const TreeOrAccessorT& tree, const Coord& o) {
+        nb[1][1][1] = leafBits(tree, o);
+        nb[0][1][1] = leafBits(tree, o + Coord(-8, 0, 0));
+        nb[2][1][1] = leafBits(tree, o + Coord(8, 0, 0));
+        nb[1][0][1] = leafBits(tree, o + Coord(0, -8, 0));
+        nb[1][2][1] = leafBits(tree, o + Coord(0, 8, 0));
+        nb[1][1][0] = leafBits(tree, o + Coord(0, 0, -8));
+        nb[1][1][2] = leafBits(tree, o + Coord(0, 0, 8));
     }
     bool test(int x, int y, int z) const {
         return nb[(x + 8) >> 3][(y + 8) >> 3][(z + 8) >> 3].test(x & 7, y & 7, z & 7);

@@ -6,6 +6,7 @@
 #include "engine/core/grid_types.h"
 
 #include <cmath>
+#include <cstdint>
 
 namespace engine::detail {
 
@@ -17,14 +18,39 @@ inline float initialPhi(const Vec3d& centre, double radiusVoxels, double voxelSi
 
 /// φ(t, p) of a point that has been inside and off the front for steps 0 … t−1: each step
 /// adds γ unless −γ ≤ φ < 0 (§4.3, non-front points), one float addition at a time, exactly as
-/// the dense evolution does.
-inline float interiorPhi(float phi0, int steps, float gamma) {
+/// the dense evolution does. O(t): the definition, and the fallback of interiorPhi().
+inline float interiorPhiByAdditions(float phi0, int steps, float gamma) {
     float phi = phi0;
     for (int s = 0; s < steps; ++s) {
         if (phi >= -gamma) break;  // −γ ≤ φ < 0 from now on: F = 0 forever
         phi = phi + gamma;
     }
     return phi;
+}
+
+/// The same value in O(1) when every one of those float additions is exact, which holds when γ
+/// is a multiple of the unit in the last place of φ0 (e.g. γ = 0.5 mm and |φ0| < 2²² mm; not
+/// for γ = 0.6 mm): φ0 and γ are then multiples of ulp(φ0), so is each partial sum, and each
+/// is smaller in magnitude than φ0, hence representable. Then φ(t) = φ0 + n·γ exactly, n the
+/// number of additions before φ ≥ −γ, computed in double (exact too: 24-bit multiples of one
+/// power of two). Bit-identical to interiorPhiByAdditions() in every case (a unit test checks).
+inline float interiorPhi(float phi0, int steps, float gamma) {
+    if (!(phi0 < -gamma) || steps <= 0) return phi0;
+    int eg = 0, ep = 0;
+    const double mg = std::frexp(double(gamma), &eg);  // γ = mg·2^eg, mg in [0.5, 1)
+    std::frexp(double(phi0), &ep);
+    // Lowest set bit of γ's 24-bit significand vs ulp(φ0) = 2^(ep − 24).
+    const auto sig = static_cast<std::uint32_t>(std::ldexp(mg, 24));
+    const int lowGamma = eg - 24 + __builtin_ctz(sig);
+    if (!(gamma > 0.0f) || lowGamma < ep - 24) return interiorPhiByAdditions(phi0, steps, gamma);
+    const double p0 = phi0, g = gamma;
+    // Additions while φ < −γ: the smallest n with p0 + n·g ≥ −g, at most `steps`.
+    double n = std::ceil((-g - p0) / g);
+    if (n < 0.0) n = 0.0;
+    while (n > 0.0 && p0 + (n - 1.0) * g >= -g) n -= 1.0;  // guard the division's rounding
+    while (p0 + n * g < -g) n += 1.0;
+    if (n > double(steps)) n = double(steps);
+    return float(p0 + n * g);
 }
 
 /// The unit normal of the inside set from its 3×3×3 indicator gradient g (pointing inwards);
