@@ -26,6 +26,7 @@ add_library(engine STATIC
     io/library_setup.cpp
     io/markups.cpp
     io/mesh_io.cpp
+    io/metaimage_io.cpp
     io/vdb_io.cpp
     meshing/dual_contouring.cpp
     meshing/mesh_quality.cpp

@@ -4,10 +4,12 @@
 #   1. the release build (assertions on, warnings as errors) and every test;
 #   2. the same suite under AddressSanitizer + UndefinedBehaviorSanitizer (clang, preset 'fuzz'),
 #      which also builds the libFuzzer targets and runs every file of their corpora (seeds and
-#      regression inputs; ctest label "fuzz").
-# Timed fuzzing (scripts/fuzz.sh) and ThreadSanitizer (preset 'tsan') are run by hand for now:
-# docs/robustness.md says why and what they found.
-# Installs missing Debian packages first. Idempotent. CTFIX_SANITIZERS=0 runs step 1 only.
+#      regression inputs; ctest label "fuzz");
+#   3. timed fuzzing of every parser, CTFIX_FUZZ_SECONDS each (default 20; seed 1);
+#   4. the tests of the parallel stages under ThreadSanitizer (preset 'tsan'), linked against
+#      oneTBB rebuilt with -fsanitize=thread from Debian's source (scripts/tsan-deps.sh).
+# docs/robustness.md says what each found. Installs missing Debian packages first. Idempotent.
+# CTFIX_SANITIZERS=0 runs step 1 only.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$here"
@@ -24,3 +26,16 @@ export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:detect_stack_use_after_retu
 export LSAN_OPTIONS="suppressions=$here/tests/sanitizers/lsan.supp:print_suppressions=0"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1:suppressions=$here/tests/sanitizers/ubsan.supp"
 ctest --test-dir build-fuzz --output-on-failure -j "$jobs" --timeout 3000 "$@"
+
+echo "== timed fuzzing: ${CTFIX_FUZZ_SECONDS:-20} s per parser =="
+scripts/fuzz.sh "${CTFIX_FUZZ_SECONDS:-20}"
+
+echo "== ThreadSanitizer: the parallel stages =="
+scripts/tsan-deps.sh
+scripts/build.sh tsan ctfix engine_tests
+export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$here/tests/sanitizers/tsan.supp"
+export LD_LIBRARY_PATH="$here/.deps/tbb-tsan/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+# In-process tests of every stage that runs in parallel (the CLI tests spawn processes and are
+# covered by steps 1–2); Determinism runs `ctfix run` with 1, 2 and 4 threads.
+parallel='^(Threshold|Boundary|Normals|Region|Caps|Cutting|CuttingPlane|DualContouring|NoisyManifold|DistanceTransform|VolumeStages|OuterFront|Parameters/OuterFrontEquality|OuterSurface|HoleFilling|Fixture|Modes/FixtureOnTube|Determinism)[.]'
+ctest --test-dir build-tsan --output-on-failure -j "$jobs" --timeout 3000 -R "$parallel" "$@"

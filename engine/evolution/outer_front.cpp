@@ -387,6 +387,9 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
           // Rows of the W boxes: for local (x, y) in [−k, 8+k), the front / bone-front bits of
           // z in [−k, 8+k) as one word. One buffer per task, reused for its leaves.
           std::vector<std::uint64_t> rowF(std::size_t(span * span)), rowB(std::size_t(span * span));
+          // n of the front points of the box region, at (x, y, z) in [0, span)³: filled once per
+          // leaf (when a support count first needs Ŵ), so a candidate costs one load.
+          std::vector<Vec3f> boxNormals(std::size_t(span) * std::size_t(span) * std::size_t(span));
           for (std::size_t i = range.begin(); i != range.end(); ++i) {
             if (progress.stopRequested()) return;
             LeafState& s = leaves[std::size_t(active[i])];
@@ -426,6 +429,26 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         rowB[std::size_t(x * span + y)] = b & keep;
                     }
             }
+            bool normalsLoaded = false;
+            const auto loadBoxNormals = [&] {
+                for (int x = 0; x < span; ++x)
+                    for (int y = 0; y < span; ++y) {
+                        std::uint64_t q = rowF[std::size_t(x * span + y)];
+                        const int gx = x - k, gy = y - k;
+                        const int lx = (gx + 8 * K) / 8 - K, ly = (gy + 8 * K) / 8 - K;
+                        while (q) {
+                            const int qz = __builtin_ctzll(q);
+                            q &= q - 1;
+                            const int gz = qz - k;
+                            const int lz = (gz + 8 * K) / 8 - K;
+                            const LeafState* tq = around[lx + K][ly + K][lz + K];
+                            const int qi = ((gx - lx * 8) << 6) | ((gy - ly * 8) << 3) | (gz - lz * 8);
+                            boxNormals[(std::size_t(x) * std::size_t(span) + std::size_t(y)) * std::size_t(span) + std::size_t(qz)] =
+                                tq->normals[std::size_t(qi)];
+                        }
+                    }
+                normalsLoaded = true;
+            };
             const std::uint64_t zwindow = (std::uint64_t(1) << (2 * k + 1)) - 1;
             // λ(p) ≥ s: counts in the W box (rows), then Ŵ until the answer is certain.
             const auto supportOf = [&](const LeafState& st, int x, int bit, bool isBone) {
@@ -449,20 +472,20 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 if (total == 0 || double(same) >= needed) return true;
                 if (double(candidates) < needed) return false;
                 const Vec3f np = st.normals[std::size_t((x << 6) | bit)];
+                if (!normalsLoaded) loadBoxNormals();
+                const std::size_t self = (std::size_t(x + k) * std::size_t(span) + std::size_t(y + k)) * std::size_t(span) +
+                                         std::size_t(z + k);
                 for (int bx = x; bx <= x + 2 * k; ++bx)
                     for (int by = y; by <= y + 2 * k; ++by) {
                         const std::size_t r = std::size_t(bx * span + by);
                         std::uint64_t q = (isBone ? rowB[r] : rowF[r] & ~rowB[r]) & zmask;
+                        const Vec3f* rowNormals = boxNormals.data() + r * std::size_t(span);
                         while (q) {
                             const int qz = __builtin_ctzll(q);
                             q &= q - 1;
-                            const int gx = bx - k, gy = by - k, gz = qz - k;  // relative to o
-                            if (gx == x && gy == y && gz == z) continue;
-                            const int lx = (gx + 8 * K) / 8 - K, ly = (gy + 8 * K) / 8 - K, lz = (gz + 8 * K) / 8 - K;
-                            const LeafState* tq = around[lx + K][ly + K][lz + K];
-                            const int qi = ((gx - lx * 8) << 6) | ((gy - ly * 8) << 3) | (gz - lz * 8);
+                            if (r * std::size_t(span) + std::size_t(qz) == self) continue;
                             --candidates;
-                            if (detail::aligned(tq->normals[std::size_t(qi)], np, alpha)) {
+                            if (detail::aligned(rowNormals[qz], np, alpha)) {
                                 if (double(++same) >= needed) return true;
                             } else if (double(same + candidates) < needed) {
                                 return false;
@@ -553,17 +576,52 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         result.history.push_back(stats);
 
         // ---- topology: flipped points leave inside and the front; their inside neighbours join
-        // The inside changes where points flipped: forget λ within R leaves of them.
+        // The inside changes where points flipped: forget λ within k + 2 voxels of them (W, the
+        // front and the normals in a box depend on the inside within k + 1 of its centre). The
+        // region forgotten is the box of a leaf's flips grown by k + 2: a superset, so safe.
         std::vector<Coord> affected;
         for (const std::int32_t a : active) {
             const LeafState& st = leaves[std::size_t(a)];
             if (!st.flipped.any()) continue;
             const Coord o = st.origin;
+            CoordBBox flips;
+            {
+                std::uint64_t any = 0;
+                int x0 = 8, x1 = -1;
+                for (int x = 0; x < 8; ++x) {
+                    if (!st.flipped.w[x]) continue;
+                    any |= st.flipped.w[x];
+                    x0 = std::min(x0, x);
+                    x1 = x;
+                }
+                int y0 = 8, y1 = -1;
+                std::uint64_t zs = 0;
+                for (int y = 0; y < 8; ++y) {
+                    const std::uint64_t row = (any >> (8 * y)) & 0xffu;
+                    if (!row) continue;
+                    zs |= row;
+                    y0 = std::min(y0, y);
+                    y1 = y;
+                }
+                const int z0 = __builtin_ctzll(zs), z1 = 63 - __builtin_clzll(zs);
+                const int grow = k + 2;
+                flips = CoordBBox(o + Coord(x0 - grow, y0 - grow, z0 - grow), o + Coord(x1 + grow, y1 + grow, z1 + grow));
+            }
             for (int dx = -R; dx <= R; ++dx)
                 for (int dy = -R; dy <= R; ++dy)
                     for (int dz = -R; dz <= R; ++dz) {
-                        const std::int32_t s = index.slotAt(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf));
-                        if (s >= 0) leaves[std::size_t(s)].cache.known = Bits{};
+                        const Coord lo = o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf);
+                        const std::int32_t s = index.slotAt(lo);
+                        if (s < 0) continue;
+                        CoordBBox part(lo, lo + Coord(kLeaf - 1));
+                        part.intersect(flips);
+                        if (part.empty()) continue;
+                        const Coord a0 = part.min() - lo, a1 = part.max() - lo;
+                        const std::uint64_t zrun = ((std::uint64_t(2) << a1.z()) - 1) & ~((std::uint64_t(1) << a0.z()) - 1);
+                        std::uint64_t m = 0;
+                        for (int y = a0.y(); y <= a1.y(); ++y) m |= zrun << (8 * y);
+                        Bits& known = leaves[std::size_t(s)].cache.known;
+                        for (int x = a0.x(); x <= a1.x(); ++x) known.w[x] &= ~m;
                     }
             affected.push_back(o);
             for (const Coord& d : neighbours6()) affected.push_back(o + Coord(d.x() * kLeaf, d.y() * kLeaf, d.z() * kLeaf));

@@ -302,8 +302,8 @@ std::unique_ptr<SliceSource> openCtSource(const std::string& path, const CtLoadP
     switch (format) {
         case CtFormat::Dicom: src = detail::openDicomSource(path, params.seriesUid); break;
         case CtFormat::Nifti: src = detail::openNiftiSource(path); break;
-        case CtFormat::Nrrd:
-        case CtFormat::MetaImage: src = detail::openItkSource(path, format); break;
+        case CtFormat::Nrrd: src = detail::openItkSource(path, format); break;
+        case CtFormat::MetaImage: src = detail::openMetaImageSource(path); break;
         case CtFormat::Vdb: src = std::make_unique<VdbSliceSource>(path); break;
     }
     src->header().geometry.validate(path);

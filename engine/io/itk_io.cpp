@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
-// NRRD (.nrrd, .nhdr) and MetaImage (.mha, .mhd) through ITK's ImageIO classes (non-templated
-// API). ITK reports geometry in LPS, as we do. MetaImage streams slabs; NRRD is read whole.
+// NRRD (.nrrd, .nhdr) reading, and NRRD and MetaImage (.mha) writing, through ITK's ImageIO
+// classes (non-templated API). ITK reports geometry in LPS, as we do. NRRD is read whole.
+// MetaImage is read by our own reader (metaimage_io.cpp), not by ITK's MetaIO.
 #include "engine/core/atomic_output.h"
 #include "engine/core/errors.h"
 #include "engine/io/detail/readers.h"
@@ -9,11 +10,8 @@
 #include <itkImageIOBase.h>
 #include <itkMetaImageIO.h>
 #include <itkNrrdImageIO.h>
-#include <metaImage.h>
 
-#include <cctype>
 #include <filesystem>
-#include <fstream>
 #include <sstream>
 #include <vector>
 
@@ -41,64 +39,21 @@ itk::ImageIOBase::Pointer makeIo(CtFormat format) {
     return itk::MetaImageIO::New().GetPointer();
 }
 
-/// @brief Check a MetaImage header before ITK's MetaIO reads it. MetaIO copies field names and
-/// values into fixed 255-byte buffers with strcpy, so an over-long line crashes it (found by
-/// fuzz_metaimage); a header has short `Key = Value` lines, up to ElementDataFile.
-void checkMetaImageHeader(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw IoError(path, "cannot open");
-    std::string line;
-    std::size_t total = 0;
-    for (int n = 0; std::getline(in, line); ++n) {
-        total += line.size() + 1;
-        if (!line.empty() && line.back() == '\r') line.pop_back();
-        if (line.size() > 250)
-            throw InvalidInput(path + ": MetaImage header line " + std::to_string(n + 1) + " is longer than 250 characters");
-        const std::size_t eq = line.find('=');
-        if (line.empty()) continue;
-        if (eq == std::string::npos)
-            throw InvalidInput(path + ": MetaImage header line " + std::to_string(n + 1) + " is not 'Key = Value'");
-        for (char c : line)
-            if (static_cast<unsigned char>(c) < 0x20 && c != '\t')
-                throw InvalidInput(path + ": MetaImage header line " + std::to_string(n + 1) + " holds control characters");
-        std::string key = line.substr(0, eq);
-        while (!key.empty() && (key.back() == ' ' || key.back() == '\t')) key.pop_back();
-        for (char c : key)
-            if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_'))
-                throw InvalidInput(path + ": MetaImage header line " + std::to_string(n + 1) + ": '" + key +
-                                   "' is not a field name");
-        if (key == "NDims") {  // MetaIO loops on a negative or absurd count (found by fuzz_metaimage)
-            std::istringstream v(line.substr(eq + 1));
-            int nd = 0;
-            if (!(v >> nd) || nd < 2 || nd > 3)
-                throw InvalidInput(path + ": NDims must be 2 or 3 (a CT volume), got '" + line.substr(eq + 1) + "'");
-        }
-        if (key == "ElementDataFile") return;  // the binary data follows
-        if (total > 65536) break;
-    }
-    throw InvalidInput(path + ": not a MetaImage header (no ElementDataFile line in its first 64 KiB)");
-}
-
-/// MetaImage with access to the compressed size it read from the header.
-struct MetaImageHeader : MetaImage {
-    std::streamoff compressedSize() const { return m_CompressedDataSize; }
-};
-
 class ItkSliceSource final : public SliceSource {
 public:
     ItkSliceSource(const std::string& path, CtFormat format) : mIo(makeIo(format)) {
+        if (format != CtFormat::Nrrd)
+            throw InternalError(path + ": the ITK reader is for NRRD only (MetaImage: openMetaImageSource)");
         mHeader.path = path;
         mHeader.format = format;
-        const char* formatName = format == CtFormat::Nrrd ? "NRRD" : "MetaImage";
         if (!std::filesystem::exists(path)) throw IoError(path, "no such file");
-        if (format == CtFormat::MetaImage) checkMetaImageHeader(path);
         if (!mIo->CanReadFile(path.c_str()))
-            throw InvalidInput(path + ": not a readable " + formatName + " file");
+            throw InvalidInput(path + ": not a readable NRRD file");
         mIo->SetFileName(path);
         try {
             mIo->ReadImageInformation();
         } catch (const itk::ExceptionObject& e) {
-            throw InvalidInput(path + ": bad " + formatName + " header: " + e.GetDescription());
+            throw InvalidInput(path + ": bad NRRD header: " + e.GetDescription());
         }
         const unsigned nd = mIo->GetNumberOfDimensions();
         if (nd < 2 || nd > 3)
@@ -127,16 +82,9 @@ public:
                 for (unsigned r = 0; r < 3; ++r) g.direction(r, a) = r == a ? 1.0 : 0.0;
             }
         }
-        mHeader.orientationSource = format == CtFormat::Nrrd ? "space directions" : "TransformMatrix";
+        mHeader.orientationSource = "space directions";
         g.validate(path);
         mElementBytes = std::size_t(storedTypeSize(mHeader.storedType));
-        if (format == CtFormat::MetaImage) {
-            MetaImageHeader meta;
-            if (!meta.Read(path.c_str(), false))
-                throw InvalidInput(path + ": bad MetaImage header");
-            mCompressed = meta.CompressedData();
-            checkDataSize(meta);
-        }
     }
 
     const CtHeader& header() const override { return mHeader; }
@@ -146,29 +94,7 @@ public:
         const std::int64_t plane = d[0] * d[1];
         const unsigned nd = mIo->GetNumberOfDimensions();
         try {
-            if (mHeader.format == CtFormat::MetaImage && !mCompressed) {
-                // MetaIO directly: ITK's MetaImageIO only prints a warning when data is short.
-                // Uncompressed data streams in slabs of kSlab slices.
-                if (k < mSlabStart || k >= mSlabStart + mSlabCount) {
-                    mSlabStart = k;
-                    mSlabCount = std::min<std::int64_t>(kSlab, d[2] - k);
-                    int lo[3] = {0, 0, int(mSlabStart)};
-                    int hi[3] = {int(d[0] - 1), int(d[1] - 1), int(mSlabStart + mSlabCount - 1)};
-                    mData.resize(std::size_t(plane * mSlabCount) * mElementBytes);
-                    MetaImage meta;
-                    if (!meta.ReadROI(lo, hi, mHeader.path.c_str(), true, mData.data()))
-                        throw IoError(mHeader.path, "cannot read voxel data (truncated or corrupt)");
-                }
-            } else if (mHeader.format == CtFormat::MetaImage && mData.empty()) {
-                // Compressed: MetaImage::Read decompresses the whole volume and, unlike
-                // ReadROI, reports a short stream.
-                mData.resize(std::size_t(mHeader.geometry.voxelCount()) * mElementBytes);
-                MetaImage meta;
-                if (!meta.Read(mHeader.path.c_str(), true, mData.data()))
-                    throw IoError(mHeader.path, "cannot read voxel data (truncated or corrupt)");
-                mSlabStart = 0;
-                mSlabCount = d[2];
-            } else if (mData.empty()) {
+            if (mData.empty()) {
                 itk::ImageIORegion region(nd);
                 for (unsigned a = 0; a < nd; ++a) {
                     region.SetIndex(a, 0);
@@ -177,62 +103,21 @@ public:
                 mIo->SetIORegion(region);
                 mData.resize(std::size_t(mHeader.geometry.voxelCount()) * mElementBytes);
                 mIo->Read(mData.data());
-                mSlabStart = 0;
-                mSlabCount = d[2];
             }
         } catch (const itk::ExceptionObject& e) {
             throw IoError(mHeader.path, std::string("cannot read voxel data: ") + e.GetDescription());
         }
         std::ostringstream where;
         where << mHeader.path << " slice " << k;
-        const unsigned char* p = mData.data() + std::size_t((k - mSlabStart) * plane) * mElementBytes;
+        const unsigned char* p = mData.data() + std::size_t(k * plane) * mElementBytes;
         storedToHu(p, mHeader.storedType, plane, 1.0, 0.0, out, where.str());
     }
 
 private:
-    /// The data must fit in the file: LOCAL data ends the file, detached data is a file of its
-    /// own. MetaIO notices a short file only with a message on stderr, so check before reading.
-    void checkDataSize(const MetaImageHeader& meta) const {
-        const std::uintmax_t expected =
-            mCompressed ? std::uintmax_t(meta.compressedSize())
-                        : std::uintmax_t(mHeader.geometry.voxelCount()) * std::uintmax_t(mElementBytes);
-        std::string dataFile = meta.ElementDataFileName();
-        std::uintmax_t headerBytes = 0;
-        if (dataFile == "LOCAL" || dataFile == "Local" || dataFile == "local") {
-            // LOCAL data starts after the "ElementDataFile = LOCAL" line, the header's last.
-            dataFile = mHeader.path;
-            std::ifstream in(dataFile, std::ios::binary);
-            std::string head(65536, '\0');
-            in.read(&head[0], std::streamsize(head.size()));
-            head.resize(std::size_t(in.gcount()));
-            const std::size_t key = head.find("ElementDataFile");
-            const std::size_t eol = key == std::string::npos ? key : head.find('\n', key);
-            if (eol == std::string::npos) throw InvalidInput(dataFile + ": bad MetaImage header");
-            headerBytes = eol + 1;
-        } else {
-            headerBytes = 0;
-            const std::filesystem::path p(dataFile);
-            if (p.is_relative()) dataFile = (std::filesystem::path(mHeader.path).parent_path() / p).string();
-        }
-        std::error_code ec;
-        const std::uintmax_t size = std::filesystem::file_size(dataFile, ec);
-        if (ec) throw IoError(dataFile, "cannot open the MetaImage data file");
-        if (size < expected + headerBytes) {
-            std::ostringstream msg;
-            msg << "truncated: the header describes " << expected << (mCompressed ? " compressed" : "")
-                << " bytes of voxel data, the file has "
-                << size << " bytes";
-            throw IoError(dataFile, msg.str());
-        }
-    }
-
-    static constexpr std::int64_t kSlab = 16;
-    bool mCompressed = false;
     itk::ImageIOBase::Pointer mIo;
     CtHeader mHeader;
     std::size_t mElementBytes = 0;
-    std::int64_t mSlabStart = -1, mSlabCount = 0;
-    std::vector<unsigned char> mData;
+    std::vector<unsigned char> mData;  ///< the whole volume, read at the first slice
 };
 
 }  // namespace

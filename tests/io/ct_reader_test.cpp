@@ -3,15 +3,20 @@
 #include "engine/core/volume_info.h"
 #include "engine/io/ct_volume.h"
 #include "engine/io/ct_writer.h"
+#include "engine/io/detail/readers.h"
 #include "engine/phantom/phantom.h"
 #include "tests/support/test_support.h"
 
 #include <gtest/gtest.h>
 #include <nifti/nifti2_io.h>
 #include <nlohmann/json.hpp>
+#include <zlib.h>
 
+#include <algorithm>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 using namespace engine;
 using testing_support::TempDir;
@@ -293,6 +298,487 @@ TEST(CtReader, AbsurdHeaderIsRefusedBeforeAllocating) {
         const std::string what = e.what();
         EXPECT_TRUE(what.find("huge.nii") != std::string::npos) << what;
     }
+}
+
+// ---------------------------------------------------------------------------------------------
+// MetaImage: our own reader (engine/io/metaimage_io.cpp) on files written by ITK and by hand.
+
+/// Stored value of voxel `v` (linear index) for a MetaImage element type: distinct, exact in
+/// float, and within the type's range.
+double mhaValue(const std::string& type, std::size_t v) {
+    if (type == "MET_UCHAR") return double(v % 251);
+    if (type == "MET_CHAR") return double(v % 251) - 125.0;
+    if (type == "MET_USHORT" || type == "MET_UINT") return double(v * 3);
+    if (type == "MET_SHORT" || type == "MET_INT") return double(v * 3) - 1000.0;
+    if (type == "MET_FLOAT") return double(v) * 0.25 - 100.0;
+    return double(v) * 0.125 - 7.5;  // MET_DOUBLE
+}
+
+template <typename T>
+void appendValue(std::string& out, double value, bool msb) {
+    const T t = T(value);
+    char b[sizeof(T)];
+    std::memcpy(b, &t, sizeof(T));
+    if (msb) std::reverse(b, b + sizeof(T));  // the test machine is little-endian (x86-64)
+    out.append(b, sizeof(T));
+}
+
+/// The voxel bytes of a volume of `count` voxels of `type` (mhaValue), in either byte order.
+std::string mhaVoxelBytes(const std::string& type, std::size_t count, bool msb) {
+    std::string out;
+    for (std::size_t v = 0; v < count; ++v) {
+        const double x = mhaValue(type, v);
+        if (type == "MET_UCHAR") appendValue<std::uint8_t>(out, x, msb);
+        else if (type == "MET_CHAR") appendValue<std::int8_t>(out, x, msb);
+        else if (type == "MET_USHORT") appendValue<std::uint16_t>(out, x, msb);
+        else if (type == "MET_SHORT") appendValue<std::int16_t>(out, x, msb);
+        else if (type == "MET_UINT") appendValue<std::uint32_t>(out, x, msb);
+        else if (type == "MET_INT") appendValue<std::int32_t>(out, x, msb);
+        else if (type == "MET_FLOAT") appendValue<float>(out, x, msb);
+        else appendValue<double>(out, x, msb);
+    }
+    return out;
+}
+
+/// Our stored type name for a MetaImage element type.
+const char* storedTypeName(const std::string& type) {
+    if (type == "MET_UCHAR") return "uint8";
+    if (type == "MET_CHAR") return "int8";
+    if (type == "MET_USHORT") return "uint16";
+    if (type == "MET_SHORT") return "int16";
+    if (type == "MET_UINT") return "uint32";
+    if (type == "MET_INT") return "int32";
+    if (type == "MET_FLOAT") return "float32";
+    return "float64";
+}
+
+enum class Compression { None, Zlib, Gzip };
+
+std::string compressBytes(const std::string& raw, Compression c) {
+    z_stream z{};
+    // windowBits 15: a zlib stream as MetaIO writes it; 15 + 16: a gzip stream.
+    EXPECT_EQ(deflateInit2(&z, 6, Z_DEFLATED, c == Compression::Gzip ? 31 : 15, 8, Z_DEFAULT_STRATEGY), Z_OK);
+    std::string out(deflateBound(&z, uLong(raw.size())) + 64, '\0');
+    z.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(raw.data()));
+    z.avail_in = uInt(raw.size());
+    z.next_out = reinterpret_cast<Bytef*>(&out[0]);
+    z.avail_out = uInt(out.size());
+    EXPECT_EQ(deflate(&z, Z_FINISH), Z_STREAM_END);
+    out.resize(z.total_out);
+    deflateEnd(&z);
+    return out;
+}
+
+void writeBytes(const std::string& path, const std::string& bytes) {
+    std::ofstream(path, std::ios::binary | std::ios::trunc).write(bytes.data(), std::streamsize(bytes.size()));
+}
+
+std::string joinLines(const std::vector<std::string>& lines, const std::string& eol = "\n") {
+    std::string s;
+    for (const std::string& l : lines) s += l + eol;
+    return s;
+}
+
+/// Every slice of `path` through openCtSource, in order.
+std::vector<float> readAllSlices(const std::string& path) {
+    auto src = openCtSource(path, {});
+    const auto& d = src->header().geometry.dims;
+    std::vector<float> all(std::size_t(d[0] * d[1] * d[2]));
+    for (std::int64_t k = 0; k < d[2]; ++k) src->readSlice(k, all.data() + std::size_t(k * d[0] * d[1]));
+    return all;
+}
+
+/// The message of the InvalidInput or IoError that `f` throws ("" and a failure if none).
+template <typename F>
+std::string refusal(F&& f) {
+    try {
+        f();
+    } catch (const InvalidInput& e) {
+        return e.what();
+    } catch (const IoError& e) {
+        return e.what();
+    }
+    ADD_FAILURE() << "no InvalidInput or IoError was thrown";
+    return "";
+}
+
+TEST(CtReader, MetaImageWrittenByItkReadsBackVoxelIdenticalWithItsGeometry) {
+    TempDir dir;
+    Phantom phantom(smallLongBone(20.0));
+    const std::string path = dir.file("itk.mha");
+    writeCtVolume(path, CtFormat::MetaImage, phantom);
+    const std::string bytes = testing_support::readBytes(path);
+    ASSERT_NE(bytes.find("CompressedData = True"), std::string::npos) << "ITK's writer compresses";
+    ASSERT_NE(bytes.find("ElementDataFile = LOCAL"), std::string::npos);
+
+    // ITK's writer puts the direction of axis a in row a of TransformMatrix (row-major).
+    const auto& g = phantom.header().geometry;
+    const std::size_t tm = bytes.find("TransformMatrix = ");
+    ASSERT_NE(tm, std::string::npos);
+    std::istringstream row(bytes.substr(tm + 18, bytes.find('\n', tm) - tm - 18));
+    for (int a = 0; a < 3; ++a)
+        for (int r = 0; r < 3; ++r) {
+            double m = 0;
+            ASSERT_TRUE(row >> m);
+            EXPECT_NEAR(m, g.direction(r, a), 1e-6) << "row " << a << " column " << r;
+        }
+    ASSERT_GT(std::abs(g.direction(1, 2) - g.direction(2, 1)), 0.5) << "the test needs a non-symmetric direction";
+
+    const CtHeader hdr = readCtHeader(path);
+    EXPECT_EQ(hdr.format, CtFormat::MetaImage);
+    EXPECT_EQ(hdr.storedType, "int16");
+    EXPECT_EQ(hdr.orientationSource, "TransformMatrix");
+    for (int a = 0; a < 3; ++a) {  // ITK writes 17 significant digits: the doubles round-trip
+        EXPECT_EQ(hdr.geometry.dims[a], g.dims[a]);
+        EXPECT_DOUBLE_EQ(hdr.geometry.spacing[a], g.spacing[a]);
+        EXPECT_DOUBLE_EQ(hdr.geometry.origin[a], g.origin[a]);
+        for (int r = 0; r < 3; ++r) EXPECT_DOUBLE_EQ(hdr.geometry.direction(r, a), g.direction(r, a));
+    }
+
+    // Voxels: the phantom's values rounded to int16, slice by slice; then out of order (the
+    // stream restarts) and the same slice twice.
+    auto src = openCtSource(path, {});
+    const std::int64_t plane = g.dims[0] * g.dims[1];
+    std::vector<float> got(static_cast<std::size_t>(plane)), want(static_cast<std::size_t>(plane));
+    const auto expectSlice = [&](std::int64_t k) {
+        src->readSlice(k, got.data());
+        phantom.readSlice(k, want.data());
+        std::size_t diff = 0;
+        for (std::int64_t v = 0; v < plane; ++v)
+            if (got[std::size_t(v)] != float(detail::huToInt16(want[std::size_t(v)]))) ++diff;
+        EXPECT_EQ(diff, 0u) << "slice " << k;
+    };
+    for (std::int64_t k = 0; k < g.dims[2]; ++k) expectSlice(k);
+    for (std::int64_t k : {std::int64_t(7), std::int64_t(2), std::int64_t(2), g.dims[2] - 1, std::int64_t(0)})
+        expectSlice(k);
+}
+
+struct MhaCase {
+    const char* name;
+    const char* type;
+    bool msb;
+    Compression compression;
+    bool detached;        ///< .mhd + data file in a subfolder
+    bool compressedSize;  ///< write CompressedDataSize
+};
+
+void PrintTo(const MhaCase& c, std::ostream* os) { *os << c.name; }
+
+class CtReaderMetaImage : public ::testing::TestWithParam<MhaCase> {};
+
+TEST_P(CtReaderMetaImage, HandWrittenFileReadsBackExactly) {
+    const MhaCase c = GetParam();
+    const int nx = 7, ny = 5, nz = 37;  // more slices than one raw slab (16)
+    const std::size_t count = std::size_t(nx * ny * nz);
+    TempDir dir;
+    std::string data = mhaVoxelBytes(c.type, count, c.msb);
+    if (c.compression != Compression::None) data = compressBytes(data, c.compression);
+    std::vector<std::string> lines = {
+        "ObjectType = Image",
+        "NDims = 3",
+        "BinaryData = true",  // values are case-insensitive
+        std::string("BinaryDataByteOrderMSB = ") + (c.msb ? "True" : "False"),
+        std::string("CompressedData = ") + (c.compression != Compression::None ? "True" : "False"),
+        "TransformMatrix = 1 0 0 0 1 0 0 -0 1",
+        "Position = 10 -20 30.5",  // a synonym of Offset
+        "CenterOaRtftoion = 0 0 0",  // unknown fields (the one that crashed MetaIO) are ignored
+        "CenterOfRotation = 0 0 0",
+        "AnatomicalOrientation = RAI",
+        "Comment = hand-written test volume",
+        "ElementSpacing = 0.5 0.75 1.25",
+        "DimSize = 7 5 37",
+        std::string("ElementType = ") + c.type,
+    };
+    if (c.compressedSize) lines.insert(lines.begin() + 5, "CompressedDataSize = " + std::to_string(data.size()));
+    std::string path;
+    if (c.detached) {
+        std::filesystem::create_directories(dir.file("data"));
+        writeBytes(dir.file("data/v.raw"), data);
+        lines.push_back("ElementDataFile = data/v.raw");  // relative to the header's folder
+        path = dir.file("v.mhd");
+        writeBytes(path, joinLines(lines, "\r\n"));  // CRLF line ends
+    } else {
+        lines.push_back("ElementDataFile = LOCAL");
+        path = dir.file("v.mha");
+        writeBytes(path, joinLines(lines) + data);
+    }
+
+    const CtHeader hdr = readCtHeader(path);
+    const char* expectedType = storedTypeName(c.type);
+    EXPECT_EQ(hdr.storedType, expectedType);
+    EXPECT_EQ(hdr.geometry.dims[0], nx);
+    EXPECT_EQ(hdr.geometry.dims[1], ny);
+    EXPECT_EQ(hdr.geometry.dims[2], nz);
+    EXPECT_EQ(hdr.geometry.spacing, Vec3d(0.5, 0.75, 1.25));
+    EXPECT_EQ(hdr.geometry.origin, Vec3d(10, -20, 30.5));
+    EXPECT_EQ(hdr.geometry.direction, openvdb::Mat3d::identity());
+
+    const std::vector<float> all = readAllSlices(path);
+    std::size_t diff = 0;
+    for (std::size_t v = 0; v < count; ++v)
+        if (all[v] != float(mhaValue(c.type, v))) ++diff;
+    EXPECT_EQ(diff, 0u) << c.name;
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Variants, CtReaderMetaImage,
+    ::testing::Values(MhaCase{"raw_int16", "MET_SHORT", false, Compression::None, false, false},
+                      MhaCase{"raw_int16_msb", "MET_SHORT", true, Compression::None, false, false},
+                      MhaCase{"raw_uint8", "MET_UCHAR", false, Compression::None, false, false},
+                      MhaCase{"raw_int8", "MET_CHAR", false, Compression::None, false, false},
+                      MhaCase{"raw_uint16_msb", "MET_USHORT", true, Compression::None, false, false},
+                      MhaCase{"raw_uint32", "MET_UINT", false, Compression::None, false, false},
+                      MhaCase{"raw_int32_msb", "MET_INT", true, Compression::None, false, false},
+                      MhaCase{"raw_float32", "MET_FLOAT", false, Compression::None, false, false},
+                      MhaCase{"raw_float32_msb", "MET_FLOAT", true, Compression::None, false, false},
+                      MhaCase{"raw_float64_msb", "MET_DOUBLE", true, Compression::None, false, false},
+                      MhaCase{"detached_raw_int16", "MET_SHORT", false, Compression::None, true, false},
+                      MhaCase{"detached_raw_float32_msb", "MET_FLOAT", true, Compression::None, true, false},
+                      MhaCase{"zlib_int16_with_size", "MET_SHORT", false, Compression::Zlib, false, true},
+                      MhaCase{"zlib_float64_msb_no_size", "MET_DOUBLE", true, Compression::Zlib, false, false},
+                      MhaCase{"gzip_int16", "MET_SHORT", false, Compression::Gzip, false, true},
+                      MhaCase{"detached_zlib_uint16", "MET_USHORT", false, Compression::Zlib, true, true}),
+    [](const ::testing::TestParamInfo<MhaCase>& info) { return std::string(info.param.name); });
+
+TEST(CtReader, MetaImageTransformMatrixRowsAreAxisDirections) {
+    // Rows of TransformMatrix: axis i points to P, j to I (-S), k to R (-L). Not symmetric, so a
+    // transposed reading would put the axes elsewhere. (ITK's MetaImageIO reads this file with
+    // the same axis directions: checked once by hand with itk::MetaImageIO::GetDirection.)
+    TempDir dir;
+    const std::string path = dir.file("tm.mha");
+    const int n = 6;
+    writeBytes(path, joinLines({"ObjectType = Image", "NDims = 3", "DimSize = 6 6 6", "ElementType = MET_SHORT",
+                                "ElementSpacing = 0.8 0.8 0.8", "Offset = 10 -20 30.5",
+                                "TransformMatrix = 0 1 0 0 0 -1 -1 0 0", "ElementDataFile = LOCAL"}) +
+                         mhaVoxelBytes("MET_SHORT", n * n * n, false));
+    const CtHeader hdr = readCtHeader(path);
+    const openvdb::Mat3d& d = hdr.geometry.direction;
+    EXPECT_EQ(Vec3d(d(0, 0), d(1, 0), d(2, 0)), Vec3d(0, 1, 0));
+    EXPECT_EQ(Vec3d(d(0, 1), d(1, 1), d(2, 1)), Vec3d(0, 0, -1));
+    EXPECT_EQ(Vec3d(d(0, 2), d(1, 2), d(2, 2)), Vec3d(-1, 0, 0));
+    // In the grid: voxel (i, j, k) holds the stored value at i + 6 j + 36 k and sits at
+    // origin + 0.8 (i P - j S - k L).
+    CtLoadParams all;
+    all.airCutoff = -1e9f;
+    const CtGrid::Ptr ct = loadCt(path, all);
+    auto acc = ct->getConstAccessor();
+    for (const Coord ijk : {Coord(0, 0, 0), Coord(5, 0, 0), Coord(1, 4, 2), Coord(5, 5, 5)}) {
+        EXPECT_EQ(acc.getValue(ijk), float(mhaValue("MET_SHORT", std::size_t(ijk.x() + n * ijk.y() + n * n * ijk.z()))));
+        const Vec3d world = ct->transform().indexToWorld(ijk);
+        const Vec3d expected = Vec3d(10, -20, 30.5) + 0.8 * Vec3d(-ijk.z(), ijk.x(), -ijk.y());
+        EXPECT_LT((world - expected).length(), 1e-9) << ijk;
+    }
+}
+
+TEST(CtReader, MetaImageVariantsOfLayout) {
+    TempDir dir;
+    const std::string voxels = mhaVoxelBytes("MET_SHORT", 7 * 5 * 3, false);
+    const std::vector<std::string> common = {"NDims = 3", "DimSize = 7 5 3", "ElementType = MET_SHORT"};
+    const auto expectValues = [&](const std::string& path, std::size_t count) {
+        const std::vector<float> all = readAllSlices(path);
+        ASSERT_EQ(all.size(), count);
+        for (std::size_t v = 0; v < count; ++v) ASSERT_EQ(all[v], float(mhaValue("MET_SHORT", v))) << path << " " << v;
+    };
+    {  // HeaderSize = -1: the data is the end of a detached file
+        writeBytes(dir.file("tail.raw"), std::string(100, 'x') + voxels);
+        std::vector<std::string> lines = common;
+        lines.insert(lines.end(), {"HeaderSize = -1", "ElementDataFile = tail.raw"});
+        writeBytes(dir.file("tail.mhd"), joinLines(lines));
+        expectValues(dir.file("tail.mhd"), 7 * 5 * 3);
+    }
+    {  // ElementSize when there is no ElementSpacing; an absolute data file name
+        writeBytes(dir.file("abs.raw"), voxels);
+        std::vector<std::string> lines = common;
+        lines.insert(lines.end(), {"ElementSize = 0.6 0.6 2", "ElementDataFile = " + dir.file("abs.raw")});
+        writeBytes(dir.file("abs.mhd"), joinLines(lines));
+        EXPECT_EQ(readCtHeader(dir.file("abs.mhd")).geometry.spacing, Vec3d(0.6, 0.6, 2.0));
+        expectValues(dir.file("abs.mhd"), 7 * 5 * 3);
+    }
+    {  // 2-D: one slice
+        writeBytes(dir.file("flat.mha"), joinLines({"NDims = 2", "DimSize = 7 5", "ElementType = MET_SHORT",
+                                                    "ElementSpacing = 0.5 0.5", "Offset = 1 2",
+                                                    "TransformMatrix = 0 1 1 0", "ElementDataFile = LOCAL"}) +
+                                             voxels.substr(0, 7 * 5 * 2));
+        const CtHeader hdr = readCtHeader(dir.file("flat.mha"));
+        EXPECT_EQ(hdr.geometry.dims[2], 1);
+        EXPECT_EQ(hdr.geometry.origin, Vec3d(1, 2, 0));
+        EXPECT_EQ(hdr.geometry.direction(1, 0), 1.0);
+        EXPECT_EQ(hdr.geometry.direction(0, 1), 1.0);
+        EXPECT_EQ(hdr.geometry.direction(2, 2), 1.0);
+        expectValues(dir.file("flat.mha"), 7 * 5);
+    }
+}
+
+struct BadMha {
+    const char* name;
+    std::vector<std::string> lines;  ///< header lines (ElementDataFile included when present)
+    std::string message;             ///< part of the expected message
+};
+
+TEST(CtReader, MetaImageBadHeadersAreRefusedWithTheirReason) {
+    TempDir dir;
+    const std::string voxels = mhaVoxelBytes("MET_SHORT", 6 * 6 * 6, false);
+    const std::string ok = "DimSize = 6 6 6";
+    const std::vector<BadMha> cases = {
+        {"no_dimsize", {"NDims = 3", "ElementType = MET_SHORT", "ElementDataFile = LOCAL"},
+         "MetaImage header has no DimSize field (required)"},
+        {"no_ndims", {ok, "ElementType = MET_SHORT", "ElementDataFile = LOCAL"}, "no NDims field"},
+        {"no_elementtype", {"NDims = 3", ok, "ElementDataFile = LOCAL"}, "no ElementType field"},
+        {"lowercase_key", {"ndims = 3", ok, "ElementType = MET_SHORT", "ElementDataFile = LOCAL"}, "no NDims field"},
+        {"no_elementdatafile", {"NDims = 3", ok, "ElementType = MET_SHORT"},
+         "not a MetaImage header (no ElementDataFile line in its first 64 KiB)"},
+        {"local_not_last", {"NDims = 3", "ElementDataFile = LOCAL", ok, "ElementType = MET_SHORT"},
+         "ElementDataFile = LOCAL must be the header's last field"},
+        {"detached_not_last", {"NDims = 3", ok, "ElementDataFile = x.raw", "ElementType = MET_SHORT"},
+         "follows ElementDataFile, which must be the header's last field"},
+        {"unknown_elementtype", {"NDims = 3", ok, "ElementType = MET_LONG_LONG", "ElementDataFile = LOCAL"},
+         "ElementType 'MET_LONG_LONG' is not supported"},
+        {"dimsize_count", {"NDims = 3", "DimSize = 6 6", "ElementType = MET_SHORT", "ElementDataFile = LOCAL"},
+         "DimSize must have 3 values (NDims = 3)"},
+        {"dimsize_negative", {"NDims = 3", "DimSize = 6 -6 6", "ElementType = MET_SHORT", "ElementDataFile = LOCAL"},
+         "DimSize must be positive whole numbers"},
+        {"dimsize_absurd", {"NDims = 3", "DimSize = 6 3000000000 6", "ElementType = MET_SHORT", "ElementDataFile = LOCAL"},
+         "is absurd"},
+        {"dimsize_overflow",
+         {"NDims = 3", "DimSize = 2147483647 2147483647 2147483647", "ElementType = MET_DOUBLE", "ElementDataFile = LOCAL"},
+         "more than 2^62 bytes"},
+        {"ndims_4", {"NDims = 4", "DimSize = 6 6 6 1", "ElementType = MET_SHORT", "ElementDataFile = LOCAL"},
+         "NDims must be 2 or 3"},
+        {"ndims_negative", {"NDims = -3", ok, "ElementType = MET_SHORT", "ElementDataFile = LOCAL"}, "NDims must be 2 or 3"},
+        {"nan_spacing", {"NDims = 3", ok, "ElementSpacing = 1 nan 1", "ElementType = MET_SHORT", "ElementDataFile = LOCAL"},
+         "ElementSpacing must be finite numbers"},
+        {"inf_offset", {"NDims = 3", ok, "Offset = 0 0 inf", "ElementType = MET_SHORT", "ElementDataFile = LOCAL"},
+         "Offset must be finite numbers"},
+        {"matrix_count", {"NDims = 3", ok, "TransformMatrix = 1 0 0 1", "ElementType = MET_SHORT", "ElementDataFile = LOCAL"},
+         "TransformMatrix must have 9 values"},
+        {"matrix_sheared",
+         {"NDims = 3", ok, "TransformMatrix = 1 0 0 1 1 0 0 0 1", "ElementType = MET_SHORT", "ElementDataFile = LOCAL"},
+         "not orthonormal"},
+        {"channels", {"NDims = 3", ok, "ElementNumberOfChannels = 3", "ElementType = MET_SHORT", "ElementDataFile = LOCAL"},
+         "has 3 components per voxel"},
+        {"ascii", {"NDims = 3", ok, "BinaryData = False", "ElementType = MET_SHORT", "ElementDataFile = LOCAL"},
+         "BinaryData = False"},
+        {"bad_bool", {"NDims = 3", ok, "CompressedData = maybe", "ElementType = MET_SHORT", "ElementDataFile = LOCAL"},
+         "CompressedData must be True or False"},
+        {"object_type", {"ObjectType = Transform", "NDims = 3", ok, "ElementType = MET_SHORT", "ElementDataFile = LOCAL"},
+         "expected Image"},
+        {"list", {"NDims = 3", ok, "ElementType = MET_SHORT", "ElementDataFile = LIST"}, "LIST (one file per slice)"},
+        {"pattern", {"NDims = 3", ok, "ElementType = MET_SHORT", "ElementDataFile = slice%03d.raw 1 6 1"},
+         "printf-style file pattern"},
+        {"header_size", {"NDims = 3", ok, "HeaderSize = 12", "ElementType = MET_SHORT", "ElementDataFile = LOCAL"},
+         "HeaderSize = 12 is not supported"},
+        {"header_size_local", {"NDims = 3", ok, "HeaderSize = -1", "ElementType = MET_SHORT", "ElementDataFile = LOCAL"},
+         "detached data files only"},
+        {"contradiction", {"NDims = 3", ok, "Offset = 0 0 0", "Origin = 1 1 1", "ElementType = MET_SHORT", "ElementDataFile = LOCAL"},
+         "line 4 gives Origin = '1 1 1', but line 3 gave Offset = '0 0 0'"},
+        {"not_key_value", {"NDims = 3", "DimSize 6 6 6", "ElementType = MET_SHORT", "ElementDataFile = LOCAL"},
+         "line 2 is not 'Key = Value'"},
+        {"bad_name", {"NDims = 3", "Dim Size = 6 6 6", "ElementType = MET_SHORT", "ElementDataFile = LOCAL"},
+         "which is not a field name"},
+        {"control", {"NDims = 3", std::string("DimSize = 6 6 6\x01"), "ElementType = MET_SHORT", "ElementDataFile = LOCAL"},
+         "line 2 holds control characters"},
+        {"long_line", {"NDims = 3", "Comment = " + std::string(5000, 'a'), ok, "ElementType = MET_SHORT", "ElementDataFile = LOCAL"},
+         "line 2 is longer than 4096 characters"},
+    };
+    for (const BadMha& c : cases) {
+        const std::string path = dir.file(std::string(c.name) + ".mha");
+        const bool local = c.lines.back() == "ElementDataFile = LOCAL";
+        writeBytes(path, joinLines(c.lines) + (local ? voxels : ""));
+        const std::string what = refusal([&] { loadCt(path); });
+        EXPECT_NE(what.find(path), std::string::npos) << c.name << ": " << what;
+        EXPECT_NE(what.find(c.message), std::string::npos) << c.name << ": " << what;
+    }
+    // Far more than 64 KiB of header lines without ElementDataFile.
+    std::string longHeader = "NDims = 3\n";
+    while (longHeader.size() < 70000) longHeader += "Comment = padding padding padding\n";
+    writeBytes(dir.file("endless.mha"), longHeader + "ElementDataFile = LOCAL\n" + voxels);
+    EXPECT_NE(refusal([&] { loadCt(dir.file("endless.mha")); }).find("no ElementDataFile line in its first 64 KiB"),
+              std::string::npos);
+}
+
+TEST(CtReader, MetaImageShortOrCorruptVoxelDataIsRefused) {
+    TempDir dir;
+    const std::string raw = mhaVoxelBytes("MET_SHORT", 6 * 6 * 6, false);
+    const std::string zlib = compressBytes(raw, Compression::Zlib);
+    const auto header = [](const std::vector<std::string>& extra, const std::string& dataFile) {
+        std::vector<std::string> lines = {"NDims = 3", "DimSize = 6 6 6", "ElementType = MET_SHORT"};
+        lines.insert(lines.end(), extra.begin(), extra.end());
+        lines.push_back("ElementDataFile = " + dataFile);
+        return joinLines(lines);
+    };
+    const auto expectRefused = [&](const std::string& name, const std::string& bytes, const std::string& part,
+                                   bool atHeader) {
+        const std::string path = dir.file(name);
+        writeBytes(path, bytes);
+        if (atHeader) {  // refused before any voxel is read
+            const std::string what = refusal([&] { readCtHeader(path); });
+            EXPECT_NE(what.find(part), std::string::npos) << name << ": " << what;
+            EXPECT_NE(what.find(name), std::string::npos) << name << ": " << what;
+        } else {
+            EXPECT_NO_THROW(readCtHeader(path)) << name;
+            const std::string what = refusal([&] { loadCt(path); });
+            EXPECT_NE(what.find(part), std::string::npos) << name << ": " << what;
+            EXPECT_NE(what.find(name), std::string::npos) << name << ": " << what;
+        }
+    };
+    expectRefused("short_raw.mha", header({}, "LOCAL") + raw.substr(0, raw.size() - 1),
+                  "truncated: the header describes 432 bytes of voxel data, the file has 431 bytes after the header", true);
+    writeBytes(dir.file("short.raw"), raw.substr(0, 100));
+    expectRefused("short_detached.mhd", header({}, "short.raw"),
+                  "truncated: the header describes 432 bytes of voxel data, the file has 100 bytes", true);
+    expectRefused("missing_data.mhd", header({}, "nowhere.raw"), "cannot open the MetaImage data file", true);
+    const std::string sized = "CompressedDataSize = " + std::to_string(zlib.size());
+    expectRefused("short_zlib_sized.mha",
+                  header({"CompressedData = True", sized}, "LOCAL") + zlib.substr(0, zlib.size() - 10),
+                  "compressed bytes of voxel data", true);
+    expectRefused("short_zlib.mha", header({"CompressedData = True"}, "LOCAL") + zlib.substr(0, zlib.size() / 2),
+                  "cannot read voxel data (truncated or corrupt)", false);
+    expectRefused("no_checksum.mha", header({"CompressedData = True"}, "LOCAL") + zlib.substr(0, zlib.size() - 2),
+                  "cannot read voxel data (truncated or corrupt)", false);
+    expectRefused("garbage_zlib.mha", header({"CompressedData = True", sized}, "LOCAL") + std::string(zlib.size(), '\x5a'),
+                  "cannot read voxel data (truncated or corrupt)", false);
+    std::string flipped = zlib;
+    flipped[flipped.size() / 2] = char(flipped[flipped.size() / 2] ^ 0x10);
+    expectRefused("flipped_zlib.mha", header({"CompressedData = True", sized}, "LOCAL") + flipped,
+                  "cannot read voxel data (truncated or corrupt)", false);
+    // A stream that ends before the volume does (a shorter volume compressed).
+    expectRefused("early_end.mha",
+                  header({"CompressedData = True"}, "LOCAL") + compressBytes(raw.substr(0, 300), Compression::Zlib),
+                  "the compressed stream ends in slice 4 of 6", false);
+    // Far too few compressed bytes for the volume: refused before inflating.
+    expectRefused("tiny_zlib.mha",
+                  joinLines({"NDims = 3", "DimSize = 512 512 512", "ElementType = MET_SHORT", "CompressedData = True",
+                             "ElementDataFile = LOCAL"}) + zlib,
+                  "compressed bytes cannot hold the", true);
+}
+
+TEST(CtReader, MetaImageFuzzCorpusIsReadOrRefusedCleanly) {
+    // What fuzz_metaimage checks (tests/fuzz), in the release suite: every corpus file, including
+    // the input on which ITK's MetaIO corrupted its heap (regression-metaio-bad-free), is read
+    // or refused with InvalidInput / IoError.
+    const std::filesystem::path corpus =
+        std::filesystem::path(__FILE__).parent_path().parent_path() / "fuzz" / "corpus" / "metaimage";
+    ASSERT_TRUE(std::filesystem::is_directory(corpus)) << corpus;
+    ASSERT_TRUE(std::filesystem::exists(corpus / "regression-metaio-bad-free"));
+    TempDir dir;
+    int files = 0, read = 0;
+    for (const auto& entry : std::filesystem::directory_iterator(corpus)) {
+        const std::string path = dir.file("input.mha");
+        std::filesystem::copy_file(entry.path(), path, std::filesystem::copy_options::overwrite_existing);
+        CtLoadParams params;
+        params.maxDenseBytes = std::uint64_t(16) << 20;  // as in the fuzz harness
+        ++files;
+        try {
+            loadCt(path, params);
+            ++read;
+        } catch (const InvalidInput&) {
+        } catch (const IoError&) {
+        } catch (const std::exception& e) {
+            ADD_FAILURE() << entry.path() << ": " << e.what();
+        }
+    }
+    EXPECT_GE(files, 4);
+    EXPECT_GE(read, 1) << "small.mha is a valid file";
 }
 
 }  // namespace

@@ -160,7 +160,7 @@ nlohmann::json toJson(const engine::OuterFrontResult& f) {
     const auto& p = f.params;
     nlohmann::json history = nlohmann::json::array();
     for (const auto& h : f.history)
-        history.push_back({h.front, h.boneFront, h.flipped, h.waiting});
+        history.push_back({h.front, h.boneFront, h.flipped, h.waiting, h.supportComputed});
     return {{"parameters",
              {{"hole_diameter_mm", p.holeDiameterMm},
               {"box_half_width_voxels", p.boxHalfWidth},
@@ -174,7 +174,7 @@ nlohmann::json toJson(const engine::OuterFrontResult& f) {
             {"iterations", f.iterations},
             {"converged", f.converged},
             {"front_size", f.history.empty() ? 0u : f.history.back().front},
-            {"history_columns", {"front", "bone_front", "flipped", "waiting"}},
+            {"history_columns", {"front", "bone_front", "flipped", "waiting", "support_computed"}},
             {"history", history}};
 }
 

@@ -10,7 +10,10 @@
 namespace engine::detail {
 
 std::unique_ptr<SliceSource> openNiftiSource(const std::string& path);
+/// NRRD (.nrrd, .nhdr) through ITK.
 std::unique_ptr<SliceSource> openItkSource(const std::string& path, CtFormat format);
+/// MetaImage (.mha, .mhd) through our own reader (metaimage_io.cpp), not ITK's MetaIO.
+std::unique_ptr<SliceSource> openMetaImageSource(const std::string& path);
 std::unique_ptr<SliceSource> openDicomSource(const std::string& path, const std::string& seriesUid);
 
 void writeNifti(const std::string& path, SliceSource& source, Progress& progress);
