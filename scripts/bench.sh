@@ -36,4 +36,24 @@ for n in $sizes; do
     [ -f "$vol" ] || { echo "missing $vol (engine_bench writes it)"; continue; }
     echo "flying edges $n^3: $(/usr/bin/python3 scripts/vtk_flying_edges.py "$vol" 775 5)" | tee -a "$out/peers-$stamp.txt"
 done
+echo "== ctfix extract vs the scipy + VTK recipe (same volume, threshold and hole diameter)"
+for n in $sizes; do
+    vol="$cache/extract-$n.nii"
+    [ -f "$vol" ] || build/bin/ctfix phantom --preset long-bone --size "$n,$n,$n" --spacing 0.5 --out "$vol" -q
+    read -r T D S E < <(/usr/bin/python3 -c "import json;s=json.load(open('$vol.json'))['suggested'];f=lambda v:','.join(map(str,v));print(s['threshold_hu'],s['hole_diameter_mm'],f(s['start_lps_mm']),f(s['end_lps_mm']))")
+    work="$(mktemp -d)"
+    /usr/bin/time -f "%e %M" -o "$work/time" build/bin/ctfix extract --ct "$vol" --threshold "$T" \
+        --hole-diameter "$D" --start="$S" --end="$E" --out "$work/x" -q --threads "$threads" >/dev/null
+    read -r ct_s ct_kb < "$work/time"
+    peer="$(/usr/bin/python3 scripts/peer_scipy_extract.py "$vol" "$T" "$D")"
+    echo "$peer" > "$out/peer-extract-$n-$stamp.json"
+    /usr/bin/python3 - "$n" "$ct_s" "$ct_kb" "$peer" <<'PY' | tee -a "$out/peers-$stamp.txt"
+import json, sys
+n, ct_s, ct_kb, peer = sys.argv[1], float(sys.argv[2]), float(sys.argv[3]), json.loads(sys.argv[4])
+print(f"extract {n}^3: ctfix {ct_s:.2f} s, {ct_kb / 1024:.0f} MiB; scipy+VTK {peer['total_s']:.2f} s, "
+      f"{peer['peak_rss_mib']:.0f} MiB; ctfix is {peer['total_s'] / ct_s:.1f}x faster, "
+      f"{peer['peak_rss_mib'] / (ct_kb / 1024):.1f}x less memory")
+PY
+    rm -rf "$work"
+done
 echo "results: $out/*-$stamp.*"

@@ -6,6 +6,7 @@
 # kept in build-fuzz/fuzz-findings/<target>/ — copy it into the target's corpus folder as a
 # regression file once fixed (ctest runs every corpus file: label "fuzz").
 # Usage: scripts/fuzz.sh [seconds-per-target (default 30)] [target ...]
+# CTFIX_FUZZ_REPORT_ONLY="t1 t2": findings of these targets are listed but do not fail the run.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$here"
@@ -49,8 +50,9 @@ for t in "${targets[@]}"; do
     unknown=0
     for a in "$findings"/crash-* "$findings"/timeout-* "$findings"/leak-* "$findings"/oom-*; do
         [ -e "$a" ] || continue
-        if [ "$t" = dicom ] && "$bin" "$a" 2>&1 | grep -q "Assertion .* failed" &&
-            "$bin" "$a" 2>&1 | grep -q "Source/.*gdcm"; then
+        # (The reproducer's own exit status is not the question: pipefail must not see it.)
+        repro="$("$bin" -timeout=10 -rss_limit_mb=2048 "$a" 2>&1 || true)"
+        if [ "$t" = dicom ] && grep -q "Assertion .* failed" <<<"$repro" && grep -q "Source/.*gdcm" <<<"$repro"; then
             known=$((known + 1))
         else
             unknown=$((unknown + 1))
@@ -61,6 +63,10 @@ for t in "${targets[@]}"; do
         note=""
         [ "$known" -gt 0 ] && note=", $known GDCM assertion abort(s) (third-party; ctfix exits 3)"
         summary+=("$t: clean for ${seconds} s, ${runs:-?} inputs, corpus $(ls "$corpus" | wc -l) files$note")
+    elif [[ " ${CTFIX_FUZZ_REPORT_ONLY:-} " == *" $t "* ]]; then
+        # Targets whose open findings are inside a third-party parser (docs/robustness.md):
+        # reported, kept in build-fuzz/fuzz-findings/, but they do not fail the run.
+        summary+=("$t: findings reported, not failing (open third-party findings, docs/robustness.md): $(ls "$findings" | wc -l) in $findings/")
     else
         status=1
         summary+=("$t: FAILED (see $log and $findings/)")

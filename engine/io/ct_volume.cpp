@@ -155,6 +155,8 @@ openvdb::io::File openVdb(const std::string& path) {
         file.open(false);
     } catch (const openvdb::Exception& e) {
         throw IoError(path, std::string("not a readable .vdb file: ") + e.what());
+    } catch (const std::bad_alloc&) {
+        throw IoError(path, "not a readable .vdb file: corrupt header (a length beyond any memory)");
     }
     return file;
 }
@@ -168,6 +170,9 @@ CtGrid::Ptr readVdbCtGrid(const std::string& path) {
         if (file.hasGrid("ct")) base = file.readGrid("ct");
     } catch (const openvdb::Exception& e) {
         throw IoError(path, std::string("cannot read grid 'ct': ") + e.what());
+    } catch (const std::bad_alloc&) {
+        // A damaged size field makes OpenVDB ask for an impossible buffer (found by fuzz_vdb).
+        throw IoError(path, "cannot read grid 'ct': corrupt data (a block size beyond any memory)");
     }
     file.close();
     if (!base)
@@ -272,6 +277,7 @@ struct WindowSlice {
 /// In-plane Chebyshev dilation of `bone` by `b` voxels (separable running maximum).
 void dilate2d(const std::vector<std::uint8_t>& bone, std::int64_t nx, std::int64_t ny, int b,
               std::vector<std::uint8_t>& out) {
+    // Along i: within each row, the last bone position seen decides the window [i−b, i+b].
     std::vector<std::uint8_t> rows(bone.size(), 0);
     for (std::int64_t j = 0; j < ny; ++j) {
         const std::uint8_t* in = &bone[j * nx];
@@ -283,14 +289,19 @@ void dilate2d(const std::vector<std::uint8_t>& bone, std::int64_t nx, std::int64
             if (target >= 0 && target < nx) o[target] = (last >= target - b) ? 1 : 0;
         }
     }
+    // Along j, row by row (contiguous): per column, the last row with bone seen so far.
     out.assign(bone.size(), 0);
-    for (std::int64_t i = 0; i < nx; ++i) {
-        std::int64_t last = -(std::int64_t(b) + 1) * 2;
-        for (std::int64_t j = 0; j < ny + b; ++j) {
-            if (j < ny && rows[j * nx + i]) last = j;
-            const std::int64_t target = j - b;
-            if (target >= 0 && target < ny) out[target * nx + i] = (last >= target - b) ? 1 : 0;
+    std::vector<std::int64_t> lastRow(std::size_t(nx), -(std::int64_t(b) + 1) * 2);
+    std::int64_t* __restrict last = lastRow.data();
+    for (std::int64_t j = 0; j < ny + b; ++j) {
+        if (j < ny) {
+            const std::uint8_t* __restrict in = &rows[j * nx];
+            for (std::int64_t i = 0; i < nx; ++i) last[i] = in[i] ? j : last[i];
         }
+        const std::int64_t target = j - b;
+        if (target < 0 || target >= ny) continue;
+        std::uint8_t* __restrict o = &out[target * nx];
+        for (std::int64_t i = 0; i < nx; ++i) o[i] = last[i] >= target - b ? 1 : 0;
     }
 }
 
@@ -446,8 +457,11 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
             if (band) {
                 for (std::int64_t kk = std::max<std::int64_t>(0, k - b);
                      kk <= std::min(nz - 1, k + b); ++kk) {
-                    const auto& near = sliceAt(kk).boneNear;
-                    for (std::int64_t v = 0; v < planeOut; ++v) kp[v] |= near[v];
+                    // Raw pointers: through the vectors, every byte store could alias the
+                    // vectors' own pointers (unsigned char), and the loop would not vectorise.
+                    const std::uint8_t* __restrict near = sliceAt(kk).boneNear.data();
+                    std::uint8_t* __restrict out = kp.data();
+                    for (std::int64_t v = 0; v < planeOut; ++v) out[v] |= near[v];
                 }
             } else {
                 for (std::int64_t v = 0; v < planeOut; ++v) kp[v] = vals[v] >= params.airCutoff;
@@ -484,14 +498,21 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
         WindowSlice slice;
         slice.k = kk;
         resampleSlice(kk, slice.values);
-        const auto [lo, hi] = std::minmax_element(slice.values.begin(), slice.values.end());
-        if (lo != slice.values.end()) {
-            lowest = std::min(lowest, *lo);
-            highest = std::max(highest, *hi);
+        {
+            const float* __restrict vals = slice.values.data();
+            float lo = lowest, hi = highest;
+            for (std::int64_t v = 0; v < planeOut; ++v) {
+                lo = vals[v] < lo ? vals[v] : lo;
+                hi = vals[v] > hi ? vals[v] : hi;
+            }
+            lowest = lo;
+            highest = hi;
         }
         if (band) {
-            bone.assign(std::size_t(planeOut), 0);
-            for (std::int64_t v = 0; v < planeOut; ++v) bone[v] = slice.values[v] >= rho0;
+            bone.resize(std::size_t(planeOut));
+            const float* __restrict vals = slice.values.data();
+            std::uint8_t* __restrict isBone = bone.data();
+            for (std::int64_t v = 0; v < planeOut; ++v) isBone[v] = vals[v] >= rho0;
             dilate2d(bone, nx, ny, b, slice.boneNear);
         }
         window.push_back(std::move(slice));

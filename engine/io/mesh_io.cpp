@@ -12,6 +12,10 @@
 #include <algorithm>
 #include <cstdio>
 #include <cmath>
+#include <vector>
+#include <cstdlib>
+#include <iterator>
+#include <sstream>
 #include <filesystem>
 #include <unordered_map>
 #include <cctype>
@@ -204,19 +208,166 @@ Mesh weld(const Mesh& in) {
 namespace {
 /// A PLY header must be printable text from "ply" to "end_header" within 64 KiB: assimp's PLY
 /// reader loops on a header without its end (found by fuzz_ply).
+/// @brief Walk a PLY body as its header describes it and check what assimp trusts: the data is
+/// all there, list lengths are sane, and every face index names an existing vertex. Assimp
+/// reads out-of-range indices and crashes in its post-processing (found by fuzz_ply).
+void checkPlyBody(const std::string& path, const std::string& header) {
+    struct Property {
+        std::string name;
+        int size = 0;          ///< bytes of the scalar, or of a list's items
+        bool isFloat = false;
+        int countSize = 0;     ///< > 0 for a list: bytes of its length
+    };
+    struct Element {
+        std::string name;
+        std::uint64_t count = 0;
+        std::vector<Property> properties;
+    };
+    const auto typeSize = [&](const std::string& t, bool& isFloat) {
+        isFloat = t == "float" || t == "float32" || t == "double" || t == "float64";
+        if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
+        if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
+        if (t == "int" || t == "uint" || t == "int32" || t == "uint32" || t == "float" || t == "float32") return 4;
+        if (t == "double" || t == "float64") return 8;
+        throw InvalidInput(path + ": PLY property type '" + t + "' is unknown");
+    };
+    std::istringstream lines(header);
+    std::string line, format;
+    std::vector<Element> elements;
+    while (std::getline(lines, line)) {
+        std::istringstream words(line);
+        std::string key;
+        words >> key;
+        if (key == "format") {
+            words >> format;
+        } else if (key == "element") {
+            Element e;
+            long double count = -1;
+            if (!(words >> e.name >> count) || count < 0 || count > 1e9)
+                throw InvalidInput(path + ": PLY element line '" + line + "' needs a name and a count up to 10^9");
+            e.count = std::uint64_t(count);
+            elements.push_back(e);
+        } else if (key == "property") {
+            if (elements.empty()) throw InvalidInput(path + ": PLY property before any element");
+            Property prop;
+            std::string type;
+            words >> type;
+            if (type == "list") {
+                std::string countType, itemType;
+                words >> countType >> itemType >> prop.name;
+                bool ignored = false;
+                prop.countSize = typeSize(countType, ignored);
+                if (ignored) throw InvalidInput(path + ": PLY list length type must be an integer");
+                prop.size = typeSize(itemType, prop.isFloat);
+            } else {
+                words >> prop.name;
+                prop.size = typeSize(type, prop.isFloat);
+            }
+            elements.back().properties.push_back(prop);
+        }
+    }
+    if (format != "ascii" && format != "binary_little_endian" && format != "binary_big_endian")
+        throw InvalidInput(path + ": PLY format '" + format + "' is unknown");
+    std::uint64_t vertices = 0;
+    for (const auto& e : elements)
+        if (e.name == "vertex") vertices = e.count;
+
+    std::ifstream in(path, std::ios::binary);
+    std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::size_t pos = header.size();  // the 'end_header' line starts here
+    pos = data.find('\n', pos);
+    if (pos == std::string::npos) throw InvalidInput(path + ": PLY file ends in its header");
+    ++pos;
+    const bool ascii = format == "ascii";
+    const bool swap = format == "binary_big_endian";
+    const auto truncated = [&](const Element& e) {
+        return InvalidInput(path + ": PLY data ends inside element '" + e.name + "' (truncated, or the header's counts are wrong)");
+    };
+    // One value: integer (for list lengths and indices) or any number.
+    const auto readValue = [&](const Element& e, int size, bool isFloat, long double& value) {
+        if (ascii) {
+            while (pos < data.size() && std::isspace(static_cast<unsigned char>(data[pos]))) ++pos;
+            const std::size_t start = pos;
+            while (pos < data.size() && !std::isspace(static_cast<unsigned char>(data[pos]))) ++pos;
+            if (start == pos) throw truncated(e);
+            const std::string token = data.substr(start, pos - start);
+            char* endp = nullptr;
+            value = std::strtold(token.c_str(), &endp);
+            if (endp != token.c_str() + token.size())
+                throw InvalidInput(path + ": PLY element '" + e.name + "' has '" + token + "' where a number belongs");
+            return;
+        }
+        if (pos + std::size_t(size) > data.size()) throw truncated(e);
+        unsigned char b[8];
+        for (int i = 0; i < size; ++i) b[i] = static_cast<unsigned char>(data[pos + std::size_t(swap ? size - 1 - i : i)]);
+        pos += std::size_t(size);
+        if (isFloat) {
+            if (size == 4) {
+                float f;
+                std::memcpy(&f, b, 4);
+                value = f;
+            } else {
+                double d;
+                std::memcpy(&d, b, 8);
+                value = d;
+            }
+        } else {
+            std::uint64_t u = 0;
+            std::memcpy(&u, b, std::size_t(size));
+            value = (long double)u;  // signedness does not matter for the checks below (huge = bad)
+            if (size < 8 && (u >> (8 * size - 1)) & 1u) value = (long double)u - std::ldexp(1.0L, 8 * size);  // as signed
+        }
+    };
+    for (const auto& e : elements) {
+        const bool faces = e.name == "face";
+        for (std::uint64_t n = 0; n < e.count; ++n) {
+            if (!ascii && pos >= data.size() && !e.properties.empty()) throw truncated(e);
+            for (const auto& prop : e.properties) {
+                long double v = 0;
+                if (prop.countSize == 0) {
+                    readValue(e, prop.size, prop.isFloat, v);
+                    continue;
+                }
+                readValue(e, prop.countSize, false, v);
+                if (v < 0 || v > 1024)
+                    throw InvalidInput(path + ": PLY element '" + e.name + "' " + std::to_string(n) + " has a list of " +
+                                       std::to_string((long long)v) + " values (expected 0 … 1024)");
+                const int items = int(v);
+                const bool indices = faces && (prop.name == "vertex_indices" || prop.name == "vertex_index");
+                for (int i = 0; i < items; ++i) {
+                    readValue(e, prop.size, prop.isFloat, v);
+                    if (indices && (v < 0 || v >= (long double)vertices || v != std::floor(v)))
+                        throw InvalidInput(path + ": PLY face " + std::to_string(n) + " refers to vertex " +
+                                           std::to_string((long long)v) + ", but the file has " + std::to_string(vertices) +
+                                           " vertices");
+                }
+            }
+        }
+    }
+}
+
 void checkPlyHeader(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
     std::string head(65536, '\0');
     in.read(&head[0], std::streamsize(head.size()));
     head.resize(std::size_t(in.gcount()));
     if (head.compare(0, 3, "ply") != 0) throw InvalidInput(path + ": not a PLY file (no 'ply' magic)");
-    const std::size_t end = head.find("end_header");
-    if (end == std::string::npos) throw InvalidInput(path + ": PLY header without 'end_header' in its first 64 KiB");
+    // `end_header` as a line of its own (assimp and we must agree where the header ends).
+    std::size_t end = std::string::npos;
+    for (std::size_t at = head.find("\nend_header"); at != std::string::npos; at = head.find("\nend_header", at + 1)) {
+        const std::size_t after = at + 11;
+        if (after == head.size() || head[after] == '\n' || head[after] == '\r') {
+            end = at + 1;
+            break;
+        }
+    }
+    if (end == std::string::npos) throw InvalidInput(path + ": PLY header without an 'end_header' line in its first 64 KiB");
     for (std::size_t i = 0; i < end; ++i) {
         const auto c = static_cast<unsigned char>(head[i]);
         if ((c < 0x20 && c != '\n' && c != '\r' && c != '\t') || c >= 0x7f)
             throw InvalidInput(path + ": the PLY header holds a non-text byte at offset " + std::to_string(i));
     }
+    checkPlyBody(path, head.substr(0, end));
 }
 }  // namespace
 

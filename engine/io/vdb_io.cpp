@@ -81,6 +81,8 @@ openvdb::GridPtrVec readVdb(const std::string& path) {
         return *grids;
     } catch (const openvdb::Exception& e) {
         throw IoError(path, std::string("cannot read .vdb: ") + e.what());
+    } catch (const std::bad_alloc&) {
+        throw IoError(path, "cannot read .vdb: corrupt data (a block size beyond any memory)");
     }
 }
 

@@ -168,11 +168,154 @@ struct Phantom::Impl {
     Vec3d origin;
     openvdb::Mat3d direction;
     double margin = 0.0;  ///< distance beyond which edges have no effect (6σ + a voxel)
+    std::vector<openvdb::BBoxd> tubeBoxes;  ///< LPS boxes outside which a tube has no effect
+
+    /// ρ without noise at x, from the given tubes only (the others must have no effect at x).
+    double hu(const PhantomParams& P, const Vec3d& x, const std::vector<const Tube*>& near) const {
+        double base = P.softTissueHu;
+        if (P.bodySemiAxisLMm > 0.0 && P.bodySemiAxisPMm > 0.0) {
+            const double e = std::hypot(x[0] / P.bodySemiAxisLMm, x[1] / P.bodySemiAxisPMm);
+            const double d = (e - 1.0) * std::min(P.bodySemiAxisLMm, P.bodySemiAxisPMm);
+            base = P.airHu + (P.softTissueHu - P.airHu) * coverage(d, P.blurMm);
+        }
+        double boneD = kFar;
+        for (const Tube* t : near) {
+            if (t->chordDistance(x) > t->reach + margin) continue;
+            if (t->p.hasCanal) {
+                const Tube::Local l = t->local(x);
+                if (std::abs(l.s) <= t->p.halfLengthMm)
+                    base += (P.marrowHu - base) * coverage(l.radial - t->innerRadius(l.s), P.blurMm);
+            }
+            boneD = std::min(boneD, t->boneDistance(x, margin));
+        }
+        for (const auto& b : bars) boneD = std::min(boneD, b.distance(x));
+        for (const auto& s : P.spheres) boneD = std::min(boneD, sphereDistance(s, x));
+        double v = base + (P.boneHu - base) * coverage(boneD, P.blurMm);
+        if (P.hasBead)
+            v += (P.beadHu - v) * coverage((x - P.beadCentreMm).length() - P.beadRadiusMm, P.blurMm);
+        return v;
+    }
 };
 
 std::vector<std::string> phantomPresetNames() {
-    return {"long-bone", "curved-bone", "defect-bone", "bar", "sphere", "hollow-sphere"};
+    return {"long-bone", "curved-bone", "defect-bone", "bar", "sphere", "hollow-sphere", "full-body"};
 }
+
+void phantomPresetDefaultGrid(const std::string& preset, std::int64_t dims[3], Vec3d& spacingMm) {
+    if (preset == "full-body") {
+        dims[0] = 512;
+        dims[1] = 512;
+        dims[2] = 2000;
+        spacingMm = Vec3d(0.8, 0.8, 1.0);
+    } else {
+        dims[0] = 128;
+        dims[1] = 128;
+        dims[2] = 160;
+        spacingMm = Vec3d(0.6);
+    }
+}
+
+namespace {
+/// The full-body preset: a body along S (head at +S) with a skull-like shell, a spine-like
+/// column, rib-like arcs, humeri, a pelvis-like ring, femora and tibiae (long bones with canals
+/// and foramina). Sizes are fractions of the volume, so any grid gives the same anatomy.
+void addFullBody(PhantomParams& p, const Vec3d& extent, const Vec3d& spacingMm) {
+    const double lateral = std::min(extent[0], extent[1]);
+    const double Z = extent[2];
+    const double voxel = std::max({spacingMm[0], spacingMm[1], spacingMm[2]});
+    // Bone sizes follow the body's width, but never thinner than a few voxels.
+    const double scale = lateral / 409.0;
+    const auto mm = [&](double v, double voxels) { return std::max(v * scale, voxels * voxel); };
+    p.bodySemiAxisLMm = 0.46 * extent[0];
+    p.bodySemiAxisPMm = 0.30 * extent[1];
+    // Foramina of 1.2–1.5 voxels (at least 1–1.4 mm) and δ twice the widest: bridged with a
+    // margin at every sampling (at 3 voxels per δ the rasterised holes come too close to δ).
+    const double smallHole = std::max(1.0, 1.2 * voxel), middleHole = std::max(1.4, 1.5 * voxel);
+    p.suggestedHoleDiameterMm = std::max(2.5, 2.0 * middleHole);
+
+    const auto longBone = [&](Vec3d centre, double halfLength, double radius, double cortex, double tilt,
+                              double azimuth) {
+        LongBoneParams b;
+        b.centreMm = centre;
+        b.halfLengthMm = halfLength;
+        b.outerRadiusMm = radius;
+        b.cortexMm = cortex;
+        b.tiltDeg = tilt;
+        b.azimuthDeg = azimuth;
+        b.wavelengthMm = std::max(60.0, 1.6 * halfLength);
+        b.radiusVariation = 0.05;
+        return b;
+    };
+    // Femora (the left one first: the picked bone), tibiae, humeri: x > 0 is the patient's left.
+    const double legX = 0.10 * lateral;
+    LongBoneParams femurL = longBone(Vec3d(legX, 0.0, -0.20 * Z), 0.10 * Z, mm(13.0, 6.0), mm(4.5, 2.5), 5.0, 180.0);
+    const double femurStation = 0.5 * femurL.halfLengthMm;
+    femurL.holes = {{-0.5 * femurStation, 150.0, smallHole},
+                    {0.0, 220.0, middleHole},
+                    {0.5 * femurStation, 300.0, smallHole}};
+    LongBoneParams femurR = femurL;
+    femurR.centreMm[0] = -legX;
+    femurR.azimuthDeg = 0.0;
+    femurR.holes = {{0.2 * femurStation, 40.0, smallHole}};
+    LongBoneParams tibiaL = longBone(Vec3d(legX * 0.9, -0.01 * lateral, -0.40 * Z), 0.085 * Z, mm(11.0, 4.0),
+                                     mm(4.0, 1.5), 2.0, 180.0);
+    tibiaL.holes = {{0.1 * tibiaL.halfLengthMm, 200.0, smallHole}};
+    LongBoneParams tibiaR = tibiaL;
+    tibiaR.centreMm[0] = -tibiaL.centreMm[0];
+    tibiaR.azimuthDeg = 0.0;
+    const double armX = 0.33 * lateral;
+    LongBoneParams humerusL = longBone(Vec3d(armX, 0.02 * lateral, 0.20 * Z), 0.07 * Z, mm(10.0, 3.5), mm(3.5, 1.2),
+                                       4.0, 0.0);
+    humerusL.holes = {{-0.2 * humerusL.halfLengthMm, 90.0, smallHole}};
+    LongBoneParams humerusR = humerusL;
+    humerusR.centreMm[0] = -armX;
+    humerusR.azimuthDeg = 180.0;
+    p.longBones = {femurL, femurR, tibiaL, tibiaR, humerusL, humerusR};
+
+    // Spine: vertebral bodies (solid short tubes along S) with disc gaps, behind the body centre.
+    const double spineY = 0.16 * lateral;
+    const double top = 0.33 * Z, bottom = 0.02 * Z;
+    const double vertebra = 0.012 * Z, disc = 0.004 * Z;
+    for (double z = top; z - vertebra > bottom; z -= vertebra + disc) {
+        LongBoneParams v = longBone(Vec3d(0.0, spineY, z - 0.5 * vertebra), 0.5 * vertebra, mm(16.0, 4.0), 0.0, 0.0, 0.0);
+        v.hasCanal = false;
+        v.radiusVariation = 0.0;
+        p.longBones.push_back(v);
+    }
+    // Ribs: arcs in axial planes from the spine around to the front, one per level and side
+    // (solid thin tubes whose axis runs along P and bends towards ±L).
+    for (int level = 0; level < 12; ++level) {
+        const double z = 0.30 * Z - level * 0.014 * Z;
+        for (const double side : {1.0, -1.0}) {
+            LongBoneParams r = longBone(Vec3d(side * 0.02 * lateral, 0.0, z), 0.16 * lateral, mm(4.5, 2.5), 0.0, 90.0,
+                                        90.0);
+            r.hasCanal = false;
+            r.radiusVariation = 0.0;
+            r.bendMm = (0.20 + 0.01 * (6 - std::abs(level - 5))) * lateral;
+            r.bendAngleDeg = side > 0 ? 90.0 : -90.0;
+            p.longBones.push_back(r);
+        }
+    }
+    // Pelvis: a ring of two arcs (along P, bending towards ±L) around the sacrum's level.
+    for (const double side : {1.0, -1.0}) {
+        LongBoneParams r = longBone(Vec3d(0.0, 0.02 * lateral, -0.005 * Z), 0.13 * lateral, mm(9.0, 3.0), mm(3.0, 1.2),
+                                    90.0, 90.0);
+        r.radiusVariation = 0.0;
+        r.bendMm = 0.17 * lateral;
+        r.bendAngleDeg = side > 0 ? 90.0 : -90.0;
+        p.longBones.push_back(r);
+    }
+    // Skull: a hollow shell above the spine.
+    SphereParams skull;
+    skull.radiusMm = std::min(0.045 * Z, 0.24 * lateral);
+    skull.centreMm = Vec3d(0.0, 0.02 * lateral, top + 0.02 * Z + skull.radiusMm);
+    skull.shellMm = mm(7.0, 3.0);
+    p.spheres.push_back(skull);
+    // The bead (a small dense landmark) in the abdomen, away from the femur: a tiny ball between
+    // the cutting planes erodes step after step and keeps the level set from settling.
+    p.beadCentreMm = Vec3d(0.15 * lateral, -0.15 * lateral, 0.08 * Z);
+}
+}  // namespace
 
 PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3],
                             const Vec3d& spacingMm) {
@@ -191,6 +334,18 @@ PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3
     p.bodySemiAxisLMm = 0.47 * extent[0];
     p.bodySemiAxisPMm = 0.45 * extent[1];
 
+    if (preset == "full-body") {
+        addFullBody(p, extent, spacingMm);
+        Tube t;
+        t.p = p.longBones[0];
+        t.u = tiltedAxis(t.p.tiltDeg, t.p.azimuthDeg);
+        completeFrame(t.u, t.w, t.v);
+        const double station = 0.5 * t.p.halfLengthMm;
+        const auto pickAt = [&](double s) { return t.centre(s) + t.radialDirection(s, 90.0) * t.outerRadius(s); };
+        p.pickStartMm = pickAt(-station);
+        p.pickEndMm = pickAt(station);
+        return p;
+    }
     if (preset == "sphere" || preset == "hollow-sphere") {
         SphereParams s;
         s.radiusMm = 0.3 * std::min(lateral, extent[2]);
@@ -288,6 +443,12 @@ Phantom::Phantom(PhantomParams params) : mImpl(std::make_unique<Impl>()), mParam
             throw InvalidInput("phantom: a long bone needs radius > cortex > 0");
         t.u = tiltedAxis(b.tiltDeg, b.azimuthDeg);
         completeFrame(t.u, t.w, t.v);
+        if (b.bendAngleDeg != 0.0) {  // turn the bend plane about the axis
+            const double a = radians(b.bendAngleDeg);
+            const Vec3d w = t.w * std::cos(a) + t.v * std::sin(a);
+            t.v = t.u.cross(w);
+            t.w = w;
+        }
         t.reach = b.outerRadiusMm * (1.0 + std::abs(b.radiusVariation)) +
                   std::abs(b.taperPerMm) * b.halfLengthMm + std::abs(b.bendMm);
         mImpl->tubes.push_back(t);
@@ -306,6 +467,16 @@ Phantom::Phantom(PhantomParams params) : mImpl(std::make_unique<Impl>()), mParam
                0.5 * double(P.dims[2] - 1) * P.spacingMm[2]);
     mImpl->origin = P.volumeCentreMm - mImpl->direction * half;
     mImpl->margin = 6.0 * P.blurMm + 2.0 * std::max({P.spacingMm[0], P.spacingMm[1], P.spacingMm[2]});
+    // A tube acts within reach + margin of its chord, between stations ±halfLength: inside the
+    // box of the chord extended by that much at both ends and grown by it (conservative).
+    for (const auto& t : mImpl->tubes) {
+        const double r = t.reach + mImpl->margin;
+        const Vec3d a = t.p.centreMm - t.u * (t.p.halfLengthMm + r), b = t.p.centreMm + t.u * (t.p.halfLengthMm + r);
+        openvdb::BBoxd box(Vec3d(std::min(a[0], b[0]), std::min(a[1], b[1]), std::min(a[2], b[2])),
+                           Vec3d(std::max(a[0], b[0]), std::max(a[1], b[1]), std::max(a[2], b[2])));
+        box.expand(r);
+        mImpl->tubeBoxes.push_back(box);
+    }
 
     mHeader.path = "phantom:" + P.preset;
     mHeader.format = CtFormat::Nifti;
@@ -350,30 +521,9 @@ double Phantom::otherBonesDistance(const Vec3d& x) const {
 }
 
 float Phantom::expectedHu(const Vec3d& x) const {
-    const auto& P = mParams;
-    const auto& I = *mImpl;
-    double base = P.softTissueHu;
-    if (P.bodySemiAxisLMm > 0.0 && P.bodySemiAxisPMm > 0.0) {
-        const double e = std::hypot(x[0] / P.bodySemiAxisLMm, x[1] / P.bodySemiAxisPMm);
-        const double d = (e - 1.0) * std::min(P.bodySemiAxisLMm, P.bodySemiAxisPMm);
-        base = P.airHu + (P.softTissueHu - P.airHu) * coverage(d, P.blurMm);
-    }
-    double boneD = kFar;
-    for (const auto& t : I.tubes) {
-        if (t.chordDistance(x) > t.reach + I.margin) continue;
-        if (t.p.hasCanal) {
-            const Tube::Local l = t.local(x);
-            if (std::abs(l.s) <= t.p.halfLengthMm)
-                base += (P.marrowHu - base) * coverage(l.radial - t.innerRadius(l.s), P.blurMm);
-        }
-        boneD = std::min(boneD, t.boneDistance(x, I.margin));
-    }
-    for (const auto& b : I.bars) boneD = std::min(boneD, b.distance(x));
-    for (const auto& s : P.spheres) boneD = std::min(boneD, sphereDistance(s, x));
-    double hu = base + (P.boneHu - base) * coverage(boneD, P.blurMm);
-    if (P.hasBead)
-        hu += (P.beadHu - hu) * coverage((x - P.beadCentreMm).length() - P.beadRadiusMm, P.blurMm);
-    return float(hu);
+    std::vector<const Tube*> all;
+    for (const auto& t : mImpl->tubes) all.push_back(&t);
+    return float(mImpl->hu(mParams, x, all));
 }
 
 float Phantom::sampleHu(std::int64_t i, std::int64_t j, std::int64_t k) const {
@@ -385,8 +535,22 @@ float Phantom::sampleHu(std::int64_t i, std::int64_t j, std::int64_t k) const {
 
 void Phantom::readSlice(std::int64_t k, float* out) {
     const std::int64_t nx = mParams.dims[0], ny = mParams.dims[1];
+    // Only the tubes whose box meets this slice's box: the same values, far fewer tests for a
+    // skeleton of dozens of bones.
+    openvdb::BBoxd slice;
+    for (const std::int64_t i : {std::int64_t(0), nx - 1})
+        for (const std::int64_t j : {std::int64_t(0), ny - 1})
+            slice.expand(mHeader.geometry.indexToWorld(Vec3d(double(i), double(j), double(k))));
+    std::vector<const Tube*> near;
+    for (std::size_t t = 0; t < mImpl->tubes.size(); ++t)
+        if (mImpl->tubeBoxes[t].hasOverlap(slice)) near.push_back(&mImpl->tubes[t]);
     tbb::parallel_for(std::int64_t(0), ny, [&](std::int64_t j) {
-        for (std::int64_t i = 0; i < nx; ++i) out[j * nx + i] = sampleHu(i, j, k);
+        for (std::int64_t i = 0; i < nx; ++i) {
+            const Vec3d x = mHeader.geometry.indexToWorld(Vec3d(double(i), double(j), double(k)));
+            double hu = double(float(mImpl->hu(mParams, x, near)));  // as sampleHu: expectedHu is a float
+            if (mParams.noiseHu > 0.0) hu += mParams.noiseHu * hashedGaussian(mParams.seed, i, j, k);
+            out[j * nx + i] = float(hu);
+        }
     });
 }
 

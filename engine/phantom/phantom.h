@@ -31,6 +31,7 @@ struct LongBoneParams {
     double wavelengthMm = 90.0;
     double taperPerMm = 0.0;        ///< radius change per mm along the axis
     double bendMm = 0.0;            ///< sagitta of the axis curve over ±halfLength
+    double bendAngleDeg = 0.0;      ///< turns the plane of the bend about the axis (0: towards S's side)
     bool hasCanal = true;
     std::vector<PhantomHole> holes;
 };
@@ -90,13 +91,20 @@ struct PhantomParams {
 };
 
 /// @brief Parameters of a named preset ("long-bone", "curved-bone", "bar", "sphere",
-/// "hollow-sphere", "defect-bone") scaled to a volume of `dims` voxels of `spacingMm`.
+/// "hollow-sphere", "defect-bone", "full-body") scaled to a volume of `dims` voxels of
+/// `spacingMm`. "full-body" is a skeleton-like set of bones in a body along S (made for
+/// 512 × 512 × 2000 at 0.8 × 0.8 × 1 mm, phantomPresetDefaultGrid()); its first long bone, the
+/// picked one, is the left femur.
 /// @throw InvalidInput for an unknown preset.
 PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3],
                             const Vec3d& spacingMm);
 
 /// Names of the presets, for help texts.
 std::vector<std::string> phantomPresetNames();
+
+/// The grid a preset is made for when the user gives none: 128 × 128 × 160 at 0.6 mm, or
+/// 512 × 512 × 2000 at 0.8 × 0.8 × 1.0 mm for "full-body".
+void phantomPresetDefaultGrid(const std::string& preset, std::int64_t dims[3], Vec3d& spacingMm);
 
 /// @brief A CT phantom with analytic ground truth. It is a SliceSource, so it streams into
 /// the sparse loader or any writer without ever holding the dense volume.

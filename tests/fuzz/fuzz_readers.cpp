@@ -19,9 +19,53 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
+#include <new>
 #include <filesystem>
 #include <fstream>
 #include <string>
+
+// Allocations as in a release build: a request far beyond any memory fails with
+// std::bad_alloc (ASan would abort the fuzzer on it instead: "allocation-size-too-big"), so the
+// readers' handling of it is what gets tested. Every form of operator new and delete is
+// replaced (all on malloc/free, which the sanitizers still track), so they always pair up.
+namespace {
+// Below libFuzzer's malloc limit (-rss_limit_mb 2048), so a huge request is a bad_alloc that
+// the code under test has to handle, not a fuzzer "out-of-memory" stop.
+constexpr std::size_t kAllocationLimit = std::size_t(1) << 30;
+void* allocate(std::size_t size, std::size_t alignment = 0) noexcept {
+    if (size > kAllocationLimit) return nullptr;
+    if (alignment > alignof(std::max_align_t)) {
+        void* p = nullptr;
+        return ::posix_memalign(&p, alignment, size ? size : 1) == 0 ? p : nullptr;
+    }
+    return std::malloc(size ? size : 1);
+}
+void* allocateOrThrow(std::size_t size, std::size_t alignment = 0) {
+    if (void* p = allocate(size, alignment)) return p;
+    throw std::bad_alloc();
+}
+}  // namespace
+void* operator new(std::size_t n) { return allocateOrThrow(n); }
+void* operator new[](std::size_t n) { return allocateOrThrow(n); }
+void* operator new(std::size_t n, const std::nothrow_t&) noexcept { return allocate(n); }
+void* operator new[](std::size_t n, const std::nothrow_t&) noexcept { return allocate(n); }
+void* operator new(std::size_t n, std::align_val_t a) { return allocateOrThrow(n, std::size_t(a)); }
+void* operator new[](std::size_t n, std::align_val_t a) { return allocateOrThrow(n, std::size_t(a)); }
+void* operator new(std::size_t n, std::align_val_t a, const std::nothrow_t&) noexcept { return allocate(n, std::size_t(a)); }
+void* operator new[](std::size_t n, std::align_val_t a, const std::nothrow_t&) noexcept { return allocate(n, std::size_t(a)); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
+void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); }
+void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+void operator delete(void* p, std::align_val_t, const std::nothrow_t&) noexcept { std::free(p); }
+void operator delete[](void* p, std::align_val_t, const std::nothrow_t&) noexcept { std::free(p); }
 
 namespace {
 
@@ -88,6 +132,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
 #endif
     } catch (const engine::InvalidInput&) {
     } catch (const engine::IoError&) {
+    } catch (const std::bad_alloc&) {
+        // A file that asks for more memory than there is: ctfix reports "out of memory" with
+        // exit 3 (tools/common/exit_codes.cpp), as documented in docs/errors.md.
     }
     return 0;
 }

@@ -8,6 +8,9 @@
 #include <cstdint>
 #include <cstdlib>
 #include <fstream>
+#include <vector>
+
+#include "engine/phantom/phantom.h"
 
 using testing_support::exists;
 using testing_support::commaTriple;
@@ -78,6 +81,70 @@ TEST(CliExtract, AFillValueBelowTheThresholdIsRefusedBeforeAnythingIsWritten) {
     EXPECT_EQ(runCtfix("extract" + p.args + " --patches bogus --out " + p.dir.file("y"), nullptr, &err), 2);
     EXPECT_NE(err.find("--patches"), std::string::npos) << err;
     EXPECT_FALSE(exists(p.dir.file("y")));
+}
+
+}  // namespace
+
+namespace {
+
+// The full-body preset (issue 7), sampled coarsely: a skeleton of separate bones in a body.
+TEST(FullBodyPhantom, SlicesEqualTheVoxelSamplerAndHoldASkeletonOfSeparateBones) {
+    const std::int64_t dims[3] = {64, 64, 250};
+    engine::PhantomParams params = engine::phantomPreset("full-body", dims, engine::Vec3d(6.4, 6.4, 8.0));
+    params.noiseHu = 0.0;
+    engine::Phantom phantom(params);
+    // readSlice skips the bones whose box misses the slice: it must give exactly the values of
+    // the per-voxel sampler, which tests every bone.
+    std::vector<float> slice(std::size_t(dims[0] * dims[1]));
+    std::size_t differences = 0, bone = 0;
+    const float threshold = 0.5f * (params.boneHu + params.softTissueHu);
+    for (std::int64_t k = 0; k < dims[2]; k += 3) {
+        phantom.readSlice(k, slice.data());
+        for (std::int64_t j = 0; j < dims[1]; ++j)
+            for (std::int64_t i = 0; i < dims[0]; ++i) {
+                const float v = slice[std::size_t(j * dims[0] + i)];
+                if (v != phantom.sampleHu(i, j, k)) ++differences;
+                if (v >= threshold) ++bone;
+            }
+    }
+    EXPECT_EQ(differences, 0u);
+    EXPECT_GT(bone, 1000u);
+    // Every kind of structure is where the preset puts it: bone at the centre of each femur,
+    // tibia, humerus and vertebral body, inside the skull's shell; soft tissue in the canals;
+    // air outside the body.
+    const auto& bones = params.longBones;
+    ASSERT_GE(bones.size(), 6u + 10u + 24u + 2u);
+    for (std::size_t b = 0; b < 6; ++b) {
+        const engine::Vec3d c = bones[b].centreMm;
+        EXPECT_LT(phantom.canalDistance(c, b), 0.0) << "long bone " << b;
+        EXPECT_LT(phantom.expectedHu(c), threshold) << "canal of long bone " << b;
+    }
+    EXPECT_GE(phantom.expectedHu(bones[6].centreMm), threshold) << "a vertebral body";
+    const auto& skull = params.spheres.at(0);
+    EXPECT_GE(phantom.expectedHu(skull.centreMm + engine::Vec3d(0, 0, skull.radiusMm - 0.5 * skull.shellMm)), threshold);
+    EXPECT_LT(phantom.expectedHu(skull.centreMm), threshold) << "the skull is a shell";
+    EXPECT_LT(phantom.expectedHu(engine::Vec3d(0.49 * 63 * 6.4, 0.49 * 63 * 6.4, 0.0)), -500.0f) << "air outside the body";
+    // The picks lie on the outer wall of the left femur, between the hip and the knee.
+    EXPECT_NEAR(phantom.outerWallDistance(params.pickStartMm, 0), 0.0, 1e-6);
+    EXPECT_NEAR(phantom.outerWallDistance(params.pickEndMm, 0), 0.0, 1e-6);
+    EXPECT_GT(params.pickStartMm[0], 0.0) << "left (+L) femur";
+}
+
+// A femoral shaft of the full-body phantom between two picks: `ctfix extract` finds its outer
+// surface as one tube with two cut ends, the neighbouring bones left alone.
+TEST(FullBodyPhantom, ExtractFindsTheFemoralShaftAsOneTube) {
+    TempDir dir;
+    ASSERT_EQ(runCtfix("phantom --preset full-body --size 200,200,800 --spacing 2.05,2.05,2.5 --out " +
+                       dir.file("body.nii.gz") + " -q"), 0);
+    std::string err;
+    ASSERT_EQ(runCtfix("extract" + suggestedPipelineArgs(dir.file("body.nii.gz")) + " -q --out " + dir.file("x"), nullptr,
+                       &err), 0) << err;
+    const auto rep = readJson(dir.file("x/report.json"));
+    const auto& q = rep["outer_surface"];
+    EXPECT_EQ(q["components"], 1);
+    EXPECT_EQ(q["boundary_loops"], 2);
+    EXPECT_EQ(q["non_manifold_edges"], 0);
+    EXPECT_TRUE(rep["warnings"].empty()) << rep["warnings"].dump();
 }
 
 }  // namespace

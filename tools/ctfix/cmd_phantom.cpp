@@ -17,8 +17,8 @@ namespace tools {
 namespace {
 struct PhantomOptions {
     std::string preset = "long-bone";
-    std::vector<std::int64_t> size{128, 128, 160};
-    std::vector<double> spacing{0.6};
+    std::vector<std::int64_t> size;  ///< empty: the preset's grid (phantomPresetDefaultGrid)
+    std::vector<double> spacing;     ///< empty: the preset's spacing
     double obliqueDeg = 0.0;
     double noiseHu = -1.0;
     double blurMm = -1.0;
@@ -44,13 +44,17 @@ engine::CtFormat parseFormat(const std::string& name, const std::string& out) {
 
 int runPhantom(const PhantomOptions& o, const GlobalOptions& g) {
     ConsoleProgress progress(g.quiet);
-    if (o.size.size() != 3) throw UsageError("--size expects NX,NY,NZ");
+    std::int64_t dims[3];
     engine::Vec3d spacing;
+    engine::phantomPresetDefaultGrid(o.preset, dims, spacing);
+    if (!o.size.empty()) {
+        if (o.size.size() != 3) throw UsageError("--size expects NX,NY,NZ");
+        for (int a = 0; a < 3; ++a) dims[a] = o.size[std::size_t(a)];
+    }
     if (o.spacing.size() == 1)
         spacing = engine::Vec3d(o.spacing[0]);
-    else
+    else if (!o.spacing.empty())
         spacing = toVec3(o.spacing, "--spacing");
-    const std::int64_t dims[3] = {o.size[0], o.size[1], o.size[2]};
     engine::PhantomParams params = engine::phantomPreset(o.preset, dims, spacing);
     params.obliqueDeg = o.obliqueDeg;
     if (o.noiseHu >= 0.0) params.noiseHu = o.noiseHu;
@@ -100,10 +104,10 @@ void addPhantomCommand(CLI::App& app, GlobalOptions& globals, Runner& runner) {
     std::string presets;
     for (const auto& n : engine::phantomPresetNames()) presets += (presets.empty() ? "" : ", ") + n;
     sub->add_option("--preset", o->preset, "Preset: " + presets)->capture_default_str();
-    sub->add_option("--size", o->size, "Voxels NX,NY,NZ")->delimiter(',')->expected(3)
-        ->capture_default_str();
-    sub->add_option("--spacing", o->spacing, "Voxel spacing in mm: S or SX,SY,SZ")
-        ->delimiter(',')->expected(1, 3)->capture_default_str();
+    sub->add_option("--size", o->size, "Voxels NX,NY,NZ (default 128,128,160; full-body: 512,512,2000)")
+        ->delimiter(',')->expected(3);
+    sub->add_option("--spacing", o->spacing, "Voxel spacing in mm: S or SX,SY,SZ (default 0.6; full-body: 0.8,0.8,1)")
+        ->delimiter(',')->expected(1, 3);
     sub->add_option("--oblique", o->obliqueDeg, "Tilt of the volume axes about L, degrees");
     sub->add_option("--noise", o->noiseHu, "Noise σ in HU (default 15)");
     sub->add_option("--blur", o->blurMm, "Partial-volume blur σ in mm (default 0.5)");
