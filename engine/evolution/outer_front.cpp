@@ -149,13 +149,7 @@ Bits insideBits(const LeafIndex& index, const Coord& origin) { return maskBits(i
 /// Z of the leaf at o: inside points with a face neighbour outside.
 Bits frontBitsAt(const LeafIndex& index, const Coord& o) {
     BitNeighbourhood nb;
-    nb.nb[1][1][1] = insideBits(index, o);
-    nb.nb[0][1][1] = insideBits(index, o + Coord(-8, 0, 0));
-    nb.nb[2][1][1] = insideBits(index, o + Coord(8, 0, 0));
-    nb.nb[1][0][1] = insideBits(index, o + Coord(0, -8, 0));
-    nb.nb[1][2][1] = insideBits(index, o + Coord(0, 8, 0));
-    nb.nb[1][1][0] = insideBits(index, o + Coord(0, 0, -8));
-    nb.nb[1][1][2] = insideBits(index, o + Coord(0, 0, 8));
+    nb.loadFacesWith([&](const Coord& c) { return insideBits(index, c); }, o);
     Bits all = nb.nb[1][1][1], n;
     Bits interior = all;
     for (int d = 0; d < 6; ++d) {
@@ -351,10 +345,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 if (!s.normals) s.normals.reset(new Vec3f[512]);
                 const Coord o = s.origin;
                 BitNeighbourhood insideNb;
-                for (int a = 0; a < 3; ++a)
-                    for (int b = 0; b < 3; ++b)
-                        for (int c = 0; c < 3; ++c)
-                            insideNb.nb[a][b][c] = insideBits(index, o + Coord((a - 1) * 8, (b - 1) * 8, (c - 1) * 8));
+                insideNb.loadWith([&](const Coord& c) { return insideBits(index, c); }, o);
                 for (int x = 0; x < 8; ++x) {
                     std::uint64_t bits = s.front.w[x];
                     while (bits) {

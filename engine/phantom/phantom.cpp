@@ -139,6 +139,15 @@ struct Tube {
     }
 };
 
+/// The suggested pick at `station` on a long bone's outer wall (angle 90° of its cross-section).
+Vec3d pointOnOuterWall(const LongBoneParams& bone, double station) {
+    Tube t;
+    t.p = bone;
+    t.u = tiltedAxis(bone.tiltDeg, bone.azimuthDeg);
+    completeFrame(t.u, t.w, t.v);
+    return t.centre(station) + t.radialDirection(station, 90.0) * t.outerRadius(station);
+}
+
 struct Bar {
     BarParams p;
     Vec3d u, w, v;
@@ -336,14 +345,9 @@ PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3
 
     if (preset == "full-body") {
         addFullBody(p, extent, spacingMm);
-        Tube t;
-        t.p = p.longBones[0];
-        t.u = tiltedAxis(t.p.tiltDeg, t.p.azimuthDeg);
-        completeFrame(t.u, t.w, t.v);
-        const double station = 0.5 * t.p.halfLengthMm;
-        const auto pickAt = [&](double s) { return t.centre(s) + t.radialDirection(s, 90.0) * t.outerRadius(s); };
-        p.pickStartMm = pickAt(-station);
-        p.pickEndMm = pickAt(station);
+        const double station = 0.5 * p.longBones[0].halfLengthMm;
+        p.pickStartMm = pointOnOuterWall(p.longBones[0], -station);
+        p.pickEndMm = pointOnOuterWall(p.longBones[0], station);
         return p;
     }
     if (preset == "sphere" || preset == "hollow-sphere") {
@@ -400,7 +404,6 @@ PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3
     second.bendMm = bone.bendMm;
     second.halfLengthMm = bone.halfLengthMm;
 
-    const Vec3d u = tiltedAxis(bone.tiltDeg, bone.azimuthDeg);
     const double pickStation = 0.26 * extent[2] / std::cos(radians(bone.tiltDeg));
     // Foramina between the picks, away from the pick meridian (pick angle 90°, the hole angles
     // face the open side of the bone, not its neighbour at angle 0°).
@@ -415,13 +418,8 @@ PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3
         bone.holes.push_back({0.1 * pickStation, 270.0, std::max(8.0, 2.6 * p.suggestedHoleDiameterMm)});
     p.longBones = {bone, second};
 
-    Tube t;
-    t.p = bone;
-    t.u = u;
-    completeFrame(u, t.w, t.v);
-    const auto pickAt = [&](double s) { return t.centre(s) + t.radialDirection(s, 90.0) * t.outerRadius(s); };
-    p.pickStartMm = pickAt(-pickStation);
-    p.pickEndMm = pickAt(pickStation);
+    p.pickStartMm = pointOnOuterWall(bone, -pickStation);
+    p.pickEndMm = pointOnOuterWall(bone, pickStation);
     return p;
 }
 

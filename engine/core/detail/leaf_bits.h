@@ -19,7 +19,6 @@ struct Bits {
     }
 };
 
-/// The active bits of the leaf at `origin` of a tree (or through a ValueAccessor of it).
 template <typename TreeT>
 Bits leafBits(const TreeT& tree, const Coord& origin) {
     Bits b;
@@ -37,22 +36,27 @@ inline constexpr std::uint64_t kLowZ = 0x0101010101010101ULL, kHighZ = 0x8080808
 /// The 3×3×3 leaves around a block: bits at local coordinates in [−8, 16)³.
 struct BitNeighbourhood {
     Bits nb[3][3][3];
-    template <typename TreeT>
-    void load(const TreeT& tree, const Coord& o) {
+    /// All 27 leaves, from `bitsAt(origin)` (e.g. leafBits of a tree, or a leaf index).
+    template <typename BitsAt>
+    void loadWith(const BitsAt& bitsAt, const Coord& o) {
         for (int i = 0; i < 3; ++i)
             for (int j = 0; j < 3; ++j)
-                for (int k = 0; k < 3; ++k) nb[i][j][k] = leafBits(tree, o + Coord((i - 1) * 8, (j - 1) * 8, (k - 1) * 8));
+                for (int k = 0; k < 3; ++k) nb[i][j][k] = bitsAt(o + Coord((i - 1) * 8, (j - 1) * 8, (k - 1) * 8));
+    }
+    template <typename TreeT>
+    void load(const TreeT& tree, const Coord& o) {
+        loadWith([&](const Coord& c) { return leafBits(tree, c); }, o);
     }
     /// Only the centre and its six face neighbours: enough for neighbour(), not for test().
-    template <typename TreeOrAccessorT>
-    void loadFaces(const TreeOrAccessorT& tree, const Coord& o) {
-        nb[1][1][1] = leafBits(tree, o);
-        nb[0][1][1] = leafBits(tree, o + Coord(-8, 0, 0));
-        nb[2][1][1] = leafBits(tree, o + Coord(8, 0, 0));
-        nb[1][0][1] = leafBits(tree, o + Coord(0, -8, 0));
-        nb[1][2][1] = leafBits(tree, o + Coord(0, 8, 0));
-        nb[1][1][0] = leafBits(tree, o + Coord(0, 0, -8));
-        nb[1][1][2] = leafBits(tree, o + Coord(0, 0, 8));
+    template <typename BitsAt>
+    void loadFacesWith(const BitsAt& bitsAt, const Coord& o) {
+        nb[1][1][1] = bitsAt(o);
+        nb[0][1][1] = bitsAt(o + Coord(-8, 0, 0));
+        nb[2][1][1] = bitsAt(o + Coord(8, 0, 0));
+        nb[1][0][1] = bitsAt(o + Coord(0, -8, 0));
+        nb[1][2][1] = bitsAt(o + Coord(0, 8, 0));
+        nb[1][1][0] = bitsAt(o + Coord(0, 0, -8));
+        nb[1][1][2] = bitsAt(o + Coord(0, 0, 8));
     }
     bool test(int x, int y, int z) const {
         return nb[(x + 8) >> 3][(y + 8) >> 3][(z + 8) >> 3].test(x & 7, y & 7, z & 7);
