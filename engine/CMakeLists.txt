@@ -1,6 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
 add_library(engine STATIC
     core/abort_guard.cpp
+    core/allocation_cap.cpp
     core/atomic_output.cpp
     core/dense_mask.cpp
     core/distance_transform.cpp

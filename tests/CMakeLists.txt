@@ -9,6 +9,7 @@ target_compile_definitions(engine_test_support PUBLIC CTFIX_BINARY="$<TARGET_FIL
 # Fast unit tests (each well under a second).
 add_executable(engine_tests
     support/test_main.cpp
+    core/allocation_cap_test.cpp
     core/atomic_output_test.cpp
     core/distance_transform_test.cpp
     cutting/cutting_test.cpp

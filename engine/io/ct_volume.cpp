@@ -2,6 +2,7 @@
 // CT volumes: format detection, the streaming slice → sparse grid builder (with resampling onto
 // cubic voxels and the keep policies), VDB input.
 #include "engine/io/ct_volume.h"
+#include "engine/io/vdb_io.h"
 
 #include "engine/core/errors.h"
 #include "engine/core/volume_info.h"
@@ -149,32 +150,16 @@ CtFormat detectFormat(const std::string& path) {
                        ".nrrd, .nhdr, .mha, .mhd or .vdb)");
 }
 
-openvdb::io::File openVdb(const std::string& path) {
-    openvdb::io::File file(path);
-    try {
-        file.open(false);
-    } catch (const openvdb::Exception& e) {
-        throw IoError(path, std::string("not a readable .vdb file: ") + e.what());
-    } catch (const std::bad_alloc&) {
-        throw IoError(path, "not a readable .vdb file: corrupt header (a length beyond any memory)");
-    }
-    return file;
-}
-
 CtGrid::Ptr readVdbCtGrid(const std::string& path) {
-    openvdb::io::File file = openVdb(path);
     openvdb::GridBase::Ptr base;
     std::string names;
-    for (auto it = file.beginName(); it != file.endName(); ++it) names += " '" + it.gridName() + "'";
-    try {
+    guardedVdbRead(path, "not a readable .vdb file", [&] {
+        openvdb::io::File file(path);
+        file.open(false);
+        for (auto it = file.beginName(); it != file.endName(); ++it) names += " '" + it.gridName() + "'";
         if (file.hasGrid("ct")) base = file.readGrid("ct");
-    } catch (const openvdb::Exception& e) {
-        throw IoError(path, std::string("cannot read grid 'ct': ") + e.what());
-    } catch (const std::bad_alloc&) {
-        // A damaged size field makes OpenVDB ask for an impossible buffer (found by fuzz_vdb).
-        throw IoError(path, "cannot read grid 'ct': corrupt data (a block size beyond any memory)");
-    }
-    file.close();
+        file.close();
+    });
     if (!base)
         throw InvalidInput(path + ": no grid named 'ct' (found:" + (names.empty() ? " none" : names) +
                            ")");

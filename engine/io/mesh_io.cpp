@@ -206,12 +206,13 @@ Mesh weld(const Mesh& in) {
 }  // namespace
 
 namespace {
-/// A PLY header must be printable text from "ply" to "end_header" within 64 KiB: assimp's PLY
-/// reader loops on a header without its end (found by fuzz_ply).
-/// @brief Walk a PLY body as its header describes it and check what assimp trusts: the data is
-/// all there, list lengths are sane, and every face index names an existing vertex. Assimp
-/// reads out-of-range indices and crashes in its post-processing (found by fuzz_ply).
-void checkPlyBody(const std::string& path, const std::string& header) {
+/// @brief Our own PLY reader (ascii, binary little and big endian). It replaced assimp's PLY
+/// importer, whose error paths crashed under fuzzing (a double fclose, out-of-range face indices
+/// read in its triangulation, a loop on a header without its end). Every value is read as the
+/// header describes it; the data must all be there, list lengths are bounded, and every face
+/// index names an existing vertex. Vertices are the `x`, `y`, `z` properties of `vertex`;
+/// polygons of `face` (`vertex_indices` or `vertex_index`) are split into fans.
+Mesh readPlyBody(const std::string& path, const std::string& header) {
     struct Property {
         std::string name;
         int size = 0;          ///< bytes of the scalar, or of a list's items
@@ -270,7 +271,13 @@ void checkPlyBody(const std::string& path, const std::string& header) {
         throw InvalidInput(path + ": PLY format '" + format + "' is unknown");
     std::uint64_t vertices = 0;
     for (const auto& e : elements)
-        if (e.name == "vertex") vertices = e.count;
+        if (e.name == "vertex") {
+            vertices = e.count;
+            for (const char* axis : {"x", "y", "z"})
+                if (std::none_of(e.properties.begin(), e.properties.end(),
+                                 [&](const Property& p) { return p.countSize == 0 && p.name == axis; }))
+                    throw InvalidInput(path + ": PLY element 'vertex' has no scalar property '" + axis + "'");
+        }
 
     std::ifstream in(path, std::ios::binary);
     std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -318,41 +325,55 @@ void checkPlyBody(const std::string& path, const std::string& header) {
             if (size < 8 && (u >> (8 * size - 1)) & 1u) value = (long double)u - std::ldexp(1.0L, 8 * size);  // as signed
         }
     };
+    Mesh mesh;
+    std::vector<std::uint32_t> polygon;
     for (const auto& e : elements) {
         const bool faces = e.name == "face";
+        const bool isVertex = e.name == "vertex";
         for (std::uint64_t n = 0; n < e.count; ++n) {
             if (!ascii && pos >= data.size() && !e.properties.empty()) throw truncated(e);
+            openvdb::Vec3f point(0.0f);
             for (const auto& prop : e.properties) {
                 long double v = 0;
                 if (prop.countSize == 0) {
                     readValue(e, prop.size, prop.isFloat, v);
+                    if (isVertex && prop.name.size() == 1 && prop.name[0] >= 'x' && prop.name[0] <= 'z')
+                        point[prop.name[0] - 'x'] = float(v);
                     continue;
                 }
                 readValue(e, prop.countSize, false, v);
                 if (v < 0 || v > 1024)
                     throw InvalidInput(path + ": PLY element '" + e.name + "' " + std::to_string(n) + " has a list of " +
-                                       std::to_string((long long)v) + " values (expected 0 … 1024)");
+                                       formatNumber(double(v)) + " values (expected 0 … 1024)");
                 const int items = int(v);
                 const bool indices = faces && (prop.name == "vertex_indices" || prop.name == "vertex_index");
+                polygon.clear();
                 for (int i = 0; i < items; ++i) {
                     readValue(e, prop.size, prop.isFloat, v);
-                    if (indices && (v < 0 || v >= (long double)vertices || v != std::floor(v)))
+                    if (!indices) continue;
+                    if (v < 0 || v >= (long double)vertices || v != std::floor(v))
                         throw InvalidInput(path + ": PLY face " + std::to_string(n) + " refers to vertex " +
-                                           std::to_string((long long)v) + ", but the file has " + std::to_string(vertices) +
+                                           formatNumber(double(v)) + ", but the file has " + std::to_string(vertices) +
                                            " vertices");
+                    polygon.push_back(std::uint32_t(v));
                 }
+                for (std::size_t i = 2; i < polygon.size(); ++i)  // a fan; points and lines give none
+                    mesh.triangles.emplace_back(polygon[0], polygon[i - 1], polygon[i]);
             }
+            if (isVertex) mesh.points.push_back(point);
         }
     }
+    return mesh;
 }
 
-void checkPlyHeader(const std::string& path) {
+/// A PLY header must be printable text from "ply" to an "end_header" line within 64 KiB.
+Mesh readPly(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
     std::string head(65536, '\0');
     in.read(&head[0], std::streamsize(head.size()));
     head.resize(std::size_t(in.gcount()));
     if (head.compare(0, 3, "ply") != 0) throw InvalidInput(path + ": not a PLY file (no 'ply' magic)");
-    // `end_header` as a line of its own (assimp and we must agree where the header ends).
+    // `end_header` as a line of its own.
     std::size_t end = std::string::npos;
     for (std::size_t at = head.find("\nend_header"); at != std::string::npos; at = head.find("\nend_header", at + 1)) {
         const std::size_t after = at + 11;
@@ -367,7 +388,7 @@ void checkPlyHeader(const std::string& path) {
         if ((c < 0x20 && c != '\n' && c != '\r' && c != '\t') || c >= 0x7f)
             throw InvalidInput(path + ": the PLY header holds a non-text byte at offset " + std::to_string(i));
     }
-    checkPlyBody(path, head.substr(0, end));
+    return readPlyBody(path, head.substr(0, end));
 }
 }  // namespace
 
@@ -375,10 +396,11 @@ Mesh readMesh(const std::string& path) {
     std::error_code ec;
     if (!std::filesystem::is_regular_file(path, ec)) throw IoError(path, "no such file");
     const MeshFormat format = meshFormatFromPath(path);
-    if (format == MeshFormat::Ply) checkPlyHeader(path);
     Mesh raw;
     if (format == MeshFormat::ThreeMf) {
         raw = read3mf(path);
+    } else if (format == MeshFormat::Ply) {
+        raw = readPly(path);
     } else {
         Assimp::Importer importer;
         const aiScene* scene = importer.ReadFile(path, aiProcess_Triangulate | aiProcess_SortByPType);

@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "engine/io/vdb_io.h"
 
+#include "engine/core/allocation_cap.h"
 #include "engine/core/atomic_output.h"
 #include "engine/core/errors.h"
 
@@ -9,7 +10,9 @@
 #include <cctype>
 #include <cstdint>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
+#include <ios>
 #include <iterator>
 
 namespace engine {
@@ -72,18 +75,36 @@ void writeVdb(const std::string& path, const openvdb::GridCPtrVec& grids, bool o
     staged.commit();
 }
 
-openvdb::GridPtrVec readVdb(const std::string& path) {
+void guardedVdbRead(const std::string& path, const std::string& what, const std::function<void()>& read) {
+    std::error_code ec;
+    const std::uintmax_t size = std::filesystem::file_size(path, ec);
+    const std::size_t bytes = ec ? 0 : std::size_t(size);
+    AllocationCap cap = AllocationCap::forFileOfSize(bytes);
     try {
+        read();
+    } catch (const openvdb::Exception& e) {
+        throw IoError(path, what + ": " + e.what());
+    } catch (const std::ios_base::failure& e) {
+        throw IoError(path, what + ": " + e.what());
+    } catch (const std::bad_alloc&) {
+        if (!cap.tripped()) throw;
+        // A damaged size field (a string length, a compressed block size, a node count; found by
+        // fuzz_vdb): the file asks for far more than its own size can fill.
+        throw IoError(path, what + ": damaged file: it asks for " +
+                                formatNumber(double(cap.refusedRequest()) / double(1 << 20)) +
+                                " MiB at once, more than a .vdb of " + std::to_string(bytes) + " bytes can need");
+    }
+}
+
+openvdb::GridPtrVec readVdb(const std::string& path) {
+    openvdb::GridPtrVec grids;
+    guardedVdbRead(path, "cannot read .vdb", [&] {
         openvdb::io::File file(path);
         file.open(false);
-        auto grids = file.getGrids();
+        grids = *file.getGrids();
         file.close();
-        return *grids;
-    } catch (const openvdb::Exception& e) {
-        throw IoError(path, std::string("cannot read .vdb: ") + e.what());
-    } catch (const std::bad_alloc&) {
-        throw IoError(path, "cannot read .vdb: corrupt data (a block size beyond any memory)");
-    }
+    });
+    return grids;
 }
 
 }  // namespace engine

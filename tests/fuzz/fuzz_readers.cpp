@@ -4,6 +4,7 @@
 // right name and runs the reader as `ctfix` does; the only acceptable outcomes are a result or
 // one of the documented exceptions (InvalidInput, IoError). Anything else — a crash, a
 // sanitizer report, another exception, a hang or a huge allocation — is a finding.
+#include "engine/core/allocation_cap.h"
 #include "engine/core/errors.h"
 #include "engine/fixture/plate.h"
 #include "engine/io/ct_volume.h"
@@ -27,45 +28,11 @@
 
 // Allocations as in a release build: a request far beyond any memory fails with
 // std::bad_alloc (ASan would abort the fuzzer on it instead: "allocation-size-too-big"), so the
-// readers' handling of it is what gets tested. Every form of operator new and delete is
-// replaced (all on malloc/free, which the sanitizers still track), so they always pair up.
-namespace {
-// Below libFuzzer's malloc limit (-rss_limit_mb 2048), so a huge request is a bad_alloc that
-// the code under test has to handle, not a fuzzer "out-of-memory" stop.
+// readers' handling of it is what gets tested. The engine's own operator new
+// (engine/core/allocation_cap.h) applies the limit: 1 GiB, below libFuzzer's -rss_limit_mb 2048,
+// so such a request is a bad_alloc that the code under test has to handle, not a fuzzer
+// "out-of-memory" stop.
 constexpr std::size_t kAllocationLimit = std::size_t(1) << 30;
-void* allocate(std::size_t size, std::size_t alignment = 0) noexcept {
-    if (size > kAllocationLimit) return nullptr;
-    if (alignment > alignof(std::max_align_t)) {
-        void* p = nullptr;
-        return ::posix_memalign(&p, alignment, size ? size : 1) == 0 ? p : nullptr;
-    }
-    return std::malloc(size ? size : 1);
-}
-void* allocateOrThrow(std::size_t size, std::size_t alignment = 0) {
-    if (void* p = allocate(size, alignment)) return p;
-    throw std::bad_alloc();
-}
-}  // namespace
-void* operator new(std::size_t n) { return allocateOrThrow(n); }
-void* operator new[](std::size_t n) { return allocateOrThrow(n); }
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept { return allocate(n); }
-void* operator new[](std::size_t n, const std::nothrow_t&) noexcept { return allocate(n); }
-void* operator new(std::size_t n, std::align_val_t a) { return allocateOrThrow(n, std::size_t(a)); }
-void* operator new[](std::size_t n, std::align_val_t a) { return allocateOrThrow(n, std::size_t(a)); }
-void* operator new(std::size_t n, std::align_val_t a, const std::nothrow_t&) noexcept { return allocate(n, std::size_t(a)); }
-void* operator new[](std::size_t n, std::align_val_t a, const std::nothrow_t&) noexcept { return allocate(n, std::size_t(a)); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
-void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t, const std::nothrow_t&) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t, const std::nothrow_t&) noexcept { std::free(p); }
 
 namespace {
 
@@ -99,6 +66,7 @@ void loadCt(const std::string& path) {
 
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
     engine::initializeLibraries();
+    engine::setSingleAllocationLimit(kAllocationLimit);
     return 0;
 }
 

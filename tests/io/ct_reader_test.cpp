@@ -752,18 +752,17 @@ TEST(CtReader, MetaImageShortOrCorruptVoxelDataIsRefused) {
                   "compressed bytes cannot hold the", true);
 }
 
-TEST(CtReader, MetaImageFuzzCorpusIsReadOrRefusedCleanly) {
-    // What fuzz_metaimage checks (tests/fuzz), in the release suite: every corpus file, including
-    // the input on which ITK's MetaIO corrupted its heap (regression-metaio-bad-free), is read
-    // or refused with InvalidInput / IoError.
+// What a fuzz target checks (tests/fuzz), in the release suite: every file of its corpus is read
+// or refused with InvalidInput / IoError. Returns how many were read.
+int readOrRefuseCorpus(const std::string& target, const std::string& inputName, int& files) {
     const std::filesystem::path corpus =
-        std::filesystem::path(__FILE__).parent_path().parent_path() / "fuzz" / "corpus" / "metaimage";
-    ASSERT_TRUE(std::filesystem::is_directory(corpus)) << corpus;
-    ASSERT_TRUE(std::filesystem::exists(corpus / "regression-metaio-bad-free"));
+        std::filesystem::path(__FILE__).parent_path().parent_path() / "fuzz" / "corpus" / target;
+    EXPECT_TRUE(std::filesystem::is_directory(corpus)) << corpus;
     TempDir dir;
-    int files = 0, read = 0;
+    int read = 0;
+    files = 0;
     for (const auto& entry : std::filesystem::directory_iterator(corpus)) {
-        const std::string path = dir.file("input.mha");
+        const std::string path = dir.file(inputName);
         std::filesystem::copy_file(entry.path(), path, std::filesystem::copy_options::overwrite_existing);
         CtLoadParams params;
         params.maxDenseBytes = std::uint64_t(16) << 20;  // as in the fuzz harness
@@ -777,8 +776,40 @@ TEST(CtReader, MetaImageFuzzCorpusIsReadOrRefusedCleanly) {
             ADD_FAILURE() << entry.path() << ": " << e.what();
         }
     }
+    return read;
+}
+
+TEST(CtReader, MetaImageFuzzCorpusIsReadOrRefusedCleanly) {
+    // Including the input on which ITK's MetaIO corrupted its heap (regression-metaio-bad-free).
+    int files = 0;
+    const int read = readOrRefuseCorpus("metaimage", "input.mha", files);
     EXPECT_GE(files, 4);
     EXPECT_GE(read, 1) << "small.mha is a valid file";
+}
+
+TEST(CtReader, VdbFuzzCorpusIsReadOrRefusedCleanly) {
+    int files = 0;
+    const int read = readOrRefuseCorpus("vdb", "input.vdb", files);
+    EXPECT_GE(files, 3);
+    EXPECT_GE(read, 1) << "the seed .vdb is a valid file";
+}
+
+TEST(CtReader, AVdbWhoseSizeFieldClaimsGigabytesIsRefusedWithoutAllocatingThem) {
+    // A 3 KB file whose damaged length fields made OpenVDB allocate (and zero) 2.2 GB before it
+    // failed (found by fuzz_vdb). Now the read runs under an AllocationCap sized to the file.
+    const std::filesystem::path file = std::filesystem::path(__FILE__).parent_path().parent_path() / "fuzz" /
+                                       "corpus" / "vdb" / "regression-huge-length-field";
+    TempDir dir;
+    const std::string path = dir.file("damaged.vdb");
+    std::filesystem::copy_file(file, path);
+    try {
+        loadCt(path, CtLoadParams{});
+        FAIL() << "a damaged file was read";
+    } catch (const IoError& e) {
+        const std::string what = e.what();
+        EXPECT_NE(what.find("damaged.vdb"), std::string::npos) << what;
+        EXPECT_NE(what.find("damaged file: it asks for"), std::string::npos) << what;
+    }
 }
 
 }  // namespace
