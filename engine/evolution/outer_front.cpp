@@ -82,7 +82,7 @@ FrontSnapshot snapshotOf(const openvdb::GridBase& like, const MaskGrid& inside, 
 }
 
 /// λ ≥ s as last computed, per front point: valid while the inside set does not change within
-/// ⌈δ/Δg⌉ + 2 voxels (W, χ and the normals in the box depend on nothing else).
+/// ⌈δ/Δg⌉ + 1 voxels (W, χ and the normals in the box depend on nothing else).
 struct SupportCache {
     Bits known{};
     Bits supported{};
@@ -119,6 +119,14 @@ public:
         const std::size_t cells = std::size_t(mN.x()) * std::size_t(mN.y()) * std::size_t(mN.z());
         mInside.assign(cells, nullptr);
         mSlot.assign(cells, -1);
+        mStamp.assign(cells, 0);
+    }
+    /// True the first time cell `c` is marked with `stamp` (> 0): de-duplication without sorting.
+    bool firstMark(std::int64_t c, std::uint32_t stamp) {
+        std::uint32_t& s = mStamp[std::size_t(c)];
+        if (s == stamp) return false;
+        s = stamp;
+        return true;
     }
     /// Cell of a leaf origin, or −1 outside the box.
     std::int64_t cell(const Coord& origin) const {
@@ -141,6 +149,7 @@ private:
     Coord mLo, mN;
     std::vector<MaskLeaf*> mInside;
     std::vector<std::int32_t> mSlot;
+    std::vector<std::uint32_t> mStamp;
 };
 
 /// The inside bits of a leaf (zero where there is no inside leaf).
@@ -174,7 +183,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     const float alpha = float(rp.normalAlignment);
     const int k = rp.boxHalfWidth;
     const int K = (k + kLeaf - 1) / kLeaf;  // neighbour leaves a W box can reach
-    const int R = (k + 2 + kLeaf - 1) / kLeaf;  // leaves within which a flip matters
+    const int R = (k + 1 + kLeaf - 1) / kLeaf;  // leaves within which a flip matters
     const InitialSphere& sphere = result.sphere;
     ProgressScope scope(progress, "level set");
 
@@ -228,7 +237,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     // The front leaves among `origins` (inside leaves with a front point) get their state, and
     // φ and τ leaves if they had none; new front points get φ(step) in closed form and τ = 0.
     // Serial where the trees change, parallel per leaf otherwise; slots are made in the order
-    // of `origins` (sorted), so the result does not depend on threads.
+    // of `origins` (a deterministic order), so the result does not depend on threads.
     std::vector<Bits> fronts;
     const auto joinFront = [&](const std::vector<Coord>& origins, int step) {
         fronts.assign(origins.size(), Bits{});
@@ -386,6 +395,14 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             LeafState& s = leaves[std::size_t(active[i])];
             const Coord o = s.origin;
             const Bits& caps = s.caps;
+            if (!s.nearBone) {
+                // No bone front point within reach: λ = 1 for every point (air, free space), so
+                // all move except in the caps, and τ := 0 everywhere — word by word. (τ of points
+                // off the front is never read: a point joining the front gets τ = 0.)
+                for (int x = 0; x < 8; ++x) s.move.w[x] = s.front.w[x] & ~caps.w[x];
+                std::fill_n(s.tau->buffer().data(), TauLeaf::SIZE, 0);
+                continue;
+            }
             for (auto& w : s.move.w) w = 0;
             const LeafState* around[7][7][7] = {};
             bool allCached = s.nearBone;
@@ -567,9 +584,11 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         result.history.push_back(stats);
 
         // ---- topology: flipped points leave inside and the front; their inside neighbours join
-        // The inside changes where points flipped: forget λ within k + 2 voxels of them (W, the
-        // front and the normals in a box depend on the inside within k + 1 of its centre). The
-        // region forgotten is the box of a leaf's flips grown by k + 2: a superset, so safe.
+        // The inside changes where points flipped: forget λ within k + 1 voxels of them. λ(p)
+        // reads the front, χ and the normals of the points q of its box (|q − p|∞ ≤ k); q's
+        // front membership and normal read the inside within 1 of q, p's own normal within 1
+        // of p. So a flip at f can change λ(p) only if |f − p|∞ ≤ k + 1. The region forgotten
+        // is the box of a leaf's flips grown by k + 1: a superset of those p.
         std::vector<Coord> affected;
         for (const std::int32_t a : active) {
             const LeafState& st = leaves[std::size_t(a)];
@@ -595,7 +614,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     y1 = y;
                 }
                 const int z0 = __builtin_ctzll(zs), z1 = 63 - __builtin_clzll(zs);
-                const int grow = k + 2;
+                const int grow = k + 1;
                 flips = CoordBBox(o + Coord(x0 - grow, y0 - grow, z0 - grow), o + Coord(x1 + grow, y1 + grow, z1 + grow));
             }
             for (int dx = -R; dx <= R; ++dx)
@@ -614,28 +633,28 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         Bits& known = leaves[std::size_t(s)].cache.known;
                         for (int x = a0.x(); x <= a1.x(); ++x) known.w[x] &= ~m;
                     }
-            affected.push_back(o);
-            for (const Coord& d : neighbours6()) affected.push_back(o + Coord(d.x() * kLeaf, d.y() * kLeaf, d.z() * kLeaf));
+            const auto affect = [&](const Coord& leaf) {
+                const std::int64_t c = index.cell(leaf);
+                if (c >= 0 && index.firstMark(c, std::uint32_t(step) + 1)) affected.push_back(leaf);
+            };
+            affect(o);
+            for (const Coord& d : neighbours6()) affect(o + Coord(d.x() * kLeaf, d.y() * kLeaf, d.z() * kLeaf));
         }
         tbb::parallel_for(std::size_t(0), active.size(), [&](std::size_t i) {
             LeafState& s = leaves[std::size_t(active[i])];
             if (!s.flipped.any()) return;
             ENGINE_ASSERT(s.inside, "level set: a front leaf without inside leaf");
+            // Word by word: a mask leaf's value is its active state; φ and τ keep their values.
             for (int x = 0; x < 8; ++x) {
-                std::uint64_t bits = s.flipped.w[x];
-                while (bits) {
-                    const int bit = __builtin_ctzll(bits);
-                    bits &= bits - 1;
-                    const openvdb::Index offset = openvdb::Index((x << 6) | bit);
-                    s.inside->setValueOff(offset, false);
-                    s.phi->setValueOff(offset);
-                    s.tau->setValueOff(offset);
-                }
+                const std::uint64_t keep = ~s.flipped.w[x];
+                const openvdb::Index w = openvdb::Index(x);
+                s.inside->getValueMask().template getWord<std::uint64_t>(w) &= keep;
+                s.phi->getValueMask().template getWord<std::uint64_t>(w) &= keep;
+                s.tau->getValueMask().template getWord<std::uint64_t>(w) &= keep;
             }
             s.front = activeBits(*s.phi);
         });
-        std::sort(affected.begin(), affected.end());
-        affected.erase(std::unique(affected.begin(), affected.end()), affected.end());
+        // (Each leaf once, in the order of the front's slots: deterministic, no sort needed.)
         std::vector<std::int32_t> joined = joinFront(affected, step + 1);
         // Drop front leaves that emptied; the next state's front leaves in slot order.
         std::vector<std::int32_t> next;
