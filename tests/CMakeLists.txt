@@ -17,6 +17,7 @@ add_executable(engine_tests
     fixture/fixture_test.cpp
     holes/outer_surface_test.cpp
     io/ct_reader_test.cpp
+    io/streaming_load_test.cpp
     meshing/dual_contouring_test.cpp
     pipeline/cli_bad_input_test.cpp
     pipeline/cli_cut_test.cpp
@@ -34,6 +35,15 @@ gtest_discover_tests(engine_tests DISCOVERY_TIMEOUT 60)
 # The stage grids as users inspect them: vdb_print and python3-openvdb (Debian's python).
 add_test(NAME cli.stages_readable_by_vdb_tools
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/pipeline/check_stages.py $<TARGET_FILE:ctfix>)
+
+# A 512 × 512 × 4000 volume (2 GiB dense int16) through `ctfix extract` under a 600 MiB
+# address-space limit (issue 7). Not under the sanitizers: their shadow memory needs terabytes
+# of address space.
+if(NOT ENGINE_SANITIZE)
+    add_test(NAME cli.large_volume_under_600MiB_address_space
+             COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/pipeline/large_volume_test.py $<TARGET_FILE:ctfix> 600 4000)
+    set_tests_properties(cli.large_volume_under_600MiB_address_space PROPERTIES LABELS "long" TIMEOUT 900 RUN_SERIAL TRUE)
+endif()
 
 # The batch workflow (issue 9): workflows/Snakefile on three small phantom cases, one broken.
 # Needs the snakemake package (scripts/deps.sh); skipped (77) without it.

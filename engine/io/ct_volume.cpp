@@ -328,7 +328,6 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
     const std::int64_t nx = out.dims[0], ny = out.dims[1], nz = out.dims[2];
     const std::int64_t sx = in.dims[0], sy = in.dims[1], sz = in.dims[2];
     const std::int64_t planeIn = sx * sy, planeOut = nx * ny;
-    const bool sameSampling = sx == nx && sy == ny && sz == nz;
 
     // Trilinear resampling in the source index space: output voxel i sits at source index
     // i·h/s. Tables for the in-plane weights; the two source slices around z are cached.
@@ -356,6 +355,16 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
     const std::vector<Tap> tx = taps(nx, sx, in.spacing[0]);
     const std::vector<Tap> ty = taps(ny, sy, in.spacing[1]);
     const std::vector<Tap> tz = taps(nz, sz, in.spacing[2]);
+    // A plain copy only where every output sample is the source sample of the same index: equal
+    // counts alone are not enough (a spacing slightly off h keeps the counts but moves every
+    // sample; found by StreamingLoad.NearlyIsotropicSpacingIsResampledToo).
+    const auto identity = [](const std::vector<Tap>& t, std::int64_t srcN) {
+        if (std::int64_t(t.size()) != srcN) return false;
+        for (std::size_t i = 0; i < t.size(); ++i)
+            if (t[i].i0 != std::int64_t(i) || t[i].f != 0.0f) return false;
+        return true;
+    };
+    const bool sameSampling = identity(tx, sx) && identity(ty, sy) && identity(tz, sz);
 
     // Two-slot cache of source slices. Requests never go backwards (z increases with the
     // output slice), so evicting the lower slice is always right and the source streams.
