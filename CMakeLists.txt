@@ -58,10 +58,13 @@ if(ENGINE_ENABLE_ASSERTS)
 endif()
 if(ENGINE_SANITIZE)
     string(REPLACE ";" "," _san "${ENGINE_SANITIZE}")
-    # UBSan stops at the first report, except for alignment, which tests/sanitizers/ubsan.supp
-    # filters: oneTBB's concurrent_hash_map iterators (inside OpenVDB's trees) are tagged pointers.
+    # UBSan stops at the first report, except for alignment and bool, which
+    # tests/sanitizers/ubsan.supp filters to two third-party headers: oneTBB's concurrent_hash_map
+    # iterators (inside OpenVDB's trees) are tagged pointers, and OpenVDB's RootNode::readTopology
+    # reads a file byte straight into a bool (a damaged .vdb; found by fuzz_vdb).
     target_compile_options(engine_options INTERFACE -fsanitize=${_san} -fno-omit-frame-pointer
-                           -fno-sanitize-recover=undefined $<$<CXX_COMPILER_ID:Clang>:-fsanitize-recover=alignment>)
+                           -fno-sanitize-recover=undefined
+                           $<$<CXX_COMPILER_ID:Clang>:-fsanitize-recover=alignment,bool>)
     target_link_options(engine_options INTERFACE -fsanitize=${_san})
 endif()
 

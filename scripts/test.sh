@@ -28,9 +28,9 @@ export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1:suppressions=$here/test
 ctest --test-dir build-fuzz --output-on-failure -j "$jobs" --timeout 3000 "$@"
 
 echo "== timed fuzzing: ${CTFIX_FUZZ_SECONDS:-20} s per parser =="
-# dicom, vdb and ply still have open findings inside GDCM, OpenVDB and assimp (leaks, memory
-# use, a double fclose in assimp's PLY importer): reported, not failing; the other seven are strict.
-CTFIX_FUZZ_REPORT_ONLY="${CTFIX_FUZZ_REPORT_ONLY-dicom vdb ply}" scripts/fuzz.sh "${CTFIX_FUZZ_SECONDS:-20}"
+# Every target is strict. (CTFIX_FUZZ_REPORT_ONLY="t1 t2" lists findings of those targets without
+# failing, for a target whose open finding is inside a third-party library: none now.)
+scripts/fuzz.sh "${CTFIX_FUZZ_SECONDS:-20}"
 
 echo "== ThreadSanitizer: the parallel stages =="
 scripts/tsan-deps.sh

@@ -16,9 +16,18 @@ CoordBBox volumeIndexBox(const openvdb::GridBase& grid) {
     if (!grid[kVolumeMinKey] || !grid[kVolumeMaxKey])
         throw InvalidInput("grid '" + grid.getName() + "' has no volume box metadata (" +
                            kVolumeMinKey + ")");
-    const auto lo = grid.metaValue<openvdb::Vec3i>(kVolumeMinKey);
-    const auto hi = grid.metaValue<openvdb::Vec3i>(kVolumeMaxKey);
-    return CoordBBox(Coord(lo), Coord(hi));
+    // A file may hold these keys with another type (a damaged or foreign .vdb; found by
+    // fuzz_vdb: OpenVDB's metaValue throws a TypeError, which is no documented outcome).
+    const auto lo = grid.getMetadata<openvdb::Vec3IMetadata>(kVolumeMinKey);
+    const auto hi = grid.getMetadata<openvdb::Vec3IMetadata>(kVolumeMaxKey);
+    if (!lo || !hi)
+        throw InvalidInput("grid '" + grid.getName() + "': metadata " + kVolumeMinKey + " / " + kVolumeMaxKey +
+                           " must be vec3i (got " + grid[kVolumeMinKey]->typeName() + ", " +
+                           grid[kVolumeMaxKey]->typeName() + ")");
+    const CoordBBox box(Coord(lo->value()), Coord(hi->value()));
+    if (box.empty())
+        throw InvalidInput("grid '" + grid.getName() + "': its volume box metadata is empty (min > max)");
+    return box;
 }
 
 void setVolumeIndexBox(openvdb::GridBase& grid, const CoordBBox& box) {

@@ -153,13 +153,10 @@ CtFormat detectFormat(const std::string& path) {
 CtGrid::Ptr readVdbCtGrid(const std::string& path) {
     openvdb::GridBase::Ptr base;
     std::string names;
-    guardedVdbRead(path, "not a readable .vdb file", [&] {
-        openvdb::io::File file(path);
-        file.open(false);
-        for (auto it = file.beginName(); it != file.endName(); ++it) names += " '" + it.gridName() + "'";
-        if (file.hasGrid("ct")) base = file.readGrid("ct");
-        file.close();
-    });
+    for (const auto& grid : readVdb(path)) {
+        names += " '" + grid->getName() + "'";
+        if (!base && grid->getName() == "ct") base = grid;
+    }
     if (!base)
         throw InvalidInput(path + ": no grid named 'ct' (found:" + (names.empty() ? " none" : names) +
                            ")");
@@ -493,14 +490,26 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
         slice.k = kk;
         resampleSlice(kk, slice.values);
         {
+            // Eight running minima and maxima, combined at the end: a single accumulator is a
+            // loop-carried dependency that does not vectorise (float min is not associative for
+            // the compiler); eight independent lanes become minps/maxps. (Values are finite.)
             const float* __restrict vals = slice.values.data();
-            float lo = lowest, hi = highest;
-            for (std::int64_t v = 0; v < planeOut; ++v) {
-                lo = vals[v] < lo ? vals[v] : lo;
-                hi = vals[v] > hi ? vals[v] : hi;
+            float lo[8], hi[8];
+            for (int l = 0; l < 8; ++l) lo[l] = lowest, hi[l] = highest;
+            std::int64_t v = 0;
+            for (; v + 8 <= planeOut; v += 8)
+                for (int l = 0; l < 8; ++l) {
+                    lo[l] = vals[v + l] < lo[l] ? vals[v + l] : lo[l];
+                    hi[l] = vals[v + l] > hi[l] ? vals[v + l] : hi[l];
+                }
+            for (; v < planeOut; ++v) {
+                lo[0] = vals[v] < lo[0] ? vals[v] : lo[0];
+                hi[0] = vals[v] > hi[0] ? vals[v] : hi[0];
             }
-            lowest = lo;
-            highest = hi;
+            for (int l = 0; l < 8; ++l) {
+                lowest = lo[l] < lowest ? lo[l] : lowest;
+                highest = hi[l] > highest ? hi[l] : highest;
+            }
         }
         if (band) {
             bone.resize(std::size_t(planeOut));

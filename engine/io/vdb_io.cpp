@@ -6,14 +6,24 @@
 #include "engine/core/errors.h"
 
 #include <openvdb/io/File.h>
+#include <openvdb/io/Stream.h>
+#include <tbb/task_arena.h>
+
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <cctype>
+#include <cerrno>
+#include <chrono>
+#include <cstring>
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <ios>
 #include <iterator>
+#include <stdexcept>
 
 namespace engine {
 
@@ -75,17 +85,84 @@ void writeVdb(const std::string& path, const openvdb::GridCPtrVec& grids, bool o
     staged.commit();
 }
 
+// Present only in sanitizer builds (weak: null otherwise).
+extern "C" void __sanitizer_set_death_callback(void (*callback)(void)) __attribute__((weak));
+
+namespace {
+std::string describeStatus(int status) {
+    if (WIFSIGNALED(status)) {
+        const char* name = ::strsignal(WTERMSIG(status));
+        return "signal " + std::to_string(WTERMSIG(status)) + (name ? std::string(", ") + name : std::string());
+    }
+    return "exit code " + std::to_string(WEXITSTATUS(status));
+}
+
+/// OpenVDB's readers are not memory-safe on damaged files: fuzz_vdb found a heap overflow in its
+/// `bloscFromStream`, which copies as many bytes as a block's length field says before checking
+/// it against the buffer. So the file is read once in a child process (fork, no exec) first. If
+/// OpenVDB crashes there, this process is untouched and the file is refused; if the child reads
+/// it or throws, the real read follows here (and reports any exception itself). The child runs
+/// under the same AllocationCap (it is a copy of this thread) and in a one-thread TBB arena (a
+/// forked child has no TBB workers).
+void readInChildFirst(const std::string& path, const std::string& what, std::size_t bytes,
+                      const std::function<void()>& read) {
+    std::fflush(nullptr);
+    const pid_t pid = ::fork();
+    if (pid < 0) return;  // no child to be had: read in this process only
+    if (pid == 0) {
+        // A crash here must end this child only: no inherited crash handlers (libFuzzer's would
+        // record the parent's input as a crash; ctfix's abort guard would report for the parent).
+        for (const int sig : {SIGSEGV, SIGBUS, SIGABRT, SIGILL, SIGFPE}) ::signal(sig, SIG_DFL);
+        if (&__sanitizer_set_death_callback) __sanitizer_set_death_callback(nullptr);
+        int code = 0;
+        try {
+            tbb::task_arena one(1);
+            one.execute(read);
+        } catch (...) {
+            code = 3;
+        }
+        std::_Exit(code);  // no destructors, atexit handlers or stdio flushes of the parent's state
+    }
+    const auto limit = std::chrono::seconds(60 + std::int64_t(bytes >> 22));  // + 1 s per 4 MiB
+    const auto deadline = std::chrono::steady_clock::now() + limit;
+    int status = 0;
+    for (;;) {
+        const pid_t r = ::waitpid(pid, &status, WNOHANG);
+        if (r == pid) break;
+        if (r < 0 && errno != EINTR) return;
+        if (std::chrono::steady_clock::now() > deadline) {
+            ::kill(pid, SIGKILL);
+            ::waitpid(pid, &status, 0);
+            throw IoError(path, what + ": reading it did not finish within " + std::to_string(limit.count()) +
+                                    " s (a damaged file?)");
+        }
+        ::usleep(1000);
+    }
+    if (WIFEXITED(status) && (WEXITSTATUS(status) == 0 || WEXITSTATUS(status) == 3)) return;
+    throw IoError(path, what + ": damaged file: OpenVDB's reader crashed on it in a child process (" +
+                            describeStatus(status) + "), so it is not read here");
+}
+}  // namespace
+
 void guardedVdbRead(const std::string& path, const std::string& what, const std::function<void()>& read) {
     std::error_code ec;
     const std::uintmax_t size = std::filesystem::file_size(path, ec);
     const std::size_t bytes = ec ? 0 : std::size_t(size);
     AllocationCap cap = AllocationCap::forFileOfSize(bytes);
     try {
+        readInChildFirst(path, what, bytes, read);
         read();
+    } catch (const IoError&) {
+        throw;
+    } catch (const InvalidInput&) {
+        throw;
     } catch (const openvdb::Exception& e) {
         throw IoError(path, what + ": " + e.what());
-    } catch (const std::ios_base::failure& e) {
-        throw IoError(path, what + ": " + e.what());
+    } catch (const std::length_error&) {
+        // e.g. a negative grid count handed to vector::reserve (found by fuzz_vdb).
+        throw IoError(path, what + ": damaged file: a count or length is out of range");
+    } catch (const std::ios_base::failure&) {
+        throw IoError(path, what + ": the data ends before what the file describes (truncated, or a damaged count)");
     } catch (const std::bad_alloc&) {
         if (!cap.tripped()) throw;
         // A damaged size field (a string length, a compressed block size, a node count; found by
@@ -98,11 +175,15 @@ void guardedVdbRead(const std::string& path, const std::string& what, const std:
 
 openvdb::GridPtrVec readVdb(const std::string& path) {
     openvdb::GridPtrVec grids;
-    guardedVdbRead(path, "cannot read .vdb", [&] {
-        openvdb::io::File file(path);
-        file.open(false);
-        grids = *file.getGrids();
-        file.close();
+    guardedVdbRead(path, "not a readable .vdb file", [&] {
+        // Read as a stream that throws at the first read past its end: OpenVDB's readers do
+        // not check every read, and a damaged count (e.g. of a root node's tiles) made them
+        // loop billions of times over an exhausted stream (found by fuzz_vdb: a hang).
+        std::ifstream in(path, std::ios::binary);
+        if (!in) throw IoError(path, "cannot open the file");
+        in.exceptions(std::ios::failbit | std::ios::badbit);
+        openvdb::io::Stream stream(in, /*delayLoad=*/false);
+        if (auto all = stream.getGrids()) grids = *all;
     });
     return grids;
 }
