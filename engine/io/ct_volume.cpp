@@ -258,11 +258,17 @@ struct WindowSlice {
 
 /// In-plane Chebyshev dilation of `bone` by `b` voxels (separable running maximum).
 void dilate2d(const std::vector<std::uint8_t>& bone, std::int64_t nx, std::int64_t ny, int b,
-              std::vector<std::uint8_t>& out) {
+              std::vector<std::uint8_t>& out, std::vector<std::uint8_t>& rows) {
+    // A slice without bone (most of a body scan) has an empty band.
+    if (std::find(bone.begin(), bone.end(), std::uint8_t(1)) == bone.end()) {
+        out.assign(bone.size(), 0);
+        return;
+    }
     // Along i: within each row, the last bone position seen decides the window [i−b, i+b].
-    std::vector<std::uint8_t> rows(bone.size(), 0);
+    rows.assign(bone.size(), 0);  // scratch kept by the caller: no fresh pages per slice
     for (std::int64_t j = 0; j < ny; ++j) {
         const std::uint8_t* in = &bone[j * nx];
+        if (!std::memchr(in, 1, std::size_t(nx))) continue;  // no bone in the row: it stays 0
         std::uint8_t* o = &rows[j * nx];
         std::int64_t last = -(std::int64_t(b) + 1) * 2;  // last bone position seen
         for (std::int64_t i = 0; i < nx + b; ++i) {
@@ -432,6 +438,11 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
     const std::int64_t blocksX = (nx + kLeaf - 1) / kLeaf, blocksY = (ny + kLeaf - 1) / kLeaf;
     std::deque<WindowSlice> window;
     std::vector<std::uint8_t> bone;
+    // Buffers reused from slice to slice: per-slice vectors of a few hundred KB each would be
+    // fresh mmap'd pages every time (page faults and zeroing were a third of the load).
+    std::vector<std::uint8_t> dilateScratch;
+    std::vector<std::vector<std::uint8_t>> keep{std::size_t(kLeaf)};
+    std::vector<WindowSlice> spare;
 
     // Emit the leaf-thick slab of output slices [s, s+8): every 8x8x8 block with a kept voxel
     // becomes a leaf node; leaves are built in parallel and added in a fixed order.
@@ -440,7 +451,6 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
         const auto sliceAt = [&](std::int64_t k) -> const WindowSlice& {
             return window[std::size_t(k - window.front().k)];
         };
-        std::vector<std::vector<std::uint8_t>> keep(static_cast<std::size_t>(e - s));
         for (std::int64_t k = s; k < e; ++k) {
             auto& kp = keep[std::size_t(k - s)];
             const auto& vals = sliceAt(k).values;
@@ -466,12 +476,18 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
                 for (std::int64_t k = s; k < e; ++k) {
                     const auto& vals = sliceAt(k).values;
                     const auto& kp = keep[std::size_t(k - s)];
+                    const std::int64_t i0 = bx * kLeaf, i1 = std::min(nx, i0 + kLeaf);
                     for (std::int64_t j = by * kLeaf; j < std::min(ny, (by + 1) * kLeaf); ++j) {
-                        for (std::int64_t i = bx * kLeaf; i < std::min(nx, (bx + 1) * kLeaf); ++i) {
-                            const std::int64_t v = j * nx + i;
-                            if (!kp[v]) continue;
+                        const std::uint8_t* row = kp.data() + j * nx;
+                        if (i1 - i0 == kLeaf) {  // eight keep flags at once: most rows keep nothing
+                            std::uint64_t any;
+                            std::memcpy(&any, row + i0, sizeof any);
+                            if (!any) continue;
+                        }
+                        for (std::int64_t i = i0; i < i1; ++i) {
+                            if (!row[i]) continue;
                             if (!leaf) leaf = new LeafT(origin, kBackgroundHu, false);
-                            leaf->setValueOn(Coord(int(i), int(j), int(k)), vals[v]);
+                            leaf->setValueOn(Coord(int(i), int(j), int(k)), vals[j * nx + i]);
                         }
                     }
                 }
@@ -487,6 +503,10 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
     for (std::int64_t kk = 0; kk < nz; ++kk) {
         if (scope.stopRequested()) scope.throwIfCancelled();
         WindowSlice slice;
+        if (!spare.empty()) {
+            slice = std::move(spare.back());
+            spare.pop_back();
+        }
         slice.k = kk;
         resampleSlice(kk, slice.values);
         {
@@ -516,14 +536,17 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
             const float* __restrict vals = slice.values.data();
             std::uint8_t* __restrict isBone = bone.data();
             for (std::int64_t v = 0; v < planeOut; ++v) isBone[v] = vals[v] >= rho0;
-            dilate2d(bone, nx, ny, b, slice.boneNear);
+            dilate2d(bone, nx, ny, b, slice.boneNear, dilateScratch);
         }
         window.push_back(std::move(slice));
         // A slab is complete once the slices b beyond its end are in the window.
         while (nextSlab < nz && (std::min(nextSlab + kLeaf, nz) - 1 + b <= kk || kk == nz - 1)) {
             emitSlab(nextSlab);
             nextSlab += kLeaf;
-            while (!window.empty() && window.front().k < nextSlab - b) window.pop_front();
+            while (!window.empty() && window.front().k < nextSlab - b) {
+                spare.push_back(std::move(window.front()));
+                window.pop_front();
+            }
         }
         scope.setFraction(double(kk + 1) / double(nz));
     }

@@ -5,6 +5,8 @@
 
 #include <cmath>
 #include <cstring>
+#include <limits>
+#include <type_traits>
 #include <sstream>
 
 namespace engine::detail {
@@ -22,6 +24,20 @@ template <typename T>
 void convert(const void* stored, std::int64_t count, double slope, double intercept, float* out,
              const std::string& where) {
     const T* in = static_cast<const T*>(stored);
+    if constexpr (std::is_integral_v<T>) {
+        // Integers: if the extremes of the type map to finite values, every value does (the map
+        // is affine), so the per-voxel check goes and the loop vectorises. Same arithmetic.
+        const double lo = double(std::numeric_limits<T>::lowest()) * slope + intercept;
+        const double hi = double(std::numeric_limits<T>::max()) * slope + intercept;
+        if (std::isfinite(lo) && std::isfinite(hi)) {
+            for (std::int64_t v = 0; v < count; ++v) {
+                T raw;
+                std::memcpy(&raw, in + v, sizeof(T));
+                out[v] = float(double(raw) * slope + intercept);
+            }
+            return;
+        }
+    }
     for (std::int64_t v = 0; v < count; ++v) {
         T raw;
         std::memcpy(&raw, in + v, sizeof(T));
