@@ -16,8 +16,9 @@ while [ $# -gt 0 ]; do
     esac
 done
 source scripts/deps.sh
-ctfix_install_packages python3-vtk9 python3-scipy python3-numpy
-scripts/build.sh release engine_bench ctfix >/dev/null
+ctfix_install_packages python3-vtk9 python3-scipy python3-numpy  # ITK: in scripts/deps.sh
+# peer_itk_extract (the ITK peer) is not in the default build (EXCLUDE_FROM_ALL): named here.
+scripts/build.sh release engine_bench ctfix peer_itk_extract >/dev/null
 out="$here/bench-results"
 mkdir -p "$out"
 stamp="$(date -u +%Y-%m-%dT%H%M%SZ)"
@@ -36,7 +37,7 @@ for n in $sizes; do
     [ -f "$vol" ] || { echo "missing $vol (engine_bench writes it)"; continue; }
     echo "flying edges $n^3: $(/usr/bin/python3 scripts/vtk_flying_edges.py "$vol" 775 5)" | tee -a "$out/peers-$stamp.txt"
 done
-echo "== ctfix extract vs the scipy + VTK recipe (same volume, threshold and hole diameter)"
+echo "== ctfix extract vs the scipy + VTK and ITK recipes (same volume, threshold and hole diameter)"
 for n in $sizes; do
     vol="$cache/extract-$n.nii"
     [ -f "$vol" ] || build/bin/ctfix phantom --preset long-bone --size "$n,$n,$n" --spacing 0.5 --out "$vol" -q
@@ -47,12 +48,19 @@ for n in $sizes; do
     read -r ct_s ct_kb < "$work/time"
     peer="$(/usr/bin/python3 scripts/peer_scipy_extract.py "$vol" "$T" "$D")"
     echo "$peer" > "$out/peer-extract-$n-$stamp.json"
-    /usr/bin/python3 - "$n" "$ct_s" "$ct_kb" "$peer" <<'PY' | tee -a "$out/peers-$stamp.txt"
+    itk="$(build/bin/peer_itk_extract --threads "$threads" "$vol" "$T" "$D")"
+    echo "$itk" > "$out/peer-itk-extract-$n-$stamp.json"
+    /usr/bin/python3 - "$n" "$ct_s" "$ct_kb" "$peer" "$itk" <<'PY' | tee -a "$out/peers-$stamp.txt"
 import json, sys
-n, ct_s, ct_kb, peer = sys.argv[1], float(sys.argv[2]), float(sys.argv[3]), json.loads(sys.argv[4])
+n, ct_s, ct_kb = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
+peer, itk = json.loads(sys.argv[4]), json.loads(sys.argv[5])
 print(f"extract {n}^3: ctfix {ct_s:.2f} s, {ct_kb / 1024:.0f} MiB; scipy+VTK {peer['total_s']:.2f} s, "
       f"{peer['peak_rss_mib']:.0f} MiB; ctfix is {peer['total_s'] / ct_s:.1f}x faster, "
       f"{peer['peak_rss_mib'] / (ct_kb / 1024):.1f}x less memory")
+# ITK's total excludes meshing (ITK has no fast iso-surface): the speed ratio is a lower bound.
+print(f"extract {n}^3: ctfix {ct_s:.2f} s, {ct_kb / 1024:.0f} MiB; ITK (no meshing, {itk['threads']} "
+      f"threads) {itk['total_s']:.2f} s, {itk['peak_rss_mib']:.0f} MiB; ctfix is at least "
+      f"{itk['total_s'] / ct_s:.1f}x faster, {itk['peak_rss_mib'] / (ct_kb / 1024):.1f}x less memory")
 PY
     rm -rf "$work"
 done

@@ -254,6 +254,7 @@ struct WindowSlice {
     std::int64_t k = 0;
     std::vector<float> values;
     std::vector<std::uint8_t> boneNear;  ///< band mode: bone within b voxels in-plane
+    bool anyBone = false;                ///< band mode: boneNear has a voxel set
 };
 
 /// In-plane Chebyshev dilation of `bone` by `b` voxels (separable running maximum).
@@ -451,6 +452,12 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
         const auto sliceAt = [&](std::int64_t k) -> const WindowSlice& {
             return window[std::size_t(k - window.front().k)];
         };
+        if (band) {  // no bone within b slices of the slab: nothing is kept, no leaf to build
+            bool any = false;
+            for (std::int64_t kk = std::max<std::int64_t>(0, s - b); kk <= std::min(nz - 1, e - 1 + b) && !any; ++kk)
+                any = sliceAt(kk).anyBone;
+            if (!any) return;
+        }
         for (std::int64_t k = s; k < e; ++k) {
             auto& kp = keep[std::size_t(k - s)];
             const auto& vals = sliceAt(k).values;
@@ -458,6 +465,7 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
             if (band) {
                 for (std::int64_t kk = std::max<std::int64_t>(0, k - b);
                      kk <= std::min(nz - 1, k + b); ++kk) {
+                    if (!sliceAt(kk).anyBone) continue;  // an all-air slice adds nothing
                     // Raw pointers: through the vectors, every byte store could alias the
                     // vectors' own pointers (unsigned char), and the loop would not vectorise.
                     const std::uint8_t* __restrict near = sliceAt(kk).boneNear.data();
@@ -536,6 +544,7 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
             const float* __restrict vals = slice.values.data();
             std::uint8_t* __restrict isBone = bone.data();
             for (std::int64_t v = 0; v < planeOut; ++v) isBone[v] = vals[v] >= rho0;
+            slice.anyBone = std::find(bone.begin(), bone.end(), std::uint8_t(1)) != bone.end();
             dilate2d(bone, nx, ny, b, slice.boneNear, dilateScratch);
         }
         window.push_back(std::move(slice));
