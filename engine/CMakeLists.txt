@@ -22,6 +22,7 @@ add_library(engine STATIC
     io/ct_writer.cpp
     io/dicom_io.cpp
     io/itk_io.cpp
+    io/detail/gzip_reader.cpp
     io/nifti_io.cpp
     io/stored_values.cpp
     io/library_setup.cpp
@@ -42,7 +43,8 @@ target_include_directories(engine PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(engine
     PUBLIC OpenVDB::openvdb TBB::tbb engine_options
     PRIVATE engine_warnings ${ITK_LIBRARIES} gdcmMSFF ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY}
-            ZLIB::ZLIB nlohmann_json::nlohmann_json PNG::PNG PkgConfig::LIB3MF PkgConfig::ASSIMP CGAL::CGAL)
+            ZLIB::ZLIB PkgConfig::ISAL nlohmann_json::nlohmann_json PNG::PNG PkgConfig::LIB3MF PkgConfig::ASSIMP
+            CGAL::CGAL)
 # Third-party headers are not ours to warn about.
 target_include_directories(engine SYSTEM PRIVATE ${ITK_INCLUDE_DIRS} ${GDCM_INCLUDE_DIRS}
                            ${NIFTI_INCLUDE_DIR}/.. ${NIFTI_INCLUDE_DIR})

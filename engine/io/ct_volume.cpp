@@ -10,6 +10,8 @@
 #include "engine/io/detail/readers.h"
 
 #include <openvdb/io/File.h>
+#include <tbb/blocked_range.h>
+#include <xmmintrin.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -368,7 +370,8 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
             if (t[i].i0 != std::int64_t(i) || t[i].f != 0.0f) return false;
         return true;
     };
-    const bool sameSampling = identity(tx, sx) && identity(ty, sy) && identity(tz, sz);
+    const bool inPlaneIdentity = identity(tx, sx) && identity(ty, sy);
+    const bool sameSampling = inPlaneIdentity && identity(tz, sz);
 
     // Two-slot cache of source slices. Requests never go backwards (z increases with the
     // output slice), so evicting the lower slice is always right and the source streams.
@@ -395,6 +398,33 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
         }
         const std::vector<float>& upper = zt.f > 0.0f ? sourceSlice(zt.i0 + 1) : lower;
         const float fz = zt.f;
+        if (inPlaneIdentity) {
+            // Only z is resampled (the usual case: in-plane spacing = h, slices farther apart).
+            // The same arithmetic as the general case with weights 0 in-plane (kept, so that
+            // e.g. −0 becomes +0 exactly as there), but contiguous, so it vectorises.
+            const auto same = [](float a) {
+                const float ab = a + (a - a) * 0.0f;
+                return ab + (ab - ab) * 0.0f;
+            };
+            tbb::parallel_for(tbb::blocked_range<std::int64_t>(0, ny, 64), [&](const tbb::blocked_range<std::int64_t>& rows) {
+                const std::int64_t n = nx, stride = sx;  // locals: the loops below vectorise
+                const float w = fz;
+                for (std::int64_t j = rows.begin(); j != rows.end(); ++j) {
+                    const float* __restrict lo = lower.data() + j * stride;
+                    const float* __restrict up = upper.data() + j * stride;
+                    float* __restrict o = dst.data() + j * n;
+                    if (w > 0.0f) {
+                        for (std::int64_t i = 0; i < n; ++i) {
+                            const float l = same(lo[i]);
+                            o[i] = l + (same(up[i]) - l) * w;
+                        }
+                    } else {
+                        for (std::int64_t i = 0; i < n; ++i) o[i] = same(lo[i]);
+                    }
+                }
+            });
+            return;
+        }
         tbb::parallel_for(std::int64_t(0), ny, [&](std::int64_t j) {
             const Tap yt = ty[std::size_t(j)];
             const std::int64_t j1 = yt.f > 0.0f ? yt.i0 + 1 : yt.i0;
@@ -473,7 +503,10 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
                     for (std::int64_t v = 0; v < planeOut; ++v) out[v] |= near[v];
                 }
             } else {
-                for (std::int64_t v = 0; v < planeOut; ++v) kp[v] = vals[v] >= params.airCutoff;
+                const float cutoff = params.airCutoff;
+                const float* __restrict in = vals.data();
+                std::uint8_t* __restrict out = kp.data();
+                for (std::int64_t v = 0; v < planeOut; ++v) out[v] = in[v] >= cutoff;
             }
         }
         std::vector<std::vector<LeafT*>> rows{std::size_t(blocksY)};
@@ -518,25 +551,27 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
         slice.k = kk;
         resampleSlice(kk, slice.values);
         {
-            // Eight running minima and maxima, combined at the end: a single accumulator is a
-            // loop-carried dependency that does not vectorise (float min is not associative for
-            // the compiler); eight independent lanes become minps/maxps. (Values are finite.)
+            // Running minima and maxima, four lanes at a time. MINPS(a, b) is exactly
+            // `a < b ? a : b` (and MAXPS `a > b ? a : b`), but the compiler may not turn the
+            // expression into it (signed zeros, NaN), so the scalar loop stayed scalar.
             const float* __restrict vals = slice.values.data();
-            float lo[8], hi[8];
-            for (int l = 0; l < 8; ++l) lo[l] = lowest, hi[l] = highest;
+            __m128 lo = _mm_set1_ps(lowest), hi = _mm_set1_ps(highest);
             std::int64_t v = 0;
-            for (; v + 8 <= planeOut; v += 8)
-                for (int l = 0; l < 8; ++l) {
-                    lo[l] = vals[v + l] < lo[l] ? vals[v + l] : lo[l];
-                    hi[l] = vals[v + l] > hi[l] ? vals[v + l] : hi[l];
-                }
-            for (; v < planeOut; ++v) {
-                lo[0] = vals[v] < lo[0] ? vals[v] : lo[0];
-                hi[0] = vals[v] > hi[0] ? vals[v] : hi[0];
+            for (; v + 4 <= planeOut; v += 4) {
+                const __m128 x = _mm_loadu_ps(vals + v);
+                lo = _mm_min_ps(x, lo);
+                hi = _mm_max_ps(x, hi);
             }
-            for (int l = 0; l < 8; ++l) {
-                lowest = lo[l] < lowest ? lo[l] : lowest;
-                highest = hi[l] > highest ? hi[l] : highest;
+            alignas(16) float l4[4], h4[4];
+            _mm_store_ps(l4, lo);
+            _mm_store_ps(h4, hi);
+            for (int l = 0; l < 4; ++l) {
+                lowest = l4[l] < lowest ? l4[l] : lowest;
+                highest = h4[l] > highest ? h4[l] : highest;
+            }
+            for (; v < planeOut; ++v) {
+                lowest = vals[v] < lowest ? vals[v] : lowest;
+                highest = vals[v] > highest ? vals[v] : highest;
             }
         }
         if (band) {

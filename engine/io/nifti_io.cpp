@@ -2,6 +2,7 @@
 // NIfTI-1/2 (.nii, .nii.gz, .hdr/.img) through nifticlib, streamed slice by slice.
 #include "engine/core/atomic_output.h"
 #include "engine/core/errors.h"
+#include "engine/io/detail/gzip_reader.h"
 #include "engine/io/detail/readers.h"
 
 #include <nifti/nifti2_io.h>
@@ -166,9 +167,10 @@ public:
     const CtHeader& header() const override { return mHeader; }
 
     void readSlice(std::int64_t k, float* out) override {
-        if (!mFile || k < mNext) reopen();
+        if ((!mFile && !mGzip) || k < mNext) reopen();
         while (mNext <= k) {
-            const std::size_t got = znzread(mBuffer.data(), 1, mSliceBytes, mFile);
+            const std::size_t got = mGzip ? mGzip->read(mBuffer.data(), mSliceBytes)
+                                          : znzread(mBuffer.data(), 1, mSliceBytes, mFile);
             if (got != mSliceBytes) {
                 std::ostringstream msg;
                 msg << "truncated: voxel data ends in slice " << mNext << " of "
@@ -190,8 +192,16 @@ public:
 
 private:
     void reopen() {
+        mNext = 0;
+        if (nifti_is_gzfile(mNim->iname)) {
+            // Voxel data of .nii.gz through ISA-L (detail/gzip_reader.h), not znzlib's zlib.
+            mGzip = std::make_unique<GzipReader>(mNim->iname);
+            if (!mGzip->skip(std::size_t(mNim->iname_offset)))
+                throw IoError(mNim->iname, "truncated: the compressed file ends in its header");
+            return;
+        }
         if (mFile) znzclose(mFile);
-        mFile = znzopen(mNim->iname, "rb", nifti_is_gzfile(mNim->iname));
+        mFile = znzopen(mNim->iname, "rb", 0);
         if (znz_isnull(mFile)) throw IoError(mNim->iname, "cannot open voxel data");
         if (znzseek(mFile, mNim->iname_offset, SEEK_SET) < 0)
             throw IoError(mNim->iname, "cannot seek to the voxel data");
@@ -201,6 +211,7 @@ private:
     CtHeader mHeader;
     NiftiImagePtr mNim;
     znzFile mFile = nullptr;
+    std::unique_ptr<GzipReader> mGzip;
     std::int64_t mNext = 0;
     std::size_t mSliceBytes = 0;
     bool mSwap = false;
