@@ -256,8 +256,17 @@ HoleFillingResult fillHoles(const HoleFillingInputs& in, const HoleFillingParams
 
     // The CT edit. Step 1: ρ(p) := ρ(nearest point of K) for every patch voxel (shells
     // outwards, ties to the smallest coordinate, so the result is deterministic).
-    r.ctFilled = in.ct->deepCopy();
+    // ct_filled is the CT around R only: the leaves of ct within 3 voxels of the box of the
+    // surface layer (dual contouring reads the cells of the layer and their gradients there).
+    // A copy of the whole CT doubled the peak memory and the write time of a full-body scan.
+    CoordBBox around = r.surfaceLayer->evalActiveVoxelBoundingBox();
+    around.expand(3);
+    r.ctFilled = openvdb::gridPtrCast<CtGrid>(in.ct->copyGridWithNewTree());
     r.ctFilled->setName("ct_filled");
+    r.ctFilled->insertMeta("extent", openvdb::StringMetadata("the CT around R: 3 voxels beyond the box of the surface layer"));
+    for (auto it = in.ct->tree().cbeginLeaf(); it; ++it)
+        if (around.hasOverlap(it->getNodeBoundingBox()))
+            r.ctFilled->tree().addLeaf(new CtGrid::TreeType::LeafNodeType(*it));
     {
         DenseMask k2(box);
         k2.load(*r.frontOnBone);
@@ -294,7 +303,8 @@ HoleFillingResult fillHoles(const HoleFillingInputs& in, const HoleFillingParams
         inside->tree().voxelizeActiveTiles();
         if (r.patchRemoved) inside->tree().topologyDifference(r.patchRemoved->tree());
         std::vector<Coord> origins;
-        for (auto it = inside->tree().cbeginLeaf(); it; ++it) origins.push_back(it->origin());
+        for (auto it = inside->tree().cbeginLeaf(); it; ++it)
+            if (around.hasOverlap(it->getNodeBoundingBox())) origins.push_back(it->origin());
         for (const Coord& o : origins) r.ctFilled->tree().touchLeaf(o);
         tbb::parallel_for(std::size_t(0), origins.size(), [&](std::size_t i) {
             if (progress.stopRequested()) return;

@@ -253,9 +253,20 @@ TEST(HoleFilling, OnlyAddsBoneAndKeepsEveryBoneVoxel) {
     const Extracted e = extract(bone());
     auto filled = e.surface.holes.ctFilled->getConstAccessor();
     const float rho0 = testing_support::suggestedThreshold(e.params);
-    for (auto it = e.volume.chi->cbeginValueOn(); it; ++it) ASSERT_GE(filled.getValue(it.getCoord()), rho0);
+    // ct_filled holds the CT around R (3 voxels beyond the surface layer's box): every bone
+    // voxel there is still bone, and it covers the whole layer.
+    CoordBBox around = e.surface.holes.surfaceLayer->evalActiveVoxelBoundingBox();
+    around.expand(3);
+    std::size_t chiAround = 0;
+    for (auto it = e.volume.chi->cbeginValueOn(); it; ++it) {
+        if (!around.isInside(it.getCoord())) continue;
+        ++chiAround;
+        ASSERT_GE(filled.getValue(it.getCoord()), rho0);
+    }
+    for (auto it = e.surface.holes.surfaceLayer->cbeginValueOn(); it; ++it)
+        ASSERT_TRUE(filled.isValueOn(it.getCoord())) << it.getCoord();
     // The canal between the caps is solid now: no inner surface left to mesh.
-    EXPECT_GT(e.surface.chiFilled->activeVoxelCount(), e.volume.chi->activeVoxelCount());
+    EXPECT_GT(e.surface.chiFilled->activeVoxelCount(), chiAround);
     HoleFillingParams bad;
     bad.boneThreshold = rho0;
     bad.fillValue = rho0 - 1.0f;
