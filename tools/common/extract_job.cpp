@@ -155,13 +155,22 @@ void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, Ext
         engine::writeVdb(dir + "/stages.vdb", grids);
         const std::string preview = dir + "/preview";
         std::filesystem::create_directory(preview);
-        // R alone, and R (yellow) on the whole bone surface T (grey), drawn a voxel nearer.
+        // R alone, and R (yellow) on the bone surface T around it (grey), drawn a voxel nearer.
+        // "Around": the bone in the box of the level set's initial sphere, not the whole scan
+        // (meshing a full-body skeleton for a thumbnail cost seconds and hundreds of MB).
         const double h = engine::uniformVoxelSize(*r.volume.ct, "preview");
         engine::writePng(preview + "/outer-surface.png",
                          engine::renderMeshes({{&r.surface.surface.mesh, {0.95f, 0.8f, 0.35f}}}));
         engine::DualContouringParams dc;
         dc.isoValue = float(o.ct.threshold);
-        const engine::SurfaceMesh all = engine::dualContour(*r.volume.ct, *r.volume.chi, dc);
+        const double reach = f.sphere.radiusVoxels + 2.0;
+        const engine::CoordBBox around(engine::Coord::floor(f.sphere.centre - engine::Vec3d(reach)),
+                                       engine::Coord::ceil(f.sphere.centre + engine::Vec3d(reach)));
+        auto chiAround = openvdb::gridPtrCast<engine::MaskGrid>(r.volume.chi->copyGridWithNewTree());
+        for (auto it = r.volume.chi->tree().cbeginLeaf(); it; ++it)
+            if (around.hasOverlap(it->getNodeBoundingBox()))
+                chiAround->tree().addLeaf(new engine::MaskGrid::TreeType::LeafNodeType(*it));
+        const engine::SurfaceMesh all = engine::dualContour(*r.volume.ct, *chiAround, dc);
         engine::writePng(preview + "/outer-surface-on-bone.png",
                          engine::renderMeshes({{&all.mesh, {0.55f, 0.55f, 0.58f}},
                                                {&r.surface.surface.mesh, {0.95f, 0.8f, 0.35f}, h}}));
