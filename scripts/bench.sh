@@ -16,7 +16,7 @@ while [ $# -gt 0 ]; do
     esac
 done
 source scripts/deps.sh
-ctfix_install_packages python3-vtk9 python3-scipy python3-numpy  # ITK: in scripts/deps.sh
+ctfix_install_packages python3-vtk9 python3-scipy python3-numpy python3-matplotlib  # ITK: in scripts/deps.sh
 # peer_itk_extract (the ITK peer) is not in the default build (EXCLUDE_FROM_ALL): named here.
 scripts/build.sh release engine_bench ctfix peer_itk_extract >/dev/null
 out="$here/bench-results"
@@ -65,3 +65,6 @@ PY
     rm -rf "$work"
 done
 echo "results: $out/*-$stamp.*"
+echo "== scaling: ctfix extract over volumes and fronts (plots into docs/)"
+/usr/bin/python3 scripts/scaling.py --ctfix build/bin/ctfix --cache "$cache" --out "$here/docs" --threads "$threads" \
+    | tee -a "$out/peers-$stamp.txt"
