@@ -331,19 +331,23 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         });
         // Leaves within K leaves of a bone front point count support in full; their neighbours'
         // normals (within 2K) may be asked for. Marked from the leaves holding bone front points.
-        for (const std::int32_t b : active) {
-            if (!leaves[std::size_t(b)].bone.any()) continue;
-            const Coord o = leaves[std::size_t(b)].origin;
+        // In parallel: several bone leaves may mark the same leaf, always with `true`, so the
+        // flags are written as relaxed atomics (the result is the same in any order).
+        tbb::parallel_for(std::size_t(0), active.size(), [&](std::size_t i) {
+            const LeafState& src = leaves[std::size_t(active[i])];
+            if (!src.bone.any()) return;
+            const Coord o = src.origin;
             for (int dx = -2 * K; dx <= 2 * K; ++dx)
                 for (int dy = -2 * K; dy <= 2 * K; ++dy)
                     for (int dz = -2 * K; dz <= 2 * K; ++dz) {
                         const std::int32_t s = index.slotAt(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf));
                         if (s < 0 || !leaves[std::size_t(s)].phi) continue;
                         LeafState& t = leaves[std::size_t(s)];
-                        t.needsNormals = true;
-                        if (std::abs(dx) <= K && std::abs(dy) <= K && std::abs(dz) <= K) t.nearBone = true;
+                        __atomic_store_n(&t.needsNormals, true, __ATOMIC_RELAXED);
+                        if (std::abs(dx) <= K && std::abs(dy) <= K && std::abs(dz) <= K)
+                            __atomic_store_n(&t.nearBone, true, __ATOMIC_RELAXED);
                     }
-        }
+        });
         // n of front points near bone: the image normal on B, else the inside's own normal.
         tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size()), [&](const tbb::blocked_range<std::size_t>& range) {
             auto normalAcc = in.normals->getConstAccessor();
@@ -589,10 +593,11 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         // front membership and normal read the inside within 1 of q, p's own normal within 1
         // of p. So a flip at f can change λ(p) only if |f − p|∞ ≤ k + 1. The region forgotten
         // is the box of a leaf's flips grown by k + 1: a superset of those p.
-        std::vector<Coord> affected;
-        for (const std::int32_t a : active) {
-            const LeafState& st = leaves[std::size_t(a)];
-            if (!st.flipped.any()) continue;
+        // In parallel over the leaves with flips; neighbours' cache words are cleared with
+        // atomic AND (several leaves may clear bits of the same word; the result is the same).
+        tbb::parallel_for(std::size_t(0), active.size(), [&](std::size_t i) {
+            const LeafState& st = leaves[std::size_t(active[i])];
+            if (!st.flipped.any()) return;
             const Coord o = st.origin;
             CoordBBox flips;
             {
@@ -631,8 +636,14 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         std::uint64_t m = 0;
                         for (int y = a0.y(); y <= a1.y(); ++y) m |= zrun << (8 * y);
                         Bits& known = leaves[std::size_t(s)].cache.known;
-                        for (int x = a0.x(); x <= a1.x(); ++x) known.w[x] &= ~m;
+                        for (int x = a0.x(); x <= a1.x(); ++x) __atomic_fetch_and(&known.w[x], ~m, __ATOMIC_RELAXED);
                     }
+        });
+        std::vector<Coord> affected;
+        for (const std::int32_t a : active) {
+            const LeafState& st = leaves[std::size_t(a)];
+            if (!st.flipped.any()) continue;
+            const Coord o = st.origin;
             const auto affect = [&](const Coord& leaf) {
                 const std::int64_t c = index.cell(leaf);
                 if (c >= 0 && index.firstMark(c, std::uint32_t(step) + 1)) affected.push_back(leaf);
