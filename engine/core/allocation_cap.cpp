@@ -8,7 +8,21 @@
 #include <cstdlib>
 #include <new>
 
+#if defined(__SANITIZE_THREAD__)
+#define ENGINE_REPLACE_OPERATOR_NEW 0
+#elif defined(__has_feature)
+#if __has_feature(thread_sanitizer)
+#define ENGINE_REPLACE_OPERATOR_NEW 0
+#endif
+#endif
+#ifndef ENGINE_REPLACE_OPERATOR_NEW
+#define ENGINE_REPLACE_OPERATOR_NEW 1
+#endif
+
 namespace engine {
+
+bool allocationCapsEnforced() noexcept { return ENGINE_REPLACE_OPERATOR_NEW != 0; }
+
 namespace detail {
 namespace {
 
@@ -107,7 +121,10 @@ std::size_t AllocationCap::refusedRequest() const noexcept {
 }  // namespace engine
 
 // The replaced global allocation functions (see allocation_cap.h): every form, so that each
-// allocation and its release always meet (malloc/free underneath).
+// allocation and its release always meet (malloc/free underneath). Not under ThreadSanitizer:
+// its runtime defines them itself (statically linked, so ours would be duplicates), and the caps
+// then do not apply (allocationCapsEnforced() says so; the TSan run covers the parallel stages).
+#if ENGINE_REPLACE_OPERATOR_NEW
 using engine::detail::allocate;
 using engine::detail::allocateOrThrow;
 using engine::detail::release;
@@ -131,3 +148,4 @@ void operator delete(void* p, std::size_t, std::align_val_t) noexcept { release(
 void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { release(p); }
 void operator delete(void* p, std::align_val_t, const std::nothrow_t&) noexcept { release(p); }
 void operator delete[](void* p, std::align_val_t, const std::nothrow_t&) noexcept { release(p); }
+#endif  // ENGINE_REPLACE_OPERATOR_NEW

@@ -19,6 +19,10 @@ namespace engine {
 
 void setSingleAllocationLimit(std::size_t bytes) noexcept;
 
+/// False in ThreadSanitizer builds, whose runtime owns operator new: there the limits and caps
+/// below are bookkeeping only and refuse nothing.
+bool allocationCapsEnforced() noexcept;
+
 class AllocationCap {
 public:
     AllocationCap(std::size_t maxSingle, std::size_t maxLive) noexcept;

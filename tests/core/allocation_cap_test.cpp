@@ -26,6 +26,7 @@ bool canAllocate(std::size_t n) {
 }  // namespace
 
 TEST(AllocationCap, RefusesASingleRequestBeyondItsBoundAndSaysSo) {
+    if (!engine::allocationCapsEnforced()) GTEST_SKIP() << "ThreadSanitizer owns operator new";
     ASSERT_TRUE(canAllocate(2 * MiB));
     {
         AllocationCap cap(1 * MiB, 64 * MiB);
@@ -41,6 +42,7 @@ TEST(AllocationCap, RefusesASingleRequestBeyondItsBoundAndSaysSo) {
 }
 
 TEST(AllocationCap, BoundsWhatIsHeldAtOnceNotWhatPassesThrough) {
+    if (!engine::allocationCapsEnforced()) GTEST_SKIP() << "ThreadSanitizer owns operator new";
     AllocationCap cap(1 * MiB, 4 * MiB);
     for (int i = 0; i < 64; ++i) ASSERT_TRUE(canAllocate(768 * KiB)) << i;  // 48 MiB in all, freed each time
     EXPECT_FALSE(cap.tripped());
@@ -61,6 +63,7 @@ TEST(AllocationCap, BoundsWhatIsHeldAtOnceNotWhatPassesThrough) {
 }
 
 TEST(AllocationCap, AppliesToTheCallingThreadOnlyAndNests) {
+    if (!engine::allocationCapsEnforced()) GTEST_SKIP() << "ThreadSanitizer owns operator new";
     AllocationCap outer(8 * MiB, 64 * MiB);
     bool otherThread = false;
     std::thread([&] { otherThread = canAllocate(16 * MiB); }).join();
@@ -75,6 +78,7 @@ TEST(AllocationCap, AppliesToTheCallingThreadOnlyAndNests) {
 }
 
 TEST(AllocationCap, TheProcessWideLimitRefusesEveryThread) {
+    if (!engine::allocationCapsEnforced()) GTEST_SKIP() << "ThreadSanitizer owns operator new";
     engine::setSingleAllocationLimit(4 * MiB);
     bool otherThread = true;
     std::thread([&] { otherThread = canAllocate(8 * MiB); }).join();
