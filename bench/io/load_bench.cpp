@@ -27,25 +27,30 @@ void BM_LoadNiftiBoneBand(benchmark::State& state) {
 }
 BENCHMARK(BM_LoadNiftiBoneBand)->Arg(256)->Arg(512)->Unit(benchmark::kMillisecond)->UseRealTime();
 
-/// The floor: read the file's bytes (page cache) and threshold them into a dense bit mask.
-void BM_FloorReadAndThreshold(benchmark::State& state) {
-    const std::string path = bench_support::phantomNifti(int(state.range(0)));
-    const std::size_t n = std::size_t(state.range(0));
-    const std::int16_t t = std::int16_t(bench_support::phantomThreshold());
-    std::vector<std::int16_t> buf(n * n);
-    std::vector<std::uint64_t> bits(n * n * n / 64 + 1);
+/// The floor: read an int16 NIfTI's voxel bytes (page cache, after its 352-byte header) slice by
+/// slice and threshold them into a dense bit mask.
+void floorReadAndThreshold(benchmark::State& state, const std::string& path, std::size_t plane, std::size_t nz,
+                           std::int16_t t) {
+    std::vector<std::int16_t> buf(plane);
+    std::vector<std::uint64_t> bits(plane * nz / 64 + 1);
     for (auto _ : state) {
         std::FILE* f = std::fopen(path.c_str(), "rb");
         std::fseek(f, 352, SEEK_SET);
         std::size_t bit = 0;
-        for (std::size_t k = 0; k < n; ++k) {
-            if (std::fread(buf.data(), 2, n * n, f) != n * n) state.SkipWithError("short read");
-            for (std::size_t v = 0; v < n * n; ++v, ++bit)
+        for (std::size_t k = 0; k < nz; ++k) {
+            if (std::fread(buf.data(), 2, plane, f) != plane) state.SkipWithError("short read");
+            for (std::size_t v = 0; v < plane; ++v, ++bit)
                 if (buf[v] >= t) bits[bit >> 6] |= 1ull << (bit & 63);
         }
         std::fclose(f);
         benchmark::DoNotOptimize(bits.data());
     }
+}
+
+void BM_FloorReadAndThreshold(benchmark::State& state) {
+    const std::size_t n = std::size_t(state.range(0));
+    floorReadAndThreshold(state, bench_support::phantomNifti(int(n)), n * n, n,
+                          std::int16_t(bench_support::phantomThreshold()));
     state.SetItemsProcessed(state.iterations() * state.range(0) * state.range(0) * state.range(0));
 }
 BENCHMARK(BM_FloorReadAndThreshold)->Arg(256)->Arg(512)->Unit(benchmark::kMillisecond)->UseRealTime();
@@ -73,23 +78,8 @@ void BM_FloorLargeReadAndThreshold(benchmark::State& state, std::string path) {
         state.SkipWithError("CTFIX_BENCH_LARGE_NII must hold int16 voxels");
         return;
     }
-    const std::size_t plane = std::size_t(h.geometry.dims[0] * h.geometry.dims[1]);
-    const std::size_t nz = std::size_t(h.geometry.dims[2]);
-    const std::int16_t t = std::int16_t(largeThreshold());
-    std::vector<std::int16_t> buf(plane);
-    std::vector<std::uint64_t> bits(plane * nz / 64 + 1);
-    for (auto _ : state) {
-        std::FILE* f = std::fopen(path.c_str(), "rb");
-        std::fseek(f, 352, SEEK_SET);
-        std::size_t bit = 0;
-        for (std::size_t k = 0; k < nz; ++k) {
-            if (std::fread(buf.data(), 2, plane, f) != plane) state.SkipWithError("short read");
-            for (std::size_t v = 0; v < plane; ++v, ++bit)
-                if (buf[v] >= t) bits[bit >> 6] |= 1ull << (bit & 63);
-        }
-        std::fclose(f);
-        benchmark::DoNotOptimize(bits.data());
-    }
+    floorReadAndThreshold(state, path, std::size_t(h.geometry.dims[0] * h.geometry.dims[1]),
+                          std::size_t(h.geometry.dims[2]), std::int16_t(largeThreshold()));
 }
 
 const bool kLargeRegistered = [] {

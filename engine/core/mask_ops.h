@@ -18,4 +18,15 @@ MaskGrid::Ptr emptyMaskLike(const openvdb::GridBase& like, const std::string& na
 /// Number of active voxels (tiles counted voxel by voxel).
 std::uint64_t countVoxels(const MaskGrid& mask);
 
+/// A copy of `grid` (transform, metadata, background) holding only its leaves that overlap
+/// `box`, whole. For grids of leaves only (the engine's CT and masks have no active tiles).
+template <typename GridT>
+typename GridT::Ptr leavesOverlapping(const GridT& grid, const CoordBBox& box) {
+    auto out = openvdb::gridPtrCast<GridT>(grid.copyGridWithNewTree());
+    for (auto it = grid.tree().cbeginLeaf(); it; ++it)
+        if (box.hasOverlap(it->getNodeBoundingBox()))
+            out->tree().addLeaf(new typename GridT::TreeType::LeafNodeType(*it));
+    return out;
+}
+
 }  // namespace engine

@@ -261,12 +261,9 @@ HoleFillingResult fillHoles(const HoleFillingInputs& in, const HoleFillingParams
     // A copy of the whole CT doubled the peak memory and the write time of a full-body scan.
     CoordBBox around = r.surfaceLayer->evalActiveVoxelBoundingBox();
     around.expand(3);
-    r.ctFilled = openvdb::gridPtrCast<CtGrid>(in.ct->copyGridWithNewTree());
+    r.ctFilled = leavesOverlapping(*in.ct, around);
     r.ctFilled->setName("ct_filled");
     r.ctFilled->insertMeta("extent", openvdb::StringMetadata("the CT around R: 3 voxels beyond the box of the surface layer"));
-    for (auto it = in.ct->tree().cbeginLeaf(); it; ++it)
-        if (around.hasOverlap(it->getNodeBoundingBox()))
-            r.ctFilled->tree().addLeaf(new CtGrid::TreeType::LeafNodeType(*it));
     {
         DenseMask k2(box);
         k2.load(*r.frontOnBone);

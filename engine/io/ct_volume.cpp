@@ -262,11 +262,6 @@ struct WindowSlice {
 /// In-plane Chebyshev dilation of `bone` by `b` voxels (separable running maximum).
 void dilate2d(const std::vector<std::uint8_t>& bone, std::int64_t nx, std::int64_t ny, int b,
               std::vector<std::uint8_t>& out, std::vector<std::uint8_t>& rows) {
-    // A slice without bone (most of a body scan) has an empty band.
-    if (std::find(bone.begin(), bone.end(), std::uint8_t(1)) == bone.end()) {
-        out.assign(bone.size(), 0);
-        return;
-    }
     // Along i: within each row, the last bone position seen decides the window [i−b, i+b].
     rows.assign(bone.size(), 0);  // scratch kept by the caller: no fresh pages per slice
     for (std::int64_t j = 0; j < ny; ++j) {
@@ -579,8 +574,12 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
             const float* __restrict vals = slice.values.data();
             std::uint8_t* __restrict isBone = bone.data();
             for (std::int64_t v = 0; v < planeOut; ++v) isBone[v] = vals[v] >= rho0;
+            // A slice without bone (most of a body scan) has an empty band: no dilation.
             slice.anyBone = std::find(bone.begin(), bone.end(), std::uint8_t(1)) != bone.end();
-            dilate2d(bone, nx, ny, b, slice.boneNear, dilateScratch);
+            if (slice.anyBone)
+                dilate2d(bone, nx, ny, b, slice.boneNear, dilateScratch);
+            else
+                slice.boneNear.assign(bone.size(), 0);
         }
         window.push_back(std::move(slice));
         // A slab is complete once the slices b beyond its end are in the window.

@@ -166,11 +166,8 @@ void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, Ext
         const double reach = f.sphere.radiusVoxels + 2.0;
         const engine::CoordBBox around(engine::Coord::floor(f.sphere.centre - engine::Vec3d(reach)),
                                        engine::Coord::ceil(f.sphere.centre + engine::Vec3d(reach)));
-        auto chiAround = openvdb::gridPtrCast<engine::MaskGrid>(r.volume.chi->copyGridWithNewTree());
-        for (auto it = r.volume.chi->tree().cbeginLeaf(); it; ++it)
-            if (around.hasOverlap(it->getNodeBoundingBox()))
-                chiAround->tree().addLeaf(new engine::MaskGrid::TreeType::LeafNodeType(*it));
-        const engine::SurfaceMesh all = engine::dualContour(*r.volume.ct, *chiAround, dc);
+        const engine::SurfaceMesh all =
+            engine::dualContour(*r.volume.ct, *engine::leavesOverlapping(*r.volume.chi, around), dc);
         engine::writePng(preview + "/outer-surface-on-bone.png",
                          engine::renderMeshes({{&all.mesh, {0.55f, 0.55f, 0.58f}},
                                                {&r.surface.surface.mesh, {0.95f, 0.8f, 0.35f}, h}}));
