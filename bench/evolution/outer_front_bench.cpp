@@ -51,6 +51,8 @@ void run(benchmark::State& state, engine::FrontEngine which, int n, int picksOf)
         // Only the level set itself: the normals and the leak check are not part of it.
         for (const auto& rec : log.records())
             if (rec.name == "level set") state.SetIterationTime(rec.seconds);
+        // The engine's phases [ms] (the last iteration's), to see where a step's time goes.
+        for (const auto& [name, seconds] : r.front.phaseSeconds) state.counters["ms " + name] = seconds * 1e3;
     }
     state.counters["steps"] = steps;
     state.counters["final_front"] = double(finalFront);

@@ -30,6 +30,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cstdio>
 #include <cmath>
 #include <memory>
@@ -101,10 +102,13 @@ struct LeafState {
     Bits bone{};      ///< Z ∩ χ
     bool nearBone = false;     ///< a bone front point within K leaves: count support in full
     bool needsNormals = false; ///< within 2K leaves of bone front: neighbours may ask for n
+    bool tauZero = false;      ///< τ = 0 on every front point (free leaves skip the reset)
     std::unique_ptr<Vec3f[]> normals;  ///< n of the front points (512 entries), where needed
+    Bits normalKnown{};  ///< the entries of `normals` still valid (the inside within 1 unchanged)
     SupportCache cache;  ///< λ ≥ s of earlier steps
     Bits move{};      ///< F = γ
     Bits flipped{};   ///< left the inside this step
+    Coord flipLo, flipHi;  ///< local box of `flipped` (when any)
     std::uint32_t waiting = 0, counted = 0;
 };
 
@@ -152,6 +156,28 @@ private:
     std::vector<std::uint32_t> mStamp;
 };
 
+/// Wall time per phase, summed over the steps: `lap(i)` charges the time since the last lap.
+class PhaseClock {
+public:
+    explicit PhaseClock(std::vector<const char*> names) : mNames(std::move(names)), mSeconds(mNames.size(), 0.0) {}
+    void lap(std::size_t phase) {
+        const auto now = std::chrono::steady_clock::now();
+        mSeconds[phase] += std::chrono::duration<double>(now - mLast).count();
+        mLast = now;
+    }
+    std::vector<std::pair<std::string, double>> result() const {
+        std::vector<std::pair<std::string, double>> out;
+        for (std::size_t i = 0; i < mNames.size(); ++i) out.emplace_back(mNames[i], mSeconds[i]);
+        return out;
+    }
+
+private:
+    std::vector<const char*> mNames;
+    std::vector<double> mSeconds;
+    std::chrono::steady_clock::time_point mLast = std::chrono::steady_clock::now();
+};
+enum Phase : std::size_t { kSetup, kMark, kNormals, kDecide, kUpdate, kInvalidate, kTopology, kJoin, kOutput };
+
 /// The inside bits of a leaf (zero where there is no inside leaf).
 Bits insideBits(const LeafIndex& index, const Coord& origin) { return maskBits(index.insideAt(origin)); }
 
@@ -173,6 +199,8 @@ Bits frontBitsAt(const LeafIndex& index, const Coord& o) {
 
 OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams& params, Progress& progress) {
     detail::checkInputs(in);
+    PhaseClock clock({"setup", "bone marks", "normals", "decisions", "phi update", "invalidation", "topology",
+                      "join front", "output"});
     const double h = uniformVoxelSize(*in.chi, "level set");
     const CoordBBox volume = volumeIndexBox(*in.chi);
     OuterFrontResult result;
@@ -196,28 +224,37 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         const double reach = sphere.radiusVoxels + 1.0;
         box = CoordBBox(Coord::floor(sphere.centre - Vec3d(reach)), Coord::ceil(sphere.centre + Vec3d(reach)));
         box.intersect(volume);
+        // Per row (x, y) of the box, the run of z with φ(0) < 0 (exact, see sphereRowRun).
+        const int nx = box.dim().x(), ny = box.dim().y();
+        std::vector<detail::ZRun> runs(std::size_t(nx) * std::size_t(ny));
+        tbb::parallel_for(0, nx, [&](int i) {
+            for (int j = 0; j < ny; ++j)
+                runs[std::size_t(i) * std::size_t(ny) + std::size_t(j)] =
+                    detail::sphereRowRun(sphere.centre, sphere.radiusVoxels, h, box.min().x() + i, box.min().y() + j,
+                                         box.min().z(), box.max().z(), sphere.radiusVoxels + 1.0,
+                                         [](float v) { return v < 0.0f; });
+        });
         std::vector<Coord> origins;
         for (int x = box.min().x() & ~7; x <= box.max().x(); x += kLeaf)
             for (int y = box.min().y() & ~7; y <= box.max().y(); y += kLeaf)
                 for (int z = box.min().z() & ~7; z <= box.max().z(); z += kLeaf) origins.emplace_back(x, y, z);
         std::vector<MaskLeaf*> made(origins.size(), nullptr);
         tbb::parallel_for(std::size_t(0), origins.size(), [&](std::size_t i) {
-            auto* leaf = new MaskLeaf(origins[i], false, false);
-            bool any = false;
+            const Coord o = origins[i];
+            Bits b{};
             for (int x = 0; x < kLeaf; ++x)
-                for (int y = 0; y < kLeaf; ++y)
-                    for (int z = 0; z < kLeaf; ++z) {
-                        const Coord c = origins[i] + Coord(x, y, z);
-                        if (!volume.isInside(c)) continue;
-                        if (detail::initialPhi(sphere.centre, sphere.radiusVoxels, h, c) < 0.0f) {
-                            leaf->setValueOn(c, true);
-                            any = true;
-                        }
-                    }
-            if (any)
-                made[i] = leaf;
-            else
-                delete leaf;
+                for (int y = 0; y < kLeaf; ++y) {
+                    const int gx = o.x() + x - box.min().x(), gy = o.y() + y - box.min().y();
+                    if (gx < 0 || gy < 0 || gx >= nx || gy >= ny) continue;
+                    const detail::ZRun r = runs[std::size_t(gx) * std::size_t(ny) + std::size_t(gy)];
+                    const int lo = std::max(r.lo, o.z()) - o.z(), hi = std::min(r.hi, o.z() + kLeaf - 1) - o.z();
+                    if (lo > hi) continue;
+                    b.w[x] |= (((std::uint64_t(2) << hi) - 1) & ~((std::uint64_t(1) << lo) - 1)) << (8 * y);
+                }
+            if (!b.any()) return;
+            auto* leaf = new MaskLeaf(o, false, false);
+            for (int x = 0; x < 8; ++x) leaf->getValueMask().template getWord<std::uint64_t>(openvdb::Index(x)) = b.w[x];
+            made[i] = leaf;
         });
         for (auto* leaf : made)
             if (leaf) inside->tree().addLeaf(leaf);
@@ -230,8 +267,10 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     copyVolumeInfo(*in.chi, *phi, "phi");
     auto tau = TauGrid::create(0);
     copyVolumeInfo(*in.chi, *tau, "tau");
+    // At most one state per inside leaf: reserved, so states never move.
     std::vector<LeafState> leaves;
-    leaves.reserve(4096);
+    leaves.reserve(inside->tree().leafCount());
+    const detail::InteriorPhi interiorPhi(gamma);
     const MaskTree& chiTree = in.chi->tree();
 
     // The front leaves among `origins` (inside leaves with a front point) get their state, and
@@ -244,34 +283,46 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         tbb::parallel_for(std::size_t(0), origins.size(), [&](std::size_t i) {
             if (index.insideAt(origins[i])) fronts[i] = frontBitsAt(index, origins[i]);
         });
+        // Serial: slots for new leaves (in the order of `origins`) and the list of leaves that
+        // need φ and τ leaves; parallel: their static bits and new leaves; serial: the trees.
         std::vector<std::pair<std::int32_t, std::size_t>> touched;  // slot, position in origins
         touched.reserve(origins.size());
+        std::vector<std::int32_t> fresh, grow;  // slots made now; slots that get φ, τ leaves
         for (std::size_t i = 0; i < origins.size(); ++i) {
             const std::int64_t c = index.cell(origins[i]);
             if (c < 0) continue;
             std::int32_t s = index.slot(c);
-            if (s < 0 && !fronts[i].any()) continue;
+            const bool any = fronts[i].any();
+            if (s < 0 && !any) continue;
             if (s < 0) {
                 s = std::int32_t(leaves.size());
                 index.slot(c) = s;
                 leaves.emplace_back();
-                LeafState& st = leaves.back();
-                st.origin = origins[i];
-                st.inside = index.inside(c);
-                st.chi = leafBits(chiTree, st.origin);
-                st.caps = leafBits(in.capStart->tree(), st.origin);
-                const Bits e = leafBits(in.capEnd->tree(), st.origin);
-                for (int x = 0; x < 8; ++x) st.caps.w[x] |= e.w[x];
-                if (in.watch) st.watch = leafBits(in.watch->tree(), st.origin);
+                leaves.back().origin = origins[i];
+                leaves.back().inside = index.inside(c);
+                fresh.push_back(s);
             }
             LeafState& st = leaves[std::size_t(s)];
-            if (!st.phi && fronts[i].any()) {
-                st.phi = new PhiLeaf(st.origin, gamma, false);
-                st.tau = new TauLeaf(st.origin, 0, false);
-                phi->tree().addLeaf(st.phi);
-                tau->tree().addLeaf(st.tau);
-            }
-            if (st.phi) touched.emplace_back(s, i);
+            if (!st.phi && any) grow.push_back(s);
+            if (st.phi || any) touched.emplace_back(s, i);
+        }
+        tbb::parallel_for(std::size_t(0), fresh.size(), [&](std::size_t j) {
+            LeafState& st = leaves[std::size_t(fresh[j])];
+            st.chi = leafBits(chiTree, st.origin);
+            st.caps = leafBits(in.capStart->tree(), st.origin);
+            const Bits e = leafBits(in.capEnd->tree(), st.origin);
+            for (int x = 0; x < 8; ++x) st.caps.w[x] |= e.w[x];
+            if (in.watch) st.watch = leafBits(in.watch->tree(), st.origin);
+        });
+        tbb::parallel_for(std::size_t(0), grow.size(), [&](std::size_t j) {
+            LeafState& st = leaves[std::size_t(grow[j])];
+            st.phi = new PhiLeaf(st.origin, gamma, false);
+            st.tau = new TauLeaf(st.origin, 0, false);
+            st.tauZero = true;
+        });
+        for (const std::int32_t g : grow) {
+            phi->tree().addLeaf(leaves[std::size_t(g)].phi);
+            tau->tree().addLeaf(leaves[std::size_t(g)].tau);
         }
         tbb::parallel_for(std::size_t(0), touched.size(), [&](std::size_t j) {
             LeafState& st = leaves[std::size_t(touched[j].first)];
@@ -284,7 +335,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     const openvdb::Index offset = openvdb::Index((x << 6) | bit);
                     const Coord c = st.origin + Coord(x, bit >> 3, bit & 7);
                     const float phi0 = detail::initialPhi(sphere.centre, sphere.radiusVoxels, h, c);
-                    st.phi->setValueOn(offset, detail::interiorPhi(phi0, step, gamma));
+                    st.phi->setValueOn(offset, interiorPhi(phi0, step));
                     st.tau->setValueOn(offset, 0);
                 }
             }
@@ -306,6 +357,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         std::sort(active.begin(), active.end());
     }
 
+    clock.lap(kSetup);
     int stall = 0;
     int step = 0;
     const int span = kLeaf + 2 * k;
@@ -329,6 +381,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             s.waiting = s.counted = 0;
             boneTotal += n;
         });
+        clock.lap(kMark);
         // Leaves within K leaves of a bone front point count support in full; their neighbours'
         // normals (within 2K) may be asked for. Marked from the leaves holding bone front points.
         // In parallel: several bone leaves may mark the same leaf, always with `true`, so the
@@ -348,6 +401,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                             __atomic_store_n(&t.nearBone, true, __ATOMIC_RELAXED);
                     }
         });
+        clock.lap(kMark);
         // n of front points near bone: the image normal on B, else the inside's own normal.
         tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size()), [&](const tbb::blocked_range<std::size_t>& range) {
             auto normalAcc = in.normals->getConstAccessor();
@@ -355,12 +409,19 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             for (std::size_t i = range.begin(); i != range.end(); ++i) {
                 LeafState& s = leaves[std::size_t(active[i])];
                 if (!s.needsNormals) continue;
-                if (!s.normals) s.normals.reset(new Vec3f[512]);
+                if (!s.normals) {
+                    s.normals.reset(new Vec3f[512]);
+                    s.normalKnown = Bits{};
+                }
+                Bits todo;
+                for (int x = 0; x < 8; ++x) todo.w[x] = s.front.w[x] & ~s.normalKnown.w[x];
+                if (!todo.any()) continue;
                 const Coord o = s.origin;
                 BitNeighbourhood insideNb;
                 insideNb.loadWith([&](const Coord& c) { return insideBits(index, c); }, o);
                 for (int x = 0; x < 8; ++x) {
-                    std::uint64_t bits = s.front.w[x];
+                    s.normalKnown.w[x] |= todo.w[x];
+                    std::uint64_t bits = todo.w[x];
                     while (bits) {
                         const int bit = __builtin_ctzll(bits);
                         const bool isBone = (s.bone.w[x] >> bit) & 1u;
@@ -386,6 +447,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             }
         });
 
+        clock.lap(kNormals);
         // ---- decisions (state t only): F ∈ {0, γ} and τ(t+1), written per point
         tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size()), [&](const tbb::blocked_range<std::size_t>& range) {
           // Rows of the W boxes: for local (x, y) in [−k, 8+k), the front / bone-front bits of
@@ -404,7 +466,9 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 // all move except in the caps, and τ := 0 everywhere — word by word. (τ of points
                 // off the front is never read: a point joining the front gets τ = 0.)
                 for (int x = 0; x < 8; ++x) s.move.w[x] = s.front.w[x] & ~caps.w[x];
-                std::fill_n(s.tau->buffer().data(), TauLeaf::SIZE, 0);
+                if (!s.tauZero) std::fill_n(s.tau->buffer().data(), TauLeaf::SIZE, 0);
+                s.tauZero = true;
+                s.cache.known = Bits{};  // unused here; so invalidation can skip this leaf
                 continue;
             }
             for (auto& w : s.move.w) w = 0;
@@ -548,9 +612,11 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     if (moves) s.move.w[x] |= one;
                 }
             }
+            s.tauZero = s.waiting == 0;
           }
         });
         scope.throwIfCancelled();
+        clock.lap(kDecide);
 
         // ---- φ += F; points reaching φ ≥ 0 leave the inside
         std::atomic<std::uint32_t> flips{0}, flipsWatched{0}, waiting{0}, counted{0}, frontTotal{0};
@@ -558,6 +624,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             LeafState& s = leaves[std::size_t(active[i])];
             float* values = s.phi->buffer().data();
             std::uint32_t n = 0, watched = 0, f = 0;
+            int x0 = -1, x1 = -1;
+            std::uint64_t any = 0;
             for (int x = 0; x < 8; ++x) {
                 s.flipped.w[x] = 0;
                 std::uint64_t bits = s.move.w[x];
@@ -569,8 +637,26 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     if (v >= 0.0f) s.flipped.w[x] |= std::uint64_t(1) << bit;
                 }
                 n += std::uint32_t(__builtin_popcountll(s.flipped.w[x]));
+                if (s.flipped.w[x]) {
+                    if (x0 < 0) x0 = x;
+                    x1 = x;
+                    any |= s.flipped.w[x];
+                }
                 watched += std::uint32_t(__builtin_popcountll(in.watch ? s.flipped.w[x] & s.watch.w[x] : s.flipped.w[x]));
                 f += std::uint32_t(__builtin_popcountll(s.front.w[x]));
+            }
+            if (any) {
+                int y0 = 8, y1 = -1;
+                std::uint64_t zs = 0;
+                for (int y = 0; y < 8; ++y) {
+                    const std::uint64_t row = (any >> (8 * y)) & 0xffu;
+                    if (!row) continue;
+                    zs |= row;
+                    y0 = std::min(y0, y);
+                    y1 = y;
+                }
+                s.flipLo = Coord(x0, y0, __builtin_ctzll(zs));
+                s.flipHi = Coord(x1, y1, 63 - __builtin_clzll(zs));
             }
             flips += n;
             flipsWatched += watched;
@@ -578,6 +664,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             counted += s.counted;
             frontTotal += f;
         });
+        clock.lap(kUpdate);
         FrontStep stats;
         stats.boneFront = boneTotal;
         stats.flipped = flips;
@@ -588,57 +675,41 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         result.history.push_back(stats);
 
         // ---- topology: flipped points leave inside and the front; their inside neighbours join
-        // The inside changes where points flipped: forget λ within k + 1 voxels of them. λ(p)
-        // reads the front, χ and the normals of the points q of its box (|q − p|∞ ≤ k); q's
-        // front membership and normal read the inside within 1 of q, p's own normal within 1
-        // of p. So a flip at f can change λ(p) only if |f − p|∞ ≤ k + 1. The region forgotten
-        // is the box of a leaf's flips grown by k + 1: a superset of those p.
-        // In parallel over the leaves with flips; neighbours' cache words are cleared with
-        // atomic AND (several leaves may clear bits of the same word; the result is the same).
+        // The inside changes where points flipped: forget λ within k + 1 voxels of them, and
+        // the normals within 1. λ(p) reads the front, χ and the normals of the points q of its
+        // box (|q − p|∞ ≤ k); q's front membership and normal read the inside within 1 of q,
+        // p's own normal within 1 of p. So a flip at f can change λ(p) only if |f − p|∞ ≤ k + 1,
+        // and n(p) only if |f − p|∞ ≤ 1. What is forgotten is the box of a leaf's flips grown by
+        // that much: a superset of those p. Each leaf that holds cached values clears its own
+        // bits from the flip boxes of the leaves around it (only active leaves flip, and a leaf
+        // that leaves the front drops its caches), so no two tasks write the same word.
         tbb::parallel_for(std::size_t(0), active.size(), [&](std::size_t i) {
-            const LeafState& st = leaves[std::size_t(active[i])];
-            if (!st.flipped.any()) return;
+            LeafState& st = leaves[std::size_t(active[i])];
+            const bool support = st.cache.known.any(), normals = st.normalKnown.any();
+            if (!support && !normals) return;
             const Coord o = st.origin;
-            CoordBBox flips;
-            {
-                std::uint64_t any = 0;
-                int x0 = 8, x1 = -1;
-                for (int x = 0; x < 8; ++x) {
-                    if (!st.flipped.w[x]) continue;
-                    any |= st.flipped.w[x];
-                    x0 = std::min(x0, x);
-                    x1 = x;
-                }
-                int y0 = 8, y1 = -1;
-                std::uint64_t zs = 0;
-                for (int y = 0; y < 8; ++y) {
-                    const std::uint64_t row = (any >> (8 * y)) & 0xffu;
-                    if (!row) continue;
-                    zs |= row;
-                    y0 = std::min(y0, y);
-                    y1 = y;
-                }
-                const int z0 = __builtin_ctzll(zs), z1 = 63 - __builtin_clzll(zs);
-                const int grow = k + 1;
-                flips = CoordBBox(o + Coord(x0 - grow, y0 - grow, z0 - grow), o + Coord(x1 + grow, y1 + grow, z1 + grow));
-            }
-            for (int dx = -R; dx <= R; ++dx)
-                for (int dy = -R; dy <= R; ++dy)
-                    for (int dz = -R; dz <= R; ++dz) {
-                        const Coord lo = o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf);
-                        const std::int32_t s = index.slotAt(lo);
-                        if (s < 0) continue;
-                        CoordBBox part(lo, lo + Coord(kLeaf - 1));
-                        part.intersect(flips);
-                        if (part.empty()) continue;
-                        const Coord a0 = part.min() - lo, a1 = part.max() - lo;
-                        const std::uint64_t zrun = ((std::uint64_t(2) << a1.z()) - 1) & ~((std::uint64_t(1) << a0.z()) - 1);
-                        std::uint64_t m = 0;
-                        for (int y = a0.y(); y <= a1.y(); ++y) m |= zrun << (8 * y);
-                        Bits& known = leaves[std::size_t(s)].cache.known;
-                        for (int x = a0.x(); x <= a1.x(); ++x) __atomic_fetch_and(&known.w[x], ~m, __ATOMIC_RELAXED);
+            const auto forget = [&](Bits& known, const Coord& lo, const Coord& hi) {
+                CoordBBox part(lo, hi);
+                part.intersect(CoordBBox(o, o + Coord(kLeaf - 1)));
+                if (part.empty()) return;
+                const Coord a0 = part.min() - o, a1 = part.max() - o;
+                const std::uint64_t zrun = ((std::uint64_t(2) << a1.z()) - 1) & ~((std::uint64_t(1) << a0.z()) - 1);
+                std::uint64_t m = 0;
+                for (int y = a0.y(); y <= a1.y(); ++y) m |= zrun << (8 * y);
+                for (int x = a0.x(); x <= a1.x(); ++x) known.w[x] &= ~m;
+            };
+            const int reach = support ? R : 1;
+            for (int dx = -reach; dx <= reach; ++dx)
+                for (int dy = -reach; dy <= reach; ++dy)
+                    for (int dz = -reach; dz <= reach; ++dz) {
+                        const LeafState* n = stateAt(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf));
+                        if (!n || !n->flipped.any()) continue;
+                        const Coord lo = n->origin + n->flipLo, hi = n->origin + n->flipHi;
+                        if (support) forget(st.cache.known, lo - Coord(k + 1), hi + Coord(k + 1));
+                        if (normals) forget(st.normalKnown, lo - Coord(1), hi + Coord(1));
                     }
         });
+        clock.lap(kInvalidate);
         std::vector<Coord> affected;
         for (const std::int32_t a : active) {
             const LeafState& st = leaves[std::size_t(a)];
@@ -666,6 +737,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             s.front = activeBits(*s.phi);
         });
         // (Each leaf once, in the order of the front's slots: deterministic, no sort needed.)
+        clock.lap(kTopology);
         std::vector<std::int32_t> joined = joinFront(affected, step + 1);
         // Drop front leaves that emptied; the next state's front leaves in slot order.
         std::vector<std::int32_t> next;
@@ -690,7 +762,10 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             st.tau = nullptr;
             st.bone = Bits{};
             st.normals.reset();
+            st.normalKnown = Bits{};
+            st.cache = SupportCache{};
         }
+        clock.lap(kJoin);
         scope.setFraction(std::min(1.0, double(step + 1) / double(rp.maxIterations)));
         if (stats.flippedWatched == 0) {
             if (++stall >= rp.tauMax + 1) {
@@ -712,6 +787,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     result.front = out.front;
     result.tau = out.tau;
     result.inside = inside;
+    clock.lap(kOutput);
+    result.phaseSeconds = clock.result();
     return result;
 }
 

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace engine {
@@ -91,6 +92,9 @@ struct OuterFrontResult {
     bool converged = false;   ///< false: stopped at the iteration cap
     std::vector<FrontStep> history;
     std::vector<FrontSnapshot> snapshots;
+    /// Wall time of the engine's phases summed over the steps [s] (for benchmarks and the
+    /// report; the dense reference leaves it empty).
+    std::vector<std::pair<std::string, double>> phaseSeconds;
 };
 
 /// @brief Evolve φ from the sphere around M until the front stops (§4): each step decides

@@ -90,14 +90,27 @@ PhiGrid::Ptr initialPhiGrid(const openvdb::GridBase& like, const InitialSphere& 
     const double reach = s.radiusVoxels + 4.0;
     CoordBBox box(Coord::floor(s.centre - Vec3d(reach)), Coord::ceil(s.centre + Vec3d(reach)));
     box.intersect(volume);
+    // Row by row, only the z of the shell |φ(0)| < band: the run where φ(0) < band less the
+    // run where φ(0) ≤ −band (both exact, see sphereRowRun).
     auto acc = phi->getAccessor();
+    const int z0 = box.min().z(), z1 = box.max().z();
+    const double shell = 3.0;  // the band in voxels
     for (int x = box.min().x(); x <= box.max().x(); ++x)
-        for (int y = box.min().y(); y <= box.max().y(); ++y)
-            for (int z = box.min().z(); z <= box.max().z(); ++z) {
+        for (int y = box.min().y(); y <= box.max().y(); ++y) {
+            const ZRun outer = sphereRowRun(s.centre, s.radiusVoxels, h, x, y, z0, z1, s.radiusVoxels + shell + 1.0,
+                                            [&](float v) { return v < band; });
+            if (outer.empty()) continue;
+            const ZRun inner = sphereRowRun(s.centre, s.radiusVoxels, h, x, y, outer.lo, outer.hi,
+                                            std::max(0.0, s.radiusVoxels - shell), [&](float v) { return v <= -band; });
+            for (int z = outer.lo; z <= outer.hi; ++z) {
+                if (!inner.empty() && z >= inner.lo && z <= inner.hi) {
+                    z = inner.hi;
+                    continue;
+                }
                 const Coord c(x, y, z);
-                const float v = initialPhi(s.centre, s.radiusVoxels, h, c);
-                if (std::abs(v) < band) acc.setValue(c, v);
+                acc.setValue(c, initialPhi(s.centre, s.radiusVoxels, h, c));
             }
+        }
     openvdb::tools::signedFloodFill(phi->tree());
     return phi;
 }

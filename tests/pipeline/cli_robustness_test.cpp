@@ -44,7 +44,8 @@ struct Case {
 
 /// The report without what may differ between equal runs: timings, memory, output paths.
 nlohmann::json comparable(nlohmann::json r) {
-    r.erase("stages");
+    r.erase("stages");  // timings
+    if (r.contains("level_set")) r["level_set"].erase("phase_seconds");
     return r;
 }
 

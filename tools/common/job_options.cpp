@@ -161,6 +161,8 @@ nlohmann::json toJson(const engine::OuterFrontResult& f) {
     nlohmann::json history = nlohmann::json::array();
     for (const auto& h : f.history)
         history.push_back({h.front, h.boneFront, h.flipped, h.waiting, h.supportComputed});
+    nlohmann::json phases = nlohmann::json::object();
+    for (const auto& [name, seconds] : f.phaseSeconds) phases[name] = seconds;
     return {{"parameters",
              {{"hole_diameter_mm", p.holeDiameterMm},
               {"box_half_width_voxels", p.boxHalfWidth},
@@ -175,7 +177,8 @@ nlohmann::json toJson(const engine::OuterFrontResult& f) {
             {"converged", f.converged},
             {"front_size", f.history.empty() ? 0u : f.history.back().front},
             {"history_columns", {"front", "bone_front", "flipped", "waiting", "support_computed"}},
-            {"history", history}};
+            {"history", history},
+            {"phase_seconds", phases}};
 }
 
 nlohmann::json frontLeakWarning(const engine::FrontLeak& leak) {

@@ -5,8 +5,10 @@
 
 #include "engine/core/grid_types.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 
 namespace engine::detail {
 
@@ -14,6 +16,39 @@ namespace engine::detail {
 inline float initialPhi(const Vec3d& centre, double radiusVoxels, double voxelSizeMm, const Coord& p) {
     const double dx = double(p.x()) - centre[0], dy = double(p.y()) - centre[1], dz = double(p.z()) - centre[2];
     return float(voxelSizeMm * (std::sqrt(dx * dx + dy * dy + dz * dz) - radiusVoxels));
+}
+
+/// A run of z on one row of the grid: [lo, hi], empty when lo > hi.
+struct ZRun {
+    int lo = 1, hi = 0;
+    bool empty() const { return lo > hi; }
+};
+
+/// The z in [zmin, zmax] of the row (x, y) where `below(φ(0))` holds, for a predicate that
+/// holds up to some value of φ(0) (φ < L or φ ≤ L). φ(0) is computed in an order of operations
+/// that never decreases as |z − c_z| grows, so the set is one run around c_z. It is found from
+/// the analytic half-width at distance `reachVoxels` and settled with the rule itself: exactly
+/// the z a voxel-by-voxel test would keep, at the cost of a few evaluations per row.
+template <typename Below>
+ZRun sphereRowRun(const Vec3d& centre, double radiusVoxels, double voxelSizeMm, int x, int y, int zmin, int zmax,
+                  double reachVoxels, const Below& below) {
+    ZRun run;
+    if (zmin > zmax) return run;
+    const auto holds = [&](int z) { return below(initialPhi(centre, radiusVoxels, voxelSizeMm, Coord(x, y, z))); };
+    const int z0 = std::clamp(int(std::lround(centre[2])), zmin, zmax);  // where φ(0) is least
+    if (!holds(z0)) return run;
+    const double dx = double(x) - centre[0], dy = double(y) - centre[1];
+    const double w2 = reachVoxels * reachVoxels - dx * dx - dy * dy;
+    const double w = w2 > 0.0 ? std::sqrt(w2) : 0.0;
+    int lo = std::clamp(int(std::ceil(centre[2] - w)), zmin, z0);
+    while (lo > zmin && holds(lo - 1)) --lo;
+    while (!holds(lo)) ++lo;  // stops at z0 at the latest
+    int hi = std::clamp(int(std::floor(centre[2] + w)), z0, zmax);
+    while (hi < zmax && holds(hi + 1)) ++hi;
+    while (!holds(hi)) --hi;
+    run.lo = lo;
+    run.hi = hi;
+    return run;
 }
 
 /// φ(t, p) of a point that has been inside and off the front for steps 0 … t−1: each step
@@ -34,24 +69,44 @@ inline float interiorPhiByAdditions(float phi0, int steps, float gamma) {
 /// is smaller in magnitude than φ0, hence representable. Then φ(t) = φ0 + n·γ exactly, n the
 /// number of additions before φ ≥ −γ, computed in double (exact too: 24-bit multiples of one
 /// power of two). Bit-identical to interiorPhiByAdditions() in every case (a unit test checks).
-inline float interiorPhi(float phi0, int steps, float gamma) {
-    if (!(phi0 < -gamma) || steps <= 0) return phi0;
-    int eg = 0, ep = 0;
-    const double mg = std::frexp(double(gamma), &eg);  // γ = mg·2^eg, mg in [0.5, 1)
-    std::frexp(double(phi0), &ep);
-    // Lowest set bit of γ's 24-bit significand vs ulp(φ0) = 2^(ep − 24).
-    const auto sig = static_cast<std::uint32_t>(std::ldexp(mg, 24));
-    const int lowGamma = eg - 24 + __builtin_ctz(sig);
-    if (!(gamma > 0.0f) || lowGamma < ep - 24) return interiorPhiByAdditions(phi0, steps, gamma);
-    const double p0 = phi0, g = gamma;
-    // Additions while φ < −γ: the smallest n with p0 + n·g ≥ −g, at most `steps`.
-    double n = std::ceil((-g - p0) / g);
-    if (n < 0.0) n = 0.0;
-    while (n > 0.0 && p0 + (n - 1.0) * g >= -g) n -= 1.0;  // guard the division's rounding
-    while (p0 + n * g < -g) n += 1.0;
-    if (n > double(steps)) n = double(steps);
-    return float(p0 + n * g);
-}
+/// γ's part is computed once: the level set asks for about one value per point and step.
+class InteriorPhi {
+public:
+    explicit InteriorPhi(float gamma) : mGamma(gamma) {
+        int eg = 0;
+        const double mg = std::frexp(double(gamma), &eg);  // γ = mg·2^eg, mg in [0.5, 1)
+        const auto sig = static_cast<std::uint32_t>(std::ldexp(mg, 24));
+        mPositive = gamma > 0.0f && sig != 0;
+        mLowGamma = mPositive ? eg - 24 + __builtin_ctz(sig) : 0;  // lowest set bit of γ
+    }
+    float operator()(float phi0, int steps) const {
+        const float gamma = mGamma;
+        if (!(phi0 < -gamma) || steps <= 0) return phi0;
+        // ulp(φ0) = 2^(ep − 24) with φ0 = m·2^ep, m in [0.5, 1): ep from the float's exponent
+        // field for a normal φ0 (|φ0| > γ > 0 here, so it is not zero), frexp otherwise.
+        std::uint32_t bits;
+        std::memcpy(&bits, &phi0, sizeof bits);
+        const int field = int((bits >> 23) & 0xffu);
+        int ep = field - 126;
+        if (field == 0 || field == 0xff) std::frexp(double(phi0), &ep);
+        if (!mPositive || mLowGamma < ep - 24) return interiorPhiByAdditions(phi0, steps, gamma);
+        const double p0 = phi0, g = gamma;
+        // Additions while φ < −γ: the smallest n with p0 + n·g ≥ −g, at most `steps`.
+        double n = std::ceil((-g - p0) / g);
+        if (n < 0.0) n = 0.0;
+        while (n > 0.0 && p0 + (n - 1.0) * g >= -g) n -= 1.0;  // guard the division's rounding
+        while (p0 + n * g < -g) n += 1.0;
+        if (n > double(steps)) n = double(steps);
+        return float(p0 + n * g);
+    }
+
+private:
+    float mGamma;
+    bool mPositive = false;
+    int mLowGamma = 0;
+};
+
+inline float interiorPhi(float phi0, int steps, float gamma) { return InteriorPhi(gamma)(phi0, steps); }
 
 /// The unit normal of the inside set from its 3×3×3 indicator gradient g (pointing inwards);
 /// used for bone front points without an image normal.
