@@ -2,6 +2,7 @@
 #include "engine/core/errors.h"
 #include "engine/core/mask_ops.h"
 #include "engine/core/volume_info.h"
+#include "engine/evolution/detail/front_output.h"
 #include "engine/evolution/detail/front_rules.h"
 #include "engine/evolution/outer_front.h"
 #include "engine/pipeline/pipeline.h"
@@ -337,6 +338,62 @@ TEST(OuterFront, ClosedFormInteriorPhiEqualsStepByStepAdditions) {
             std::memcpy(&ua, &a, 4);
             std::memcpy(&ub, &b, 4);
             ASSERT_EQ(ua, ub) << "phi0 " << phi0 << " steps " << t << " gamma " << gamma << ": " << a << " vs " << b;
+        }
+    }
+}
+
+// φ(0)'s narrow band is built row by row from runs (sphereRowRun); it must hold exactly the
+// voxels, and values, that testing every voxel of the box with the rule gives — for integer and
+// half-integer centres, spheres clipped by the volume, and several voxel sizes.
+TEST(OuterFront, InitialPhiBandEqualsTheVoxelByVoxelRule) {
+    auto like = MaskGrid::create(false);
+    struct Case { Vec3d centre; double r; double h; CoordBBox volume; };
+    const std::vector<Case> cases{
+        {Vec3d(20.0, 21.5, 19.5), 11.3, 0.5, CoordBBox(Coord(0), Coord(40))},
+        {Vec3d(3.5, 30.0, 30.0), 17.9, 0.7, CoordBBox(Coord(0), Coord(50, 60, 45))},  // clipped at x = 0
+        {Vec3d(10.0, 10.0, 10.0), 2.1, 1.0, CoordBBox(Coord(-5), Coord(30))},
+        {Vec3d(15.5, 15.5, 15.5), 25.0, 0.25, CoordBBox(Coord(0), Coord(31))},   // the volume's corners only
+    };
+    for (const Case& c : cases) {
+        const InitialSphere sphere{c.centre, c.r};
+        const PhiGrid::Ptr phi = detail::initialPhiGrid(*like, sphere, c.h, c.volume);
+        const float band = float(3.0 * c.h);
+        auto acc = phi->getConstAccessor();
+        std::size_t expected = 0;
+        for (auto it = c.volume.begin(); it; ++it) {
+            const Coord p = *it;
+            const float v = detail::initialPhi(sphere.centre, sphere.radiusVoxels, c.h, p);
+            if (std::abs(v) < band) {
+                ++expected;
+                ASSERT_TRUE(acc.isValueOn(p)) << p << " r " << c.r;
+                ASSERT_EQ(acc.getValue(p), v) << p;
+            } else {
+                ASSERT_FALSE(acc.isValueOn(p)) << p << " r " << c.r;
+                ASSERT_EQ(acc.getValue(p) < 0.0f, v < 0.0f) << p << ": the flood fill's sign";
+            }
+        }
+        EXPECT_EQ(phi->activeVoxelCount(), expected);
+        EXPECT_GT(expected, 0u);
+    }
+}
+
+// The runs themselves: for random rows, spheres and both kinds of limit, sphereRowRun keeps
+// exactly the z the rule keeps (a contiguous run; nothing outside it).
+TEST(OuterFront, SphereRowRunsAreExactlyTheRulesRuns) {
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    for (int i = 0; i < 4000; ++i) {
+        const Vec3d centre(std::round(40.0 * u(rng)) * 0.5, std::round(40.0 * u(rng)) * 0.5, std::round(40.0 * u(rng)) * 0.5);
+        const double r = 1.0 + 20.0 * std::abs(u(rng)), h = 0.25 + std::abs(u(rng));
+        const float limit = float(h * 4.0 * u(rng));
+        const int x = int(std::lround(centre[0] + 25.0 * u(rng))), y = int(std::lround(centre[1] + 25.0 * u(rng)));
+        const int zmin = -30 + int(10 * u(rng)), zmax = 30 + int(10 * u(rng));
+        const bool strict = i % 2 == 0;
+        const auto below = [&](float v) { return strict ? v < limit : v <= limit; };
+        const detail::ZRun run = detail::sphereRowRun(centre, r, h, x, y, zmin, zmax, r + double(limit) / h + 1.0, below);
+        for (int z = zmin; z <= zmax; ++z) {
+            const bool want = below(detail::initialPhi(centre, r, h, Coord(x, y, z)));
+            ASSERT_EQ(want, !run.empty() && z >= run.lo && z <= run.hi) << "case " << i << " z " << z;
         }
     }
 }
