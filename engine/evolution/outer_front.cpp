@@ -82,6 +82,98 @@ FrontSnapshot snapshotOf(const openvdb::GridBase& like, const MaskGrid& inside, 
     return {step, out.phi, out.tau};
 }
 
+/// A cone that holds the directions of a set of normals: every one is within `halfAngle` of
+/// `axis`. With it, n(q)·n(p) > α can be decided for all q of the set at once when n(p) is far
+/// enough inside or outside the cone (the angle between directions is a metric), which saves
+/// the Ŵ loop for most points of a smooth surface. The margin keeps the answer the same as the
+/// float test's: see alignedForAll().
+struct NormalCone {
+    Vec3d axis{0.0};
+    double halfAngle = 0.0;
+    std::uint32_t count = 0;  ///< normals in the set (0: empty, bounds nothing)
+    bool valid = true;        ///< false: a normal is not of unit length (e.g. zero): no bound
+};
+
+constexpr double kUnitTolerance = 1e-5;  ///< on |n|²
+constexpr double kAngleMargin = 0.01;    ///< rad
+
+bool unitLength(const Vec3f& n) {
+    const double l2 = double(n[0]) * n[0] + double(n[1]) * n[1] + double(n[2]) * n[2];
+    return l2 > 1.0 - kUnitTolerance && l2 < 1.0 + kUnitTolerance;
+}
+
+double angleBetween(const Vec3d& unitA, const Vec3d& b) {
+    const double c = unitA.dot(b) / b.length();
+    return std::acos(std::clamp(c, -1.0, 1.0));
+}
+
+/// The cone of the normals at `bits` (a leaf's 512 entries).
+NormalCone coneOf(const Vec3f* normals, const Bits& bits) {
+    NormalCone cone;
+    Vec3d sum(0.0);
+    for (int x = 0; x < 8; ++x)
+        for (std::uint64_t b = bits.w[x]; b; b &= b - 1) {
+            const Vec3f& n = normals[std::size_t((x << 6) | __builtin_ctzll(b))];
+            if (!unitLength(n)) cone.valid = false;
+            sum += Vec3d(n[0], n[1], n[2]);
+            ++cone.count;
+        }
+    if (!cone.valid || cone.count == 0) return cone;
+    const double len = sum.length();
+    if (!(len > 1e-3 * double(cone.count))) {  // opposing normals: no useful axis
+        cone.valid = false;
+        return cone;
+    }
+    cone.axis = sum / len;
+    double minDot = 1.0;
+    for (int x = 0; x < 8; ++x)
+        for (std::uint64_t b = bits.w[x]; b; b &= b - 1) {
+            const Vec3f& n = normals[std::size_t((x << 6) | __builtin_ctzll(b))];
+            const Vec3d d(n[0], n[1], n[2]);
+            minDot = std::min(minDot, cone.axis.dot(d) / d.length());
+        }
+    cone.halfAngle = std::acos(std::clamp(minDot, -1.0, 1.0));
+    return cone;
+}
+
+/// The cone of the union of cones.
+NormalCone mergeCones(const NormalCone* const* cones, int n) {
+    NormalCone out;
+    Vec3d sum(0.0);
+    for (int i = 0; i < n; ++i) {
+        if (cones[i]->count == 0) continue;
+        if (!cones[i]->valid) {
+            out.valid = false;
+            return out;
+        }
+        sum += cones[i]->axis * double(cones[i]->count);
+        out.count += cones[i]->count;
+    }
+    if (out.count == 0) return out;
+    const double len = sum.length();
+    if (!(len > 1e-3 * double(out.count))) {
+        out.valid = false;
+        return out;
+    }
+    out.axis = sum / len;
+    for (int i = 0; i < n; ++i)
+        if (cones[i]->count) out.halfAngle = std::max(out.halfAngle, angleBetween(out.axis, cones[i]->axis) + cones[i]->halfAngle);
+    return out;
+}
+
+/// For every normal q of the cone's set: +1 if n(q)·n(p) > α certainly holds in float (as
+/// detail::aligned computes it), −1 if it certainly fails, 0 if the cone cannot tell. With unit
+/// normals (|n|² within 1e−5 of 1) the float dot is within about 1e−5 of cos θ, θ the angle of
+/// the directions; θ ≤ θ_p + halfAngle (resp. ≥ θ_p − halfAngle) by the triangle inequality,
+/// and a margin of 0.01 rad moves cos θ away from α by at least 0.01²/2 = 5e−5.
+int alignedForAll(const NormalCone& cone, const Vec3f& np, double acosAlpha) {
+    if (!cone.valid || cone.count == 0 || !unitLength(np)) return 0;
+    const double ap = angleBetween(cone.axis, Vec3d(np[0], np[1], np[2]));
+    if (ap + cone.halfAngle < acosAlpha - kAngleMargin) return 1;
+    if (ap - cone.halfAngle > acosAlpha + kAngleMargin) return -1;
+    return 0;
+}
+
 /// λ ≥ s as last computed, per front point: valid while the inside set does not change within
 /// ⌈δ/Δg⌉ + 1 voxels (W, χ and the normals in the box depend on nothing else).
 struct SupportCache {
@@ -105,6 +197,10 @@ struct LeafState {
     bool tauZero = false;      ///< τ = 0 on every front point (free leaves skip the reset)
     std::unique_ptr<Vec3f[]> normals;  ///< n of the front points (512 entries), where needed
     Bits normalKnown{};  ///< the entries of `normals` still valid (the inside within 1 unchanged)
+    /// Cones of the normals of the air [0] and bone [1] front points, made when a normal was
+    /// last computed here: points joining the front always get a new normal, so the cones
+    /// bound every front point of the leaf (some that have left it too).
+    NormalCone cones[2];
     SupportCache cache;  ///< λ ≥ s of earlier steps
     Bits move{};      ///< F = γ
     Bits flipped{};   ///< left the inside this step
@@ -176,7 +272,7 @@ private:
     std::vector<double> mSeconds;
     std::chrono::steady_clock::time_point mLast = std::chrono::steady_clock::now();
 };
-enum Phase : std::size_t { kSetup, kMark, kNormals, kDecide, kUpdate, kInvalidate, kTopology, kJoin, kOutput };
+enum Phase : std::size_t { kSetup, kMark, kNormals, kDecide, kUpdate, kInvalidate, kTopology, kJoinBits, kJoinStates, kJoinPoints, kJoin, kOutput };
 
 /// The inside bits of a leaf (zero where there is no inside leaf).
 Bits insideBits(const LeafIndex& index, const Coord& origin) { return maskBits(index.insideAt(origin)); }
@@ -200,7 +296,7 @@ Bits frontBitsAt(const LeafIndex& index, const Coord& o) {
 OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams& params, Progress& progress) {
     detail::checkInputs(in);
     PhaseClock clock({"setup", "bone marks", "normals", "decisions", "phi update", "invalidation", "topology",
-                      "join front", "output"});
+                      "join: front bits", "join: states", "join: new points", "join: active list", "output"});
     const double h = uniformVoxelSize(*in.chi, "level set");
     const CoordBBox volume = volumeIndexBox(*in.chi);
     OuterFrontResult result;
@@ -209,6 +305,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     const ResolvedFrontParams& rp = result.params;
     const float gamma = float(rp.speedMm);
     const float alpha = float(rp.normalAlignment);
+    const double acosAlpha = std::acos(double(alpha));
     const int k = rp.boxHalfWidth;
     const int K = (k + kLeaf - 1) / kLeaf;  // neighbour leaves a W box can reach
     const int R = (k + 1 + kLeaf - 1) / kLeaf;  // leaves within which a flip matters
@@ -283,6 +380,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         tbb::parallel_for(std::size_t(0), origins.size(), [&](std::size_t i) {
             if (index.insideAt(origins[i])) fronts[i] = frontBitsAt(index, origins[i]);
         });
+        if (step > 0) clock.lap(kJoinBits);
         // Serial: slots for new leaves (in the order of `origins`) and the list of leaves that
         // need φ and τ leaves; parallel: their static bits and new leaves; serial: the trees.
         std::vector<std::pair<std::int32_t, std::size_t>> touched;  // slot, position in origins
@@ -324,23 +422,29 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             phi->tree().addLeaf(leaves[std::size_t(g)].phi);
             tau->tree().addLeaf(leaves[std::size_t(g)].tau);
         }
+        if (step > 0) clock.lap(kJoinStates);
         tbb::parallel_for(std::size_t(0), touched.size(), [&](std::size_t j) {
             LeafState& st = leaves[std::size_t(touched[j].first)];
             const Bits& z = fronts[touched[j].second];
+            float* phiValues = st.phi->buffer().data();
+            int* tauValues = st.tau->buffer().data();
             for (int x = 0; x < 8; ++x) {
-                std::uint64_t fresh = z.w[x] & ~st.phi->getValueMask().template getWord<std::uint64_t>(openvdb::Index(x));
-                while (fresh) {
+                std::uint64_t& phiOn = st.phi->getValueMask().template getWord<std::uint64_t>(openvdb::Index(x));
+                std::uint64_t& tauOn = st.tau->getValueMask().template getWord<std::uint64_t>(openvdb::Index(x));
+                const std::uint64_t joining = z.w[x] & ~phiOn;
+                for (std::uint64_t fresh = joining; fresh; fresh &= fresh - 1) {
                     const int bit = __builtin_ctzll(fresh);
-                    fresh &= fresh - 1;
-                    const openvdb::Index offset = openvdb::Index((x << 6) | bit);
                     const Coord c = st.origin + Coord(x, bit >> 3, bit & 7);
                     const float phi0 = detail::initialPhi(sphere.centre, sphere.radiusVoxels, h, c);
-                    st.phi->setValueOn(offset, interiorPhi(phi0, step));
-                    st.tau->setValueOn(offset, 0);
+                    phiValues[(x << 6) | bit] = interiorPhi(phi0, step);
+                    tauValues[(x << 6) | bit] = 0;
                 }
+                phiOn |= joining;
+                tauOn |= joining;
             }
             st.front = activeBits(*st.phi);
         });
+        if (step > 0) clock.lap(kJoinPoints);
         std::vector<std::int32_t> slots;
         slots.reserve(touched.size());
         for (const auto& t : touched) slots.push_back(t.first);
@@ -444,6 +548,10 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         s.normals[std::size_t((x << 6) | bit)] = n;
                     }
                 }
+                Bits air;
+                for (int x = 0; x < 8; ++x) air.w[x] = s.front.w[x] & ~s.bone.w[x];
+                s.cones[0] = coneOf(s.normals.get(), air);
+                s.cones[1] = coneOf(s.normals.get(), s.bone);
             }
         });
 
@@ -526,6 +634,25 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 normalsLoaded = true;
             };
             const std::uint64_t zwindow = (std::uint64_t(1) << (2 * k + 1)) - 1;
+            // Cones of the box region's air and bone normals, merged from the leaves' cones
+            // when a support count first needs one.
+            NormalCone regionCone[2];
+            bool conesMerged = false;
+            const auto mergeRegionCones = [&] {
+                const NormalCone* parts[2][343];
+                int n = 0;
+                for (int dx = -K; dx <= K; ++dx)
+                    for (int dy = -K; dy <= K; ++dy)
+                        for (int dz = -K; dz <= K; ++dz)
+                            if (const LeafState* t = around[dx + K][dy + K][dz + K]) {
+                                parts[0][n] = &t->cones[0];
+                                parts[1][n] = &t->cones[1];
+                                ++n;
+                            }
+                regionCone[0] = mergeCones(parts[0], n);
+                regionCone[1] = mergeCones(parts[1], n);
+                conesMerged = true;
+            };
             // λ(p) ≥ s: counts in the W box (rows), then Ŵ until the answer is certain.
             const auto supportOf = [&](const LeafState& st, int x, int bit, bool isBone) {
                 const int y = bit >> 3, z = bit & 7;
@@ -541,13 +668,19 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 if (isBone) bone -= 1;
                 // An air point with no bone in its box is in free space: λ = 1.
                 if (!isBone && bone == 0) return true;
-                // Ŵ: front points of p's kind whose normal agrees with n(p).
-                const double needed = rp.supportThreshold * double(total);
+                // Ŵ: front points of p's kind whose normal agrees with n(p). λ ≥ s ⇔ |Ŵ| ≥ need,
+                // need = ⌈s·|W|⌉ (|Ŵ| is an integer).
+                if (total == 0) return true;
+                const auto need = std::uint32_t(std::ceil(rp.supportThreshold * double(total)));
                 std::uint32_t candidates = isBone ? bone : total - bone;
                 std::uint32_t same = 0;
-                if (total == 0 || double(same) >= needed) return true;
-                if (double(candidates) < needed) return false;
+                if (same >= need) return true;
+                if (candidates < need) return false;
                 const Vec3f np = st.normals[std::size_t((x << 6) | bit)];
+                if (!conesMerged) mergeRegionCones();
+                const int all = alignedForAll(regionCone[isBone ? 1 : 0], np, acosAlpha);
+                if (all > 0) return candidates >= need;
+                if (all < 0) return false;  // need ≥ 1
                 if (!normalsLoaded) loadBoxNormals();
                 const std::size_t self = (std::size_t(x + k) * std::size_t(span) + std::size_t(y + k)) * std::size_t(span) +
                                          std::size_t(z + k);
@@ -562,13 +695,13 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                             if (r * std::size_t(span) + std::size_t(qz) == self) continue;
                             --candidates;
                             if (detail::aligned(rowNormals[qz], np, alpha)) {
-                                if (double(++same) >= needed) return true;
-                            } else if (double(same + candidates) < needed) {
+                                if (++same >= need) return true;
+                            } else if (same + candidates < need) {
                                 return false;
                             }
                         }
                     }
-                return double(same) >= needed;
+                return same >= need;
             };
             int* tauValues = s.tau->buffer().data();
             for (int x = 0; x < 8; ++x) {
@@ -719,8 +852,15 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 const std::int64_t c = index.cell(leaf);
                 if (c >= 0 && index.firstMark(c, std::uint32_t(step) + 1)) affected.push_back(leaf);
             };
+            // A flip changes the front at its face neighbours only: the leaf itself, and the
+            // face-adjacent leaves whose side its flip box touches.
             affect(o);
-            for (const Coord& d : neighbours6()) affect(o + Coord(d.x() * kLeaf, d.y() * kLeaf, d.z() * kLeaf));
+            if (st.flipLo.x() == 0) affect(o + Coord(-kLeaf, 0, 0));
+            if (st.flipHi.x() == kLeaf - 1) affect(o + Coord(kLeaf, 0, 0));
+            if (st.flipLo.y() == 0) affect(o + Coord(0, -kLeaf, 0));
+            if (st.flipHi.y() == kLeaf - 1) affect(o + Coord(0, kLeaf, 0));
+            if (st.flipLo.z() == 0) affect(o + Coord(0, 0, -kLeaf));
+            if (st.flipHi.z() == kLeaf - 1) affect(o + Coord(0, 0, kLeaf));
         }
         tbb::parallel_for(std::size_t(0), active.size(), [&](std::size_t i) {
             LeafState& s = leaves[std::size_t(active[i])];

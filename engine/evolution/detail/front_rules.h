@@ -78,6 +78,7 @@ public:
         const auto sig = static_cast<std::uint32_t>(std::ldexp(mg, 24));
         mPositive = gamma > 0.0f && sig != 0;
         mLowGamma = mPositive ? eg - 24 + __builtin_ctz(sig) : 0;  // lowest set bit of γ
+        mInverse = mPositive ? 1.0 / double(gamma) : 0.0;
     }
     float operator()(float phi0, int steps) const {
         const float gamma = mGamma;
@@ -91,8 +92,9 @@ public:
         if (field == 0 || field == 0xff) std::frexp(double(phi0), &ep);
         if (!mPositive || mLowGamma < ep - 24) return interiorPhiByAdditions(phi0, steps, gamma);
         const double p0 = phi0, g = gamma;
-        // Additions while φ < −γ: the smallest n with p0 + n·g ≥ −g, at most `steps`.
-        double n = std::ceil((-g - p0) / g);
+        // Additions while φ < −γ: the smallest n with p0 + n·g ≥ −g, at most `steps` (the
+        // estimate by 1/γ is settled by the two exact loops below).
+        double n = std::ceil((-g - p0) * mInverse);
         if (n < 0.0) n = 0.0;
         while (n > 0.0 && p0 + (n - 1.0) * g >= -g) n -= 1.0;  // guard the division's rounding
         while (p0 + n * g < -g) n += 1.0;
@@ -102,6 +104,7 @@ public:
 
 private:
     float mGamma;
+    double mInverse = 0.0;
     bool mPositive = false;
     int mLowGamma = 0;
 };
