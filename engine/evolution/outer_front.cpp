@@ -21,6 +21,7 @@
 #include "engine/core/volume_info.h"
 #include "engine/evolution/detail/front_output.h"
 #include "engine/evolution/detail/front_rules.h"
+#include "engine/evolution/detail/normal_cone.h"
 #include "engine/evolution/outer_front.h"
 
 #include <openvdb/tools/Prune.h>
@@ -43,6 +44,10 @@ namespace engine {
 using detail::BitNeighbourhood;
 using detail::Bits;
 using detail::leafBits;
+using detail::NormalCone;
+using detail::alignedForAll;
+using detail::coneOf;
+using detail::mergeCones;
 
 namespace {
 
@@ -80,98 +85,6 @@ FrontSnapshot snapshotOf(const openvdb::GridBase& like, const MaskGrid& inside, 
     const detail::FrontOutput out = detail::buildFrontOutput(like, inside, frontValues(phi, tau), float(h), step,
                                                              phiName, tauName);
     return {step, out.phi, out.tau};
-}
-
-/// A cone that holds the directions of a set of normals: every one is within `halfAngle` of
-/// `axis`. With it, n(q)·n(p) > α can be decided for all q of the set at once when n(p) is far
-/// enough inside or outside the cone (the angle between directions is a metric), which saves
-/// the Ŵ loop for most points of a smooth surface. The margin keeps the answer the same as the
-/// float test's: see alignedForAll().
-struct NormalCone {
-    Vec3d axis{0.0};
-    double halfAngle = 0.0;
-    std::uint32_t count = 0;  ///< normals in the set (0: empty, bounds nothing)
-    bool valid = true;        ///< false: a normal is not of unit length (e.g. zero): no bound
-};
-
-constexpr double kUnitTolerance = 1e-5;  ///< on |n|²
-constexpr double kAngleMargin = 0.01;    ///< rad
-
-bool unitLength(const Vec3f& n) {
-    const double l2 = double(n[0]) * n[0] + double(n[1]) * n[1] + double(n[2]) * n[2];
-    return l2 > 1.0 - kUnitTolerance && l2 < 1.0 + kUnitTolerance;
-}
-
-double angleBetween(const Vec3d& unitA, const Vec3d& b) {
-    const double c = unitA.dot(b) / b.length();
-    return std::acos(std::clamp(c, -1.0, 1.0));
-}
-
-/// The cone of the normals at `bits` (a leaf's 512 entries).
-NormalCone coneOf(const Vec3f* normals, const Bits& bits) {
-    NormalCone cone;
-    Vec3d sum(0.0);
-    for (int x = 0; x < 8; ++x)
-        for (std::uint64_t b = bits.w[x]; b; b &= b - 1) {
-            const Vec3f& n = normals[std::size_t((x << 6) | __builtin_ctzll(b))];
-            if (!unitLength(n)) cone.valid = false;
-            sum += Vec3d(n[0], n[1], n[2]);
-            ++cone.count;
-        }
-    if (!cone.valid || cone.count == 0) return cone;
-    const double len = sum.length();
-    if (!(len > 1e-3 * double(cone.count))) {  // opposing normals: no useful axis
-        cone.valid = false;
-        return cone;
-    }
-    cone.axis = sum / len;
-    double minDot = 1.0;
-    for (int x = 0; x < 8; ++x)
-        for (std::uint64_t b = bits.w[x]; b; b &= b - 1) {
-            const Vec3f& n = normals[std::size_t((x << 6) | __builtin_ctzll(b))];
-            const Vec3d d(n[0], n[1], n[2]);
-            minDot = std::min(minDot, cone.axis.dot(d) / d.length());
-        }
-    cone.halfAngle = std::acos(std::clamp(minDot, -1.0, 1.0));
-    return cone;
-}
-
-/// The cone of the union of cones.
-NormalCone mergeCones(const NormalCone* const* cones, int n) {
-    NormalCone out;
-    Vec3d sum(0.0);
-    for (int i = 0; i < n; ++i) {
-        if (cones[i]->count == 0) continue;
-        if (!cones[i]->valid) {
-            out.valid = false;
-            return out;
-        }
-        sum += cones[i]->axis * double(cones[i]->count);
-        out.count += cones[i]->count;
-    }
-    if (out.count == 0) return out;
-    const double len = sum.length();
-    if (!(len > 1e-3 * double(out.count))) {
-        out.valid = false;
-        return out;
-    }
-    out.axis = sum / len;
-    for (int i = 0; i < n; ++i)
-        if (cones[i]->count) out.halfAngle = std::max(out.halfAngle, angleBetween(out.axis, cones[i]->axis) + cones[i]->halfAngle);
-    return out;
-}
-
-/// For every normal q of the cone's set: +1 if n(q)·n(p) > α certainly holds in float (as
-/// detail::aligned computes it), −1 if it certainly fails, 0 if the cone cannot tell. With unit
-/// normals (|n|² within 1e−5 of 1) the float dot is within about 1e−5 of cos θ, θ the angle of
-/// the directions; θ ≤ θ_p + halfAngle (resp. ≥ θ_p − halfAngle) by the triangle inequality,
-/// and a margin of 0.01 rad moves cos θ away from α by at least 0.01²/2 = 5e−5.
-int alignedForAll(const NormalCone& cone, const Vec3f& np, double acosAlpha) {
-    if (!cone.valid || cone.count == 0 || !unitLength(np)) return 0;
-    const double ap = angleBetween(cone.axis, Vec3d(np[0], np[1], np[2]));
-    if (ap + cone.halfAngle < acosAlpha - kAngleMargin) return 1;
-    if (ap - cone.halfAngle > acosAlpha + kAngleMargin) return -1;
-    return 0;
 }
 
 /// λ ≥ s as last computed, per front point: valid while the inside set does not change within

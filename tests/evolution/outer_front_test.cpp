@@ -4,6 +4,7 @@
 #include "engine/core/volume_info.h"
 #include "engine/evolution/detail/front_output.h"
 #include "engine/evolution/detail/front_rules.h"
+#include "engine/evolution/detail/normal_cone.h"
 #include "engine/evolution/outer_front.h"
 #include "engine/pipeline/pipeline.h"
 #include "tests/support/test_support.h"
@@ -396,4 +397,63 @@ TEST(OuterFront, SphereRowRunsAreExactlyTheRulesRuns) {
             ASSERT_EQ(want, !run.empty() && z >= run.lo && z <= run.hi) << "case " << i << " z " << z;
         }
     }
+}
+
+// The cone shortcut of Ŵ: whenever alignedForAll() answers, every normal of the set must give
+// that answer in detail::aligned() — for tight and wide clusters, α near ±1 and 0.5, normals
+// exactly at the alignment threshold, and cones merged from parts.
+TEST(OuterFront, NormalConeVerdictsAgreeWithTheFloatTestForEveryMember) {
+    std::mt19937 rng(3);
+    std::normal_distribution<double> g(0.0, 1.0);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    const auto unit = [&](const Vec3d& v) { const Vec3d n = v / v.length(); return Vec3f(float(n[0]), float(n[1]), float(n[2])); };
+    int decided = 0, checked = 0;
+    for (int trial = 0; trial < 3000; ++trial) {
+        const Vec3d axis(g(rng), g(rng), g(rng));
+        const double spread = trial % 3 == 0 ? 0.05 : (trial % 3 == 1 ? 0.3 : 1.0);
+        Vec3f normals[512];
+        detail::Bits parts[2] = {};
+        for (int i = 0; i < 512; ++i) normals[i] = unit(axis / axis.length() + Vec3d(g(rng), g(rng), g(rng)) * spread);
+        for (int i = 0; i < 80; ++i) {
+            const int idx = int(u(rng) * 511.999);
+            parts[i % 2].w[idx >> 6] |= std::uint64_t(1) << (idx & 63);
+        }
+        const detail::NormalCone a = detail::coneOf(normals, parts[0]), b = detail::coneOf(normals, parts[1]);
+        const detail::NormalCone* both[2] = {&a, &b};
+        const detail::NormalCone merged = detail::mergeCones(both, 2);
+        const float alpha = trial % 4 == 0 ? 0.5f : float(2.0 * u(rng) - 1.0);
+        const double acosAlpha = std::acos(double(alpha));
+        for (int j = 0; j < 20; ++j) {
+            // p near the cone's edge of alignment half of the time: the hard cases
+            Vec3f np = unit(axis / axis.length() + Vec3d(g(rng), g(rng), g(rng)) * (j % 2 ? spread : 2.0));
+            for (const detail::NormalCone* cone : {&a, &merged}) {
+                const int verdict = detail::alignedForAll(*cone, np, acosAlpha);
+                if (verdict == 0) continue;
+                ++decided;
+                const detail::Bits set = cone == &a ? parts[0]
+                                                    : detail::Bits{{parts[0].w[0] | parts[1].w[0], parts[0].w[1] | parts[1].w[1],
+                                                                    parts[0].w[2] | parts[1].w[2], parts[0].w[3] | parts[1].w[3],
+                                                                    parts[0].w[4] | parts[1].w[4], parts[0].w[5] | parts[1].w[5],
+                                                                    parts[0].w[6] | parts[1].w[6], parts[0].w[7] | parts[1].w[7]}};
+                for (int x = 0; x < 8; ++x)
+                    for (std::uint64_t w = set.w[x]; w; w &= w - 1) {
+                        const Vec3f& q = normals[(x << 6) | __builtin_ctzll(w)];
+                        ++checked;
+                        ASSERT_EQ(detail::aligned(q, np, alpha), verdict > 0)
+                            << "trial " << trial << " alpha " << alpha << " dot " << q.dot(np);
+                    }
+            }
+        }
+    }
+    EXPECT_GT(decided, 10000) << "the shortcut should decide often on such clusters";
+    EXPECT_GT(checked, 100000);
+    // A zero normal in the set (no gradient) gives no cone: no verdict.
+    Vec3f normals[512];
+    for (auto& n : normals) n = Vec3f(0.0f, 0.0f, 1.0f);
+    normals[5] = Vec3f(0.0f);
+    detail::Bits set{};
+    set.w[0] = 0xff;
+    EXPECT_EQ(detail::alignedForAll(detail::coneOf(normals, set), Vec3f(0.0f, 0.0f, 1.0f), std::acos(0.5)), 0);
+    set.w[0] = 0xdf;  // without it: all aligned
+    EXPECT_EQ(detail::alignedForAll(detail::coneOf(normals, set), Vec3f(0.0f, 0.0f, 1.0f), std::acos(0.5)), 1);
 }
