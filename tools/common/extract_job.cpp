@@ -11,7 +11,10 @@
 #include "tools/common/exit_codes.h"
 #include "tools/common/previews.h"
 
+#include <tbb/task_group.h>
+
 #include <filesystem>
+#include <optional>
 #include <iostream>
 
 namespace tools {
@@ -129,8 +132,6 @@ void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, Ext
     const auto& f = r.front.front;
     const auto& holes = r.surface.holes;
     r.log.run("write", [&] {
-        engine::writeMesh(dir + "/outer_surface.stl", r.surface.surface.mesh);
-        engine::writeMesh(dir + "/outer_surface.ply", r.surface.surface.mesh);
         openvdb::GridCPtrVec grids{r.volume.ct,      r.volume.chi,          r.volume.boundary,     r.cut.region,
                                    r.cut.capStart,   r.cut.capEnd,          f.phiInitial,          f.phi,
                                    f.front,          f.tau,                 holes.frontBetweenCaps, holes.holePatch,
@@ -152,25 +153,17 @@ void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, Ext
             g->insertMeta("tau_max_steps", openvdb::Int32Metadata(f.params.tauMax));
             g->insertMeta("support_threshold", openvdb::DoubleMetadata(f.params.supportThreshold));
         }
-        engine::writeVdb(dir + "/stages.vdb", grids);
         const std::string preview = dir + "/preview";
         std::filesystem::create_directory(preview);
         // R alone, and R (yellow) on the bone surface T around it (grey), drawn a voxel nearer.
         // "Around": the bone in the box of the level set's initial sphere, not the whole scan
         // (meshing a full-body skeleton for a thumbnail cost seconds and hundreds of MB).
         const double h = engine::uniformVoxelSize(*r.volume.ct, "preview");
-        engine::writePng(preview + "/outer-surface.png",
-                         engine::renderMeshes({{&r.surface.surface.mesh, {0.95f, 0.8f, 0.35f}}}));
         engine::DualContouringParams dc;
         dc.isoValue = float(o.ct.threshold);
         const double reach = f.sphere.radiusVoxels + 2.0;
         const engine::CoordBBox around(engine::Coord::floor(f.sphere.centre - engine::Vec3d(reach)),
                                        engine::Coord::ceil(f.sphere.centre + engine::Vec3d(reach)));
-        const engine::SurfaceMesh all =
-            engine::dualContour(*r.volume.ct, *engine::leavesOverlapping(*r.volume.chi, around), dc);
-        engine::writePng(preview + "/outer-surface-on-bone.png",
-                         engine::renderMeshes({{&all.mesh, {0.55f, 0.55f, 0.58f}},
-                                               {&r.surface.surface.mesh, {0.95f, 0.8f, 0.35f}, h}}));
         // Slices: caps (green), φ's zero set (yellow outline), Ẑ (red), the patch (blue), R (orange).
         const std::vector<engine::MaskOverlay> overlays{{r.cut.capStart.get(), {0.1f, 0.8f, 0.2f}, 0.35f},
                                                         {r.cut.capEnd.get(), {0.1f, 0.8f, 0.2f}, 0.35f},
@@ -178,24 +171,48 @@ void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, Ext
                                                         {holes.frontBetweenCaps.get(), {1.0f, 0.2f, 0.1f}, 0.9f},
                                                         {holes.patch.get(), {0.2f, 0.5f, 1.0f}, 1.0f}};
         const std::vector<engine::MeshSliceOverlay> curves{{&r.surface.surface.mesh, {1.0f, 0.55f, 0.0f}}};
-        writeSlicePreviews(preview, "stages", *r.volume.ct, engine::Coord::round(f.sphere.centre), overlays, curves);
         // Through a hole: the patch voxel nearest the middle of the patch.
+        std::optional<engine::Coord> throughHole;
         if (!holes.patch->empty()) {
             engine::Vec3d mean(0.0);
             std::size_t n = 0;
             for (auto it = holes.patch->cbeginValueOn(); it; ++it, ++n) mean += it.getCoord().asVec3d();
             mean /= double(n);
-            engine::Coord best;
             double bestD = std::numeric_limits<double>::max();
             for (auto it = holes.patch->cbeginValueOn(); it; ++it) {
                 const double d = (it.getCoord().asVec3d() - mean).lengthSqr();
                 if (d < bestD) {
                     bestD = d;
-                    best = it.getCoord();
+                    throughHole = it.getCoord();
                 }
             }
-            writeSlicePreviews(preview, "patch", *r.volume.ct, best, overlays, curves);
         }
+        // The files are independent: written side by side (the VDB's Blosc compression is serial,
+        // the renders mostly so). Every task only reads the results and the locals above, which
+        // outlive the group (its destructor waits, also when an exception unwinds).
+        tbb::task_group tasks;
+        tasks.run([&] { engine::writeVdb(dir + "/stages.vdb", grids); });
+        tasks.run([&] {
+            engine::writeMesh(dir + "/outer_surface.stl", r.surface.surface.mesh);
+            engine::writeMesh(dir + "/outer_surface.ply", r.surface.surface.mesh);
+        });
+        tasks.run([&] {
+            engine::writePng(preview + "/outer-surface.png",
+                             engine::renderMeshes({{&r.surface.surface.mesh, {0.95f, 0.8f, 0.35f}}}));
+        });
+        tasks.run([&] {
+            const engine::SurfaceMesh all =
+                engine::dualContour(*r.volume.ct, *engine::leavesOverlapping(*r.volume.chi, around), dc);
+            engine::writePng(preview + "/outer-surface-on-bone.png",
+                             engine::renderMeshes({{&all.mesh, {0.55f, 0.55f, 0.58f}},
+                                                   {&r.surface.surface.mesh, {0.95f, 0.8f, 0.35f}, h}}));
+        });
+        tasks.run([&] {
+            writeSlicePreviews(preview, "stages", *r.volume.ct, engine::Coord::round(f.sphere.centre), overlays, curves);
+        });
+        if (throughHole)
+            tasks.run([&] { writeSlicePreviews(preview, "patch", *r.volume.ct, *throughHole, overlays, curves); });
+        tasks.wait();
     });
     r.report["stages"] = toJson(r.log);
     writeJsonFile(dir + "/report.json", r.report);

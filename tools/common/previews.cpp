@@ -3,6 +3,8 @@
 
 #include "engine/core/volume_info.h"
 
+#include <tbb/parallel_for.h>
+
 namespace tools {
 
 std::vector<std::string> writeSlicePreviews(const std::string& dir, const std::string& prefix,
@@ -10,14 +12,15 @@ std::vector<std::string> writeSlicePreviews(const std::string& dir, const std::s
                                             const std::vector<engine::MaskOverlay>& overlays,
                                             const std::vector<engine::MeshSliceOverlay>& meshes) {
     const char* names[3] = {"sagittal", "coronal", "axial"};
-    std::vector<std::string> written;
+    std::vector<std::string> written(3);
     const engine::CoordBBox box = engine::volumeIndexBox(ct);
-    for (int axis = 0; axis < 3; ++axis) {
+    // The three planes at once: each reads the grids and meshes only, and writes its own file.
+    tbb::parallel_for(0, 3, [&](int axis) {
         const int index = std::min(std::max(centre[axis], box.min()[axis]), box.max()[axis]);
         const std::string name = prefix + "-" + names[axis] + ".png";
         engine::writePng(dir + "/" + name, engine::renderSlice(ct, axis, index, -200.0f, 1800.0f, overlays, 3, meshes));
-        written.push_back(name);
-    }
+        written[std::size_t(axis)] = name;
+    });
     return written;
 }
 
