@@ -92,8 +92,11 @@ Image renderMeshes(const std::vector<MeshLayer>& layers, const RenderParams& par
 }
 
 Image renderSlice(const CtGrid& ct, int axis, int index, float low, float high,
-                  const std::vector<MaskOverlay>& overlays, int zoom, const std::vector<MeshSliceOverlay>& meshes) {
-    const CoordBBox box = volumeIndexBox(ct);
+                  const std::vector<MaskOverlay>& overlays, int zoom, const std::vector<MeshSliceOverlay>& meshes,
+                  const std::optional<CoordBBox>& window) {
+    CoordBBox box = volumeIndexBox(ct);
+    if (window) box.intersect(*window);
+    if (box.empty()) throw InvalidInput("preview: the slice window lies outside the volume");
     const int ua = axis == 0 ? 1 : 0, va = axis == 2 ? 1 : 2;  // image x and y axes
     const int nu = box.dim()[ua], nv = box.dim()[va];
     Image img(nu * zoom, nv * zoom, 0);

@@ -6,6 +6,7 @@
 #include "engine/core/mesh.h"
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -57,10 +58,11 @@ struct MeshSliceOverlay {
 
 /// @brief A slice of `ct` through index plane `index` of `axis` (0: sagittal i, 1: coronal j,
 /// 2: axial k), windowed to [low, high] HU, with overlays; one pixel per voxel, scaled ×`zoom`.
-/// Meshes are drawn last, as the curves where they cut the slice plane.
+/// Meshes are drawn last, as the curves where they cut the slice plane. With `window`, only
+/// the part of the slice inside that index box (clipped to the volume) is drawn.
 Image renderSlice(const CtGrid& ct, int axis, int index, float low, float high,
                   const std::vector<MaskOverlay>& overlays = {}, int zoom = 2,
-                  const std::vector<MeshSliceOverlay>& meshes = {});
+                  const std::vector<MeshSliceOverlay>& meshes = {}, const std::optional<CoordBBox>& window = {});
 
 /// @throw IoError if the file cannot be written.
 void writePng(const std::string& path, const Image& image);

@@ -164,7 +164,7 @@ void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, Ext
         const double reach = f.sphere.radiusVoxels + 2.0;
         const engine::CoordBBox around(engine::Coord::floor(f.sphere.centre - engine::Vec3d(reach)),
                                        engine::Coord::ceil(f.sphere.centre + engine::Vec3d(reach)));
-        // Slices: caps (green), φ's zero set (yellow outline), Ẑ (red), the patch (blue), R (orange).
+        // Slices (of the sphere's box `around`): caps (green), φ's zero set (yellow outline), Ẑ (red), the patch (blue), R (orange).
         const std::vector<engine::MaskOverlay> overlays{{r.cut.capStart.get(), {0.1f, 0.8f, 0.2f}, 0.35f},
                                                         {r.cut.capEnd.get(), {0.1f, 0.8f, 0.2f}, 0.35f},
                                                         {f.inside.get(), {1.0f, 0.85f, 0.0f}, 1.0f, true},
@@ -208,10 +208,11 @@ void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, Ext
                                                    {&r.surface.surface.mesh, {0.95f, 0.8f, 0.35f}, h}}));
         });
         tasks.run([&] {
-            writeSlicePreviews(preview, "stages", *r.volume.ct, engine::Coord::round(f.sphere.centre), overlays, curves);
+            writeSlicePreviews(preview, "stages", *r.volume.ct, engine::Coord::round(f.sphere.centre), overlays, curves,
+                               around);
         });
         if (throughHole)
-            tasks.run([&] { writeSlicePreviews(preview, "patch", *r.volume.ct, *throughHole, overlays, curves); });
+            tasks.run([&] { writeSlicePreviews(preview, "patch", *r.volume.ct, *throughHole, overlays, curves, around); });
         tasks.wait();
     });
     r.report["stages"] = toJson(r.log);
