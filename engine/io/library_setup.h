@@ -3,8 +3,9 @@
 
 namespace engine {
 
-/// @brief Initialise the libraries the engine uses, once per process, from `main()`:
-/// OpenVDB's grid registry, and silence GDCM/ITK/nifticlib's own console messages (the engine
+/// @brief Initialise the libraries the engine uses, once per process, from `main()`: glibc's
+/// malloc thresholds (library_setup.cpp: freed blocks are reused, not mapped afresh), OpenVDB's
+/// grid registry, and silence GDCM/ITK/nifticlib's own console messages (the engine
 /// reports through exceptions and Progress instead). The only global set-up in the project.
 void initializeLibraries();
 
