@@ -13,6 +13,7 @@
 #include <tbb/blocked_range.h>
 #include <xmmintrin.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_pipeline.h>
 
 #include <algorithm>
 #include <limits>
@@ -20,6 +21,8 @@
 #include <cmath>
 #include <cstring>
 #include <deque>
+#include <memory>
+#include <mutex>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -257,6 +260,8 @@ struct WindowSlice {
     std::vector<float> values;
     std::vector<std::uint8_t> boneNear;  ///< band mode: bone within b voxels in-plane
     bool anyBone = false;                ///< band mode: boneNear has a voxel set
+    float lowest = 0.0f, highest = 0.0f; ///< range of `values`
+    std::vector<std::uint8_t> bone, scratch;  ///< band mode: working buffers, reused
 };
 
 /// In-plane Chebyshev dilation of `bone` by `b` voxels (separable running maximum).
@@ -462,20 +467,21 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
     using LeafT = CtTree::LeafNodeType;
     constexpr int kLeaf = int(LeafT::DIM);
     const std::int64_t blocksX = (nx + kLeaf - 1) / kLeaf, blocksY = (ny + kLeaf - 1) / kLeaf;
-    std::deque<WindowSlice> window;
-    std::vector<std::uint8_t> bone;
-    // Buffers reused from slice to slice: per-slice vectors of a few hundred KB each would be
-    // fresh mmap'd pages every time (page faults and zeroing were a third of the load).
-    std::vector<std::uint8_t> dilateScratch;
+    // The slices of the window, by pointer into `pool`, which owns every slice made (so that
+    // nothing leaks when a stage throws). A slice leaving the window is reused: per-slice
+    // vectors of a few hundred KB each would be fresh pages every time.
+    std::deque<WindowSlice*> window;
+    std::vector<std::unique_ptr<WindowSlice>> pool;
+    std::vector<WindowSlice*> spare;
+    std::mutex spareMutex;
     std::vector<std::vector<std::uint8_t>> keep{std::size_t(kLeaf)};
-    std::vector<WindowSlice> spare;
 
     // Emit the leaf-thick slab of output slices [s, s+8): every 8x8x8 block with a kept voxel
     // becomes a leaf node; leaves are built in parallel and added in a fixed order.
     const auto emitSlab = [&](std::int64_t s) {
         const std::int64_t e = std::min(s + kLeaf, nz);
         const auto sliceAt = [&](std::int64_t k) -> const WindowSlice& {
-            return window[std::size_t(k - window.front().k)];
+            return *window[std::size_t(k - window.front()->k)];
         };
         if (band) {  // no bone within b slices of the slab: nothing is kept, no leaf to build
             bool any = false;
@@ -493,15 +499,18 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
                     if (!sliceAt(kk).anyBone) continue;  // an all-air slice adds nothing
                     // Raw pointers: through the vectors, every byte store could alias the
                     // vectors' own pointers (unsigned char), and the loop would not vectorise.
+                    // The count as a local too: a byte store may alias a captured reference.
                     const std::uint8_t* __restrict near = sliceAt(kk).boneNear.data();
                     std::uint8_t* __restrict out = kp.data();
-                    for (std::int64_t v = 0; v < planeOut; ++v) out[v] |= near[v];
+                    const std::int64_t n = planeOut;
+                    for (std::int64_t v = 0; v < n; ++v) out[v] |= near[v];
                 }
             } else {
                 const float cutoff = params.airCutoff;
                 const float* __restrict in = vals.data();
                 std::uint8_t* __restrict out = kp.data();
-                for (std::int64_t v = 0; v < planeOut; ++v) out[v] = in[v] >= cutoff;
+                const std::int64_t n = planeOut;
+                for (std::int64_t v = 0; v < n; ++v) out[v] = in[v] >= cutoff;
             }
         }
         std::vector<std::vector<LeafT*>> rows{std::size_t(blocksY)};
@@ -534,23 +543,41 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
             for (LeafT* leaf : row) ct->tree().addLeaf(leaf);
     };
 
-    std::int64_t nextSlab = 0;
+    // Three stages over the output slices, overlapped (oneTBB pipeline): (1) in order, read
+    // and resample the slice (the source streams: one reader); (2) any order, its range, bone
+    // and in-plane band; (3) in order, into the window, and every slab that is complete becomes
+    // leaves. The result is that of doing them one slice at a time.
+    std::int64_t nextSlab = 0, nextSlice = 0;
     float lowest = std::numeric_limits<float>::infinity(), highest = -lowest;
-    for (std::int64_t kk = 0; kk < nz; ++kk) {
-        if (scope.stopRequested()) scope.throwIfCancelled();
-        WindowSlice slice;
-        if (!spare.empty()) {
-            slice = std::move(spare.back());
-            spare.pop_back();
+    const auto produce = [&](tbb::flow_control& flow) -> WindowSlice* {
+        if (nextSlice >= nz || scope.stopRequested()) {
+            flow.stop();
+            return nullptr;
         }
-        slice.k = kk;
-        resampleSlice(kk, slice.values);
+        WindowSlice* slice = nullptr;
         {
-            // Running minima and maxima, four lanes at a time. MINPS(a, b) is exactly
-            // `a < b ? a : b` (and MAXPS `a > b ? a : b`), but the compiler may not turn the
-            // expression into it (signed zeros, NaN), so the scalar loop stayed scalar.
-            const float* __restrict vals = slice.values.data();
-            __m128 lo = _mm_set1_ps(lowest), hi = _mm_set1_ps(highest);
+            const std::lock_guard<std::mutex> lock(spareMutex);
+            if (!spare.empty()) {
+                slice = spare.back();
+                spare.pop_back();
+            } else {
+                pool.push_back(std::make_unique<WindowSlice>());
+                slice = pool.back().get();
+            }
+        }
+        slice->k = nextSlice++;
+        resampleSlice(slice->k, slice->values);
+        return slice;
+    };
+    const auto examine = [&](WindowSlice* slice) -> WindowSlice* {
+        {
+            // Range, four lanes at a time. MINPS(a, b) is exactly `a < b ? a : b` (and MAXPS
+            // `a > b ? a : b`), but the compiler may not turn the expression into it (signed
+            // zeros, NaN), so the scalar loop stayed scalar.
+            const float* __restrict vals = slice->values.data();
+            const std::int64_t planeOut = nx * ny;  // a local: the loops below vectorise
+            float low = std::numeric_limits<float>::infinity(), high = -low;
+            __m128 lo = _mm_set1_ps(low), hi = _mm_set1_ps(high);
             std::int64_t v = 0;
             for (; v + 4 <= planeOut; v += 4) {
                 const __m128 x = _mm_loadu_ps(vals + v);
@@ -561,38 +588,54 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
             _mm_store_ps(l4, lo);
             _mm_store_ps(h4, hi);
             for (int l = 0; l < 4; ++l) {
-                lowest = l4[l] < lowest ? l4[l] : lowest;
-                highest = h4[l] > highest ? h4[l] : highest;
+                low = l4[l] < low ? l4[l] : low;
+                high = h4[l] > high ? h4[l] : high;
             }
             for (; v < planeOut; ++v) {
-                lowest = vals[v] < lowest ? vals[v] : lowest;
-                highest = vals[v] > highest ? vals[v] : highest;
+                low = vals[v] < low ? vals[v] : low;
+                high = vals[v] > high ? vals[v] : high;
             }
+            slice->lowest = low;
+            slice->highest = high;
         }
         if (band) {
-            bone.resize(std::size_t(planeOut));
-            const float* __restrict vals = slice.values.data();
-            std::uint8_t* __restrict isBone = bone.data();
-            for (std::int64_t v = 0; v < planeOut; ++v) isBone[v] = vals[v] >= rho0;
+            slice->bone.resize(std::size_t(planeOut));
+            const float* __restrict vals = slice->values.data();
+            std::uint8_t* __restrict isBone = slice->bone.data();
+            const std::int64_t n = planeOut;
+            const float threshold = rho0;
+            for (std::int64_t v = 0; v < n; ++v) isBone[v] = vals[v] >= threshold;
             // A slice without bone (most of a body scan) has an empty band: no dilation.
-            slice.anyBone = std::find(bone.begin(), bone.end(), std::uint8_t(1)) != bone.end();
-            if (slice.anyBone)
-                dilate2d(bone, nx, ny, b, slice.boneNear, dilateScratch);
+            slice->anyBone = std::find(slice->bone.begin(), slice->bone.end(), std::uint8_t(1)) != slice->bone.end();
+            if (slice->anyBone)
+                dilate2d(slice->bone, nx, ny, b, slice->boneNear, slice->scratch);
             else
-                slice.boneNear.assign(bone.size(), 0);
+                slice->boneNear.assign(slice->bone.size(), 0);
         }
-        window.push_back(std::move(slice));
+        return slice;
+    };
+    const auto consume = [&](WindowSlice* slice) {
+        const std::int64_t kk = slice->k;
+        lowest = slice->lowest < lowest ? slice->lowest : lowest;
+        highest = slice->highest > highest ? slice->highest : highest;
+        window.push_back(slice);
         // A slab is complete once the slices b beyond its end are in the window.
         while (nextSlab < nz && (std::min(nextSlab + kLeaf, nz) - 1 + b <= kk || kk == nz - 1)) {
             emitSlab(nextSlab);
             nextSlab += kLeaf;
-            while (!window.empty() && window.front().k < nextSlab - b) {
-                spare.push_back(std::move(window.front()));
+            while (!window.empty() && window.front()->k < nextSlab - b) {
+                {
+                    const std::lock_guard<std::mutex> lock(spareMutex);
+                    spare.push_back(window.front());
+                }
                 window.pop_front();
             }
         }
         scope.setFraction(double(kk + 1) / double(nz));
-    }
+    };
+    tbb::parallel_pipeline(4, tbb::make_filter<void, WindowSlice*>(tbb::filter_mode::serial_in_order, produce) &
+                                  tbb::make_filter<WindowSlice*, WindowSlice*>(tbb::filter_mode::parallel, examine) &
+                                  tbb::make_filter<WindowSlice*, void>(tbb::filter_mode::serial_in_order, consume));
     scope.throwIfCancelled();
     // The range of the whole (resampled) volume, kept voxels or not: a threshold above it is
     // reported with the range users can act on.

@@ -3,6 +3,9 @@
 #include "engine/core/errors.h"
 #include "engine/io/detail/readers.h"
 
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -30,11 +33,31 @@ void convert(const void* stored, std::int64_t count, double slope, double interc
         const double lo = double(std::numeric_limits<T>::lowest()) * slope + intercept;
         const double hi = double(std::numeric_limits<T>::max()) * slope + intercept;
         if (std::isfinite(lo) && std::isfinite(hi)) {
-            for (std::int64_t v = 0; v < count; ++v) {
-                T raw;
-                std::memcpy(&raw, in + v, sizeof(T));
-                out[v] = float(double(raw) * slope + intercept);
-            }
+            // In slices of 64 Ki voxels side by side: this runs in the loader's one reading
+            // stage, which the rest of the load waits for.
+            constexpr std::int64_t kChunk = 1 << 16;
+            // Slope 1 and an integral intercept with every result below 2^24 in magnitude:
+            // the double result is an exact integer, so the int32 sum gives the same float.
+            const bool integral = slope == 1.0 && intercept == std::floor(intercept) && sizeof(T) <= 2 &&
+                                  std::abs(intercept) + 65536.0 < 16777216.0;
+            const auto offset = std::int32_t(integral ? intercept : 0.0);
+            tbb::parallel_for(std::int64_t(0), (count + kChunk - 1) / kChunk, [&](std::int64_t c) {
+                const std::int64_t v0 = c * kChunk, v1 = std::min(count, v0 + kChunk);
+                float* __restrict o = out;
+                if (integral) {
+                    for (std::int64_t v = v0; v < v1; ++v) {
+                        T raw;
+                        std::memcpy(&raw, in + v, sizeof(T));
+                        o[v] = float(std::int32_t(raw) + offset);
+                    }
+                    return;
+                }
+                for (std::int64_t v = v0; v < v1; ++v) {
+                    T raw;
+                    std::memcpy(&raw, in + v, sizeof(T));
+                    o[v] = float(double(raw) * slope + intercept);
+                }
+            });
             return;
         }
     }

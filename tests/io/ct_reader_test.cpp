@@ -16,6 +16,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 using namespace engine;
@@ -813,3 +814,37 @@ TEST(CtReader, AVdbWhoseSizeFieldClaimsGigabytesIsRefusedWithoutAllocatingThem) 
 }
 
 }  // namespace
+
+namespace {
+template <typename T>
+void expectStoredToHuIsTheDoubleRule(const char* type, double slope, double intercept) {
+    std::vector<T> raw(200000);  // more than one chunk of the parallel conversion
+    std::uint32_t state = 12345;
+    for (auto& r : raw) {
+        state = state * 1664525u + 1013904223u;
+        r = T(state >> 8);
+    }
+    raw[0] = std::numeric_limits<T>::lowest();
+    raw[1] = std::numeric_limits<T>::max();
+    std::vector<float> out(raw.size());
+    engine::detail::storedToHu(raw.data(), type, std::int64_t(raw.size()), slope, intercept, out.data(), "test");
+    for (std::size_t v = 0; v < raw.size(); ++v) {
+        const float want = float(double(raw[v]) * slope + intercept);
+        ASSERT_EQ(std::memcmp(&out[v], &want, sizeof want), 0)
+            << type << " slope " << slope << " intercept " << intercept << " voxel " << v << ": " << out[v] << " vs " << want;
+    }
+}
+}  // namespace
+
+// The conversion's fast paths (integer sum for slope 1, chunks side by side) give bit for bit
+// the float of the double rule ρ = stored·slope + intercept, for every integer type.
+TEST(CtReader, StoredToHuFastPathsEqualTheDoubleRule) {
+    for (const double intercept : {0.0, -1024.0, 1024.0, -32768.0, -1024.5, 0.25}) {
+        expectStoredToHuIsTheDoubleRule<std::int16_t>("int16", 1.0, intercept);
+        expectStoredToHuIsTheDoubleRule<std::uint16_t>("uint16", 1.0, intercept);
+        expectStoredToHuIsTheDoubleRule<std::int8_t>("int8", 1.0, intercept);
+        expectStoredToHuIsTheDoubleRule<std::uint8_t>("uint8", 1.0, intercept);
+        expectStoredToHuIsTheDoubleRule<std::int16_t>("int16", 0.5, intercept);
+        expectStoredToHuIsTheDoubleRule<std::int32_t>("int32", 1.0, intercept);
+    }
+}
