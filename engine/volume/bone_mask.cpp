@@ -104,30 +104,55 @@ NormalGrid::Ptr boundaryNormals(const CtGrid& ct, const MaskGrid& where, const N
     openvdb::tree::LeafManager<NormalGrid::TreeType> leaves(normals->tree());
     leaves.foreach([&](NormalLeaf& leaf, std::size_t) {
         if (progress.stopRequested()) return;
-        auto acc = ct.getConstAccessor();
         const Coord o = leaf.origin() - Coord(border);
         std::vector<float> a(std::size_t(n * n * n)), b(a.size());
         const auto at = [n](int x, int y, int z) { return std::size_t((x * n + y) * n + z); };
+        // ρ of the block, leaf by leaf (a few leaves per axis): a leaf's
+        // values are copied, a tile or the background is filled.
+        {
+            const Coord lo = o, hi = o + Coord(n - 1);
+            for (int lx = lo.x() & ~7; lx <= hi.x(); lx += 8)
+                for (int ly = lo.y() & ~7; ly <= hi.y(); ly += 8)
+                    for (int lz = lo.z() & ~7; lz <= hi.z(); lz += 8) {
+                        const Coord lorigin(lx, ly, lz);
+                        const auto* src = ct.tree().probeConstLeaf(lorigin);
+                        const float fill = src ? 0.0f : ct.tree().getValue(lorigin);
+                        const int x0 = std::max(lx, lo.x()), x1 = std::min(lx + 7, hi.x());
+                        const int y0 = std::max(ly, lo.y()), y1 = std::min(ly + 7, hi.y());
+                        const int z0 = std::max(lz, lo.z()), z1 = std::min(lz + 7, hi.z());
+                        for (int x = x0; x <= x1; ++x)
+                            for (int y = y0; y <= y1; ++y)
+                                for (int z = z0; z <= z1; ++z)
+                                    a[at(x - o.x(), y - o.y(), z - o.z())] =
+                                        src ? src->getValue(Coord(x, y, z)) : fill;
+                    }
+        }
+        // Smooth along z (a → b), y (b → a), x (a → b). Only what the central differences at
+        // the leaf's voxels read is computed: indices [border − 1, border + 8] on the axes
+        // already smoothed, and for those every tap stays inside the block (border = r + 1),
+        // so no tap is clamped — the same sums as smoothing the whole block.
+        const int u0 = border - 1, u1 = border + kDim;  // needed range, inclusive
         for (int x = 0; x < n; ++x)
             for (int y = 0; y < n; ++y)
-                for (int z = 0; z < n; ++z) a[at(x, y, z)] = acc.getValue(o + Coord(x, y, z));
-        // Smooth along z (a → b), y (b → a), x (a → b); out-of-block taps are clamped.
-        const auto pass = [&](const std::vector<float>& in, std::vector<float>& out, int axis) {
-            for (int x = 0; x < n; ++x)
-                for (int y = 0; y < n; ++y)
-                    for (int z = 0; z < n; ++z) {
-                        float s = 0.0f;
-                        for (int t = -r; t <= r; ++t) {
-                            int c[3] = {x, y, z};
-                            c[axis] = std::min(n - 1, std::max(0, c[axis] + t));
-                            s += taps[std::size_t(t + r)] * in[at(c[0], c[1], c[2])];
-                        }
-                        out[at(x, y, z)] = s;
-                    }
-        };
-        pass(a, b, 2);
-        pass(b, a, 1);
-        pass(a, b, 0);
+                for (int z = u0; z <= u1; ++z) {
+                    float s = 0.0f;
+                    for (int t = -r; t <= r; ++t) s += taps[std::size_t(t + r)] * a[at(x, y, z + t)];
+                    b[at(x, y, z)] = s;
+                }
+        for (int x = 0; x < n; ++x)
+            for (int y = u0; y <= u1; ++y)
+                for (int z = u0; z <= u1; ++z) {
+                    float s = 0.0f;
+                    for (int t = -r; t <= r; ++t) s += taps[std::size_t(t + r)] * b[at(x, y + t, z)];
+                    a[at(x, y, z)] = s;
+                }
+        for (int x = u0; x <= u1; ++x)
+            for (int y = u0; y <= u1; ++y)
+                for (int z = u0; z <= u1; ++z) {
+                    float s = 0.0f;
+                    for (int t = -r; t <= r; ++t) s += taps[std::size_t(t + r)] * a[at(x + t, y, z)];
+                    b[at(x, y, z)] = s;
+                }
         for (auto it = leaf.beginValueOn(); it; ++it) {
             const Coord l = it.getCoord() - o;
             const Vec3f g(0.5f * (b[at(l.x() + 1, l.y(), l.z())] - b[at(l.x() - 1, l.y(), l.z())]),
