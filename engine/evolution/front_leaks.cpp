@@ -5,6 +5,9 @@
 #include "engine/core/volume_info.h"
 #include "engine/evolution/outer_front.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -50,8 +53,10 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
     solid.load(*in.capStart);
     solid.load(*in.capEnd);
 
-    // Candidates: bone front points of M (the front on the picked bone between the planes).
-    std::vector<Coord> enclosed;
+    // Candidates: bone front points of M (the front on the picked bone between the planes),
+    // with their outward direction; then the rays of each, side by side (the flags keep the
+    // front's order, so the result does not depend on threads).
+    std::vector<std::pair<Coord, Vec3d>> candidates;
     auto regionAcc = in.region->getConstAccessor();
     auto chiAcc = in.chi->getConstAccessor();
     auto normalAcc = in.normals->getConstAccessor();
@@ -62,19 +67,29 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
         if (!normalAcc.probeValue(p, n) || n == Vec3f(0.0f)) continue;
         Vec3d out = -Vec3d(n);  // n points into the bone
         out.normalize();
-        int open = 0, total = 0;
-        for (const Vec3d& d : hemisphere(out)) {
-            ++total;
-            bool blocked = false;
-            for (double s = 1.5; s <= reach && !blocked; s += 1.0) {
-                const Coord q = Coord::round(p.asVec3d() + d * s);
-                if (!box.isInside(q)) break;
-                blocked = solid.test(q);
-            }
-            open += !blocked;
-        }
-        if (double(open) < kEscapeFraction * double(total)) enclosed.push_back(p);
+        candidates.emplace_back(p, out);
     }
+    std::vector<std::uint8_t> enclosedFlag(candidates.size(), 0);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, candidates.size(), 64), [&](const tbb::blocked_range<std::size_t>& range) {
+        for (std::size_t i = range.begin(); i != range.end(); ++i) {
+            const auto& [p, out] = candidates[i];
+            int open = 0, total = 0;
+            for (const Vec3d& d : hemisphere(out)) {
+                ++total;
+                bool blocked = false;
+                for (double s = 1.5; s <= reach && !blocked; s += 1.0) {
+                    const Coord q = Coord::round(p.asVec3d() + d * s);
+                    if (!box.isInside(q)) break;
+                    blocked = solid.test(q);
+                }
+                open += !blocked;
+            }
+            enclosedFlag[i] = double(open) < kEscapeFraction * double(total);
+        }
+    });
+    std::vector<Coord> enclosed;
+    for (std::size_t i = 0; i < candidates.size(); ++i)
+        if (enclosedFlag[i]) enclosed.push_back(candidates[i].first);
     if (enclosed.size() < kMinLeakPoints) return leaks;
 
     // Clusters of enclosed points (26-connected).
