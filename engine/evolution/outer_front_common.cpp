@@ -11,8 +11,12 @@
 
 #include <openvdb/tools/Prune.h>
 #include <openvdb/tools/SignedFloodFill.h>
+#include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <cmath>
+#include <utility>
+#include <vector>
 #include <sstream>
 
 namespace engine {
@@ -91,26 +95,53 @@ PhiGrid::Ptr initialPhiGrid(const openvdb::GridBase& like, const InitialSphere& 
     CoordBBox box(Coord::floor(s.centre - Vec3d(reach)), Coord::ceil(s.centre + Vec3d(reach)));
     box.intersect(volume);
     // Row by row, only the z of the shell |φ(0)| < band: the run where φ(0) < band less the
-    // run where φ(0) ≤ −band (both exact, see sphereRowRun).
-    auto acc = phi->getAccessor();
+    // run where φ(0) ≤ −band (both exact, see sphereRowRun). Rows and then leaves side by side;
+    // the leaves join the tree in a fixed order.
     const int z0 = box.min().z(), z1 = box.max().z();
     const double shell = 3.0;  // the band in voxels
-    for (int x = box.min().x(); x <= box.max().x(); ++x)
-        for (int y = box.min().y(); y <= box.max().y(); ++y) {
+    const int nx = box.dim().x(), ny = box.dim().y();
+    std::vector<std::pair<ZRun, ZRun>> runs(std::size_t(nx) * std::size_t(ny));
+    tbb::parallel_for(0, nx, [&](int i) {
+        for (int j = 0; j < ny; ++j) {
+            const int x = box.min().x() + i, y = box.min().y() + j;
             const ZRun outer = sphereRowRun(s.centre, s.radiusVoxels, h, x, y, z0, z1, s.radiusVoxels + shell + 1.0,
                                             [&](float v) { return v < band; });
-            if (outer.empty()) continue;
-            const ZRun inner = sphereRowRun(s.centre, s.radiusVoxels, h, x, y, outer.lo, outer.hi,
-                                            std::max(0.0, s.radiusVoxels - shell), [&](float v) { return v <= -band; });
-            for (int z = outer.lo; z <= outer.hi; ++z) {
-                if (!inner.empty() && z >= inner.lo && z <= inner.hi) {
-                    z = inner.hi;
-                    continue;
-                }
-                const Coord c(x, y, z);
-                acc.setValue(c, initialPhi(s.centre, s.radiusVoxels, h, c));
-            }
+            ZRun inner;
+            if (!outer.empty())
+                inner = sphereRowRun(s.centre, s.radiusVoxels, h, x, y, outer.lo, outer.hi,
+                                     std::max(0.0, s.radiusVoxels - shell), [&](float v) { return v <= -band; });
+            runs[std::size_t(i) * std::size_t(ny) + std::size_t(j)] = {outer, inner};
         }
+    });
+    using PhiLeaf = PhiGrid::TreeType::LeafNodeType;
+    std::vector<Coord> origins;
+    for (int x = box.min().x() & ~7; x <= box.max().x(); x += 8)
+        for (int y = box.min().y() & ~7; y <= box.max().y(); y += 8)
+            for (int z = box.min().z() & ~7; z <= box.max().z(); z += 8) origins.emplace_back(x, y, z);
+    std::vector<PhiLeaf*> made(origins.size(), nullptr);
+    tbb::parallel_for(std::size_t(0), origins.size(), [&](std::size_t l) {
+        const Coord o = origins[l];
+        PhiLeaf* leaf = nullptr;
+        for (int x = o.x(); x < o.x() + 8; ++x)
+            for (int y = o.y(); y < o.y() + 8; ++y) {
+                const int i = x - box.min().x(), j = y - box.min().y();
+                if (i < 0 || j < 0 || i >= nx || j >= ny) continue;
+                const auto& [outer, inner] = runs[std::size_t(i) * std::size_t(ny) + std::size_t(j)];
+                const int lo = std::max(outer.lo, o.z()), hi = std::min(outer.hi, o.z() + 7);
+                for (int z = lo; z <= hi; ++z) {
+                    if (!inner.empty() && z >= inner.lo && z <= inner.hi) {
+                        z = inner.hi;
+                        continue;
+                    }
+                    const Coord c(x, y, z);
+                    if (!leaf) leaf = new PhiLeaf(o, band, false);
+                    leaf->setValueOn(c, initialPhi(s.centre, s.radiusVoxels, h, c));
+                }
+            }
+        made[l] = leaf;
+    });
+    for (PhiLeaf* leaf : made)
+        if (leaf) phi->tree().addLeaf(leaf);
     openvdb::tools::signedFloodFill(phi->tree());
     return phi;
 }
