@@ -489,7 +489,8 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
                 any = sliceAt(kk).anyBone;
             if (!any) return;
         }
-        for (std::int64_t k = s; k < e; ++k) {
+        // The keep flags of the slab's slices, side by side (each writes its own buffer).
+        tbb::parallel_for(s, e, [&](std::int64_t k) {
             auto& kp = keep[std::size_t(k - s)];
             const auto& vals = sliceAt(k).values;
             kp.assign(std::size_t(planeOut), 0);
@@ -512,7 +513,7 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
                 const std::int64_t n = planeOut;
                 for (std::int64_t v = 0; v < n; ++v) out[v] = in[v] >= cutoff;
             }
-        }
+        });
         std::vector<std::vector<LeafT*>> rows{std::size_t(blocksY)};
         tbb::parallel_for(std::int64_t(0), blocksY, [&](std::int64_t by) {
             for (std::int64_t bx = 0; bx < blocksX; ++bx) {
