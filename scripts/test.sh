@@ -38,6 +38,8 @@ scripts/build.sh tsan ctfix engine_tests
 export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$here/tests/sanitizers/tsan.supp"
 export LD_LIBRARY_PATH="$here/.deps/tbb-tsan/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 # In-process tests of every stage that runs in parallel (the CLI tests spawn processes and are
-# covered by steps 1–2); Determinism runs `ctfix run` with 1, 2 and 4 threads.
-parallel='^(Threshold|Boundary|Normals|Region|Caps|Cutting|CuttingPlane|DualContouring|NoisyManifold|DistanceTransform|VolumeStages|OuterFront|Parameters/OuterFrontEquality|OuterSurface|HoleFilling|Fixture|Modes/FixtureOnTube|Determinism)[.]'
+# covered by steps 1–2); Determinism runs `ctfix run` with 1, 2 and 4 threads. The load is a
+# pipeline (StreamingLoad, the parallel stored→HU conversion), the slice previews render side by
+# side (Preview).
+parallel='^(Threshold|Boundary|Normals|Region|Caps|Cutting|CuttingPlane|DualContouring|NoisyManifold|DistanceTransform|VolumeStages|OuterFront|Parameters/OuterFrontEquality|OuterSurface|HoleFilling|Fixture|Modes/FixtureOnTube|Determinism|StreamingLoad|Preview)[.]|^CtReader[.]StoredToHu'
 ctest --test-dir build-tsan --output-on-failure -j "$jobs" --timeout 3000 -R "$parallel" "$@"
