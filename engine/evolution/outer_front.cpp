@@ -244,10 +244,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                                          box.min().z(), box.max().z(), sphere.radiusVoxels + 1.0,
                                          [](float v) { return v < 0.0f; });
         });
-        std::vector<Coord> origins;
-        for (int x = box.min().x() & ~7; x <= box.max().x(); x += kLeaf)
-            for (int y = box.min().y() & ~7; y <= box.max().y(); y += kLeaf)
-                for (int z = box.min().z() & ~7; z <= box.max().z(); z += kLeaf) origins.emplace_back(x, y, z);
+        const std::vector<Coord> origins = detail::leafOrigins(box);
         std::vector<MaskLeaf*> made(origins.size(), nullptr);
         tbb::parallel_for(std::size_t(0), origins.size(), [&](std::size_t i) {
             const Coord o = origins[i];
@@ -259,7 +256,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     const detail::ZRun r = runs[std::size_t(gx) * std::size_t(ny) + std::size_t(gy)];
                     const int lo = std::max(r.lo, o.z()) - o.z(), hi = std::min(r.hi, o.z() + kLeaf - 1) - o.z();
                     if (lo > hi) continue;
-                    b.w[x] |= (((std::uint64_t(2) << hi) - 1) & ~((std::uint64_t(1) << lo) - 1)) << (8 * y);
+                    b.w[x] |= detail::zRunBits(lo, hi) << (8 * y);
                 }
             if (!b.any()) return;
             auto* leaf = new MaskLeaf(o, false, false);
@@ -587,8 +584,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 const auto need = std::uint32_t(std::ceil(rp.supportThreshold * double(total)));
                 std::uint32_t candidates = isBone ? bone : total - bone;
                 std::uint32_t same = 0;
-                if (same >= need) return true;
-                if (candidates < need) return false;
+                if (candidates < need) return false;  // need ≥ 1 here (s > 0, |W| > 0)
                 const Vec3f np = st.normals[std::size_t((x << 6) | bit)];
                 if (!conesMerged) mergeRegionCones();
                 const int all = alignedForAll(regionCone[isBone ? 1 : 0], np, acosAlpha);
@@ -739,7 +735,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 part.intersect(CoordBBox(o, o + Coord(kLeaf - 1)));
                 if (part.empty()) return;
                 const Coord a0 = part.min() - o, a1 = part.max() - o;
-                const std::uint64_t zrun = ((std::uint64_t(2) << a1.z()) - 1) & ~((std::uint64_t(1) << a0.z()) - 1);
+                const std::uint64_t zrun = detail::zRunBits(a0.z(), a1.z());
                 std::uint64_t m = 0;
                 for (int y = a0.y(); y <= a1.y(); ++y) m |= zrun << (8 * y);
                 for (int x = a0.x(); x <= a1.x(); ++x) known.w[x] &= ~m;

@@ -2,6 +2,7 @@
 // What the sparse engine and the dense reference share: parameters, the initial sphere, and the
 // output grids built from a final state.
 #include "engine/core/dense_mask.h"
+#include "engine/core/detail/leaf_bits.h"
 #include "engine/core/errors.h"
 #include "engine/core/mask_ops.h"
 #include "engine/core/volume_info.h"
@@ -114,10 +115,7 @@ PhiGrid::Ptr initialPhiGrid(const openvdb::GridBase& like, const InitialSphere& 
         }
     });
     using PhiLeaf = PhiGrid::TreeType::LeafNodeType;
-    std::vector<Coord> origins;
-    for (int x = box.min().x() & ~7; x <= box.max().x(); x += 8)
-        for (int y = box.min().y() & ~7; y <= box.max().y(); y += 8)
-            for (int z = box.min().z() & ~7; z <= box.max().z(); z += 8) origins.emplace_back(x, y, z);
+    const std::vector<Coord> origins = leafOrigins(box);
     std::vector<PhiLeaf*> made(origins.size(), nullptr);
     tbb::parallel_for(std::size_t(0), origins.size(), [&](std::size_t l) {
         const Coord o = origins[l];

@@ -5,6 +5,7 @@
 #include "engine/core/mask_ops.h"
 #include "engine/core/volume_info.h"
 
+#include <openvdb/tools/Dense.h>
 #include <openvdb/tools/Prune.h>
 #include <openvdb/tree/LeafManager.h>
 
@@ -107,26 +108,10 @@ NormalGrid::Ptr boundaryNormals(const CtGrid& ct, const MaskGrid& where, const N
         const Coord o = leaf.origin() - Coord(border);
         std::vector<float> a(std::size_t(n * n * n)), b(a.size());
         const auto at = [n](int x, int y, int z) { return std::size_t((x * n + y) * n + z); };
-        // ρ of the block, leaf by leaf (a few leaves per axis): a leaf's
-        // values are copied, a tile or the background is filled.
-        {
-            const Coord lo = o, hi = o + Coord(n - 1);
-            for (int lx = lo.x() & ~7; lx <= hi.x(); lx += 8)
-                for (int ly = lo.y() & ~7; ly <= hi.y(); ly += 8)
-                    for (int lz = lo.z() & ~7; lz <= hi.z(); lz += 8) {
-                        const Coord lorigin(lx, ly, lz);
-                        const auto* src = ct.tree().probeConstLeaf(lorigin);
-                        const float fill = src ? 0.0f : ct.tree().getValue(lorigin);
-                        const int x0 = std::max(lx, lo.x()), x1 = std::min(lx + 7, hi.x());
-                        const int y0 = std::max(ly, lo.y()), y1 = std::min(ly + 7, hi.y());
-                        const int z0 = std::max(lz, lo.z()), z1 = std::min(lz + 7, hi.z());
-                        for (int x = x0; x <= x1; ++x)
-                            for (int y = y0; y <= y1; ++y)
-                                for (int z = z0; z <= z1; ++z)
-                                    a[at(x - o.x(), y - o.y(), z - o.z())] =
-                                        src ? src->getValue(Coord(x, y, z)) : fill;
-                    }
-        }
+        // ρ of the block (values of leaves, tiles or the background, as getValue gives them),
+        // by OpenVDB's node-wise copy; Dense's default layout is ours: z fastest.
+        openvdb::tools::Dense<float> block(CoordBBox(o, o + Coord(n - 1)), a.data());
+        openvdb::tools::copyToDense(ct.tree(), block, /*serial=*/true);
         // Smooth along z (a → b), y (b → a), x (a → b). Only what the central differences at
         // the leaf's voxels read is computed: indices [border − 1, border + 8] on the axes
         // already smoothed, and for those every tap stays inside the block (border = r + 1),

@@ -5,6 +5,7 @@
 #include "engine/core/grid_types.h"
 
 #include <cstdint>
+#include <vector>
 
 namespace engine::detail {
 
@@ -29,6 +30,20 @@ Bits leafBits(const TreeT& tree, const Coord& origin) {
         for (auto& v : b.w) v = fill;
     }
     return b;
+}
+
+/// The bits of z in [lo, hi] (0 ≤ lo ≤ hi ≤ 7) in one row byte.
+inline constexpr std::uint64_t zRunBits(int lo, int hi) {
+    return ((std::uint64_t(2) << hi) - 1) & ~((std::uint64_t(1) << lo) - 1);
+}
+
+/// Origins of the leaves (8³) that overlap `box`, x-major.
+inline std::vector<Coord> leafOrigins(const CoordBBox& box) {
+    std::vector<Coord> origins;
+    for (int x = box.min().x() & ~7; x <= box.max().x(); x += 8)
+        for (int y = box.min().y() & ~7; y <= box.max().y(); y += 8)
+            for (int z = box.min().z() & ~7; z <= box.max().z(); z += 8) origins.emplace_back(x, y, z);
+    return origins;
 }
 
 inline constexpr std::uint64_t kLowZ = 0x0101010101010101ULL, kHighZ = 0x8080808080808080ULL;
