@@ -34,6 +34,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cmath>
+#include <cstring>
 #include <memory>
 #include <iterator>
 #include <utility>
@@ -94,6 +95,33 @@ struct SupportCache {
     Bits supported{};
 };
 
+/// A change at a bone front point q that may take q out of the Ŵ of bone points around it:
+/// q left the front (`gone`) or got a new normal.
+struct HatEvent {
+    Coord q;
+    Vec3f before, after;
+    bool gone = false;
+};
+
+/// A lower bound on |Ŵ(p)| per bone front point p, kept across the steps where the boolean
+/// cache is forgotten. Ŵ(p) holds the bone front points q ≠ p of p's box with n(q)·n(p) > α.
+/// From one step to the next a q leaves Ŵ(p) only if it leaves the front (a bone point that
+/// gave way) or if its normal changes from one aligned with n(p) to one that is not; a point
+/// that joins the front can only enter Ŵ(p), and χ and the box are fixed. So the bound is
+/// lowered by exactly those events (HatEvent) in p's box, and while it is ≥ ⌈s·|W(p)|⌉, with
+/// |W(p)| counted exactly, p is supported without the Ŵ loop. An image normal on B is read
+/// from a fixed grid and never changes; the bound of p is dropped when n(p) changes.
+struct HatBound {
+    std::unique_ptr<std::uint16_t[]> low;  ///< 512 entries, valid at `known`
+    Bits known{};
+    /// This leaf's events for the decisions of step `stamp`: the bone points that left the
+    /// front (written by step t for t + 1, so double-buffered by parity: they are read while
+    /// the next ones are written) and the bone normals that changed (written before the
+    /// decisions). Vectors keep their capacity from step to step.
+    std::vector<HatEvent> flips[2], normals;
+    std::uint32_t flipStamp[2] = {0, 0}, normalStamp = 0;
+};
+
 /// Per leaf that has been on the front: its OpenVDB leaves (owned by the φ, τ and inside
 /// trees), the static inputs as bits, and what one step needs. Kept for the whole evolution, so
 /// a step neither gathers leaves from the trees nor hashes their origins.
@@ -105,8 +133,9 @@ struct LeafState {
     Bits chi{}, caps{}, watch{};  ///< χ, C_s ∪ C_e, the watched voxels (static)
     Bits front{};     ///< Z (state t)
     Bits bone{};      ///< Z ∩ χ
-    bool nearBone = false;     ///< a bone front point within K leaves: count support in full
-    bool needsNormals = false; ///< within 2K leaves of bone front: neighbours may ask for n
+    /// Marks by step (step + 1 when set at that step, so no pass clears them): a bone front
+    /// point within K leaves (count support in full), within 2K (neighbours may ask for n).
+    std::uint32_t nearBoneStamp = 0, normalsStamp = 0;
     bool tauZero = false;      ///< τ = 0 on every front point (free leaves skip the reset)
     std::unique_ptr<Vec3f[]> normals;  ///< n of the front points (512 entries), where needed
     Bits normalKnown{};  ///< the entries of `normals` still valid (the inside within 1 unchanged)
@@ -115,6 +144,7 @@ struct LeafState {
     /// bound every front point of the leaf (some that have left it too).
     NormalCone cones[2];
     SupportCache cache;  ///< λ ≥ s of earlier steps
+    HatBound hat;        ///< lower bounds on |Ŵ| of bone front points
     Bits move{};      ///< F = γ
     Bits flipped{};   ///< left the inside this step
     Coord flipLo, flipHi;  ///< local box of `flipped` (when any)
@@ -185,7 +215,7 @@ private:
     std::vector<double> mSeconds;
     std::chrono::steady_clock::time_point mLast = std::chrono::steady_clock::now();
 };
-enum Phase : std::size_t { kSetup, kMark, kNormals, kDecide, kUpdate, kInvalidate, kTopology, kJoinBits, kJoinStates, kJoinPoints, kJoin, kOutput };
+enum Phase : std::size_t { kSetup, kMark, kNormals, kDecide, kInvalidate, kTopology, kJoinBits, kJoinStates, kJoinPoints, kJoin, kOutput };
 
 /// The inside bits of a leaf (zero where there is no inside leaf).
 Bits insideBits(const LeafIndex& index, const Coord& origin) { return maskBits(index.insideAt(origin)); }
@@ -208,7 +238,7 @@ Bits frontBitsAt(const LeafIndex& index, const Coord& o) {
 
 OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams& params, Progress& progress) {
     detail::checkInputs(in);
-    PhaseClock clock({"setup", "bone marks", "normals", "decisions", "phi update", "invalidation", "topology",
+    PhaseClock clock({"setup", "bone marks", "normals", "decisions", "invalidation", "topology",
                       "join: front bits", "join: states", "join: new points", "join: active list", "output"});
     const double h = uniformVoxelSize(*in.chi, "level set");
     const CoordBBox volume = volumeIndexBox(*in.chi);
@@ -383,37 +413,37 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             const std::int32_t s = index.slotAt(origin);
             return s < 0 || !leaves[std::size_t(s)].phi ? nullptr : &leaves[std::size_t(s)];
         };
+        // Z ∩ χ per leaf; leaves within K leaves of a bone front point count support in full,
+        // and their neighbours' normals (within 2K) may be asked for: marked from the leaves
+        // holding bone front points, in the same pass. Several leaves may mark the same leaf,
+        // always with this step's stamp, so the stamps are relaxed atomic stores (the same
+        // result in any order), and no pass needs to clear them.
+        const std::uint32_t stamp = std::uint32_t(step) + 1;
         std::atomic<std::uint32_t> boneTotal{0};
-        tbb::parallel_for(std::size_t(0), active.size(), [&](std::size_t i) {
-            LeafState& s = leaves[std::size_t(active[i])];
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size()), [&](const tbb::blocked_range<std::size_t>& range) {
             std::uint32_t n = 0;
-            for (int x = 0; x < 8; ++x) {
-                s.bone.w[x] = s.front.w[x] & s.chi.w[x];
-                n += std::uint32_t(__builtin_popcountll(s.bone.w[x]));
+            for (std::size_t i = range.begin(); i != range.end(); ++i) {
+                LeafState& src = leaves[std::size_t(active[i])];
+                bool any = false;
+                for (int x = 0; x < 8; ++x) {
+                    src.bone.w[x] = src.front.w[x] & src.chi.w[x];
+                    n += std::uint32_t(__builtin_popcountll(src.bone.w[x]));
+                    any |= src.bone.w[x] != 0;
+                }
+                if (!any) continue;
+                const Coord o = src.origin;
+                for (int dx = -2 * K; dx <= 2 * K; ++dx)
+                    for (int dy = -2 * K; dy <= 2 * K; ++dy)
+                        for (int dz = -2 * K; dz <= 2 * K; ++dz) {
+                            const std::int32_t s = index.slotAt(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf));
+                            if (s < 0 || !leaves[std::size_t(s)].phi) continue;
+                            LeafState& t = leaves[std::size_t(s)];
+                            __atomic_store_n(&t.normalsStamp, stamp, __ATOMIC_RELAXED);
+                            if (std::abs(dx) <= K && std::abs(dy) <= K && std::abs(dz) <= K)
+                                __atomic_store_n(&t.nearBoneStamp, stamp, __ATOMIC_RELAXED);
+                        }
             }
-            s.nearBone = s.needsNormals = false;
-            s.waiting = s.counted = 0;
             boneTotal += n;
-        });
-        clock.lap(kMark);
-        // Leaves within K leaves of a bone front point count support in full; their neighbours'
-        // normals (within 2K) may be asked for. Marked from the leaves holding bone front points.
-        // In parallel: several bone leaves may mark the same leaf, always with `true`, so the
-        // flags are written as relaxed atomics (the result is the same in any order).
-        tbb::parallel_for(std::size_t(0), active.size(), [&](std::size_t i) {
-            const LeafState& src = leaves[std::size_t(active[i])];
-            if (!src.bone.any()) return;
-            const Coord o = src.origin;
-            for (int dx = -2 * K; dx <= 2 * K; ++dx)
-                for (int dy = -2 * K; dy <= 2 * K; ++dy)
-                    for (int dz = -2 * K; dz <= 2 * K; ++dz) {
-                        const std::int32_t s = index.slotAt(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf));
-                        if (s < 0 || !leaves[std::size_t(s)].phi) continue;
-                        LeafState& t = leaves[std::size_t(s)];
-                        __atomic_store_n(&t.needsNormals, true, __ATOMIC_RELAXED);
-                        if (std::abs(dx) <= K && std::abs(dy) <= K && std::abs(dz) <= K)
-                            __atomic_store_n(&t.nearBone, true, __ATOMIC_RELAXED);
-                    }
         });
         clock.lap(kMark);
         // n of front points near bone: the image normal on B, else the inside's own normal.
@@ -422,9 +452,10 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             auto boundaryAcc = in.boundary->getConstAccessor();
             for (std::size_t i = range.begin(); i != range.end(); ++i) {
                 LeafState& s = leaves[std::size_t(active[i])];
-                if (!s.needsNormals) continue;
+                if (s.normalsStamp != stamp) continue;
                 if (!s.normals) {
                     s.normals.reset(new Vec3f[512]);
+                    std::fill_n(s.normals.get(), 512, Vec3f(0.0f));
                     s.normalKnown = Bits{};
                 }
                 Bits todo;
@@ -433,8 +464,11 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 const Coord o = s.origin;
                 BitNeighbourhood insideNb;
                 insideNb.loadWith([&](const Coord& c) { return insideBits(index, c); }, o);
+                s.hat.normals.clear();
+                s.hat.normalStamp = stamp;
                 for (int x = 0; x < 8; ++x) {
                     s.normalKnown.w[x] |= todo.w[x];
+                    std::uint64_t changed = 0;
                     std::uint64_t bits = todo.w[x];
                     while (bits) {
                         const int bit = __builtin_ctzll(bits);
@@ -455,8 +489,17 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                                         }
                             n = detail::normalFromGradient(g[0], g[1], g[2]);
                         }
-                        s.normals[std::size_t((x << 6) | bit)] = n;
+                        // A bone normal that changes is an event for the bounds around (for a
+                        // point that joins, the entry is an old one or zero: an event too many,
+                        // which only lowers bounds), and voids the point's own bound.
+                        Vec3f& entry = s.normals[std::size_t((x << 6) | bit)];
+                        if (isBone && std::memcmp(&entry, &n, sizeof n) != 0) {
+                            s.hat.normals.push_back({c, entry, n, false});
+                            changed |= std::uint64_t(1) << bit;
+                        }
+                        entry = n;
                     }
+                    s.hat.known.w[x] &= ~changed;
                 }
                 Bits air;
                 for (int x = 0; x < 8; ++x) air.w[x] = s.front.w[x] & ~s.bone.w[x];
@@ -466,6 +509,64 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         });
 
         clock.lap(kNormals);
+        // ---- φ += F (fused into the decision pass: a leaf's φ is read by nothing else in a
+        // step); points reaching φ ≥ 0 are marked `flipped` and leave the inside afterwards.
+        // Counts are summed per chunk of leaves, then once per chunk into the totals.
+        struct Tally {
+            std::uint32_t flips = 0, watched = 0, front = 0, waiting = 0, counted = 0;
+        };
+        std::atomic<std::uint32_t> flips{0}, flipsWatched{0}, waiting{0}, counted{0}, frontTotal{0};
+        const auto advance = [&](LeafState& s, Tally& t) {
+            float* values = s.phi->buffer().data();
+            int x0 = -1, x1 = -1;
+            std::uint64_t any = 0;
+            for (int x = 0; x < 8; ++x) {
+                s.flipped.w[x] = 0;
+                std::uint64_t bits = s.move.w[x];
+                while (bits) {
+                    const int bit = __builtin_ctzll(bits);
+                    bits &= bits - 1;
+                    float& v = values[(x << 6) | bit];
+                    v = v + gamma;
+                    if (v >= 0.0f) s.flipped.w[x] |= std::uint64_t(1) << bit;
+                }
+                t.flips += std::uint32_t(__builtin_popcountll(s.flipped.w[x]));
+                if (s.flipped.w[x]) {
+                    if (x0 < 0) x0 = x;
+                    x1 = x;
+                    any |= s.flipped.w[x];
+                }
+                t.watched += std::uint32_t(__builtin_popcountll(in.watch ? s.flipped.w[x] & s.watch.w[x] : s.flipped.w[x]));
+                t.front += std::uint32_t(__builtin_popcountll(s.front.w[x]));
+            }
+            if (any) {
+                int y0 = 8, y1 = -1;
+                std::uint64_t zs = 0;
+                for (int y = 0; y < 8; ++y) {
+                    const std::uint64_t row = (any >> (8 * y)) & 0xffu;
+                    if (!row) continue;
+                    zs |= row;
+                    y0 = std::min(y0, y);
+                    y1 = y;
+                }
+                s.flipLo = Coord(x0, y0, __builtin_ctzll(zs));
+                s.flipHi = Coord(x1, y1, 63 - __builtin_clzll(zs));
+            }
+            // Bone points that gave way: events for the bounds at the next step (n(q) is known:
+            // a bone front point lies within K leaves of itself).
+            const std::uint32_t next = stamp + 1;
+            std::vector<HatEvent>& gone = s.hat.flips[next & 1u];
+            gone.clear();
+            s.hat.flipStamp[next & 1u] = next;
+            for (int x = 0; x < 8; ++x)
+                for (std::uint64_t b = s.flipped.w[x] & s.bone.w[x]; b; b &= b - 1) {
+                    const int bit = __builtin_ctzll(b);
+                    const Vec3f n = s.normals[std::size_t((x << 6) | bit)];
+                    gone.push_back({s.origin + Coord(x, bit >> 3, bit & 7), n, n, true});
+                }
+            t.waiting += s.waiting;
+            t.counted += s.counted;
+        };
         // ---- decisions (state t only): F ∈ {0, γ} and τ(t+1), written per point
         tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size()), [&](const tbb::blocked_range<std::size_t>& range) {
           // Rows of the W boxes: for local (x, y) in [−k, 8+k), the front / bone-front bits of
@@ -474,12 +575,12 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
           // n of the front points of the box region, at (x, y, z) in [0, span)³: filled once per
           // leaf (when a support count first needs Ŵ), so a candidate costs one load.
           std::vector<Vec3f> boxNormals(std::size_t(span) * std::size_t(span) * std::size_t(span));
-          for (std::size_t i = range.begin(); i != range.end(); ++i) {
-            if (progress.stopRequested()) return;
-            LeafState& s = leaves[std::size_t(active[i])];
+          const auto decideLeaf = [&](LeafState& s) {
             const Coord o = s.origin;
+            const bool nearBone = s.nearBoneStamp == stamp;
+            s.waiting = s.counted = 0;
             const Bits& caps = s.caps;
-            if (!s.nearBone) {
+            if (!nearBone) {
                 // No bone front point within reach: λ = 1 for every point (air, free space), so
                 // all move except in the caps, and τ := 0 everywhere — word by word. (τ of points
                 // off the front is never read: a point joining the front gets τ = 0.)
@@ -487,13 +588,47 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 if (!s.tauZero) std::fill_n(s.tau->buffer().data(), TauLeaf::SIZE, 0);
                 s.tauZero = true;
                 s.cache.known = Bits{};  // unused here; so invalidation can skip this leaf
-                continue;
+                s.hat.known = Bits{};
+                return;
             }
             for (auto& w : s.move.w) w = 0;
+            if (s.hat.known.any()) {  // lower the bounds by this step's events around
+                const auto apply = [&](const std::vector<HatEvent>& events) {
+                    for (const HatEvent& e : events) {
+                        CoordBBox part(e.q - Coord(k), e.q + Coord(k));
+                        part.intersect(CoordBBox(o, o + Coord(kLeaf - 1)));
+                        if (part.empty()) continue;
+                        const Coord a0 = part.min() - o, a1 = part.max() - o;
+                        const std::uint64_t zrun = detail::zRunBits(a0.z(), a1.z());
+                        std::uint64_t m = 0;
+                        for (int y = a0.y(); y <= a1.y(); ++y) m |= zrun << (8 * y);
+                        for (int x = a0.x(); x <= a1.x(); ++x)
+                            for (std::uint64_t b = s.hat.known.w[x] & s.front.w[x] & m; b; b &= b - 1) {
+                                const int bit = __builtin_ctzll(b);
+                                if (o + Coord(x, bit >> 3, bit & 7) == e.q) continue;
+                                const std::size_t pi = std::size_t((x << 6) | bit);
+                                const Vec3f& np = s.normals[pi];
+                                std::uint16_t& low = s.hat.low[pi];
+                                if (low > 0 && detail::aligned(e.before, np, alpha) &&
+                                    (e.gone || !detail::aligned(e.after, np, alpha)))
+                                    --low;
+                            }
+                    }
+                };
+                for (int dx = -K; dx <= K; ++dx)
+                    for (int dy = -K; dy <= K; ++dy)
+                        for (int dz = -K; dz <= K; ++dz) {
+                            const std::int32_t t = index.slotAt(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf));
+                            if (t < 0) continue;
+                            const HatBound& h = leaves[std::size_t(t)].hat;
+                            if (h.flipStamp[stamp & 1u] == stamp) apply(h.flips[stamp & 1u]);
+                            if (h.normalStamp == stamp) apply(h.normals);
+                        }
+            }
             const LeafState* around[7][7][7] = {};
-            bool allCached = s.nearBone;
+            bool allCached = true;
             for (int x = 0; x < 8 && allCached; ++x) allCached = (s.front.w[x] & ~s.cache.known.w[x]) == 0;
-            if (s.nearBone && !allCached) {
+            if (!allCached) {
                 for (int dx = -K; dx <= K; ++dx)
                     for (int dy = -K; dy <= K; ++dy)
                         for (int dz = -K; dz <= K; ++dz)
@@ -564,7 +699,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 conesMerged = true;
             };
             // λ(p) ≥ s: counts in the W box (rows), then Ŵ until the answer is certain.
-            const auto supportOf = [&](const LeafState& st, int x, int bit, bool isBone) {
+            const auto supportOf = [&](LeafState& st, int x, int bit, bool isBone) {
                 const int y = bit >> 3, z = bit & 7;
                 const std::uint64_t zmask = zwindow << z;
                 std::uint32_t total = 0, bone = 0;
@@ -584,11 +719,23 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 const auto need = std::uint32_t(std::ceil(rp.supportThreshold * double(total)));
                 std::uint32_t candidates = isBone ? bone : total - bone;
                 std::uint32_t same = 0;
+                const std::size_t pi = std::size_t((x << 6) | bit);
+                const std::uint64_t one = std::uint64_t(1) << bit;
+                if (isBone && (st.hat.known.w[x] & one) && st.hat.low[pi] >= need) return true;
                 if (candidates < need) return false;  // need ≥ 1 here (s > 0, |W| > 0)
+                const auto keep = [&](std::uint32_t low) {
+                    if (!isBone) return;
+                    if (!st.hat.low) st.hat.low.reset(new std::uint16_t[512]);
+                    st.hat.low[pi] = std::uint16_t(std::min<std::uint32_t>(low, 0xffffu));
+                    st.hat.known.w[x] |= one;
+                };
                 const Vec3f np = st.normals[std::size_t((x << 6) | bit)];
                 if (!conesMerged) mergeRegionCones();
                 const int all = alignedForAll(regionCone[isBone ? 1 : 0], np, acosAlpha);
-                if (all > 0) return candidates >= need;
+                if (all > 0) {
+                    keep(candidates);
+                    return candidates >= need;
+                }
                 if (all < 0) return false;  // need ≥ 1
                 if (!normalsLoaded) loadBoxNormals();
                 const std::size_t self = (std::size_t(x + k) * std::size_t(span) + std::size_t(y + k)) * std::size_t(span) +
@@ -604,12 +751,18 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                             if (r * std::size_t(span) + std::size_t(qz) == self) continue;
                             --candidates;
                             if (detail::aligned(rowNormals[qz], np, alpha)) {
-                                if (++same >= need) return true;
+                                // A bone point counts on to 2·need, so its bound lasts.
+                                if (++same >= need && (!isBone || same >= 2 * need)) {
+                                    keep(same);
+                                    return true;
+                                }
                             } else if (same + candidates < need) {
+                                keep(same);
                                 return false;
                             }
                         }
                     }
+                keep(same);
                 return same >= need;
             };
             int* tauValues = s.tau->buffer().data();
@@ -626,7 +779,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         continue;
                     }
                     bool supported = true;  // no bone in the box: W is all air, λ = 1
-                    if (s.nearBone) {
+                    if (nearBone) {
                         if (s.cache.known.w[x] & one) {
                             supported = s.cache.supported.w[x] & one;
                         } else {
@@ -655,58 +808,23 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 }
             }
             s.tauZero = s.waiting == 0;
+          };
+          Tally tally;
+          for (std::size_t i = range.begin(); i != range.end(); ++i) {
+            if (progress.stopRequested()) return;
+            LeafState& s = leaves[std::size_t(active[i])];
+            decideLeaf(s);
+            advance(s, tally);
           }
+          flips += tally.flips;
+          flipsWatched += tally.watched;
+          waiting += tally.waiting;
+          counted += tally.counted;
+          frontTotal += tally.front;
         });
         scope.throwIfCancelled();
         clock.lap(kDecide);
 
-        // ---- φ += F; points reaching φ ≥ 0 leave the inside
-        std::atomic<std::uint32_t> flips{0}, flipsWatched{0}, waiting{0}, counted{0}, frontTotal{0};
-        tbb::parallel_for(std::size_t(0), active.size(), [&](std::size_t i) {
-            LeafState& s = leaves[std::size_t(active[i])];
-            float* values = s.phi->buffer().data();
-            std::uint32_t n = 0, watched = 0, f = 0;
-            int x0 = -1, x1 = -1;
-            std::uint64_t any = 0;
-            for (int x = 0; x < 8; ++x) {
-                s.flipped.w[x] = 0;
-                std::uint64_t bits = s.move.w[x];
-                while (bits) {
-                    const int bit = __builtin_ctzll(bits);
-                    bits &= bits - 1;
-                    float& v = values[(x << 6) | bit];
-                    v = v + gamma;
-                    if (v >= 0.0f) s.flipped.w[x] |= std::uint64_t(1) << bit;
-                }
-                n += std::uint32_t(__builtin_popcountll(s.flipped.w[x]));
-                if (s.flipped.w[x]) {
-                    if (x0 < 0) x0 = x;
-                    x1 = x;
-                    any |= s.flipped.w[x];
-                }
-                watched += std::uint32_t(__builtin_popcountll(in.watch ? s.flipped.w[x] & s.watch.w[x] : s.flipped.w[x]));
-                f += std::uint32_t(__builtin_popcountll(s.front.w[x]));
-            }
-            if (any) {
-                int y0 = 8, y1 = -1;
-                std::uint64_t zs = 0;
-                for (int y = 0; y < 8; ++y) {
-                    const std::uint64_t row = (any >> (8 * y)) & 0xffu;
-                    if (!row) continue;
-                    zs |= row;
-                    y0 = std::min(y0, y);
-                    y1 = y;
-                }
-                s.flipLo = Coord(x0, y0, __builtin_ctzll(zs));
-                s.flipHi = Coord(x1, y1, 63 - __builtin_clzll(zs));
-            }
-            flips += n;
-            flipsWatched += watched;
-            waiting += s.waiting;
-            counted += s.counted;
-            frontTotal += f;
-        });
-        clock.lap(kUpdate);
         FrontStep stats;
         stats.boneFront = boneTotal;
         stats.flipped = flips;
@@ -725,8 +843,22 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         // that much: a superset of those p. Each leaf that holds cached values clears its own
         // bits from the flip boxes of the leaves around it (only active leaves flip, and a leaf
         // that leaves the front drops its caches), so no two tasks write the same word.
+        // In the same pass each leaf applies its own flips (the inside, φ and τ masks, word by
+        // word: a mask leaf's value is its active state; φ and τ keep their values). Nothing in
+        // this pass reads another leaf's masks.
         tbb::parallel_for(std::size_t(0), active.size(), [&](std::size_t i) {
             LeafState& st = leaves[std::size_t(active[i])];
+            if (st.flipped.any()) {
+                ENGINE_ASSERT(st.inside, "level set: a front leaf without inside leaf");
+                for (int x = 0; x < 8; ++x) {
+                    const std::uint64_t keep = ~st.flipped.w[x];
+                    const openvdb::Index w = openvdb::Index(x);
+                    st.inside->getValueMask().template getWord<std::uint64_t>(w) &= keep;
+                    st.phi->getValueMask().template getWord<std::uint64_t>(w) &= keep;
+                    st.tau->getValueMask().template getWord<std::uint64_t>(w) &= keep;
+                }
+                st.front = activeBits(*st.phi);
+            }
             const bool support = st.cache.known.any(), normals = st.normalKnown.any();
             if (!support && !normals) return;
             const Coord o = st.origin;
@@ -771,20 +903,6 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             if (st.flipLo.z() == 0) affect(o + Coord(0, 0, -kLeaf));
             if (st.flipHi.z() == kLeaf - 1) affect(o + Coord(0, 0, kLeaf));
         }
-        tbb::parallel_for(std::size_t(0), active.size(), [&](std::size_t i) {
-            LeafState& s = leaves[std::size_t(active[i])];
-            if (!s.flipped.any()) return;
-            ENGINE_ASSERT(s.inside, "level set: a front leaf without inside leaf");
-            // Word by word: a mask leaf's value is its active state; φ and τ keep their values.
-            for (int x = 0; x < 8; ++x) {
-                const std::uint64_t keep = ~s.flipped.w[x];
-                const openvdb::Index w = openvdb::Index(x);
-                s.inside->getValueMask().template getWord<std::uint64_t>(w) &= keep;
-                s.phi->getValueMask().template getWord<std::uint64_t>(w) &= keep;
-                s.tau->getValueMask().template getWord<std::uint64_t>(w) &= keep;
-            }
-            s.front = activeBits(*s.phi);
-        });
         // (Each leaf once, in the order of the front's slots: deterministic, no sort needed.)
         clock.lap(kTopology);
         std::vector<std::int32_t> joined = joinFront(affected, step + 1);
@@ -813,6 +931,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             st.normals.reset();
             st.normalKnown = Bits{};
             st.cache = SupportCache{};
+            st.hat.known = Bits{};  // (its events of this step are still to be read)
+            st.hat.low.reset();
         }
         clock.lap(kJoin);
         scope.setFraction(std::min(1.0, double(step + 1) / double(rp.maxIterations)));

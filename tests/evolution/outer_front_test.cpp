@@ -161,6 +161,35 @@ INSTANTIATE_TEST_SUITE_P(Parameters, OuterFrontEquality,
                                            ParamCase{"bar", 0.5, 1.0, -1, 0.25}),
                          [](const ::testing::TestParamInfo<ParamCase>& i) { return std::string(i.param.name); });
 
+// Coarse bones (few voxels per leaf of bone surface), where bone front points give way after a
+// short wait: leaves empty of front points and normals change next to bone, the events that
+// lower the sparse engine's bounds on |Ŵ| (HatBound). Every step must still equal the dense
+// reference's.
+struct CoarseCase {
+    const char* name;
+    std::uint64_t seed;
+    int tauMax;  // -1: default
+};
+
+class OuterFrontCoarse : public ::testing::TestWithParam<CoarseCase> {};
+
+TEST_P(OuterFrontCoarse, SparseEqualsDenseWhereBoneGivesWay) {
+    const CoarseCase c = GetParam();
+    PhantomParams p = testing_support::presetParams("long-bone", 48, 48, 56, Vec3d(1.0));
+    p.seed = c.seed;
+    const Scene s = makeScene(p);
+    OuterFrontParams fp = defaults(s);
+    if (c.tauMax >= 0) fp.tauMax = c.tauMax;
+    const OuterFrontResult sparse = evolve(s, fp);
+    const OuterFrontResult dense = evolve(s, fp, FrontEngine::DenseReference);
+    expectSameEvolution(sparse, dense);
+}
+
+INSTANTIATE_TEST_SUITE_P(Bones, OuterFrontCoarse,
+                         ::testing::Values(CoarseCase{"seed1", 1, -1}, CoarseCase{"seed2", 2, -1},
+                                           CoarseCase{"seed3wait1", 3, 1}, CoarseCase{"seed4nowait", 4, 0}),
+                         [](const ::testing::TestParamInfo<CoarseCase>& i) { return std::string(i.param.name); });
+
 TEST(OuterFront, ShrinksToNothingInOpenAir) {
     // No bone at all: M only shapes the sphere.
     PhantomParams p = testing_support::presetParams("long-bone", 48, 48, 48, Vec3d(1.0));
