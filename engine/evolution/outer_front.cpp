@@ -120,6 +120,10 @@ struct HatBound {
     /// decisions). Vectors keep their capacity from step to step.
     std::vector<HatEvent> flips[2], normals;
     std::uint32_t flipStamp[2] = {0, 0}, normalStamp = 0;
+    /// Set (to the stamp of the step whose decisions read them) on the leaves within K of a
+    /// leaf with events, so the others skip looking: normal events by the normals pass, flips
+    /// by the decision pass of the step before (by parity, as `flips`).
+    std::uint32_t normalsNear = 0, flipsNear[2] = {0, 0};
 };
 
 /// Per leaf that has been on the front: its OpenVDB leaves (owned by the φ, τ and inside
@@ -446,6 +450,16 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             boneTotal += n;
         });
         clock.lap(kMark);
+        // Marks the leaves within K of leaf `o` (with relaxed atomic stores: several leaves may
+        // mark one, always with the same value).
+        const auto markAround = [&](const Coord& o, const auto& field, std::uint32_t value) {
+            for (int dx = -K; dx <= K; ++dx)
+                for (int dy = -K; dy <= K; ++dy)
+                    for (int dz = -K; dz <= K; ++dz) {
+                        const std::int32_t t = index.slotAt(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf));
+                        if (t >= 0) __atomic_store_n(&field(leaves[std::size_t(t)].hat), value, __ATOMIC_RELAXED);
+                    }
+        };
         // n of front points near bone: the image normal on B, else the inside's own normal.
         tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size()), [&](const tbb::blocked_range<std::size_t>& range) {
             auto normalAcc = in.normals->getConstAccessor();
@@ -501,6 +515,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     }
                     s.hat.known.w[x] &= ~changed;
                 }
+                if (!s.hat.normals.empty())
+                    markAround(o, [](HatBound& h) -> std::uint32_t& { return h.normalsNear; }, stamp);
                 Bits air;
                 for (int x = 0; x < 8; ++x) air.w[x] = s.front.w[x] & ~s.bone.w[x];
                 s.cones[0] = coneOf(s.normals.get(), air);
@@ -564,6 +580,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     const Vec3f n = s.normals[std::size_t((x << 6) | bit)];
                     gone.push_back({s.origin + Coord(x, bit >> 3, bit & 7), n, n, true});
                 }
+            if (!gone.empty())
+                markAround(s.origin, [&](HatBound& h) -> std::uint32_t& { return h.flipsNear[next & 1u]; }, next);
             t.waiting += s.waiting;
             t.counted += s.counted;
         };
@@ -592,7 +610,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 return;
             }
             for (auto& w : s.move.w) w = 0;
-            if (s.hat.known.any()) {  // lower the bounds by this step's events around
+            if (s.hat.known.any() && (s.hat.normalsNear == stamp || s.hat.flipsNear[stamp & 1u] == stamp)) {  // lower the bounds by this step's events around
                 const auto apply = [&](const std::vector<HatEvent>& events) {
                     for (const HatEvent& e : events) {
                         CoordBBox part(e.q - Coord(k), e.q + Coord(k));
