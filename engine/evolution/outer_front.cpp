@@ -224,6 +224,39 @@ enum Phase : std::size_t { kSetup, kMark, kNormals, kDecide, kInvalidate, kTopol
 /// The inside bits of a leaf (zero where there is no inside leaf).
 Bits insideBits(const LeafIndex& index, const Coord& origin) { return maskBits(index.insideAt(origin)); }
 
+/// |row set ∩ box| for all 512 voxels of a leaf at once, the box of half-width k around each:
+/// `rows[bx·span + by]` (span = 8 + 2k) holds, at bit j, local z = j − k of the row
+/// (bx − k, by − k). Window sums along z (one popcount per row and z), then y, then x, as
+/// sliding sums; `col` and `slide` are scratch (span²·8 and span·64 entries). The same
+/// numbers as counting each box row by row, at a fraction of the cost when many of a leaf's
+/// points are counted.
+void leafBoxCounts(const std::uint64_t* rows, int k, std::uint32_t* col, std::uint32_t* slide, std::uint32_t* out) {
+    const int span = kLeaf + 2 * k, w = 2 * k + 1;
+    const std::uint64_t window = (std::uint64_t(1) << w) - 1;
+    for (int r = 0; r < span * span; ++r)
+        for (int z = 0; z < kLeaf; ++z) col[r * 8 + z] = std::uint32_t(__builtin_popcountll(rows[r] & (window << z)));
+    for (int bx = 0; bx < span; ++bx)
+        for (int z = 0; z < kLeaf; ++z) {
+            const std::uint32_t* c = col + std::size_t(bx) * std::size_t(span) * 8 + z;
+            std::uint32_t acc = 0;
+            for (int by = 0; by < w; ++by) acc += c[by * 8];
+            slide[(bx * 8) * 8 + z] = acc;
+            for (int y = 1; y < kLeaf; ++y) {
+                acc = acc + c[(y + w - 1) * 8] - c[(y - 1) * 8];
+                slide[(bx * 8 + y) * 8 + z] = acc;
+            }
+        }
+    for (int yz = 0; yz < 64; ++yz) {
+        std::uint32_t acc = 0;
+        for (int bx = 0; bx < w; ++bx) acc += slide[bx * 64 + yz];
+        out[yz] = acc;
+        for (int x = 1; x < kLeaf; ++x) {
+            acc = acc + slide[(x + w - 1) * 64 + yz] - slide[(x - 1) * 64 + yz];
+            out[(x << 6) | yz] = acc;
+        }
+    }
+}
+
 /// Z of the leaf at o: inside points with a face neighbour outside.
 Bits frontBitsAt(const LeafIndex& index, const Coord& o) {
     BitNeighbourhood nb;
@@ -593,6 +626,9 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
           // n of the front points of the box region, at (x, y, z) in [0, span)³: filled once per
           // leaf (when a support count first needs Ŵ), so a candidate costs one load.
           std::vector<Vec3f> boxNormals(std::size_t(span) * std::size_t(span) * std::size_t(span));
+          // |W ∪ {p}| and its bone part for every point of a leaf with many points to count.
+          std::vector<std::uint32_t> col(std::size_t(span * span * 8)), slide(std::size_t(span * 64));
+          std::vector<std::uint32_t> sumF(512), sumB(512);
           const auto decideLeaf = [&](LeafState& s) {
             const Coord o = s.origin;
             const bool nearBone = s.nearBoneStamp == stamp;
@@ -676,6 +712,16 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         rowB[std::size_t(x * span + y)] = b & keep;
                     }
             }
+            bool leafSums = false;
+            if (!allCached) {
+                int todo = 0;
+                for (int x = 0; x < 8; ++x) todo += __builtin_popcountll(s.front.w[x] & ~s.cache.known.w[x] & ~caps.w[x]);
+                if (todo >= 24) {  // about where the leaf's sums cost less than counting each box
+                    leafBoxCounts(rowF.data(), k, col.data(), slide.data(), sumF.data());
+                    leafBoxCounts(rowB.data(), k, col.data(), slide.data(), sumB.data());
+                    leafSums = true;
+                }
+            }
             bool normalsLoaded = false;
             const auto loadBoxNormals = [&] {
                 for (int x = 0; x < span; ++x)
@@ -721,12 +767,17 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 const int y = bit >> 3, z = bit & 7;
                 const std::uint64_t zmask = zwindow << z;
                 std::uint32_t total = 0, bone = 0;
-                for (int bx = x; bx <= x + 2 * k; ++bx)
-                    for (int by = y; by <= y + 2 * k; ++by) {
-                        const std::size_t r = std::size_t(bx * span + by);
-                        total += std::uint32_t(__builtin_popcountll(rowF[r] & zmask));
-                        bone += std::uint32_t(__builtin_popcountll(rowB[r] & zmask));
-                    }
+                if (leafSums) {
+                    total = sumF[std::size_t((x << 6) | bit)];
+                    bone = sumB[std::size_t((x << 6) | bit)];
+                } else {
+                    for (int bx = x; bx <= x + 2 * k; ++bx)
+                        for (int by = y; by <= y + 2 * k; ++by) {
+                            const std::size_t r = std::size_t(bx * span + by);
+                            total += std::uint32_t(__builtin_popcountll(rowF[r] & zmask));
+                            bone += std::uint32_t(__builtin_popcountll(rowB[r] & zmask));
+                        }
+                }
                 total -= 1;  // W excludes p
                 if (isBone) bone -= 1;
                 // An air point with no bone in its box is in free space: λ = 1.
