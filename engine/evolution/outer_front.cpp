@@ -52,8 +52,6 @@ using detail::mergeCones;
 
 namespace {
 
-using PhiLeaf = PhiGrid::TreeType::LeafNodeType;
-using TauLeaf = TauGrid::TreeType::LeafNodeType;
 using MaskLeaf = MaskTree::LeafNodeType;
 constexpr int kLeaf = 8;
 
@@ -64,29 +62,6 @@ Bits maskBits(const MaskLeaf* leaf) {
     return b;
 }
 
-template <typename LeafT>
-Bits activeBits(const LeafT& leaf) {
-    Bits b;
-    for (int x = 0; x < 8; ++x) b.w[x] = leaf.getValueMask().template getWord<std::uint64_t>(openvdb::Index(x));
-    return b;
-}
-
-detail::FrontValues frontValues(const PhiGrid& phi, const TauGrid& tau) {
-    detail::FrontValues values;
-    auto tauAcc = tau.getConstAccessor();
-    for (auto it = phi.cbeginValueOn(); it; ++it) values.points.push_back({it.getCoord(), {*it, tauAcc.getValue(it.getCoord())}});
-    return values;
-}
-
-FrontSnapshot snapshotOf(const openvdb::GridBase& like, const MaskGrid& inside, const PhiGrid& phi,
-                         const TauGrid& tau, double h, int step) {
-    char phiName[32], tauName[32];
-    std::snprintf(phiName, sizeof phiName, "phi_%04d", step);
-    std::snprintf(tauName, sizeof tauName, "tau_%04d", step);
-    const detail::FrontOutput out = detail::buildFrontOutput(like, inside, frontValues(phi, tau), float(h), step,
-                                                             phiName, tauName);
-    return {step, out.phi, out.tau};
-}
 
 /// λ ≥ s as last computed, per front point: valid while the inside set does not change within
 /// ⌈δ/Δg⌉ + 1 voxels (W, χ and the normals in the box depend on nothing else).
@@ -131,8 +106,11 @@ struct HatBound {
 /// a step neither gathers leaves from the trees nor hashes their origins.
 struct LeafState {
     Coord origin;
-    PhiLeaf* phi = nullptr;  ///< null while the leaf holds no front point
-    TauLeaf* tau = nullptr;
+    /// φ and τ of the front points (512 entries each, valid at `front`); null while the leaf
+    /// holds no front point. Kept here, not in OpenVDB trees: a step would otherwise insert
+    /// and remove leaves of two trees one by one (serial); the grids are built at the end.
+    std::unique_ptr<float[]> phi;
+    std::unique_ptr<int[]> tau;
     MaskLeaf* inside = nullptr;
     Bits chi{}, caps{}, watch{};  ///< χ, C_s ∪ C_e, the watched voxels (static)
     Bits front{};     ///< Z (state t)
@@ -154,6 +132,30 @@ struct LeafState {
     Coord flipLo, flipHi;  ///< local box of `flipped` (when any)
     std::uint32_t waiting = 0, counted = 0;
 };
+
+/// The front points with their φ and τ, from the leaf states (for the outputs and snapshots).
+detail::FrontValues frontValues(const std::vector<LeafState>& leaves) {
+    detail::FrontValues values;
+    for (const LeafState& st : leaves) {
+        if (!st.phi) continue;
+        for (int x = 0; x < 8; ++x)
+            for (std::uint64_t b = st.front.w[x]; b; b &= b - 1) {
+                const int bit = __builtin_ctzll(b), i = (x << 6) | bit;
+                values.points.push_back({st.origin + Coord(x, bit >> 3, bit & 7), {st.phi[std::size_t(i)], st.tau[std::size_t(i)]}});
+            }
+    }
+    return values;
+}
+
+FrontSnapshot snapshotOf(const openvdb::GridBase& like, const MaskGrid& inside, const std::vector<LeafState>& leaves,
+                         double h, int step) {
+    char phiName[32], tauName[32];
+    std::snprintf(phiName, sizeof phiName, "phi_%04d", step);
+    std::snprintf(tauName, sizeof tauName, "tau_%04d", step);
+    const detail::FrontOutput out = detail::buildFrontOutput(like, inside, frontValues(leaves), float(h), step,
+                                                             phiName, tauName);
+    return {step, out.phi, out.tau};
+}
 
 /// Leaf cell → inside leaf and leaf state, over the box of the initial inside set (plus a
 /// margin of empty cells so neighbour look-ups need no special case at its border).
@@ -337,10 +339,6 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     LeafIndex index(box, 2 * K + R + 1);
     for (auto it = inside->tree().beginLeaf(); it; ++it) index.inside(index.cell(it->origin())) = &*it;
 
-    auto phi = PhiGrid::create(gamma);
-    copyVolumeInfo(*in.chi, *phi, "phi");
-    auto tau = TauGrid::create(0);
-    copyVolumeInfo(*in.chi, *tau, "tau");
     // At most one state per inside leaf: reserved, so states never move.
     std::vector<LeafState> leaves;
     leaves.reserve(inside->tree().leafCount());
@@ -352,24 +350,36 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     // Serial where the trees change, parallel per leaf otherwise; slots are made in the order
     // of `origins` (a deterministic order), so the result does not depend on threads.
     std::vector<Bits> fronts;
+    std::vector<std::uint8_t> needs, sides, keep;
+    std::vector<std::int32_t> slotOf;
     const auto joinFront = [&](const std::vector<Coord>& origins, int step) {
+        // Per origin, in parallel: its front bits and what it needs — a state (kNew), φ and τ
+        // arrays (kGrow), a visit of its points (kTouch). Serial, reading only those flags:
+        // slots for new leaves in the order of `origins` (deterministic) and the lists.
+        enum : std::uint8_t { kTouch = 1, kGrow = 2, kNew = 4 };
         fronts.assign(origins.size(), Bits{});
+        needs.assign(origins.size(), 0);
+        slotOf.resize(origins.size());
         tbb::parallel_for(std::size_t(0), origins.size(), [&](std::size_t i) {
-            if (index.insideAt(origins[i])) fronts[i] = frontBitsAt(index, origins[i]);
+            const std::int64_t c = index.cell(origins[i]);
+            if (c < 0 || !index.inside(c)) return;
+            fronts[i] = frontBitsAt(index, origins[i]);
+            const bool any = fronts[i].any();
+            const std::int32_t s = index.slot(c);
+            slotOf[i] = s;
+            const bool on = s >= 0 && leaves[std::size_t(s)].phi;
+            needs[i] = std::uint8_t((s < 0 && any ? kNew : 0) | (!on && any ? kGrow : 0) | (on || any ? kTouch : 0));
         });
         if (step > 0) clock.lap(kJoinBits);
-        // Serial: slots for new leaves (in the order of `origins`) and the list of leaves that
-        // need φ and τ leaves; parallel: their static bits and new leaves; serial: the trees.
         std::vector<std::pair<std::int32_t, std::size_t>> touched;  // slot, position in origins
         touched.reserve(origins.size());
-        std::vector<std::int32_t> fresh, grow;  // slots made now; slots that get φ, τ leaves
+        std::vector<std::int32_t> fresh, grow;  // slots made now; slots that get φ and τ
         for (std::size_t i = 0; i < origins.size(); ++i) {
-            const std::int64_t c = index.cell(origins[i]);
-            if (c < 0) continue;
-            std::int32_t s = index.slot(c);
-            const bool any = fronts[i].any();
-            if (s < 0 && !any) continue;
-            if (s < 0) {
+            const std::uint8_t need = needs[i];
+            if (!need) continue;
+            std::int32_t s = slotOf[i];
+            if (need & kNew) {
+                const std::int64_t c = index.cell(origins[i]);
                 s = std::int32_t(leaves.size());
                 index.slot(c) = s;
                 leaves.emplace_back();
@@ -377,9 +387,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 leaves.back().inside = index.inside(c);
                 fresh.push_back(s);
             }
-            LeafState& st = leaves[std::size_t(s)];
-            if (!st.phi && any) grow.push_back(s);
-            if (st.phi || any) touched.emplace_back(s, i);
+            if (need & kGrow) grow.push_back(s);
+            if (need & kTouch) touched.emplace_back(s, i);
         }
         tbb::parallel_for(std::size_t(0), fresh.size(), [&](std::size_t j) {
             LeafState& st = leaves[std::size_t(fresh[j])];
@@ -391,24 +400,19 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         });
         tbb::parallel_for(std::size_t(0), grow.size(), [&](std::size_t j) {
             LeafState& st = leaves[std::size_t(grow[j])];
-            st.phi = new PhiLeaf(st.origin, gamma, false);
-            st.tau = new TauLeaf(st.origin, 0, false);
+            st.phi.reset(new float[512]);
+            st.tau.reset(new int[512]);
+            std::fill_n(st.tau.get(), 512, 0);
             st.tauZero = true;
         });
-        for (const std::int32_t g : grow) {
-            phi->tree().addLeaf(leaves[std::size_t(g)].phi);
-            tau->tree().addLeaf(leaves[std::size_t(g)].tau);
-        }
         if (step > 0) clock.lap(kJoinStates);
         tbb::parallel_for(std::size_t(0), touched.size(), [&](std::size_t j) {
             LeafState& st = leaves[std::size_t(touched[j].first)];
             const Bits& z = fronts[touched[j].second];
-            float* phiValues = st.phi->buffer().data();
-            int* tauValues = st.tau->buffer().data();
+            float* phiValues = st.phi.get();
+            int* tauValues = st.tau.get();
             for (int x = 0; x < 8; ++x) {
-                std::uint64_t& phiOn = st.phi->getValueMask().template getWord<std::uint64_t>(openvdb::Index(x));
-                std::uint64_t& tauOn = st.tau->getValueMask().template getWord<std::uint64_t>(openvdb::Index(x));
-                const std::uint64_t joining = z.w[x] & ~phiOn;
+                const std::uint64_t joining = z.w[x] & ~st.front.w[x];
                 for (std::uint64_t fresh = joining; fresh; fresh &= fresh - 1) {
                     const int bit = __builtin_ctzll(fresh);
                     const Coord c = st.origin + Coord(x, bit >> 3, bit & 7);
@@ -416,10 +420,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     phiValues[(x << 6) | bit] = interiorPhi(phi0, step);
                     tauValues[(x << 6) | bit] = 0;
                 }
-                phiOn |= joining;
-                tauOn |= joining;
+                st.front.w[x] |= joining;
             }
-            st.front = activeBits(*st.phi);
         });
         if (step > 0) clock.lap(kJoinPoints);
         std::vector<std::int32_t> slots;
@@ -445,7 +447,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     for (; step < rp.maxIterations; ++step) {
         if (scope.stopRequested()) scope.throwIfCancelled();
         if (params.snapshotEvery > 0 && step % params.snapshotEvery == 0)
-            result.snapshots.push_back(snapshotOf(*in.chi, *inside, *phi, *tau, h, step));
+            result.snapshots.push_back(snapshotOf(*in.chi, *inside, leaves, h, step));
         const auto stateAt = [&](const Coord& origin) -> const LeafState* {
             const std::int32_t s = index.slotAt(origin);
             return s < 0 || !leaves[std::size_t(s)].phi ? nullptr : &leaves[std::size_t(s)];
@@ -566,7 +568,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         };
         std::atomic<std::uint32_t> flips{0}, flipsWatched{0}, waiting{0}, counted{0}, frontTotal{0};
         const auto advance = [&](LeafState& s, Tally& t) {
-            float* values = s.phi->buffer().data();
+            float* values = s.phi.get();
             int x0 = -1, x1 = -1;
             std::uint64_t any = 0;
             for (int x = 0; x < 8; ++x) {
@@ -639,7 +641,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 // all move except in the caps, and τ := 0 everywhere — word by word. (τ of points
                 // off the front is never read: a point joining the front gets τ = 0.)
                 for (int x = 0; x < 8; ++x) s.move.w[x] = s.front.w[x] & ~caps.w[x];
-                if (!s.tauZero) std::fill_n(s.tau->buffer().data(), TauLeaf::SIZE, 0);
+                if (!s.tauZero) std::fill_n(s.tau.get(), 512, 0);
                 s.tauZero = true;
                 s.cache.known = Bits{};  // unused here; so invalidation can skip this leaf
                 s.hat.known = Bits{};
@@ -834,7 +836,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 keep(same);
                 return same >= need;
             };
-            int* tauValues = s.tau->buffer().data();
+            int* tauValues = s.tau.get();
             for (int x = 0; x < 8; ++x) {
                 std::uint64_t bits = s.front.w[x];
                 while (bits) {
@@ -912,9 +914,9 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         // that much: a superset of those p. Each leaf that holds cached values clears its own
         // bits from the flip boxes of the leaves around it (only active leaves flip, and a leaf
         // that leaves the front drops its caches), so no two tasks write the same word.
-        // In the same pass each leaf applies its own flips (the inside, φ and τ masks, word by
-        // word: a mask leaf's value is its active state; φ and τ keep their values). Nothing in
-        // this pass reads another leaf's masks.
+        // In the same pass each leaf applies its own flips (its inside mask word by word: a mask
+        // leaf's value is its active state; and its front bits). Nothing in this pass reads
+        // another leaf's masks.
         tbb::parallel_for(std::size_t(0), active.size(), [&](std::size_t i) {
             LeafState& st = leaves[std::size_t(active[i])];
             if (st.flipped.any()) {
@@ -923,10 +925,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     const std::uint64_t keep = ~st.flipped.w[x];
                     const openvdb::Index w = openvdb::Index(x);
                     st.inside->getValueMask().template getWord<std::uint64_t>(w) &= keep;
-                    st.phi->getValueMask().template getWord<std::uint64_t>(w) &= keep;
-                    st.tau->getValueMask().template getWord<std::uint64_t>(w) &= keep;
+                    st.front.w[x] &= keep;
                 }
-                st.front = activeBits(*st.phi);
             }
             const bool support = st.cache.known.any(), normals = st.normalKnown.any();
             if (!support && !normals) return;
@@ -953,24 +953,29 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     }
         });
         clock.lap(kInvalidate);
+        // A flip changes the front at its face neighbours only: the leaf itself, and the
+        // face-adjacent leaves whose side its flip box touches. Found per leaf in parallel (a
+        // bit per direction), gathered serially in the order of the front's slots.
+        sides.assign(active.size(), 0);
+        tbb::parallel_for(std::size_t(0), active.size(), [&](std::size_t i) {
+            const LeafState& st = leaves[std::size_t(active[i])];
+            if (!st.flipped.any()) return;
+            sides[i] = std::uint8_t(1 | (st.flipLo.x() == 0 ? 2 : 0) | (st.flipHi.x() == kLeaf - 1 ? 4 : 0) |
+                                    (st.flipLo.y() == 0 ? 8 : 0) | (st.flipHi.y() == kLeaf - 1 ? 16 : 0) |
+                                    (st.flipLo.z() == 0 ? 32 : 0) | (st.flipHi.z() == kLeaf - 1 ? 64 : 0));
+        });
         std::vector<Coord> affected;
-        for (const std::int32_t a : active) {
-            const LeafState& st = leaves[std::size_t(a)];
-            if (!st.flipped.any()) continue;
-            const Coord o = st.origin;
-            const auto affect = [&](const Coord& leaf) {
+        static const Coord kSide[7] = {Coord(0), Coord(-kLeaf, 0, 0), Coord(kLeaf, 0, 0), Coord(0, -kLeaf, 0),
+                                       Coord(0, kLeaf, 0), Coord(0, 0, -kLeaf), Coord(0, 0, kLeaf)};
+        for (std::size_t i = 0; i < active.size(); ++i) {
+            if (!sides[i]) continue;
+            const Coord o = leaves[std::size_t(active[i])].origin;
+            for (int d = 0; d < 7; ++d) {
+                if (!(sides[i] >> d & 1)) continue;
+                const Coord leaf = o + kSide[d];
                 const std::int64_t c = index.cell(leaf);
                 if (c >= 0 && index.firstMark(c, std::uint32_t(step) + 1)) affected.push_back(leaf);
-            };
-            // A flip changes the front at its face neighbours only: the leaf itself, and the
-            // face-adjacent leaves whose side its flip box touches.
-            affect(o);
-            if (st.flipLo.x() == 0) affect(o + Coord(-kLeaf, 0, 0));
-            if (st.flipHi.x() == kLeaf - 1) affect(o + Coord(kLeaf, 0, 0));
-            if (st.flipLo.y() == 0) affect(o + Coord(0, -kLeaf, 0));
-            if (st.flipHi.y() == kLeaf - 1) affect(o + Coord(0, kLeaf, 0));
-            if (st.flipLo.z() == 0) affect(o + Coord(0, 0, -kLeaf));
-            if (st.flipHi.z() == kLeaf - 1) affect(o + Coord(0, 0, kLeaf));
+            }
         }
         // (Each leaf once, in the order of the front's slots: deterministic, no sort needed.)
         clock.lap(kTopology);
@@ -981,28 +986,28 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         std::sort(joined.begin(), joined.end());
         std::merge(active.begin(), active.end(), joined.begin(), joined.end(), std::back_inserter(next));
         next.erase(std::unique(next.begin(), next.end()), next.end());
-        active.clear();
-        for (const std::int32_t a : next) {
-            LeafState& st = leaves[std::size_t(a)];
+        // Leaves whose front emptied drop their arrays and caches (in parallel); the others
+        // stay, in slot order.
+        keep.assign(next.size(), 0);
+        tbb::parallel_for(std::size_t(0), next.size(), [&](std::size_t i) {
+            LeafState& st = leaves[std::size_t(next[i])];
             if (st.front.any()) {
-                active.push_back(a);
-                continue;
+                keep[i] = 1;
+                return;
             }
-            if (!st.phi) continue;
-            float bg = 0;
-            bool on = false;
-            delete phi->tree().stealNode<PhiLeaf>(st.origin, bg, on);
-            int tbg = 0;
-            delete tau->tree().stealNode<TauLeaf>(st.origin, tbg, on);
-            st.phi = nullptr;
-            st.tau = nullptr;
+            if (!st.phi) return;
+            st.phi.reset();
+            st.tau.reset();
             st.bone = Bits{};
             st.normals.reset();
             st.normalKnown = Bits{};
             st.cache = SupportCache{};
             st.hat.known = Bits{};  // (its events of this step are still to be read)
             st.hat.low.reset();
-        }
+        });
+        active.clear();
+        for (std::size_t i = 0; i < next.size(); ++i)
+            if (keep[i]) active.push_back(next[i]);
         clock.lap(kJoin);
         scope.setFraction(std::min(1.0, double(step + 1) / double(rp.maxIterations)));
         if (stats.flippedWatched == 0) {
@@ -1019,7 +1024,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
 
     // ---- outputs
     openvdb::tools::pruneInactive(inside->tree());
-    const detail::FrontOutput out = detail::buildFrontOutput(*in.chi, *inside, frontValues(*phi, *tau), float(h),
+    const detail::FrontOutput out = detail::buildFrontOutput(*in.chi, *inside, frontValues(leaves), float(h),
                                                              result.iterations, "phi", "tau");
     result.phi = out.phi;
     result.front = out.front;
