@@ -110,7 +110,7 @@ struct LeafState {
     /// holds no front point. Kept here, not in OpenVDB trees: a step would otherwise insert
     /// and remove leaves of two trees one by one (serial); the grids are built at the end.
     std::unique_ptr<float[]> phi;
-    std::unique_ptr<int[]> tau;
+    std::unique_ptr<std::int16_t[]> tau;  // τ ≤ τ_max ≤ 10 000
     MaskLeaf* inside = nullptr;
     Bits chi{}, caps{}, watch{};  ///< χ, C_s ∪ C_e, the watched voxels (static)
     Bits front{};     ///< Z (state t)
@@ -133,8 +133,40 @@ struct LeafState {
     std::uint32_t waiting = 0, counted = 0;
 };
 
+/// A fixed number of leaf states, default-constructed in parallel up front: one per inside leaf,
+/// which is about how many the evolution ends up using, so this adds no memory; but the first
+/// touch of fresh pages (page faults, ~10 µs each on a virtual machine) is spread over the
+/// threads instead of falling on the serial step that hands out new states. States never move.
+class LeafStates {
+public:
+    explicit LeafStates(std::size_t capacity)
+        : mCapacity(capacity), mData(static_cast<LeafState*>(::operator new(capacity * sizeof(LeafState)))) {
+        tbb::parallel_for(std::size_t(0), capacity, [&](std::size_t i) { new (mData + i) LeafState(); });
+    }
+    ~LeafStates() {
+        tbb::parallel_for(std::size_t(0), mCapacity, [&](std::size_t i) { mData[i].~LeafState(); });
+        ::operator delete(mData);
+    }
+    LeafStates(const LeafStates&) = delete;
+    LeafStates& operator=(const LeafStates&) = delete;
+    /// The next unused state.
+    LeafState& add() {
+        ENGINE_ASSERT(mSize < mCapacity, "level set: more front leaves than inside leaves");
+        return mData[mSize++];
+    }
+    std::size_t size() const { return mSize; }
+    LeafState& operator[](std::size_t i) { return mData[i]; }
+    const LeafState& operator[](std::size_t i) const { return mData[i]; }
+    const LeafState* begin() const { return mData; }
+    const LeafState* end() const { return mData + mSize; }
+
+private:
+    std::size_t mCapacity, mSize = 0;
+    LeafState* mData;
+};
+
 /// The front points with their φ and τ, from the leaf states (for the outputs and snapshots).
-detail::FrontValues frontValues(const std::vector<LeafState>& leaves) {
+detail::FrontValues frontValues(const LeafStates& leaves) {
     detail::FrontValues values;
     for (const LeafState& st : leaves) {
         if (!st.phi) continue;
@@ -147,7 +179,7 @@ detail::FrontValues frontValues(const std::vector<LeafState>& leaves) {
     return values;
 }
 
-FrontSnapshot snapshotOf(const openvdb::GridBase& like, const MaskGrid& inside, const std::vector<LeafState>& leaves,
+FrontSnapshot snapshotOf(const openvdb::GridBase& like, const MaskGrid& inside, const LeafStates& leaves,
                          double h, int step) {
     char phiName[32], tauName[32];
     std::snprintf(phiName, sizeof phiName, "phi_%04d", step);
@@ -340,8 +372,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     for (auto it = inside->tree().beginLeaf(); it; ++it) index.inside(index.cell(it->origin())) = &*it;
 
     // At most one state per inside leaf: reserved, so states never move.
-    std::vector<LeafState> leaves;
-    leaves.reserve(inside->tree().leafCount());
+    LeafStates leaves(inside->tree().leafCount());
     const detail::InteriorPhi interiorPhi(gamma);
     const MaskTree& chiTree = in.chi->tree();
 
@@ -381,10 +412,10 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             if (need & kNew) {
                 const std::int64_t c = index.cell(origins[i]);
                 s = std::int32_t(leaves.size());
+                LeafState& st = leaves.add();
                 index.slot(c) = s;
-                leaves.emplace_back();
-                leaves.back().origin = origins[i];
-                leaves.back().inside = index.inside(c);
+                st.origin = origins[i];
+                st.inside = index.inside(c);
                 fresh.push_back(s);
             }
             if (need & kGrow) grow.push_back(s);
@@ -401,8 +432,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         tbb::parallel_for(std::size_t(0), grow.size(), [&](std::size_t j) {
             LeafState& st = leaves[std::size_t(grow[j])];
             st.phi.reset(new float[512]);
-            st.tau.reset(new int[512]);
-            std::fill_n(st.tau.get(), 512, 0);
+            st.tau.reset(new std::int16_t[512]);
+            std::fill_n(st.tau.get(), 512, std::int16_t(0));
             st.tauZero = true;
         });
         if (step > 0) clock.lap(kJoinStates);
@@ -410,7 +441,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             LeafState& st = leaves[std::size_t(touched[j].first)];
             const Bits& z = fronts[touched[j].second];
             float* phiValues = st.phi.get();
-            int* tauValues = st.tau.get();
+            std::int16_t* tauValues = st.tau.get();
             for (int x = 0; x < 8; ++x) {
                 const std::uint64_t joining = z.w[x] & ~st.front.w[x];
                 for (std::uint64_t fresh = joining; fresh; fresh &= fresh - 1) {
@@ -641,7 +672,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 // all move except in the caps, and τ := 0 everywhere — word by word. (τ of points
                 // off the front is never read: a point joining the front gets τ = 0.)
                 for (int x = 0; x < 8; ++x) s.move.w[x] = s.front.w[x] & ~caps.w[x];
-                if (!s.tauZero) std::fill_n(s.tau.get(), 512, 0);
+                if (!s.tauZero) std::fill_n(s.tau.get(), 512, std::int16_t(0));
                 s.tauZero = true;
                 s.cache.known = Bits{};  // unused here; so invalidation can skip this leaf
                 s.hat.known = Bits{};
@@ -836,7 +867,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 keep(same);
                 return same >= need;
             };
-            int* tauValues = s.tau.get();
+            std::int16_t* tauValues = s.tau.get();
             for (int x = 0; x < 8; ++x) {
                 std::uint64_t bits = s.front.w[x];
                 while (bits) {
@@ -844,7 +875,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     bits &= bits - 1;
                     const std::uint64_t one = std::uint64_t(1) << bit;
                     const bool isBone = s.bone.w[x] & one;
-                    int& t = tauValues[(x << 6) | bit];
+                    std::int16_t& t = tauValues[(x << 6) | bit];
                     if (caps.w[x] & one) {  // Z ∩ (C_s ∪ C_e): F = 0, τ := 0
                         t = 0;
                         continue;
@@ -869,7 +900,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         t = 0;
                     } else if (t < rp.tauMax) {  // wait
                         moves = false;
-                        t = t + 1;
+                        t = std::int16_t(t + 1);
                         ++s.waiting;
                     } else {  // waited τ_max: bone gives way, air holds (a bridge)
                         moves = isBone;
