@@ -685,6 +685,10 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         CoordBBox part(e.q - Coord(k), e.q + Coord(k));
                         part.intersect(CoordBBox(o, o + Coord(kLeaf - 1)));
                         if (part.empty()) continue;
+                        // The cone of this leaf's bone normals (all n(p) here) may settle it
+                        // for every p at once: `before` aligned with none, or `after` with all.
+                        if (alignedForAll(s.cones[1], e.before, acosAlpha) < 0) continue;
+                        if (!e.gone && alignedForAll(s.cones[1], e.after, acosAlpha) > 0) continue;
                         const Coord a0 = part.min() - o, a1 = part.max() - o;
                         const std::uint64_t zrun = detail::zRunBits(a0.z(), a1.z());
                         std::uint64_t m = 0;
