@@ -115,9 +115,11 @@ struct LeafState {
     Bits chi{}, caps{}, watch{};  ///< χ, C_s ∪ C_e, the watched voxels (static)
     Bits front{};     ///< Z (state t)
     Bits bone{};      ///< Z ∩ χ
-    /// Marks by step (step + 1 when set at that step, so no pass clears them): a bone front
-    /// point within K leaves (count support in full), within 2K (neighbours may ask for n).
-    std::uint32_t nearBoneStamp = 0, normalsStamp = 0;
+    /// Leaves holding bone front points within K leaves (count support in full) and within 2K
+    /// (neighbours may ask for n), kept up to date as leaves gain or lose bone front points
+    /// (`boneLeaf`): the set changes slowly, so a step touches few counts.
+    std::int32_t boneWithinK = 0, boneWithin2K = 0;
+    bool boneLeaf = false;
     bool tauZero = false;      ///< τ = 0 on every front point (free leaves skip the reset)
     std::unique_ptr<Vec3f[]> normals;  ///< n of the front points (512 entries), where needed
     Bits normalKnown{};  ///< the entries of `normals` still valid (the inside within 1 unchanged)
@@ -376,6 +378,22 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     const detail::InteriorPhi interiorPhi(gamma);
     const MaskTree& chiTree = in.chi->tree();
 
+    // `st` becomes (or stops being) a leaf with bone front points: ±1 to the counts of the
+    // states within 2K leaves. A state made later counts its neighbours itself (joinFront).
+    const auto countBoneLeaf = [&](LeafState& st, bool bone) {
+        st.boneLeaf = bone;
+        const std::int32_t d = bone ? 1 : -1;
+        for (int dx = -2 * K; dx <= 2 * K; ++dx)
+            for (int dy = -2 * K; dy <= 2 * K; ++dy)
+                for (int dz = -2 * K; dz <= 2 * K; ++dz) {
+                    const std::int32_t t = index.slotAt(st.origin + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf));
+                    if (t < 0) continue;
+                    LeafState& n = leaves[std::size_t(t)];
+                    __atomic_fetch_add(&n.boneWithin2K, d, __ATOMIC_RELAXED);
+                    if (std::abs(dx) <= K && std::abs(dy) <= K && std::abs(dz) <= K)
+                        __atomic_fetch_add(&n.boneWithinK, d, __ATOMIC_RELAXED);
+                }
+    };
     // The front leaves among `origins` (inside leaves with a front point) get their state, and
     // φ and τ leaves if they had none; new front points get φ(step) in closed form and τ = 0.
     // Serial where the trees change, parallel per leaf otherwise; slots are made in the order
@@ -428,6 +446,14 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             const Bits e = leafBits(in.capEnd->tree(), st.origin);
             for (int x = 0; x < 8; ++x) st.caps.w[x] |= e.w[x];
             if (in.watch) st.watch = leafBits(in.watch->tree(), st.origin);
+            for (int dx = -2 * K; dx <= 2 * K; ++dx)  // the bone leaves around it now
+                for (int dy = -2 * K; dy <= 2 * K; ++dy)
+                    for (int dz = -2 * K; dz <= 2 * K; ++dz) {
+                        const std::int32_t t = index.slotAt(st.origin + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf));
+                        if (t < 0 || !leaves[std::size_t(t)].boneLeaf) continue;
+                        ++st.boneWithin2K;
+                        if (std::abs(dx) <= K && std::abs(dy) <= K && std::abs(dz) <= K) ++st.boneWithinK;
+                    }
         });
         tbb::parallel_for(std::size_t(0), grow.size(), [&](std::size_t j) {
             LeafState& st = leaves[std::size_t(grow[j])];
@@ -483,12 +509,9 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             const std::int32_t s = index.slotAt(origin);
             return s < 0 || !leaves[std::size_t(s)].phi ? nullptr : &leaves[std::size_t(s)];
         };
-        // Z ∩ χ per leaf; leaves within K leaves of a bone front point count support in full,
-        // and their neighbours' normals (within 2K) may be asked for: marked from the leaves
-        // holding bone front points, in the same pass. Several leaves may mark the same leaf,
-        // always with this step's stamp, so the stamps are relaxed atomic stores (the same
-        // result in any order), and no pass needs to clear them.
         const std::uint32_t stamp = std::uint32_t(step) + 1;
+        // Z ∩ χ per leaf; a leaf that gains or loses bone front points adds ±1 to the counts of
+        // the leaves around it (relaxed atomic additions: the same sums in any order).
         std::atomic<std::uint32_t> boneTotal{0};
         tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size()), [&](const tbb::blocked_range<std::size_t>& range) {
             std::uint32_t n = 0;
@@ -500,18 +523,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     n += std::uint32_t(__builtin_popcountll(src.bone.w[x]));
                     any |= src.bone.w[x] != 0;
                 }
-                if (!any) continue;
-                const Coord o = src.origin;
-                for (int dx = -2 * K; dx <= 2 * K; ++dx)
-                    for (int dy = -2 * K; dy <= 2 * K; ++dy)
-                        for (int dz = -2 * K; dz <= 2 * K; ++dz) {
-                            const std::int32_t s = index.slotAt(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf));
-                            if (s < 0 || !leaves[std::size_t(s)].phi) continue;
-                            LeafState& t = leaves[std::size_t(s)];
-                            __atomic_store_n(&t.normalsStamp, stamp, __ATOMIC_RELAXED);
-                            if (std::abs(dx) <= K && std::abs(dy) <= K && std::abs(dz) <= K)
-                                __atomic_store_n(&t.nearBoneStamp, stamp, __ATOMIC_RELAXED);
-                        }
+                if (any != src.boneLeaf) countBoneLeaf(src, any);
             }
             boneTotal += n;
         });
@@ -532,7 +544,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             auto boundaryAcc = in.boundary->getConstAccessor();
             for (std::size_t i = range.begin(); i != range.end(); ++i) {
                 LeafState& s = leaves[std::size_t(active[i])];
-                if (s.normalsStamp != stamp) continue;
+                if (s.boneWithin2K == 0) continue;
                 if (!s.normals) {
                     s.normals.reset(new Vec3f[512]);
                     std::fill_n(s.normals.get(), 512, Vec3f(0.0f));
@@ -664,7 +676,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
           std::vector<std::uint32_t> sumF(512), sumB(512);
           const auto decideLeaf = [&](LeafState& s) {
             const Coord o = s.origin;
-            const bool nearBone = s.nearBoneStamp == stamp;
+            const bool nearBone = s.boneWithinK > 0;
             s.waiting = s.counted = 0;
             const Bits& caps = s.caps;
             if (!nearBone) {
@@ -1031,6 +1043,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 return;
             }
             if (!st.phi) return;
+            if (st.boneLeaf) countBoneLeaf(st, false);
             st.phi.reset();
             st.tau.reset();
             st.bone = Bits{};
