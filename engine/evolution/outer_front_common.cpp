@@ -141,6 +141,10 @@ PhiGrid::Ptr initialPhiGrid(const openvdb::GridBase& like, const InitialSphere& 
     for (PhiLeaf* leaf : made)
         if (leaf) phi->tree().addLeaf(leaf);
     openvdb::tools::signedFloodFill(phi->tree());
+    // No band voxel in the volume: all of it lies on one side of the sphere — inside, as the
+    // sphere holds M — and there is nothing for the flood fill to start from.
+    if (phi->tree().leafCount() == 0 && !volume.empty() && initialPhi(s.centre, s.radiusVoxels, h, volume.min()) < 0.0f)
+        phi->tree().fill(volume, -band, false);
     return phi;
 }
 

@@ -383,6 +383,7 @@ TEST(OuterFront, InitialPhiBandEqualsTheVoxelByVoxelRule) {
         {Vec3d(3.5, 30.0, 30.0), 17.9, 0.7, CoordBBox(Coord(0), Coord(50, 60, 45))},  // clipped at x = 0
         {Vec3d(10.0, 10.0, 10.0), 2.1, 1.0, CoordBBox(Coord(-5), Coord(30))},
         {Vec3d(15.5, 15.5, 15.5), 25.0, 0.25, CoordBBox(Coord(0), Coord(31))},   // the volume's corners only
+        {Vec3d(15.5, 15.5, 15.5), 40.0, 0.5, CoordBBox(Coord(0), Coord(31))},    // no band: all inside
     };
     for (const Case& c : cases) {
         const InitialSphere sphere{c.centre, c.r};
@@ -403,7 +404,7 @@ TEST(OuterFront, InitialPhiBandEqualsTheVoxelByVoxelRule) {
             }
         }
         EXPECT_EQ(phi->activeVoxelCount(), expected);
-        EXPECT_GT(expected, 0u);
+        EXPECT_EQ(expected > 0u, c.r < 30.0) << "the cases: a band in the volume, but for the last";
     }
 }
 
