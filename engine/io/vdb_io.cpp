@@ -47,16 +47,30 @@ void makeUuidDeterministic(const std::string& path) {
     std::size_t at = 0;
     while (at + 36 <= head.size() && !isUuid(at)) ++at;
     if (at + 36 > head.size()) return;  // not found: leave the file as OpenVDB wrote it
+    // The whole file in one read, its UUID zeroed, hashed 8 bytes at a time (two 64-bit lanes;
+    // a 16 MB stages.vdb byte by byte through a stream iterator took 0.2 s).
     f.clear();
+    f.seekg(0, std::ios::end);
+    const auto size = std::size_t(f.tellg());
+    std::string all(size, '\0');
     f.seekg(0);
-    std::string all{std::istreambuf_iterator<char>(f), {}};
-    std::uint64_t h1 = 0xcbf29ce484222325ull, h2 = 0x9e3779b97f4a7c15ull;
-    for (std::size_t i = 0; i < all.size(); ++i) {
-        if (i >= at && i < at + 36) continue;
-        const auto b = static_cast<unsigned char>(all[i]);
-        h1 = (h1 ^ b) * 0x100000001b3ull;
-        h2 = (h2 ^ b) * 0x100000001b3ull + 0x632be59bd9b4e019ull;
+    f.read(&all[0], std::streamsize(size));
+    if (std::size_t(f.gcount()) != size) return;  // could not read it back: leave it as written
+    std::fill_n(all.begin() + std::ptrdiff_t(at), 36, '\0');
+    std::uint64_t h1 = 0xcbf29ce484222325ull ^ size, h2 = 0x9e3779b97f4a7c15ull;
+    const auto mix = [&](std::uint64_t w) {
+        h1 = (h1 ^ w) * 0x100000001b3ull;
+        h1 ^= h1 >> 29;
+        h2 = (h2 ^ w) * 0xff51afd7ed558ccdull + 0x632be59bd9b4e019ull;
+        h2 ^= h2 >> 32;
+    };
+    std::size_t i = 0;
+    for (; i + 8 <= size; i += 8) {
+        std::uint64_t w;
+        std::memcpy(&w, all.data() + i, 8);
+        mix(w);
     }
+    for (; i < size; ++i) mix(static_cast<unsigned char>(all[i]));
     char uuid[40];
     std::snprintf(uuid, sizeof uuid, "%08x-%04x-5%03x-%04x-%012llx", unsigned(h1 >> 32), unsigned((h1 >> 16) & 0xffff),
                   unsigned(h1 & 0xfff), unsigned(0x8000 | (h2 >> 50)), (unsigned long long)(h2 & 0xffffffffffffull));
