@@ -2,15 +2,17 @@
 // The shrinking level set of §4 on a sparse narrow band.
 //
 // State: `inside` = {φ < 0} (a mask), and on the front Z = inside points with an outside
-// 6-neighbour, φ and τ (OpenVDB leaves whose active voxels are Z). Off the front φ need not be
+// 6-neighbour, φ and τ (arrays per front leaf, valid on Z; OpenVDB grids are built from them at
+// the end and for snapshots). Off the front φ need not be
 // stored: an inside point that has never been on the front gained γ per step until it reached
 // [−γ, 0) (§4.3, non-front points), so when it joins the front its φ is computed in closed form,
 // one float addition per step as the dense evolution does (detail::interiorPhi). Outside points
 // never come back (F ≥ 0), so they are the background.
 //
 // A step visits the front leaves only. Every decision reads state t (front topology, χ, normals,
-// caps, the point's own τ); φ += F and the front's topology change afterwards, so the result does
-// not depend on thread count or order. The support of an air point counts air front points in
+// caps, the point's own τ, bounds kept from earlier counts); φ += F (which no decision reads) in
+// the same pass, and the front's topology changes afterwards, so the result does not depend on
+// thread count or order. The support of an air point counts air front points in
 // its box (alignment holds between air points by definition, see docs/algorithm.md); a front leaf
 // with no bone front point within ⌈δ/Δg⌉ therefore has λ = 1 everywhere and moves without
 // counting — exactly what the full count would give.
@@ -101,9 +103,9 @@ struct HatBound {
     std::uint32_t normalsNear = 0, flipsNear[2] = {0, 0};
 };
 
-/// Per leaf that has been on the front: its OpenVDB leaves (owned by the φ, τ and inside
-/// trees), the static inputs as bits, and what one step needs. Kept for the whole evolution, so
-/// a step neither gathers leaves from the trees nor hashes their origins.
+/// Per leaf that has been on the front: its inside leaf (owned by the inside tree), φ and τ, the
+/// static inputs as bits, and what one step needs. Kept for the whole evolution, so a step
+/// neither gathers leaves from the trees nor hashes their origins.
 struct LeafState {
     Coord origin;
     /// φ and τ of the front points (512 entries each, valid at `front`); null while the leaf
@@ -373,7 +375,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     LeafIndex index(box, 2 * K + R + 1);
     for (auto it = inside->tree().beginLeaf(); it; ++it) index.inside(index.cell(it->origin())) = &*it;
 
-    // At most one state per inside leaf: reserved, so states never move.
+    // At most one state per inside leaf (states are made for inside leaves only, once each).
     LeafStates leaves(inside->tree().leafCount());
     const detail::InteriorPhi interiorPhi(gamma);
     const MaskTree& chiTree = in.chi->tree();
@@ -395,9 +397,9 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 }
     };
     // The front leaves among `origins` (inside leaves with a front point) get their state, and
-    // φ and τ leaves if they had none; new front points get φ(step) in closed form and τ = 0.
-    // Serial where the trees change, parallel per leaf otherwise; slots are made in the order
-    // of `origins` (a deterministic order), so the result does not depend on threads.
+    // φ and τ arrays if they had none; new front points get φ(step) in closed form and τ = 0.
+    // Parallel per leaf, but for handing out new states: slots are made in the order of
+    // `origins` (a deterministic order), so the result does not depend on threads.
     std::vector<Bits> fronts;
     std::vector<std::uint8_t> needs, sides, keep;
     std::vector<std::int32_t> slotOf;
