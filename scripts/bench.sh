@@ -65,6 +65,11 @@ PY
     rm -rf "$work"
 done
 echo "results: $out/*-$stamp.*"
+echo "== threads: every stage of ctfix extract, 1 vs $threads threads (512³)"
+if [ "$threads" -ge 2 ]; then
+    /usr/bin/python3 scripts/thread_scaling.py --ctfix build/bin/ctfix --cache "$cache" --threads "$threads" \
+        --json "$out/threads-$stamp.json" | tee -a "$out/peers-$stamp.txt"
+fi
 echo "== scaling: ctfix extract over volumes and fronts (plots into docs/)"
 /usr/bin/python3 scripts/scaling.py --ctfix build/bin/ctfix --cache "$cache" --out "$here/docs" --threads "$threads" \
     | tee -a "$out/peers-$stamp.txt"

@@ -137,10 +137,11 @@ struct LeafState {
     std::uint32_t waiting = 0, counted = 0;
 };
 
-/// A fixed number of leaf states, default-constructed in parallel up front: one per inside leaf,
-/// which is about how many the evolution ends up using, so this adds no memory; but the first
-/// touch of fresh pages (page faults, ~10 µs each on a virtual machine) is spread over the
-/// threads instead of falling on the serial step that hands out new states. States never move.
+/// A fixed number of leaf states (~1 KB each), default-constructed in parallel up front: one per
+/// inside leaf. The front sweeps through nearly all of them as the sphere shrinks (31.7 k of
+/// 32.1 k on the 512³ phantom), so this costs little memory beyond what handing them out one
+/// by one would, and the first touch of their pages (page faults, ~10 µs each on a virtual
+/// machine) is spread over the threads instead of falling on the serial join. States never move.
 class LeafStates {
 public:
     explicit LeafStates(std::size_t capacity)
@@ -975,6 +976,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     const openvdb::Index w = openvdb::Index(x);
                     st.inside->getValueMask().template getWord<std::uint64_t>(w) &= keep;
                     st.front.w[x] &= keep;
+                    st.hat.known.w[x] &= keep;  // a point that left has no bound to keep
                 }
             }
             const bool support = st.cache.known.any(), normals = st.normalKnown.any();

@@ -51,7 +51,9 @@ void makeUuidDeterministic(const std::string& path) {
     // a 16 MB stages.vdb byte by byte through a stream iterator took 0.2 s).
     f.clear();
     f.seekg(0, std::ios::end);
-    const auto size = std::size_t(f.tellg());
+    const std::streamoff end = f.tellg();
+    if (end < std::streamoff(at + 36)) return;  // cannot tell its size: leave it as written
+    const auto size = std::size_t(end);
     std::string all(size, '\0');
     f.seekg(0);
     f.read(&all[0], std::streamsize(size));
@@ -65,10 +67,10 @@ void makeUuidDeterministic(const std::string& path) {
         h2 ^= h2 >> 32;
     };
     std::size_t i = 0;
-    for (; i + 8 <= size; i += 8) {
-        std::uint64_t w;
-        std::memcpy(&w, all.data() + i, 8);
-        mix(w);
+    for (; i + 8 <= size; i += 8) {  // little-endian words on any host: the same UUID everywhere
+        const auto* b = reinterpret_cast<const unsigned char*>(all.data() + i);
+        mix(std::uint64_t(b[0]) | std::uint64_t(b[1]) << 8 | std::uint64_t(b[2]) << 16 | std::uint64_t(b[3]) << 24 |
+            std::uint64_t(b[4]) << 32 | std::uint64_t(b[5]) << 40 | std::uint64_t(b[6]) << 48 | std::uint64_t(b[7]) << 56);
     }
     for (; i < size; ++i) mix(static_cast<unsigned char>(all[i]));
     char uuid[40];
