@@ -117,28 +117,65 @@ std::string describeStatus(int status) {
 /// `bloscFromStream`, which copies as many bytes as a block's length field says before checking
 /// it against the buffer. So the file is read once in a child process (fork, no exec) first. If
 /// OpenVDB crashes there, this process is untouched and the file is refused; if the child reads
-/// it or throws, the real read follows here (and reports any exception itself). The child runs
-/// under the same AllocationCap (it is a copy of this thread) and in a one-thread TBB arena (a
-/// forked child has no TBB workers).
+/// it, the real read follows here. If the child's read throws, its error (`read` throws only
+/// IoError or InvalidInput) comes back through a pipe and is thrown here, without reading the
+/// file in this process: a damage that overflows a buffer before the reader notices and throws
+/// would otherwise corrupt this process's heap (it did, found by running the fuzz corpus after
+/// other tests in one process). The child runs under the same AllocationCap (it is a copy of
+/// this thread) and in a one-thread TBB arena (a forked child has no TBB workers).
 void readInChildFirst(const std::string& path, const std::string& what, std::size_t bytes,
                       const std::function<void()>& read) {
     std::fflush(nullptr);
+    int fds[2] = {-1, -1};
+    const bool piped = ::pipe(fds) == 0;
     const pid_t pid = ::fork();
-    if (pid < 0) return;  // no child to be had: read in this process only
+    if (pid < 0) {  // no child to be had: read in this process only
+        if (piped) {
+            ::close(fds[0]);
+            ::close(fds[1]);
+        }
+        return;
+    }
     if (pid == 0) {
         // A crash here must end this child only: no inherited crash handlers (libFuzzer's would
         // record the parent's input as a crash; ctfix's abort guard would report for the parent).
         for (const int sig : {SIGSEGV, SIGBUS, SIGABRT, SIGILL, SIGFPE}) ::signal(sig, SIG_DFL);
         if (&__sanitizer_set_death_callback) __sanitizer_set_death_callback(nullptr);
         int code = 0;
+        std::string message;  // kind ('I' IoError, 'V' InvalidInput, '?' other), then the text
         try {
             tbb::task_arena one(1);
             one.execute(read);
+        } catch (const IoError& e) {
+            code = 3;
+            message = std::string("I") + e.what();
+        } catch (const InvalidInput& e) {
+            code = 3;
+            message = std::string("V") + e.what();
+        } catch (const std::bad_alloc&) {  // out of memory (not a damaged size: that is an IoError)
+            code = 3;
+            message = "M";
         } catch (...) {
             code = 3;
+            message = "?";
+        }
+        if (piped) {
+            ::close(fds[0]);
+            message.resize(std::min<std::size_t>(message.size(), 4000));  // fits the pipe: never blocks
+            if (!message.empty() && ::write(fds[1], message.data(), message.size()) < 0) code = 4;
+            ::close(fds[1]);
         }
         std::_Exit(code);  // no destructors, atexit handlers or stdio flushes of the parent's state
     }
+    if (piped) ::close(fds[1]);
+    std::string message;  // what the child sent (after it exited: at most 4000 bytes, buffered)
+    const auto collect = [&] {
+        if (!piped) return;
+        char buf[4096];
+        ssize_t n;
+        while ((n = ::read(fds[0], buf, sizeof buf)) > 0) message.append(buf, std::size_t(n));
+        ::close(fds[0]);
+    };
     const auto limit = std::chrono::seconds(60 + std::int64_t(bytes >> 22));  // + 1 s per 4 MiB
     const auto deadline = std::chrono::steady_clock::now() + limit;
     int status = 0;
@@ -149,12 +186,26 @@ void readInChildFirst(const std::string& path, const std::string& what, std::siz
         if (std::chrono::steady_clock::now() > deadline) {
             ::kill(pid, SIGKILL);
             ::waitpid(pid, &status, 0);
+            collect();
             throw IoError(path, what + ": reading it did not finish within " + std::to_string(limit.count()) +
                                     " s (a damaged file?)");
         }
         ::usleep(1000);
     }
-    if (WIFEXITED(status) && (WEXITSTATUS(status) == 0 || WEXITSTATUS(status) == 3)) return;
+    collect();
+    if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return;
+    if (WIFEXITED(status) && WEXITSTATUS(status) == 3) {
+        const std::string prefix = path + ": ";
+        if (!message.empty() && message[0] == 'I') {
+            std::string text = message.substr(1);
+            if (text.compare(0, prefix.size(), prefix) == 0) text.erase(0, prefix.size());
+            throw IoError(path, text);
+        }
+        if (!message.empty() && message[0] == 'V') throw InvalidInput(message.substr(1));
+        if (!message.empty() && message[0] == 'M') throw std::bad_alloc();
+        if (!message.empty()) throw IoError(path, what + ": damaged file (reading it failed in a child process)");
+        return;  // no word from the child (no pipe): read here, as before
+    }
     throw IoError(path, what + ": damaged file: OpenVDB's reader crashed on it in a child process (" +
                             describeStatus(status) + "), so it is not read here");
 }
@@ -165,28 +216,32 @@ void guardedVdbRead(const std::string& path, const std::string& what, const std:
     const std::uintmax_t size = std::filesystem::file_size(path, ec);
     const std::size_t bytes = ec ? 0 : std::size_t(size);
     AllocationCap cap = AllocationCap::forFileOfSize(bytes);
-    try {
-        readInChildFirst(path, what, bytes, read);
-        read();
-    } catch (const IoError&) {
-        throw;
-    } catch (const InvalidInput&) {
-        throw;
-    } catch (const openvdb::Exception& e) {
-        throw IoError(path, what + ": " + e.what());
-    } catch (const std::length_error&) {
-        // e.g. a negative grid count handed to vector::reserve (found by fuzz_vdb).
-        throw IoError(path, what + ": damaged file: a count or length is out of range");
-    } catch (const std::ios_base::failure&) {
-        throw IoError(path, what + ": the data ends before what the file describes (truncated, or a damaged count)");
-    } catch (const std::bad_alloc&) {
-        if (!cap.tripped()) throw;
-        // A damaged size field (a string length, a compressed block size, a node count; found by
-        // fuzz_vdb): the file asks for far more than its own size can fill.
-        throw IoError(path, what + ": damaged file: it asks for " +
-                                formatNumber(double(cap.refusedRequest()) / double(1 << 20)) +
-                                " MiB at once, more than a .vdb of " + std::to_string(bytes) + " bytes can need");
-    }
+    // The read, its failures as IoError (the same in the child of readInChildFirst and here).
+    const auto translated = [&] {
+        try {
+            read();
+        } catch (const IoError&) {
+            throw;
+        } catch (const InvalidInput&) {
+            throw;
+        } catch (const openvdb::Exception& e) {
+            throw IoError(path, what + ": " + e.what());
+        } catch (const std::length_error&) {
+            // e.g. a negative grid count handed to vector::reserve (found by fuzz_vdb).
+            throw IoError(path, what + ": damaged file: a count or length is out of range");
+        } catch (const std::ios_base::failure&) {
+            throw IoError(path, what + ": the data ends before what the file describes (truncated, or a damaged count)");
+        } catch (const std::bad_alloc&) {
+            if (!cap.tripped()) throw;
+            // A damaged size field (a string length, a compressed block size, a node count; found by
+            // fuzz_vdb): the file asks for far more than its own size can fill.
+            throw IoError(path, what + ": damaged file: it asks for " +
+                                    formatNumber(double(cap.refusedRequest()) / double(1 << 20)) +
+                                    " MiB at once, more than a .vdb of " + std::to_string(bytes) + " bytes can need");
+        }
+    };
+    readInChildFirst(path, what, bytes, translated);
+    translated();
 }
 
 openvdb::GridPtrVec readVdb(const std::string& path) {
