@@ -48,7 +48,7 @@ using detail::BitNeighbourhood;
 using detail::Bits;
 using detail::leafBits;
 using detail::NormalCone;
-using detail::alignedForAll;
+using detail::ConeVerdict;
 using detail::coneOf;
 using detail::mergeCones;
 
@@ -295,6 +295,40 @@ void leafBoxCounts(const std::uint64_t* rows, int k, std::uint32_t* col, std::ui
         }
     }
 }
+
+/// The inside bits of a leaf and a one-voxel rim as rows along z: `row[x + 1][y + 1]` holds,
+/// at bit z + 1, the voxel (x, y, z) for x, y, z in [−1, 8]. The 3×3×3 indicator gradient of
+/// a point (the sum of the offsets of its inside neighbours) is then nine 3-bit windows and
+/// their popcounts: the same integers as testing the 26 neighbours one by one.
+struct InsideRows {
+    std::uint16_t row[10][10];
+    void load(const BitNeighbourhood& nb) {
+        for (int i = 0; i < 10; ++i)
+            for (int j = 0; j < 10; ++j) {
+                const int lx = i - 1, ly = j - 1;
+                const int a = (lx + 8) >> 3, b = (ly + 8) >> 3, wx = lx & 7, sy = (ly & 7) * 8;
+                const std::uint64_t below = (nb.nb[a][b][0].w[wx] >> (sy + 7)) & 1u;
+                const std::uint64_t mid = (nb.nb[a][b][1].w[wx] >> sy) & 0xffu;
+                const std::uint64_t above = (nb.nb[a][b][2].w[wx] >> sy) & 1u;
+                row[i][j] = std::uint16_t(below | (mid << 1) | (above << 9));
+            }
+    }
+    /// g = Σ over the inside points q ≠ p of the 3×3×3 block around p of q − p.
+    void gradient(int x, int y, int z, int g[3]) const {
+        int gx = 0, gy = 0, gz = 0;
+        for (int dx = 0; dx < 3; ++dx)
+            for (int dy = 0; dy < 3; ++dy) {
+                const unsigned w = unsigned(row[x + dx][y + dy] >> z) & 7u;  // z − 1, z, z + 1
+                const int count = __builtin_popcount(w);
+                gx += (dx - 1) * count;
+                gy += (dy - 1) * count;
+                gz += int(w >> 2) - int(w & 1u);
+            }
+        g[0] = gx;
+        g[1] = gy;
+        g[2] = gz;
+    }
+};
 
 /// Z of the leaf at o: inside points with a face neighbour outside.
 Bits frontBitsAt(const LeafIndex& index, const Coord& o) {
@@ -557,8 +591,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 for (int x = 0; x < 8; ++x) todo.w[x] = s.front.w[x] & ~s.normalKnown.w[x];
                 if (!todo.any()) continue;
                 const Coord o = s.origin;
-                BitNeighbourhood insideNb;
-                insideNb.loadWith([&](const Coord& c) { return insideBits(index, c); }, o);
+                InsideRows insideRows;  // loaded when a first gradient is needed
+                bool padded = false;
                 s.hat.normals.clear();
                 s.hat.normalStamp = stamp;
                 for (int x = 0; x < 8; ++x) {
@@ -573,15 +607,14 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         const Coord c = o + Coord(x, y, z);
                         Vec3f n(0.0f);
                         if (!isBone || !boundaryAcc.isValueOn(c) || !normalAcc.probeValue(c, n) || n == Vec3f(0.0f)) {
-                            int g[3] = {0, 0, 0};
-                            for (int dx = -1; dx <= 1; ++dx)
-                                for (int dy = -1; dy <= 1; ++dy)
-                                    for (int dz = -1; dz <= 1; ++dz)
-                                        if ((dx || dy || dz) && insideNb.test(x + dx, y + dy, z + dz)) {
-                                            g[0] += dx;
-                                            g[1] += dy;
-                                            g[2] += dz;
-                                        }
+                            if (!padded) {
+                                BitNeighbourhood insideNb;
+                                insideNb.loadWith([&](const Coord& q) { return insideBits(index, q); }, o);
+                                insideRows.load(insideNb);
+                                padded = true;
+                            }
+                            int g[3];
+                            insideRows.gradient(x, y, z, g);
                             n = detail::normalFromGradient(g[0], g[1], g[2]);
                         }
                         // A bone normal that changes is an event for the bounds around (for a
@@ -695,6 +728,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             }
             for (auto& w : s.move.w) w = 0;
             if (s.hat.known.any() && (s.hat.normalsNear == stamp || s.hat.flipsNear[stamp & 1u] == stamp)) {  // lower the bounds by this step's events around
+                const ConeVerdict boneCone(s.cones[1], acosAlpha);
                 const auto apply = [&](const std::vector<HatEvent>& events) {
                     for (const HatEvent& e : events) {
                         CoordBBox part(e.q - Coord(k), e.q + Coord(k));
@@ -702,8 +736,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         if (part.empty()) continue;
                         // The cone of this leaf's bone normals (all n(p) here) may settle it
                         // for every p at once: `before` aligned with none, or `after` with all.
-                        if (alignedForAll(s.cones[1], e.before, acosAlpha) < 0) continue;
-                        if (!e.gone && alignedForAll(s.cones[1], e.after, acosAlpha) > 0) continue;
+                        if (boneCone(e.before) < 0) continue;
+                        if (!e.gone && boneCone(e.after) > 0) continue;
                         const Coord a0 = part.min() - o, a1 = part.max() - o;
                         const std::uint64_t zrun = detail::zRunBits(a0.z(), a1.z());
                         std::uint64_t m = 0;
@@ -797,7 +831,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             const std::uint64_t zwindow = (std::uint64_t(1) << (2 * k + 1)) - 1;
             // Cones of the box region's air and bone normals, merged from the leaves' cones
             // when a support count first needs one.
-            NormalCone regionCone[2];
+            ConeVerdict regionCone[2];
             bool conesMerged = false;
             const auto mergeRegionCones = [&] {
                 const NormalCone* parts[2][343];
@@ -810,8 +844,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                                 parts[1][n] = &t->cones[1];
                                 ++n;
                             }
-                regionCone[0] = mergeCones(parts[0], n);
-                regionCone[1] = mergeCones(parts[1], n);
+                regionCone[0] = ConeVerdict(mergeCones(parts[0], n), acosAlpha);
+                regionCone[1] = ConeVerdict(mergeCones(parts[1], n), acosAlpha);
                 conesMerged = true;
             };
             // λ(p) ≥ s: counts in the W box (rows), then Ŵ until the answer is certain.
@@ -852,7 +886,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 };
                 const Vec3f np = st.normals[std::size_t((x << 6) | bit)];
                 if (!conesMerged) mergeRegionCones();
-                const int all = alignedForAll(regionCone[isBone ? 1 : 0], np, acosAlpha);
+                const int all = regionCone[isBone ? 1 : 0](np);
                 if (all > 0) {
                     keep(candidates);
                     return candidates >= need;

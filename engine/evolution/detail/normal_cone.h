@@ -95,12 +95,36 @@ inline NormalCone mergeCones(const NormalCone* const* cones, int n) {
 /// normals (|n|² within 1e−5 of 1) the float dot is within about 1e−5 of cos θ, θ the angle of
 /// the directions; θ ≤ θ_p + halfAngle (resp. ≥ θ_p − halfAngle) by the triangle inequality,
 /// and a margin of 0.01 rad moves cos θ away from α by at least 0.01²/2 = 5e−5.
+/// θ_p (the angle of n(p) to the axis) is not computed: θ_p < t ⇔ cos θ_p > cos t for t in
+/// [0, π], so the two bounds on θ_p become bounds on the dot with the axis, made once per cone
+/// (the rounding of cos and of the dot, ~1e−16, is far inside the margin).
+class ConeVerdict {
+public:
+    ConeVerdict() = default;  ///< tells nothing
+    ConeVerdict(const NormalCone& cone, double acosAlpha) : mAxis(cone.axis), mUsable(cone.valid && cone.count > 0) {
+        const double inner = acosAlpha - kAngleMargin - cone.halfAngle;  // θ_p below: all aligned
+        const double outer = acosAlpha + kAngleMargin + cone.halfAngle;  // θ_p above: none
+        mCosInner = inner > 0.0 ? std::cos(inner) : 2.0;                 // (2, −2: never)
+        mCosOuter = outer < M_PI ? std::cos(outer) : -2.0;
+    }
+    int operator()(const Vec3f& np) const {
+        if (!mUsable || !unitLength(np)) return 0;
+        const Vec3d d(np[0], np[1], np[2]);
+        const double c = std::clamp(mAxis.dot(d) / d.length(), -1.0, 1.0);
+        if (c > mCosInner) return 1;
+        if (c < mCosOuter) return -1;
+        return 0;
+    }
+
+private:
+    Vec3d mAxis;
+    double mCosInner = 2.0, mCosOuter = -2.0;
+    bool mUsable = false;
+};
+
+/// One verdict of ConeVerdict (for a cone asked once).
 inline int alignedForAll(const NormalCone& cone, const Vec3f& np, double acosAlpha) {
-    if (!cone.valid || cone.count == 0 || !unitLength(np)) return 0;
-    const double ap = angleBetween(cone.axis, Vec3d(np[0], np[1], np[2]));
-    if (ap + cone.halfAngle < acosAlpha - kAngleMargin) return 1;
-    if (ap - cone.halfAngle > acosAlpha + kAngleMargin) return -1;
-    return 0;
+    return ConeVerdict(cone, acosAlpha)(np);
 }
 
 }  // namespace engine::detail
