@@ -766,15 +766,41 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         }
             }
             const LeafState* around[7][7][7] = {};
-            bool allCached = true;
-            for (int x = 0; x < 8 && allCached; ++x) allCached = (s.front.w[x] & ~s.cache.known.w[x]) == 0;
-            if (!allCached) {
+            // The points to count: front points off the caps whose λ ≥ s is not cached (a point
+            // in the caps is decided without a count, so it never has a cached λ).
+            int todo = 0, x0 = 8, x1 = -1;
+            std::uint64_t todoRows = 0;  // bit 8y + z: some x has a point to count at (y, z)
+            for (int x = 0; x < 8; ++x) {
+                const std::uint64_t t = s.front.w[x] & ~s.cache.known.w[x] & ~caps.w[x];
+                if (!t) continue;
+                todo += __builtin_popcountll(t);
+                x0 = std::min(x0, x);
+                x1 = x;
+                todoRows |= t;
+            }
+            // With many points, |W| for the whole leaf by window sums (all rows); else only the
+            // rows of the boxes of the points to count: x in [rx0, rx1], y in [ry0, ry1].
+            const bool leafSums = todo >= 24;  // about where the leaf's sums cost less than counting each box
+            int rx0 = 0, rx1 = span - 1, ry0 = 0, ry1 = span - 1;
+            if (todo > 0) {
                 for (int dx = -K; dx <= K; ++dx)
                     for (int dy = -K; dy <= K; ++dy)
                         for (int dz = -K; dz <= K; ++dz)
                             around[dx + K][dy + K][dz + K] = stateAt(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf));
-                for (int x = 0; x < span; ++x)
-                    for (int y = 0; y < span; ++y) {
+                if (!leafSums) {
+                    int y0 = 8, y1 = -1;
+                    for (int y = 0; y < 8; ++y)
+                        if ((todoRows >> (8 * y)) & 0xffu) {
+                            y0 = std::min(y0, y);
+                            y1 = y;
+                        }
+                    rx0 = x0;
+                    rx1 = x1 + 2 * k;
+                    ry0 = y0;
+                    ry1 = y1 + 2 * k;
+                }
+                for (int x = rx0; x <= rx1; ++x)
+                    for (int y = ry0; y <= ry1; ++y) {
                         const int gx = x - k, gy = y - k;  // relative to o
                         const int lx = (gx + 8 * K) / 8 - K, ly = (gy + 8 * K) / 8 - K;
                         std::uint64_t f = 0, b = 0;
@@ -797,35 +823,28 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         rowF[std::size_t(x * span + y)] = f & keep;
                         rowB[std::size_t(x * span + y)] = b & keep;
                     }
-            }
-            bool leafSums = false;
-            if (!allCached) {
-                int todo = 0;
-                for (int x = 0; x < 8; ++x) todo += __builtin_popcountll(s.front.w[x] & ~s.cache.known.w[x] & ~caps.w[x]);
-                if (todo >= 24) {  // about where the leaf's sums cost less than counting each box
+                if (leafSums) {
                     leafBoxCounts(rowF.data(), k, col.data(), slide.data(), sumF.data());
                     leafBoxCounts(rowB.data(), k, col.data(), slide.data(), sumB.data());
-                    leafSums = true;
                 }
             }
+            // n of the front point at box position (x, y, z) in [0, span)³, from its leaf.
+            const auto boxNormal = [&](int x, int y, int z) -> const Vec3f& {
+                const int gx = x - k, gy = y - k, gz = z - k;  // relative to o
+                const int lx = (gx + 8 * K) / 8 - K, ly = (gy + 8 * K) / 8 - K, lz = (gz + 8 * K) / 8 - K;
+                const LeafState* tq = around[lx + K][ly + K][lz + K];
+                return tq->normals[std::size_t(((gx - lx * 8) << 6) | ((gy - ly * 8) << 3) | (gz - lz * 8))];
+            };
+            // n of the box's front points in one array, filled when a first Ŵ loop needs it.
             bool normalsLoaded = false;
             const auto loadBoxNormals = [&] {
-                for (int x = 0; x < span; ++x)
-                    for (int y = 0; y < span; ++y) {
-                        std::uint64_t q = rowF[std::size_t(x * span + y)];
-                        const int gx = x - k, gy = y - k;
-                        const int lx = (gx + 8 * K) / 8 - K, ly = (gy + 8 * K) / 8 - K;
-                        while (q) {
+                for (int x = rx0; x <= rx1; ++x)
+                    for (int y = ry0; y <= ry1; ++y)
+                        for (std::uint64_t q = rowF[std::size_t(x * span + y)]; q; q &= q - 1) {
                             const int qz = __builtin_ctzll(q);
-                            q &= q - 1;
-                            const int gz = qz - k;
-                            const int lz = (gz + 8 * K) / 8 - K;
-                            const LeafState* tq = around[lx + K][ly + K][lz + K];
-                            const int qi = ((gx - lx * 8) << 6) | ((gy - ly * 8) << 3) | (gz - lz * 8);
                             boxNormals[(std::size_t(x) * std::size_t(span) + std::size_t(y)) * std::size_t(span) + std::size_t(qz)] =
-                                tq->normals[std::size_t(qi)];
+                                boxNormal(x, y, qz);
                         }
-                    }
                 normalsLoaded = true;
             };
             const std::uint64_t zwindow = (std::uint64_t(1) << (2 * k + 1)) - 1;
@@ -1001,10 +1020,14 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         // In the same pass each leaf applies its own flips (its inside mask word by word: a mask
         // leaf's value is its active state; and its front bits). Nothing in this pass reads
         // another leaf's masks.
+        sides.assign(active.size(), 0);
         tbb::parallel_for(std::size_t(0), active.size(), [&](std::size_t i) {
             LeafState& st = leaves[std::size_t(active[i])];
             if (st.flipped.any()) {
                 ENGINE_ASSERT(st.inside, "level set: a front leaf without inside leaf");
+                sides[i] = std::uint8_t(1 | (st.flipLo.x() == 0 ? 2 : 0) | (st.flipHi.x() == kLeaf - 1 ? 4 : 0) |
+                                        (st.flipLo.y() == 0 ? 8 : 0) | (st.flipHi.y() == kLeaf - 1 ? 16 : 0) |
+                                        (st.flipLo.z() == 0 ? 32 : 0) | (st.flipHi.z() == kLeaf - 1 ? 64 : 0));
                 for (int x = 0; x < 8; ++x) {
                     const std::uint64_t keep = ~st.flipped.w[x];
                     const openvdb::Index w = openvdb::Index(x);
@@ -1039,16 +1062,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         });
         clock.lap(kInvalidate);
         // A flip changes the front at its face neighbours only: the leaf itself, and the
-        // face-adjacent leaves whose side its flip box touches. Found per leaf in parallel (a
-        // bit per direction), gathered serially in the order of the front's slots.
-        sides.assign(active.size(), 0);
-        tbb::parallel_for(std::size_t(0), active.size(), [&](std::size_t i) {
-            const LeafState& st = leaves[std::size_t(active[i])];
-            if (!st.flipped.any()) return;
-            sides[i] = std::uint8_t(1 | (st.flipLo.x() == 0 ? 2 : 0) | (st.flipHi.x() == kLeaf - 1 ? 4 : 0) |
-                                    (st.flipLo.y() == 0 ? 8 : 0) | (st.flipHi.y() == kLeaf - 1 ? 16 : 0) |
-                                    (st.flipLo.z() == 0 ? 32 : 0) | (st.flipHi.z() == kLeaf - 1 ? 64 : 0));
-        });
+        // face-adjacent leaves whose side its flip box touches. Found per leaf in the pass above (a
+        // bit per direction, `sides`), gathered serially in the order of the front's slots.
         std::vector<Coord> affected;
         static const Coord kSide[7] = {Coord(0), Coord(-kLeaf, 0, 0), Coord(kLeaf, 0, 0), Coord(0, -kLeaf, 0),
                                        Coord(0, kLeaf, 0), Coord(0, 0, -kLeaf), Coord(0, 0, kLeaf)};
