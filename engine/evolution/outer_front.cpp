@@ -29,6 +29,7 @@
 #include <openvdb/tools/Prune.h>
 #include <openvdb/tree/LeafManager.h>
 #include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -272,29 +273,55 @@ Bits insideBits(const LeafIndex& index, const Coord& origin) { return maskBits(i
 void leafBoxCounts(const std::uint64_t* rows, int k, std::uint32_t* col, std::uint32_t* slide, std::uint32_t* out) {
     const int span = kLeaf + 2 * k, w = 2 * k + 1;
     const std::uint64_t window = (std::uint64_t(1) << w) - 1;
-    for (int r = 0; r < span * span; ++r)
-        for (int z = 0; z < kLeaf; ++z) col[r * 8 + z] = std::uint32_t(__builtin_popcountll(rows[r] & (window << z)));
-    for (int bx = 0; bx < span; ++bx)
-        for (int z = 0; z < kLeaf; ++z) {
-            const std::uint32_t* c = col + std::size_t(bx) * std::size_t(span) * 8 + z;
-            std::uint32_t acc = 0;
-            for (int by = 0; by < w; ++by) acc += c[by * 8];
-            slide[(bx * 8) * 8 + z] = acc;
-            for (int y = 1; y < kLeaf; ++y) {
-                acc = acc + c[(y + w - 1) * 8] - c[(y - 1) * 8];
-                slide[(bx * 8 + y) * 8 + z] = acc;
-            }
+    for (int r = 0; r < span * span; ++r) {
+        std::uint32_t* c = col + std::size_t(r) * 8;
+        if (!rows[r]) {  // most rows of a surface's box are empty (and of its bone part, more)
+            std::fill_n(c, 8, 0u);
+            continue;
         }
-    for (int yz = 0; yz < 64; ++yz) {
-        std::uint32_t acc = 0;
-        for (int bx = 0; bx < w; ++bx) acc += slide[bx * 64 + yz];
-        out[yz] = acc;
-        for (int x = 1; x < kLeaf; ++x) {
-            acc = acc + slide[(x + w - 1) * 64 + yz] - slide[(x - 1) * 64 + yz];
-            out[(x << 6) | yz] = acc;
-        }
+        for (int z = 0; z < kLeaf; ++z) c[z] = std::uint32_t(__builtin_popcountll(rows[r] & (window << z)));
     }
+    // Along y, then x, as sliding sums; the innermost loops run over the z (then y, z) lanes.
+    for (int bx = 0; bx < span; ++bx) {
+        const std::uint32_t* c = col + std::size_t(bx) * std::size_t(span) * 8;
+        std::uint32_t* s = slide + std::size_t(bx) * 64;
+        std::uint32_t acc[8] = {};
+        for (int by = 0; by < w; ++by)
+            for (int z = 0; z < 8; ++z) acc[z] += c[by * 8 + z];
+        for (int z = 0; z < 8; ++z) s[z] = acc[z];
+        for (int y = 1; y < kLeaf; ++y)
+            for (int z = 0; z < 8; ++z) {
+                acc[z] = acc[z] + c[(y + w - 1) * 8 + z] - c[(y - 1) * 8 + z];
+                s[y * 8 + z] = acc[z];
+            }
+    }
+    std::uint32_t acc[64] = {};
+    for (int bx = 0; bx < w; ++bx)
+        for (int yz = 0; yz < 64; ++yz) acc[yz] += slide[bx * 64 + yz];
+    for (int yz = 0; yz < 64; ++yz) out[yz] = acc[yz];
+    for (int x = 1; x < kLeaf; ++x)
+        for (int yz = 0; yz < 64; ++yz) {
+            acc[yz] = acc[yz] + slide[(x + w - 1) * 64 + yz] - slide[(x - 1) * 64 + yz];
+            out[(x << 6) | yz] = acc[yz];
+        }
 }
+
+/// Buffers of the decision pass, for boxes of span = 8 + 2k voxels a side.
+struct DecisionScratch {
+    explicit DecisionScratch(int span)
+        : rowF(std::size_t(span * span)), rowB(std::size_t(span * span)),
+          boxNormals(std::size_t(span) * std::size_t(span) * std::size_t(span)), col(std::size_t(span * span * 8)),
+          slide(std::size_t(span * 64)), sumF(512), sumB(512) {}
+    /// Rows of the W boxes: for local (x, y) in [−k, 8+k), the front / bone-front bits of z in
+    /// [−k, 8+k) as one word.
+    std::vector<std::uint64_t> rowF, rowB;
+    /// n of the front points of the box region, at (x, y, z) in [0, span)³: filled once per
+    /// leaf (when a support count first needs Ŵ), so a candidate costs one load.
+    std::vector<Vec3f> boxNormals;
+    /// |W ∪ {p}| and its bone part for every point of a leaf with many points to count, and
+    /// the scratch of leafBoxCounts.
+    std::vector<std::uint32_t> col, slide, sumF, sumB;
+};
 
 /// The inside bits of a leaf and a one-voxel rim as rows along z: `row[x + 1][y + 1]` holds,
 /// at bit z + 1, the voxel (x, y, z) for x, y, z in [−1, 8]. The 3×3×3 indicator gradient of
@@ -538,6 +565,9 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     int stall = 0;
     int step = 0;
     const int span = kLeaf + 2 * k;
+    // The decision pass's buffers, one set per thread for the whole evolution (each task of
+    // every step reuses them; everything in them is written before it is read).
+    tbb::enumerable_thread_specific<DecisionScratch> scratches([span] { return DecisionScratch(span); });
     for (; step < rp.maxIterations; ++step) {
         if (scope.stopRequested()) scope.throwIfCancelled();
         if (params.snapshotEvery > 0 && step % params.snapshotEvery == 0)
@@ -701,15 +731,11 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         };
         // ---- decisions (state t only): F ∈ {0, γ} and τ(t+1), written per point
         tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size()), [&](const tbb::blocked_range<std::size_t>& range) {
-          // Rows of the W boxes: for local (x, y) in [−k, 8+k), the front / bone-front bits of
-          // z in [−k, 8+k) as one word. One buffer per task, reused for its leaves.
-          std::vector<std::uint64_t> rowF(std::size_t(span * span)), rowB(std::size_t(span * span));
-          // n of the front points of the box region, at (x, y, z) in [0, span)³: filled once per
-          // leaf (when a support count first needs Ŵ), so a candidate costs one load.
-          std::vector<Vec3f> boxNormals(std::size_t(span) * std::size_t(span) * std::size_t(span));
-          // |W ∪ {p}| and its bone part for every point of a leaf with many points to count.
-          std::vector<std::uint32_t> col(std::size_t(span * span * 8)), slide(std::size_t(span * 64));
-          std::vector<std::uint32_t> sumF(512), sumB(512);
+          DecisionScratch& scratch = scratches.local();
+          std::vector<std::uint64_t>& rowF = scratch.rowF;
+          std::vector<std::uint64_t>& rowB = scratch.rowB;
+          std::vector<Vec3f>& boxNormals = scratch.boxNormals;
+          std::vector<std::uint32_t>&col = scratch.col, &slide = scratch.slide, &sumF = scratch.sumF, &sumB = scratch.sumB;
           const auto decideLeaf = [&](LeafState& s) {
             const Coord o = s.origin;
             const bool nearBone = s.boneWithinK > 0;
