@@ -276,7 +276,7 @@ void leafBoxCounts(const std::uint64_t* rows, int k, std::uint32_t* col, std::ui
     for (int r = 0; r < span * span; ++r) {
         std::uint32_t* c = col + std::size_t(r) * 8;
         if (!rows[r]) {  // most rows of a surface's box are empty (and of its bone part, more)
-            std::fill_n(c, 8, 0u);
+            std::memset(c, 0, 8 * sizeof *c);
             continue;
         }
         for (int z = 0; z < kLeaf; ++z) c[z] = std::uint32_t(__builtin_popcountll(rows[r] & (window << z)));
@@ -792,6 +792,16 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         }
             }
             const LeafState* around[7][7][7] = {};
+            // Box row (x, y) (x, y in [0, span), local x − k, y − k) crosses up to 2K + 1 leaves
+            // along z: fn(state, wx, wy, shift) for each that is on the front, where (wx, wy) is
+            // the row in that leaf and its z = j is bit j + shift of the box row.
+            const auto forRowSegments = [&](int x, int y, const auto& fn) {
+                const int gx = x - k, gy = y - k;  // relative to o
+                const int lx = (gx + 8 * K) / 8 - K, ly = (gy + 8 * K) / 8 - K;
+                const int wx = gx - lx * 8, wy = gy - ly * 8;
+                for (int lz = -K; lz <= K; ++lz)
+                    if (const LeafState* t = around[lx + K][ly + K][lz + K]) fn(*t, wx, wy, lz * 8 + k);
+            };
             // The points to count: front points off the caps whose λ ≥ s is not cached (a point
             // in the caps is decided without a count, so it never has a cached λ).
             int todo = 0, x0 = 8, x1 = -1;
@@ -825,15 +835,16 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     ry0 = y0;
                     ry1 = y1 + 2 * k;
                 }
+                const std::uint64_t keep = span >= 64 ? ~std::uint64_t(0) : ((std::uint64_t(1) << span) - 1);
                 for (int x = rx0; x <= rx1; ++x)
                     for (int y = ry0; y <= ry1; ++y) {
+                        std::uint64_t f = 0, b = 0;
                         const int gx = x - k, gy = y - k;  // relative to o
                         const int lx = (gx + 8 * K) / 8 - K, ly = (gy + 8 * K) / 8 - K;
-                        std::uint64_t f = 0, b = 0;
+                        const int wx = gx - lx * 8, wy = gy - ly * 8;
                         for (int lz = -K; lz <= K; ++lz) {
                             const LeafState* t = around[lx + K][ly + K][lz + K];
                             if (!t) continue;
-                            const int wx = gx - lx * 8, wy = gy - ly * 8;
                             const std::uint64_t fb = (t->front.w[wx] >> (wy * 8)) & 0xffu;
                             const std::uint64_t bb = (t->bone.w[wx] >> (wy * 8)) & 0xffu;
                             const int shift = lz * 8 + k;  // row bit of the leaf's z = 0
@@ -845,7 +856,6 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                                 b |= bb >> -shift;
                             }
                         }
-                        const std::uint64_t keep = span >= 64 ? ~std::uint64_t(0) : ((std::uint64_t(1) << span) - 1);
                         rowF[std::size_t(x * span + y)] = f & keep;
                         rowB[std::size_t(x * span + y)] = b & keep;
                     }
@@ -854,23 +864,21 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     leafBoxCounts(rowB.data(), k, col.data(), slide.data(), sumB.data());
                 }
             }
-            // n of the front point at box position (x, y, z) in [0, span)³, from its leaf.
-            const auto boxNormal = [&](int x, int y, int z) -> const Vec3f& {
-                const int gx = x - k, gy = y - k, gz = z - k;  // relative to o
-                const int lx = (gx + 8 * K) / 8 - K, ly = (gy + 8 * K) / 8 - K, lz = (gz + 8 * K) / 8 - K;
-                const LeafState* tq = around[lx + K][ly + K][lz + K];
-                return tq->normals[std::size_t(((gx - lx * 8) << 6) | ((gy - ly * 8) << 3) | (gz - lz * 8))];
-            };
             // n of the box's front points in one array, filled when a first Ŵ loop needs it.
             bool normalsLoaded = false;
             const auto loadBoxNormals = [&] {
                 for (int x = rx0; x <= rx1; ++x)
-                    for (int y = ry0; y <= ry1; ++y)
-                        for (std::uint64_t q = rowF[std::size_t(x * span + y)]; q; q &= q - 1) {
-                            const int qz = __builtin_ctzll(q);
-                            boxNormals[(std::size_t(x) * std::size_t(span) + std::size_t(y)) * std::size_t(span) + std::size_t(qz)] =
-                                boxNormal(x, y, qz);
-                        }
+                    for (int y = ry0; y <= ry1; ++y) {
+                        if (!rowF[std::size_t(x * span + y)]) continue;
+                        Vec3f* dst = boxNormals.data() + (std::size_t(x) * std::size_t(span) + std::size_t(y)) * std::size_t(span);
+                        forRowSegments(x, y, [&](const LeafState& t, int wx, int wy, int shift) {
+                            const Vec3f* src = t.normals.get() + ((wx << 6) | (wy << 3));
+                            for (std::uint64_t q = (t.front.w[wx] >> (wy * 8)) & 0xffu; q; q &= q - 1) {
+                                const int j = __builtin_ctzll(q), qz = j + shift;
+                                if (qz >= 0 && qz < span) dst[qz] = src[j];
+                            }
+                        });
+                    }
                 normalsLoaded = true;
             };
             const std::uint64_t zwindow = (std::uint64_t(1) << (2 * k + 1)) - 1;
