@@ -264,6 +264,21 @@ enum Phase : std::size_t { kSetup, kMark, kNormals, kDecide, kInvalidate, kTopol
 /// The inside bits of a leaf (zero where there is no inside leaf).
 Bits insideBits(const LeafIndex& index, const Coord& origin) { return maskBits(index.insideAt(origin)); }
 
+/// out[i·L + l] = Σ_{j < w} in[(i + j)·L + l] for i in [0, 8) and the L lanes l, as sliding
+/// sums (in holds 7 + w blocks of L lanes).
+template <int L>
+void windowSums(const std::uint32_t* in, int w, std::uint32_t* out) {
+    std::uint32_t acc[L] = {};
+    for (int j = 0; j < w; ++j)
+        for (int l = 0; l < L; ++l) acc[l] += in[j * L + l];
+    for (int l = 0; l < L; ++l) out[l] = acc[l];
+    for (int i = 1; i < kLeaf; ++i)
+        for (int l = 0; l < L; ++l) {
+            acc[l] = acc[l] + in[(i + w - 1) * L + l] - in[(i - 1) * L + l];
+            out[i * L + l] = acc[l];
+        }
+}
+
 /// |row set ∩ box| for all 512 voxels of a leaf at once, the box of half-width k around each:
 /// `rows[bx·span + by]` (span = 8 + 2k) holds, at bit j, local z = j − k of the row
 /// (bx − k, by − k). Window sums along z (one popcount per row and z), then y, then x, as
@@ -282,28 +297,8 @@ void leafBoxCounts(const std::uint64_t* rows, int k, std::uint32_t* col, std::ui
         for (int z = 0; z < kLeaf; ++z) c[z] = std::uint32_t(__builtin_popcountll(rows[r] & (window << z)));
     }
     // Along y, then x, as sliding sums; the innermost loops run over the z (then y, z) lanes.
-    for (int bx = 0; bx < span; ++bx) {
-        const std::uint32_t* c = col + std::size_t(bx) * std::size_t(span) * 8;
-        std::uint32_t* s = slide + std::size_t(bx) * 64;
-        std::uint32_t acc[8] = {};
-        for (int by = 0; by < w; ++by)
-            for (int z = 0; z < 8; ++z) acc[z] += c[by * 8 + z];
-        for (int z = 0; z < 8; ++z) s[z] = acc[z];
-        for (int y = 1; y < kLeaf; ++y)
-            for (int z = 0; z < 8; ++z) {
-                acc[z] = acc[z] + c[(y + w - 1) * 8 + z] - c[(y - 1) * 8 + z];
-                s[y * 8 + z] = acc[z];
-            }
-    }
-    std::uint32_t acc[64] = {};
-    for (int bx = 0; bx < w; ++bx)
-        for (int yz = 0; yz < 64; ++yz) acc[yz] += slide[bx * 64 + yz];
-    for (int yz = 0; yz < 64; ++yz) out[yz] = acc[yz];
-    for (int x = 1; x < kLeaf; ++x)
-        for (int yz = 0; yz < 64; ++yz) {
-            acc[yz] = acc[yz] + slide[(x + w - 1) * 64 + yz] - slide[(x - 1) * 64 + yz];
-            out[(x << 6) | yz] = acc[yz];
-        }
+    for (int bx = 0; bx < span; ++bx) windowSums<8>(col + std::size_t(bx) * std::size_t(span) * 8, w, slide + bx * 64);
+    windowSums<64>(slide, w, out);
 }
 
 /// Buffers of the decision pass, for boxes of span = 8 + 2k voxels a side.
