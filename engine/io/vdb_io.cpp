@@ -11,6 +11,7 @@
 
 #include <signal.h>
 #include <sys/wait.h>
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <cctype>
@@ -127,7 +128,7 @@ void readInChildFirst(const std::string& path, const std::string& what, std::siz
                       const std::function<void()>& read) {
     std::fflush(nullptr);
     int fds[2] = {-1, -1};
-    const bool piped = ::pipe(fds) == 0;
+    const bool piped = ::pipe2(fds, O_CLOEXEC) == 0;  // (not inherited across an exec elsewhere)
     const pid_t pid = ::fork();
     if (pid < 0) {  // no child to be had: read in this process only
         if (piped) {
@@ -169,11 +170,23 @@ void readInChildFirst(const std::string& path, const std::string& what, std::siz
     }
     if (piped) ::close(fds[1]);
     std::string message;  // what the child sent (after it exited: at most 4000 bytes, buffered)
+    // Called once the child is gone: all it wrote is in the pipe, so the read end is drained
+    // without blocking (another process that inherited the write end could otherwise hold the
+    // read open) and closed.
     const auto collect = [&] {
         if (!piped) return;
+        ::fcntl(fds[0], F_SETFL, ::fcntl(fds[0], F_GETFL) | O_NONBLOCK);
         char buf[4096];
-        ssize_t n;
-        while ((n = ::read(fds[0], buf, sizeof buf)) > 0) message.append(buf, std::size_t(n));
+        for (;;) {
+            const ssize_t n = ::read(fds[0], buf, sizeof buf);
+            if (n > 0) {
+                message.append(buf, std::size_t(n));
+            } else if (n < 0 && errno == EINTR) {
+                continue;
+            } else {
+                break;
+            }
+        }
         ::close(fds[0]);
     };
     const auto limit = std::chrono::seconds(60 + std::int64_t(bytes >> 22));  // + 1 s per 4 MiB
@@ -182,7 +195,10 @@ void readInChildFirst(const std::string& path, const std::string& what, std::siz
     for (;;) {
         const pid_t r = ::waitpid(pid, &status, WNOHANG);
         if (r == pid) break;
-        if (r < 0 && errno != EINTR) return;
+        if (r < 0 && errno != EINTR) {  // the child cannot be waited for (reaped elsewhere?)
+            if (piped) ::close(fds[0]);
+            return;  // read in this process only, as when there is no child
+        }
         if (std::chrono::steady_clock::now() > deadline) {
             ::kill(pid, SIGKILL);
             ::waitpid(pid, &status, 0);
@@ -203,8 +219,9 @@ void readInChildFirst(const std::string& path, const std::string& what, std::siz
         }
         if (!message.empty() && message[0] == 'V') throw InvalidInput(message.substr(1));
         if (!message.empty() && message[0] == 'M') throw std::bad_alloc();
-        if (!message.empty()) throw IoError(path, what + ": damaged file (reading it failed in a child process)");
-        return;  // no word from the child (no pipe): read here, as before
+        if (piped || !message.empty())  // ('?', or a lost message: still a failed read)
+            throw IoError(path, what + ": damaged file (reading it failed in a child process)");
+        return;  // no pipe, so no word from the child: read here, which reports the error
     }
     throw IoError(path, what + ": damaged file: OpenVDB's reader crashed on it in a child process (" +
                             describeStatus(status) + "), so it is not read here");

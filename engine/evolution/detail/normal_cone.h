@@ -117,7 +117,7 @@ public:
     }
 
 private:
-    Vec3d mAxis;
+    Vec3d mAxis{0.0};
     double mCosInner = 2.0, mCosOuter = -2.0;
     bool mUsable = false;
 };
