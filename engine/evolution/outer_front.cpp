@@ -834,15 +834,9 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 for (int x = rx0; x <= rx1; ++x)
                     for (int y = ry0; y <= ry1; ++y) {
                         std::uint64_t f = 0, b = 0;
-                        const int gx = x - k, gy = y - k;  // relative to o
-                        const int lx = (gx + 8 * K) / 8 - K, ly = (gy + 8 * K) / 8 - K;
-                        const int wx = gx - lx * 8, wy = gy - ly * 8;
-                        for (int lz = -K; lz <= K; ++lz) {
-                            const LeafState* t = around[lx + K][ly + K][lz + K];
-                            if (!t) continue;
-                            const std::uint64_t fb = (t->front.w[wx] >> (wy * 8)) & 0xffu;
-                            const std::uint64_t bb = (t->bone.w[wx] >> (wy * 8)) & 0xffu;
-                            const int shift = lz * 8 + k;  // row bit of the leaf's z = 0
+                        forRowSegments(x, y, [&](const LeafState& t, int wx, int wy, int shift) {
+                            const std::uint64_t fb = (t.front.w[wx] >> (wy * 8)) & 0xffu;
+                            const std::uint64_t bb = (t.bone.w[wx] >> (wy * 8)) & 0xffu;
                             if (shift >= 0) {
                                 f |= fb << shift;
                                 b |= bb << shift;
@@ -850,7 +844,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                                 f |= fb >> -shift;
                                 b |= bb >> -shift;
                             }
-                        }
+                        });
                         rowF[std::size_t(x * span + y)] = f & keep;
                         rowB[std::size_t(x * span + y)] = b & keep;
                     }
