@@ -305,14 +305,18 @@ void leafBoxCounts(const std::uint64_t* rows, int k, std::uint32_t* col, std::ui
 struct DecisionScratch {
     explicit DecisionScratch(int span)
         : rowF(std::size_t(span * span)), rowB(std::size_t(span * span)),
-          boxNormals(std::size_t(span) * std::size_t(span) * std::size_t(span)), col(std::size_t(span * span * 8)),
+          rowNormals(std::size_t(span) * std::size_t(span) * std::size_t(kMaxRowLeaves)), col(std::size_t(span * span * 8)),
           slide(std::size_t(span * 64)), sumF(512), sumB(512) {}
     /// Rows of the W boxes: for local (x, y) in [−k, 8+k), the front / bone-front bits of z in
     /// [−k, 8+k) as one word.
     std::vector<std::uint64_t> rowF, rowB;
-    /// n of the front points of the box region, at (x, y, z) in [0, span)³: filled once per
-    /// leaf (when a support count first needs Ŵ), so a candidate costs one load.
-    std::vector<Vec3f> boxNormals;
+    /// Per row of the W boxes, where the normals of each leaf it crosses along z are: entry
+    /// `kMaxRowLeaves·(x·span + y) + K + lz` points at n of that leaf's row (8 entries, z = 0…7),
+    /// set with the row's bits (only read where the row has a front bit, so never stale). A
+    /// candidate's normal is read in place: copying the box's normals into one array cost ~19 %
+    /// of the decisions on the 512³ phantom.
+    static constexpr int kMaxRowLeaves = 7;  // 2K + 1, K ≤ 3
+    std::vector<const Vec3f*> rowNormals;
     /// |W ∪ {p}| and its bone part for every point of a leaf with many points to count, and
     /// the scratch of leafBoxCounts.
     std::vector<std::uint32_t> col, slide, sumF, sumB;
@@ -729,7 +733,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
           DecisionScratch& scratch = scratches.local();
           std::vector<std::uint64_t>& rowF = scratch.rowF;
           std::vector<std::uint64_t>& rowB = scratch.rowB;
-          std::vector<Vec3f>& boxNormals = scratch.boxNormals;
+          std::vector<const Vec3f*>& rowNormals = scratch.rowNormals;
           std::vector<std::uint32_t>&col = scratch.col, &slide = scratch.slide, &sumF = scratch.sumF, &sumB = scratch.sumB;
           const auto decideLeaf = [&](LeafState& s) {
             const Coord o = s.origin;
@@ -788,14 +792,14 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             }
             const LeafState* around[7][7][7] = {};
             // Box row (x, y) (x, y in [0, span), local x − k, y − k) crosses up to 2K + 1 leaves
-            // along z: fn(state, wx, wy, shift) for each that is on the front, where (wx, wy) is
-            // the row in that leaf and its z = j is bit j + shift of the box row.
+            // along z: fn(state, wx, wy, lz) for each that is on the front, where (wx, wy) is the
+            // row in that leaf and its z = j is bit j + 8·lz + k of the box row.
             const auto forRowSegments = [&](int x, int y, const auto& fn) {
                 const int gx = x - k, gy = y - k;  // relative to o
                 const int lx = (gx + 8 * K) / 8 - K, ly = (gy + 8 * K) / 8 - K;
                 const int wx = gx - lx * 8, wy = gy - ly * 8;
                 for (int lz = -K; lz <= K; ++lz)
-                    if (const LeafState* t = around[lx + K][ly + K][lz + K]) fn(*t, wx, wy, lz * 8 + k);
+                    if (const LeafState* t = around[lx + K][ly + K][lz + K]) fn(*t, wx, wy, lz);
             };
             // The points to count: front points off the caps whose λ ≥ s is not cached (a point
             // in the caps is decided without a count, so it never has a cached λ).
@@ -834,9 +838,12 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 for (int x = rx0; x <= rx1; ++x)
                     for (int y = ry0; y <= ry1; ++y) {
                         std::uint64_t f = 0, b = 0;
-                        forRowSegments(x, y, [&](const LeafState& t, int wx, int wy, int shift) {
+                        const Vec3f** segments = rowNormals.data() + std::size_t(x * span + y) * DecisionScratch::kMaxRowLeaves;
+                        forRowSegments(x, y, [&](const LeafState& t, int wx, int wy, int lz) {
                             const std::uint64_t fb = (t.front.w[wx] >> (wy * 8)) & 0xffu;
                             const std::uint64_t bb = (t.bone.w[wx] >> (wy * 8)) & 0xffu;
+                            segments[lz + K] = t.normals.get() + ((wx << 6) | (wy << 3));
+                            const int shift = lz * 8 + k;
                             if (shift >= 0) {
                                 f |= fb << shift;
                                 b |= bb << shift;
@@ -853,23 +860,6 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     leafBoxCounts(rowB.data(), k, col.data(), slide.data(), sumB.data());
                 }
             }
-            // n of the box's front points in one array, filled when a first Ŵ loop needs it.
-            bool normalsLoaded = false;
-            const auto loadBoxNormals = [&] {
-                for (int x = rx0; x <= rx1; ++x)
-                    for (int y = ry0; y <= ry1; ++y) {
-                        if (!rowF[std::size_t(x * span + y)]) continue;
-                        Vec3f* dst = boxNormals.data() + (std::size_t(x) * std::size_t(span) + std::size_t(y)) * std::size_t(span);
-                        forRowSegments(x, y, [&](const LeafState& t, int wx, int wy, int shift) {
-                            const Vec3f* src = t.normals.get() + ((wx << 6) | (wy << 3));
-                            for (std::uint64_t q = (t.front.w[wx] >> (wy * 8)) & 0xffu; q; q &= q - 1) {
-                                const int j = __builtin_ctzll(q), qz = j + shift;
-                                if (qz >= 0 && qz < span) dst[qz] = src[j];
-                            }
-                        });
-                    }
-                normalsLoaded = true;
-            };
             const std::uint64_t zwindow = (std::uint64_t(1) << (2 * k + 1)) - 1;
             // Cones of the box region's air and bone normals, merged from the leaves' cones
             // when a support count first needs one.
@@ -934,20 +924,19 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     return candidates >= need;
                 }
                 if (all < 0) return false;  // need ≥ 1
-                if (!normalsLoaded) loadBoxNormals();
-                const std::size_t self = (std::size_t(x + k) * std::size_t(span) + std::size_t(y + k)) * std::size_t(span) +
-                                         std::size_t(z + k);
+                const std::size_t selfRow = std::size_t((x + k) * span + y + k);
                 for (int bx = x; bx <= x + 2 * k; ++bx)
                     for (int by = y; by <= y + 2 * k; ++by) {
                         const std::size_t r = std::size_t(bx * span + by);
                         std::uint64_t q = (isBone ? rowB[r] : rowF[r] & ~rowB[r]) & zmask;
-                        const Vec3f* rowNormals = boxNormals.data() + r * std::size_t(span);
+                        if (r == selfRow) q &= ~(std::uint64_t(1) << (z + k));  // W excludes p
+                        const Vec3f* const* segments = rowNormals.data() + r * DecisionScratch::kMaxRowLeaves;
                         while (q) {
-                            const int qz = __builtin_ctzll(q);
+                            // Bit qz is z = qz − k: leaf lz = ⌊(qz − k)/8⌋ of the row, entry (qz − k) mod 8.
+                            const int zz = __builtin_ctzll(q) - k + 8 * K;
                             q &= q - 1;
-                            if (r * std::size_t(span) + std::size_t(qz) == self) continue;
                             --candidates;
-                            if (detail::aligned(rowNormals[qz], np, alpha)) {
+                            if (detail::aligned(segments[zz >> 3][zz & 7], np, alpha)) {
                                 // A bone point counts on to 2·need, so its bound lasts.
                                 if (++same >= need && (!isBone || same >= 2 * need)) {
                                     keep(same);
