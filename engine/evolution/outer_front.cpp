@@ -930,22 +930,27 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         const std::size_t r = std::size_t(bx * span + by);
                         std::uint64_t q = (isBone ? rowB[r] : rowF[r] & ~rowB[r]) & zmask;
                         if (r == selfRow) q &= ~(std::uint64_t(1) << (z + k));  // W excludes p
+                        if (!q) continue;
                         const Vec3f* const* segments = rowNormals.data() + r * DecisionScratch::kMaxRowLeaves;
+                        // The row's candidates without a branch on each test (its outcome is
+                        // data-dependent), then the early exits once per row: `same` only
+                        // grows by points actually aligned, so a kept bound is still a lower
+                        // bound, and the answer is the same as with a test per candidate.
+                        candidates -= std::uint32_t(__builtin_popcountll(q));
                         while (q) {
                             // Bit qz is z = qz − k: leaf lz = ⌊(qz − k)/8⌋ of the row, entry (qz − k) mod 8.
                             const int zz = __builtin_ctzll(q) - k + 8 * K;
                             q &= q - 1;
-                            --candidates;
-                            if (detail::aligned(segments[zz >> 3][zz & 7], np, alpha)) {
-                                // A bone point counts on to 2·need, so its bound lasts.
-                                if (++same >= need && (!isBone || same >= 2 * need)) {
-                                    keep(same);
-                                    return true;
-                                }
-                            } else if (same + candidates < need) {
-                                keep(same);
-                                return false;
-                            }
+                            same += std::uint32_t(detail::aligned(segments[zz >> 3][zz & 7], np, alpha));
+                        }
+                        // A bone point counts on to 2·need, so its bound lasts.
+                        if (same >= need && (!isBone || same >= 2 * need)) {
+                            keep(same);
+                            return true;
+                        }
+                        if (same + candidates < need) {
+                            keep(same);
+                            return false;
                         }
                     }
                 keep(same);
