@@ -17,6 +17,7 @@
 #include <cctype>
 #include <cerrno>
 #include <chrono>
+#include <algorithm>
 #include <cstring>
 #include <cstdint>
 #include <cstdio>
@@ -25,6 +26,7 @@
 #include <ios>
 #include <iterator>
 #include <stdexcept>
+#include <vector>
 
 namespace engine {
 
@@ -48,18 +50,14 @@ void makeUuidDeterministic(const std::string& path) {
     std::size_t at = 0;
     while (at + 36 <= head.size() && !isUuid(at)) ++at;
     if (at + 36 > head.size()) return;  // not found: leave the file as OpenVDB wrote it
-    // The whole file in one read, its UUID zeroed, hashed 8 bytes at a time (two 64-bit lanes;
-    // a 16 MB stages.vdb byte by byte through a stream iterator took 0.2 s).
+    // The file read back in 1 MB pieces (one reused buffer: a fresh 16 MB buffer cost ~4 000 page
+    // faults, ~50 ms on a virtual machine), its UUID zeroed, hashed 8 bytes at a time (two 64-bit
+    // lanes; the pieces are multiples of 8 bytes, so the words are those of the whole file).
     f.clear();
     f.seekg(0, std::ios::end);
     const std::streamoff end = f.tellg();
     if (end < std::streamoff(at + 36)) return;  // cannot tell its size: leave it as written
     const auto size = std::size_t(end);
-    std::string all(size, '\0');
-    f.seekg(0);
-    f.read(&all[0], std::streamsize(size));
-    if (std::size_t(f.gcount()) != size) return;  // could not read it back: leave it as written
-    std::fill_n(all.begin() + std::ptrdiff_t(at), 36, '\0');
     std::uint64_t h1 = 0xcbf29ce484222325ull ^ size, h2 = 0x9e3779b97f4a7c15ull;
     const auto mix = [&](std::uint64_t w) {
         h1 = (h1 ^ w) * 0x100000001b3ull;
@@ -67,13 +65,23 @@ void makeUuidDeterministic(const std::string& path) {
         h2 = (h2 ^ w) * 0xff51afd7ed558ccdull + 0x632be59bd9b4e019ull;
         h2 ^= h2 >> 32;
     };
-    std::size_t i = 0;
-    for (; i + 8 <= size; i += 8) {  // little-endian words on any host: the same UUID everywhere
-        const auto* b = reinterpret_cast<const unsigned char*>(all.data() + i);
-        mix(std::uint64_t(b[0]) | std::uint64_t(b[1]) << 8 | std::uint64_t(b[2]) << 16 | std::uint64_t(b[3]) << 24 |
-            std::uint64_t(b[4]) << 32 | std::uint64_t(b[5]) << 40 | std::uint64_t(b[6]) << 48 | std::uint64_t(b[7]) << 56);
+    constexpr std::size_t kPiece = std::size_t(1) << 20;
+    std::vector<char> piece(kPiece);
+    f.seekg(0);
+    for (std::size_t pos = 0; pos < size;) {
+        const std::size_t n = std::min(kPiece, size - pos);
+        f.read(piece.data(), std::streamsize(n));
+        if (std::size_t(f.gcount()) != n) return;  // could not read it back: leave it as written
+        for (std::size_t j = std::max(pos, at); j < std::min(pos + n, at + 36); ++j) piece[j - pos] = '\0';
+        std::size_t i = 0;
+        for (; i + 8 <= n; i += 8) {  // little-endian words on any host: the same UUID everywhere
+            const auto* b = reinterpret_cast<const unsigned char*>(piece.data() + i);
+            mix(std::uint64_t(b[0]) | std::uint64_t(b[1]) << 8 | std::uint64_t(b[2]) << 16 | std::uint64_t(b[3]) << 24 |
+                std::uint64_t(b[4]) << 32 | std::uint64_t(b[5]) << 40 | std::uint64_t(b[6]) << 48 | std::uint64_t(b[7]) << 56);
+        }
+        for (; i < n; ++i) mix(static_cast<unsigned char>(piece[i]));  // the file's last bytes
+        pos += n;
     }
-    for (; i < size; ++i) mix(static_cast<unsigned char>(all[i]));
     char uuid[40];
     std::snprintf(uuid, sizeof uuid, "%08x-%04x-5%03x-%04x-%012llx", unsigned(h1 >> 32), unsigned((h1 >> 16) & 0xffff),
                   unsigned(h1 & 0xfff), unsigned(0x8000 | (h2 >> 50)), (unsigned long long)(h2 & 0xffffffffffffull));
