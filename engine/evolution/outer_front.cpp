@@ -38,6 +38,9 @@
 #include <cstdio>
 #include <cmath>
 #include <cstring>
+#include <cstdlib>
+#include <new>
+#include <sys/mman.h>
 #include <memory>
 #include <iterator>
 #include <utility>
@@ -145,13 +148,20 @@ struct LeafState {
 /// machine) is spread over the threads instead of falling on the serial join. States never move.
 class LeafStates {
 public:
-    explicit LeafStates(std::size_t capacity)
-        : mCapacity(capacity), mData(static_cast<LeafState*>(::operator new(capacity * sizeof(LeafState)))) {
+    explicit LeafStates(std::size_t capacity) : mCapacity(capacity), mBytes(roundUp(capacity * sizeof(LeafState))) {
+        // In 2 MiB pages where the kernel allows it (madvise mode): 32 k states are ~8 000
+        // small-page faults, 16 huge ones.
+        void* p = std::aligned_alloc(kHugePage, mBytes);
+        if (!p) throw std::bad_alloc();
+#ifdef MADV_HUGEPAGE
+        ::madvise(p, mBytes, MADV_HUGEPAGE);  // advice only: ignored where unsupported
+#endif
+        mData = static_cast<LeafState*>(p);
         tbb::parallel_for(std::size_t(0), capacity, [&](std::size_t i) { new (mData + i) LeafState(); });
     }
     ~LeafStates() {
         tbb::parallel_for(std::size_t(0), mCapacity, [&](std::size_t i) { mData[i].~LeafState(); });
-        ::operator delete(mData);
+        std::free(mData);
     }
     LeafStates(const LeafStates&) = delete;
     LeafStates& operator=(const LeafStates&) = delete;
@@ -167,8 +177,10 @@ public:
     const LeafState* end() const { return mData + mSize; }
 
 private:
-    std::size_t mCapacity, mSize = 0;
-    LeafState* mData;
+    static constexpr std::size_t kHugePage = std::size_t(2) << 20;
+    static std::size_t roundUp(std::size_t n) { return std::max(kHugePage, (n + kHugePage - 1) / kHugePage * kHugePage); }
+    std::size_t mCapacity, mBytes, mSize = 0;
+    LeafState* mData = nullptr;
 };
 
 /// The front points with their φ and τ, from the leaf states (for the outputs and snapshots).
