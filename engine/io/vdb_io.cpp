@@ -66,7 +66,7 @@ void makeUuidDeterministic(const std::string& path) {
         h2 ^= h2 >> 32;
     };
     constexpr std::size_t kPiece = std::size_t(1) << 20;
-    std::vector<char> piece(kPiece);
+    std::vector<char> piece(std::min(kPiece, size));  // no more than the file
     f.seekg(0);
     for (std::size_t pos = 0; pos < size;) {
         const std::size_t n = std::min(kPiece, size - pos);
