@@ -60,6 +60,8 @@ namespace {
 
 using MaskLeaf = MaskTree::LeafNodeType;
 constexpr int kLeaf = 8;
+/// Leaves a W box spans per axis at most: 2K + 1 with K = ⌈k/8⌉ ≤ 3 (k ≤ 24, outer_front_common.cpp).
+constexpr int kMaxBoxLeaves = 7;
 
 Bits maskBits(const MaskLeaf* leaf) {
     Bits b;
@@ -317,17 +319,16 @@ void leafBoxCounts(const std::uint64_t* rows, int k, std::uint32_t* col, std::ui
 struct DecisionScratch {
     explicit DecisionScratch(int span)
         : rowF(std::size_t(span * span)), rowB(std::size_t(span * span)),
-          rowNormals(std::size_t(span) * std::size_t(span) * std::size_t(kMaxRowLeaves)), col(std::size_t(span * span * 8)),
+          rowNormals(std::size_t(span) * std::size_t(span) * std::size_t(kMaxBoxLeaves)), col(std::size_t(span * span * 8)),
           slide(std::size_t(span * 64)), sumF(512), sumB(512) {}
     /// Rows of the W boxes: for local (x, y) in [−k, 8+k), the front / bone-front bits of z in
     /// [−k, 8+k) as one word.
     std::vector<std::uint64_t> rowF, rowB;
     /// Per row of the W boxes, where the normals of each leaf it crosses along z are: entry
-    /// `kMaxRowLeaves·(x·span + y) + K + lz` points at n of that leaf's row (8 entries, z = 0…7),
+    /// `kMaxBoxLeaves·(x·span + y) + K + lz` points at n of that leaf's row (8 entries, z = 0…7),
     /// set with the row's bits (only read where the row has a front bit, so never stale). A
     /// candidate's normal is read in place: copying the box's normals into one array cost ~19 %
     /// of the decisions on the 512³ phantom.
-    static constexpr int kMaxRowLeaves = 7;  // 2K + 1, K ≤ 3
     std::vector<const Vec3f*> rowNormals;
     /// |W ∪ {p}| and its bone part for every point of a leaf with many points to count, and
     /// the scratch of leafBoxCounts.
@@ -802,7 +803,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                             if (h.normalStamp == stamp) apply(h.normals);
                         }
             }
-            const LeafState* around[7][7][7] = {};
+            const LeafState* around[kMaxBoxLeaves][kMaxBoxLeaves][kMaxBoxLeaves] = {};
             // Box row (x, y) (x, y in [0, span), local x − k, y − k) crosses up to 2K + 1 leaves
             // along z: fn(state, wx, wy, lz) for each that is on the front, where (wx, wy) is the
             // row in that leaf and its z = j is bit j + 8·lz + k of the box row.
@@ -850,7 +851,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 for (int x = rx0; x <= rx1; ++x)
                     for (int y = ry0; y <= ry1; ++y) {
                         std::uint64_t f = 0, b = 0;
-                        const Vec3f** segments = rowNormals.data() + std::size_t(x * span + y) * DecisionScratch::kMaxRowLeaves;
+                        const Vec3f** segments = rowNormals.data() + std::size_t(x * span + y) * kMaxBoxLeaves;
                         forRowSegments(x, y, [&](const LeafState& t, int wx, int wy, int lz) {
                             const std::uint64_t fb = (t.front.w[wx] >> (wy * 8)) & 0xffu;
                             const std::uint64_t bb = (t.bone.w[wx] >> (wy * 8)) & 0xffu;
@@ -878,7 +879,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             ConeVerdict regionCone[2];
             bool conesMerged = false;
             const auto mergeRegionCones = [&] {
-                const NormalCone* parts[2][343];
+                const NormalCone* parts[2][kMaxBoxLeaves * kMaxBoxLeaves * kMaxBoxLeaves];
                 int n = 0;
                 for (int dx = -K; dx <= K; ++dx)
                     for (int dy = -K; dy <= K; ++dy)
@@ -943,7 +944,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         std::uint64_t q = (isBone ? rowB[r] : rowF[r] & ~rowB[r]) & zmask;
                         if (r == selfRow) q &= ~(std::uint64_t(1) << (z + k));  // W excludes p
                         if (!q) continue;
-                        const Vec3f* const* segments = rowNormals.data() + r * DecisionScratch::kMaxRowLeaves;
+                        const Vec3f* const* segments = rowNormals.data() + r * kMaxBoxLeaves;
                         // The row's candidates without a branch on each test (its outcome is
                         // data-dependent), then the early exits once per row: `same` only
                         // grows by points actually aligned, so a kept bound is still a lower
