@@ -6,8 +6,10 @@
 // the end and for snapshots). Off the front φ need not be
 // stored: an inside point that has never been on the front gained γ per step until it reached
 // [−γ, 0) (§4.3, non-front points), so when it joins the front its φ is computed in closed form,
-// one float addition per step as the dense evolution does (detail::interiorPhi). Outside points
-// never come back (F ≥ 0), so they are the background.
+// one float addition per step as the dense evolution does (detail::interiorPhi). Most points
+// join the front with that φ already settled in [−γ, 0): theirs is not stored either (`settled`;
+// one comparison of the squared distance from the sphere's centre tells, exactly), and their
+// first move is a flip. Outside points never come back (F ≥ 0), so they are the background.
 //
 // A step visits the front leaves only. Every decision reads state t (front topology, χ, normals,
 // caps, the point's own τ, bounds kept from earlier counts); φ += F (which no decision reads) in
@@ -119,6 +121,12 @@ struct LeafState {
     /// and remove leaves of two trees one by one (serial); the grids are built at the end.
     std::unique_ptr<float[]> phi;
     std::unique_ptr<std::int16_t[]> tau;  // τ ≤ τ_max ≤ 10 000
+    /// The front points whose φ is not stored: they joined the front with their interior φ
+    /// settled in [−γ, 0) and have not moved since, so φ = interiorPhi(φ(0), any later step)
+    /// (computed only for the outputs), and their first move takes φ to ≥ 0 (φ + γ ≥ 0 in
+    /// float), a flip. Most points of the shrinking sphere join settled: they leave the front
+    /// at their first move without a φ computed, added or stored. ⊆ `front`.
+    Bits settled{};
     MaskLeaf* inside = nullptr;
     Bits chi{}, caps{}, watch{};  ///< χ, C_s ∪ C_e, the watched voxels (static)
     Bits front{};     ///< Z (state t)
@@ -185,26 +193,39 @@ private:
     LeafState* mData = nullptr;
 };
 
+/// What φ of a front point is, where a leaf state does not store it (`settled`).
+struct SettledPhi {
+    const InitialSphere& sphere;
+    double h;
+    const detail::InteriorPhi& interior;
+    int step;  ///< the current step (≥ the step at which each settled point joined)
+    float operator()(const Coord& c) const {
+        return interior(detail::initialPhi(sphere.centre, sphere.radiusVoxels, h, c), step);
+    }
+};
+
 /// The front points with their φ and τ, from the leaf states (for the outputs and snapshots).
-detail::FrontValues frontValues(const LeafStates& leaves) {
+detail::FrontValues frontValues(const LeafStates& leaves, const SettledPhi& settledPhi) {
     detail::FrontValues values;
     for (const LeafState& st : leaves) {
         if (!st.phi) continue;
         for (int x = 0; x < 8; ++x)
             for (std::uint64_t b = st.front.w[x]; b; b &= b - 1) {
                 const int bit = __builtin_ctzll(b), i = (x << 6) | bit;
-                values.points.push_back({st.origin + Coord(x, bit >> 3, bit & 7), {st.phi[std::size_t(i)], st.tau[std::size_t(i)]}});
+                const Coord c = st.origin + Coord(x, bit >> 3, bit & 7);
+                const float phi = (st.settled.w[x] >> bit) & 1u ? settledPhi(c) : st.phi[std::size_t(i)];
+                values.points.push_back({c, {phi, st.tau[std::size_t(i)]}});
             }
     }
     return values;
 }
 
 FrontSnapshot snapshotOf(const openvdb::GridBase& like, const MaskGrid& inside, const LeafStates& leaves,
-                         double h, int step) {
+                         const SettledPhi& settledPhi, double h, int step) {
     char phiName[32], tauName[32];
     std::snprintf(phiName, sizeof phiName, "phi_%04d", step);
     std::snprintf(tauName, sizeof tauName, "tau_%04d", step);
-    const detail::FrontOutput out = detail::buildFrontOutput(like, inside, frontValues(leaves), float(h), step,
+    const detail::FrontOutput out = detail::buildFrontOutput(like, inside, frontValues(leaves, settledPhi), float(h), step,
                                                              phiName, tauName);
     return {step, out.phi, out.tau};
 }
@@ -539,6 +560,9 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             st.tauZero = true;
         });
         if (step > 0) clock.lap(kJoinStates);
+        // A joining point's φ is interiorPhi(φ(0), step); it has settled (is not stored) iff
+        // its squared distance from the centre is ≥ this (exact, see settledSquaredDistance).
+        const double settledFrom = detail::settledSquaredDistance(interiorPhi, gamma, sphere.radiusVoxels, h, step);
         tbb::parallel_for(std::size_t(0), touched.size(), [&](std::size_t j) {
             LeafState& st = leaves[std::size_t(touched[j].first)];
             const Bits& z = fronts[touched[j].second];
@@ -546,14 +570,21 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             std::int16_t* tauValues = st.tau.get();
             for (int x = 0; x < 8; ++x) {
                 const std::uint64_t joining = z.w[x] & ~st.front.w[x];
+                std::uint64_t settled = 0;
                 for (std::uint64_t fresh = joining; fresh; fresh &= fresh - 1) {
                     const int bit = __builtin_ctzll(fresh);
                     const Coord c = st.origin + Coord(x, bit >> 3, bit & 7);
-                    const float phi0 = detail::initialPhi(sphere.centre, sphere.radiusVoxels, h, c);
-                    phiValues[(x << 6) | bit] = interiorPhi(phi0, step);
+                    const double d2 = detail::squaredDistance(sphere.centre, c);
+                    if (d2 >= settledFrom) {
+                        settled |= std::uint64_t(1) << bit;
+                    } else {
+                        const float phi0 = detail::initialPhiOfSquaredDistance(d2, sphere.radiusVoxels, h);
+                        phiValues[(x << 6) | bit] = interiorPhi(phi0, step);
+                    }
                     tauValues[(x << 6) | bit] = 0;
                 }
                 st.front.w[x] |= joining;
+                st.settled.w[x] |= settled;
             }
         });
         if (step > 0) clock.lap(kJoinPoints);
@@ -583,7 +614,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     for (; step < rp.maxIterations; ++step) {
         if (scope.stopRequested()) scope.throwIfCancelled();
         if (params.snapshotEvery > 0 && step % params.snapshotEvery == 0)
-            result.snapshots.push_back(snapshotOf(*in.chi, *inside, leaves, h, step));
+            result.snapshots.push_back(snapshotOf(*in.chi, *inside, leaves, SettledPhi{sphere, h, interiorPhi, step}, h, step));
         const auto stateAt = [&](const Coord& origin) -> const LeafState* {
             const std::int32_t s = index.slotAt(origin);
             return s < 0 || !leaves[std::size_t(s)].phi ? nullptr : &leaves[std::size_t(s)];
@@ -693,8 +724,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             int x0 = -1, x1 = -1;
             std::uint64_t any = 0;
             for (int x = 0; x < 8; ++x) {
-                s.flipped.w[x] = 0;
-                std::uint64_t bits = s.move.w[x];
+                s.flipped.w[x] = s.move.w[x] & s.settled.w[x];  // φ from [−γ, 0) to ≥ 0
+                std::uint64_t bits = s.move.w[x] & ~s.settled.w[x];
                 while (bits) {
                     const int bit = __builtin_ctzll(bits);
                     bits &= bits - 1;
@@ -1063,6 +1094,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     const openvdb::Index w = openvdb::Index(x);
                     st.inside->getValueMask().template getWord<std::uint64_t>(w) &= keep;
                     st.front.w[x] &= keep;
+                    st.settled.w[x] &= keep;
                     st.hat.known.w[x] &= keep;  // a point that left has no bound to keep
                 }
             }
@@ -1155,7 +1187,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
 
     // ---- outputs
     openvdb::tools::pruneInactive(inside->tree());
-    const detail::FrontOutput out = detail::buildFrontOutput(*in.chi, *inside, frontValues(leaves), float(h),
+    const detail::FrontOutput out = detail::buildFrontOutput(*in.chi, *inside, frontValues(leaves, SettledPhi{sphere, h, interiorPhi, step}), float(h),
                                                              result.iterations, "phi", "tau");
     result.phi = out.phi;
     result.front = out.front;

@@ -345,6 +345,14 @@ TEST(OuterFront, SnapshotsAreTheStatesOfTheirSteps) {
         EXPECT_EQ(sparse.snapshots[i].step, int(10 * i));
         EXPECT_EQ(sparse.snapshots[i].phi->getName(), dense.snapshots[i].phi->getName());
         EXPECT_EQ(sparse.snapshots[i].phi->activeVoxelCount(), dense.snapshots[i].phi->activeVoxelCount());
+        // The values too: the sparse engine computes the φ of settled points only for outputs.
+        auto phiDense = dense.snapshots[i].phi->getConstAccessor();
+        auto tauDense = dense.snapshots[i].tau->getConstAccessor();
+        for (auto it = sparse.snapshots[i].tau->cbeginValueOn(); it; ++it) {
+            ASSERT_EQ(sparse.snapshots[i].phi->tree().getValue(it.getCoord()), phiDense.getValue(it.getCoord()))
+                << "step " << sparse.snapshots[i].step << " at " << it.getCoord();
+            ASSERT_EQ(*it, tauDense.getValue(it.getCoord())) << it.getCoord();
+        }
     }
     EXPECT_EQ(sparse.snapshots[1].phi->getName(), "phi_0010");
     EXPECT_EQ(sparse.snapshots[1].phi->getGridClass(), openvdb::GRID_LEVEL_SET);
@@ -368,6 +376,42 @@ TEST(OuterFront, ClosedFormInteriorPhiEqualsStepByStepAdditions) {
             std::memcpy(&ua, &a, 4);
             std::memcpy(&ub, &b, 4);
             ASSERT_EQ(ua, ub) << "phi0 " << phi0 << " steps " << t << " gamma " << gamma << ": " << a << " vs " << b;
+        }
+    }
+}
+
+// A joining point's φ is not stored when it has settled; the test for that is one comparison of
+// its squared distance with settledSquaredDistance(). It must agree with the rule itself
+// (interiorPhi(φ(0), t) ≥ −γ) at every point, for dyadic and other speeds, voxel sizes, radii,
+// centres off the grid and steps from 0 to past the sphere's depth; both sides of the
+// threshold must occur (a threshold of 0 or ∞ would pass vacuously otherwise).
+TEST(OuterFront, SettledSquaredDistanceMatchesTheInteriorRule) {
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<double> offset(-0.5, 0.5);
+    struct Case { double h; float gamma; double r; };
+    for (const Case c : {Case{0.5, 0.5f, 41.3}, Case{1.0, 1.0f, 17.77}, Case{0.5, 0.3f, 40.0}, Case{0.8, 0.6f, 25.1},
+                         Case{0.35, 0.35f, 60.5}}) {
+        const Vec3d centre(offset(rng), offset(rng), offset(rng));
+        const detail::InteriorPhi interior(c.gamma);
+        const int rv = int(std::ceil(c.r));
+        for (int t : {0, 1, 2, 5, 13, 30, 57, 200}) {
+            const double from = detail::settledSquaredDistance(interior, c.gamma, c.r, c.h, t);
+            std::size_t settled = 0, notSettled = 0;
+            for (int x = -rv; x <= rv; x += 1)
+                for (int y = -rv; y <= rv; y += 3)
+                    for (int z = -rv; z <= rv; z += 2) {
+                        const Coord p(x, y, z);
+                        const float phi0 = detail::initialPhi(centre, c.r, c.h, p);
+                        if (!(phi0 < 0.0f)) continue;  // inside points only
+                        const bool want = !(interior(phi0, t) < -c.gamma);
+                        const bool got = detail::squaredDistance(centre, p) >= from;
+                        ASSERT_EQ(got, want) << "h " << c.h << " gamma " << c.gamma << " t " << t << " at " << p;
+                        (want ? settled : notSettled) += 1;
+                    }
+            if (t >= 2 && t * c.gamma < 0.5 * c.r * c.h) {
+                EXPECT_GT(settled, 0u) << "t " << t;
+                EXPECT_GT(notSettled, 0u) << "t " << t;
+            }
         }
     }
 }

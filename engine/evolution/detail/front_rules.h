@@ -12,10 +12,21 @@
 
 namespace engine::detail {
 
+/// |p − c|² [voxels²] in the order of operations initialPhi() uses.
+inline double squaredDistance(const Vec3d& centre, const Coord& p) {
+    const double dx = double(p.x()) - centre[0], dy = double(p.y()) - centre[1], dz = double(p.z()) - centre[2];
+    return dx * dx + dy * dy + dz * dz;
+}
+
+/// φ(0) of a point at squared distance d2 from the centre. Non-decreasing in d2 (each operation
+/// is monotone), which settledSquaredDistance() relies on.
+inline float initialPhiOfSquaredDistance(double d2, double radiusVoxels, double voxelSizeMm) {
+    return float(voxelSizeMm * (std::sqrt(d2) - radiusVoxels));
+}
+
 /// φ(0, p) = dis(p, c) − r [mm] (§4.2), evaluated in double, stored as float.
 inline float initialPhi(const Vec3d& centre, double radiusVoxels, double voxelSizeMm, const Coord& p) {
-    const double dx = double(p.x()) - centre[0], dy = double(p.y()) - centre[1], dz = double(p.z()) - centre[2];
-    return float(voxelSizeMm * (std::sqrt(dx * dx + dy * dy + dz * dz) - radiusVoxels));
+    return initialPhiOfSquaredDistance(squaredDistance(centre, p), radiusVoxels, voxelSizeMm);
 }
 
 /// A run of z on one row of the grid: [lo, hi], empty when lo > hi.
@@ -110,6 +121,31 @@ private:
 };
 
 inline float interiorPhi(float phi0, int steps, float gamma) { return InteriorPhi(gamma)(phi0, steps); }
+
+/// The least d2 ≥ 0 (a double) from which an interior point has settled by step `steps`:
+/// interiorPhi(φ(0), steps) ≥ −γ, i.e. its φ stopped in [−γ, 0) and no longer depends on the
+/// step. Exact: settling by a given step is monotone in φ(0) (float addition is monotone, so a
+/// larger φ(0) stays ahead at every addition) and φ(0) is non-decreasing in d2, so the points
+/// that have settled are those with d2 ≥ this value. Found by bisection over the bit patterns
+/// of the non-negative doubles (ordered as integers), ~63 evaluations of the rule itself.
+inline double settledSquaredDistance(const InteriorPhi& interior, float gamma, double radiusVoxels, double voxelSizeMm,
+                                     int steps) {
+    const auto settled = [&](double d2) {
+        return !(interior(initialPhiOfSquaredDistance(d2, radiusVoxels, voxelSizeMm), steps) < -gamma);
+    };
+    const auto asDouble = [](std::uint64_t bits) {
+        double d;
+        std::memcpy(&d, &bits, sizeof d);
+        return d;
+    };
+    std::uint64_t lo = 0, hi = 0x7ff0000000000000ull;  // 0 and +∞ (settled: φ(0) = +∞ is not < −γ)
+    if (settled(0.0)) return 0.0;
+    while (hi - lo > 1) {  // settled(lo) is false, settled(hi) true
+        const std::uint64_t mid = lo + (hi - lo) / 2;
+        (settled(asDouble(mid)) ? hi : lo) = mid;
+    }
+    return asDouble(hi);
+}
 
 /// The unit normal of the inside set from its 3×3×3 indicator gradient g (pointing inwards);
 /// used for bone front points without an image normal.
