@@ -563,25 +563,32 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         // A joining point's φ is interiorPhi(φ(0), step); it has settled (is not stored) iff
         // its squared distance from the centre is ≥ this (exact, see settledSquaredDistance).
         const double settledFrom = detail::settledSquaredDistance(interiorPhi, gamma, sphere.radiusVoxels, h, step);
+        // τ of a joining point is 0 already: τ is 0 off the front (arrays start at 0, and a
+        // point leaves the front only by a flip, which only a moving point makes, and a moving
+        // point's τ is set to 0).
         tbb::parallel_for(std::size_t(0), touched.size(), [&](std::size_t j) {
             LeafState& st = leaves[std::size_t(touched[j].first)];
             const Bits& z = fronts[touched[j].second];
             float* phiValues = st.phi.get();
-            std::int16_t* tauValues = st.tau.get();
+            // |p − c|² as squaredDistance() sums it, (dx² + dy²) + dz², from the squares per axis.
+            double sq[3][kLeaf];
+            for (int a = 0; a < 3; ++a)
+                for (int i = 0; i < kLeaf; ++i) {
+                    const double d = double(st.origin[a] + i) - sphere.centre[a];
+                    sq[a][i] = d * d;
+                }
             for (int x = 0; x < 8; ++x) {
                 const std::uint64_t joining = z.w[x] & ~st.front.w[x];
                 std::uint64_t settled = 0;
                 for (std::uint64_t fresh = joining; fresh; fresh &= fresh - 1) {
                     const int bit = __builtin_ctzll(fresh);
-                    const Coord c = st.origin + Coord(x, bit >> 3, bit & 7);
-                    const double d2 = detail::squaredDistance(sphere.centre, c);
+                    const double d2 = sq[0][x] + sq[1][bit >> 3] + sq[2][bit & 7];
                     if (d2 >= settledFrom) {
                         settled |= std::uint64_t(1) << bit;
                     } else {
                         const float phi0 = detail::initialPhiOfSquaredDistance(d2, sphere.radiusVoxels, h);
                         phiValues[(x << 6) | bit] = interiorPhi(phi0, step);
                     }
-                    tauValues[(x << 6) | bit] = 0;
                 }
                 st.front.w[x] |= joining;
                 st.settled.w[x] |= settled;
