@@ -242,6 +242,8 @@ public:
         mInside.assign(cells, nullptr);
         mSlot.assign(cells, -1);
         mStamp.assign(cells, 0);
+        mFront.assign(cells, nullptr);
+        mBone.assign(cells, 0);
     }
     /// True the first time cell `c` is marked with `stamp` (> 0): de-duplication without sorting.
     bool firstMark(std::int64_t c, std::uint32_t stamp) {
@@ -262,6 +264,20 @@ public:
         return c < 0 ? nullptr : mInside[std::size_t(c)];
     }
     std::int32_t& slot(std::int64_t c) { return mSlot[std::size_t(c)]; }
+    /// The state of a leaf while it holds front points (φ and τ arrays), else null; and whether
+    /// it holds bone front points. Copies kept here, next to the slots, because the decisions
+    /// and the joins ask them of the 27–125 leaves around each leaf: one read of a compact
+    /// array each, not a cache miss on a ~1 KB state.
+    void setFront(const Coord& origin, const LeafState* st) { mFront[std::size_t(cell(origin))] = st; }
+    const LeafState* frontAt(const Coord& origin) const {
+        const std::int64_t c = cell(origin);
+        return c < 0 ? nullptr : mFront[std::size_t(c)];
+    }
+    void setBone(const Coord& origin, bool bone) { mBone[std::size_t(cell(origin))] = bone; }
+    bool boneAt(const Coord& origin) const {
+        const std::int64_t c = cell(origin);
+        return c >= 0 && mBone[std::size_t(c)];
+    }
     std::int32_t slotAt(const Coord& origin) const {
         const std::int64_t c = cell(origin);
         return c < 0 ? -1 : mSlot[std::size_t(c)];
@@ -272,6 +288,8 @@ private:
     std::vector<MaskLeaf*> mInside;
     std::vector<std::int32_t> mSlot;
     std::vector<std::uint32_t> mStamp;
+    std::vector<const LeafState*> mFront;
+    std::vector<std::uint8_t> mBone;
 };
 
 /// Wall time per phase, summed over the steps: `lap(i)` charges the time since the last lap.
@@ -479,6 +497,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     // states within 2K leaves. A state made later counts its neighbours itself (joinFront).
     const auto countBoneLeaf = [&](LeafState& st, bool bone) {
         st.boneLeaf = bone;
+        index.setBone(st.origin, bone);
         const std::int32_t d = bone ? 1 : -1;
         for (int dx = -2 * K; dx <= 2 * K; ++dx)
             for (int dy = -2 * K; dy <= 2 * K; ++dy)
@@ -513,7 +532,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             const bool any = fronts[i].any();
             const std::int32_t s = index.slot(c);
             slotOf[i] = s;
-            const bool on = s >= 0 && leaves[std::size_t(s)].phi;
+            const bool on = index.frontAt(origins[i]) != nullptr;
             needs[i] = std::uint8_t((s < 0 && any ? kNew : 0) | (!on && any ? kGrow : 0) | (on || any ? kTouch : 0));
         });
         if (step > 0) clock.lap(kJoinBits);
@@ -546,8 +565,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             for (int dx = -2 * K; dx <= 2 * K; ++dx)  // the bone leaves around it now
                 for (int dy = -2 * K; dy <= 2 * K; ++dy)
                     for (int dz = -2 * K; dz <= 2 * K; ++dz) {
-                        const std::int32_t t = index.slotAt(st.origin + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf));
-                        if (t < 0 || !leaves[std::size_t(t)].boneLeaf) continue;
+                        if (!index.boneAt(st.origin + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf))) continue;
                         ++st.boneWithin2K;
                         if (std::abs(dx) <= K && std::abs(dy) <= K && std::abs(dz) <= K) ++st.boneWithinK;
                     }
@@ -555,6 +573,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         tbb::parallel_for(std::size_t(0), grow.size(), [&](std::size_t j) {
             LeafState& st = leaves[std::size_t(grow[j])];
             st.phi.reset(new float[512]);
+            index.setFront(st.origin, &st);
             st.tau.reset(new std::int16_t[512]);
             std::fill_n(st.tau.get(), 512, std::int16_t(0));
             st.tauZero = true;
@@ -622,10 +641,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         if (scope.stopRequested()) scope.throwIfCancelled();
         if (params.snapshotEvery > 0 && step % params.snapshotEvery == 0)
             result.snapshots.push_back(snapshotOf(*in.chi, *inside, leaves, SettledPhi{sphere, h, interiorPhi, step}, h, step));
-        const auto stateAt = [&](const Coord& origin) -> const LeafState* {
-            const std::int32_t s = index.slotAt(origin);
-            return s < 0 || !leaves[std::size_t(s)].phi ? nullptr : &leaves[std::size_t(s)];
-        };
+        const auto stateAt = [&](const Coord& origin) { return index.frontAt(origin); };
         const std::uint32_t stamp = std::uint32_t(step) + 1;
         // Z ∩ χ per leaf; a leaf that gains or loses bone front points adds ±1 to the counts of
         // the leaves around it (relaxed atomic additions: the same sums in any order).
@@ -1167,6 +1183,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             if (!st.phi) return;
             if (st.boneLeaf) countBoneLeaf(st, false);
             st.phi.reset();
+            index.setFront(st.origin, nullptr);
             st.tau.reset();
             st.bone = Bits{};
             st.normals.reset();
