@@ -244,6 +244,26 @@ public:
         mStamp.assign(cells, 0);
         mFront.assign(cells, nullptr);
         mBone.assign(cells, 0);
+        mFlips.assign(cells, FlipBox{});
+    }
+    /// The local box of a leaf's flips of step `stamp` (for the invalidation, which asks it of
+    /// the leaves around each leaf with caches).
+    struct FlipBox {
+        std::uint32_t stamp = 0;
+        std::int8_t lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
+    };
+    void setFlipBox(const Coord& origin, std::uint32_t stamp, const Coord& lo, const Coord& hi) {
+        FlipBox& f = mFlips[std::size_t(cell(origin))];
+        f.stamp = stamp;
+        for (int a = 0; a < 3; ++a) {
+            f.lo[a] = std::int8_t(lo[a]);
+            f.hi[a] = std::int8_t(hi[a]);
+        }
+    }
+    /// The flip box of the leaf at `origin` if it flipped points at step `stamp`, else null.
+    const FlipBox* flipBoxAt(const Coord& origin, std::uint32_t stamp) const {
+        const std::int64_t c = cell(origin);
+        return c < 0 || mFlips[std::size_t(c)].stamp != stamp ? nullptr : &mFlips[std::size_t(c)];
     }
     /// True the first time cell `c` is marked with `stamp` (> 0): de-duplication without sorting.
     bool firstMark(std::int64_t c, std::uint32_t stamp) {
@@ -290,6 +310,7 @@ private:
     std::vector<std::uint32_t> mStamp;
     std::vector<const LeafState*> mFront;
     std::vector<std::uint8_t> mBone;
+    std::vector<FlipBox> mFlips;
 };
 
 /// Wall time per phase, summed over the steps: `lap(i)` charges the time since the last lap.
@@ -777,6 +798,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 }
                 s.flipLo = Coord(x0, y0, __builtin_ctzll(zs));
                 s.flipHi = Coord(x1, y1, 63 - __builtin_clzll(zs));
+                index.setFlipBox(s.origin, stamp, s.flipLo, s.flipHi);
             }
             // Bone points that gave way: events for the bounds at the next step (n(q) is known:
             // a bone front point lies within K leaves of itself).
@@ -1138,9 +1160,10 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             for (int dx = -reach; dx <= reach; ++dx)
                 for (int dy = -reach; dy <= reach; ++dy)
                     for (int dz = -reach; dz <= reach; ++dz) {
-                        const LeafState* n = stateAt(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf));
-                        if (!n || !n->flipped.any()) continue;
-                        const Coord lo = n->origin + n->flipLo, hi = n->origin + n->flipHi;
+                        const Coord no = o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf);
+                        const LeafIndex::FlipBox* f = index.flipBoxAt(no, stamp);
+                        if (!f) continue;  // no flips there this step
+                        const Coord lo = no + Coord(f->lo[0], f->lo[1], f->lo[2]), hi = no + Coord(f->hi[0], f->hi[1], f->hi[2]);
                         if (support) forget(st.cache.known, lo - Coord(k + 1), hi + Coord(k + 1));
                         if (normals) forget(st.normalKnown, lo - Coord(1), hi + Coord(1));
                     }
