@@ -2,7 +2,8 @@
 // The shrinking level set of §4 on a sparse narrow band.
 //
 // State: `inside` = {φ < 0} (a mask), and on the front Z = inside points with an outside
-// 6-neighbour, φ and τ (arrays per front leaf, valid on Z; OpenVDB grids are built from them at
+// 6-neighbour, φ and τ (arrays per front leaf; τ valid on Z, φ on Z but its settled points, see
+// below; OpenVDB grids are built from them at
 // the end and for snapshots). Off the front φ need not be
 // stored: an inside point that has never been on the front gained γ per step until it reached
 // [−γ, 0) (§4.3, non-front points), so when it joins the front its φ is computed in closed form,
@@ -116,7 +117,8 @@ struct HatBound {
 /// neither gathers leaves from the trees nor hashes their origins.
 struct LeafState {
     Coord origin;
-    /// φ and τ of the front points (512 entries each, valid at `front`); null while the leaf
+    /// φ and τ of the front points (512 entries each; τ valid at `front` and 0 elsewhere, φ at
+    /// `front` & ~`settled`); null while the leaf
     /// holds no front point. Kept here, not in OpenVDB trees: a step would otherwise insert
     /// and remove leaves of two trees one by one (serial); the grids are built at the end.
     std::unique_ptr<float[]> phi;
@@ -610,7 +612,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             LeafState& st = leaves[std::size_t(touched[j].first)];
             const Bits& z = fronts[touched[j].second];
             float* phiValues = st.phi.get();
-            // |p − c|² as squaredDistance() sums it, (dx² + dy²) + dz², from the squares per axis.
+            // |p − c|² as squaredDistance() sums it, (dx² + dy²) + dz², from the squares per axis:
+            // the same bits only without FMA contraction (-ffp-contract=off, CMakeLists.txt).
             double sq[3][kLeaf];
             for (int a = 0; a < 3; ++a)
                 for (int i = 0; i < kLeaf; ++i) {
@@ -831,8 +834,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             const Bits& caps = s.caps;
             if (!nearBone) {
                 // No bone front point within reach: λ = 1 for every point (air, free space), so
-                // all move except in the caps, and τ := 0 everywhere — word by word. (τ of points
-                // off the front is never read: a point joining the front gets τ = 0.)
+                // all move except in the caps, and τ := 0 everywhere — word by word (which keeps τ = 0
+                // off the front, as joining points rely on).
                 for (int x = 0; x < 8; ++x) s.move.w[x] = s.front.w[x] & ~caps.w[x];
                 if (!s.tauZero) std::fill_n(s.tau.get(), 512, std::int16_t(0));
                 s.tauZero = true;

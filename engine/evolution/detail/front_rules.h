@@ -125,7 +125,8 @@ inline float interiorPhi(float phi0, int steps, float gamma) { return InteriorPh
 /// The least d2 ≥ 0 (a double) from which an interior point has settled by step `steps`:
 /// interiorPhi(φ(0), steps) ≥ −γ, i.e. its φ stopped in [−γ, 0) and no longer depends on the
 /// step. Exact: settling by a given step is monotone in φ(0) (float addition is monotone, so a
-/// larger φ(0) stays ahead at every addition) and φ(0) is non-decreasing in d2, so the points
+/// larger φ(0) stays ahead at every addition; the O(1) path of InteriorPhi gives the same bits
+/// as the additions, a unit test checks it) and φ(0) is non-decreasing in d2, so the points
 /// that have settled are those with d2 ≥ this value. Found by bisection over the bit patterns
 /// of the non-negative doubles (ordered as integers), ~63 evaluations of the rule itself.
 inline double settledSquaredDistance(const InteriorPhi& interior, float gamma, double radiusVoxels, double voxelSizeMm,
