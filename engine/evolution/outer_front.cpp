@@ -149,7 +149,6 @@ struct LeafState {
     HatBound hat;        ///< lower bounds on |Ŵ| of bone front points
     Bits move{};      ///< F = γ
     Bits flipped{};   ///< left the inside this step
-    Coord flipLo, flipHi;  ///< local box of `flipped` (when any)
     std::uint32_t waiting = 0, counted = 0;
 };
 
@@ -799,9 +798,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     y0 = std::min(y0, y);
                     y1 = y;
                 }
-                s.flipLo = Coord(x0, y0, __builtin_ctzll(zs));
-                s.flipHi = Coord(x1, y1, 63 - __builtin_clzll(zs));
-                index.setFlipBox(s.origin, stamp, s.flipLo, s.flipHi);
+                // The local box of `flipped`, kept in the leaf index (read by the invalidation).
+                index.setFlipBox(s.origin, stamp, Coord(x0, y0, __builtin_ctzll(zs)), Coord(x1, y1, 63 - __builtin_clzll(zs)));
             }
             // Bone points that gave way: events for the bounds at the next step (n(q) is known:
             // a bone front point lies within K leaves of itself).
@@ -1134,9 +1132,10 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             LeafState& st = leaves[std::size_t(active[i])];
             if (st.flipped.any()) {
                 ENGINE_ASSERT(st.inside, "level set: a front leaf without inside leaf");
-                sides[i] = std::uint8_t(1 | (st.flipLo.x() == 0 ? 2 : 0) | (st.flipHi.x() == kLeaf - 1 ? 4 : 0) |
-                                        (st.flipLo.y() == 0 ? 8 : 0) | (st.flipHi.y() == kLeaf - 1 ? 16 : 0) |
-                                        (st.flipLo.z() == 0 ? 32 : 0) | (st.flipHi.z() == kLeaf - 1 ? 64 : 0));
+                const LeafIndex::FlipBox& f = *index.flipBoxAt(st.origin, stamp);
+                sides[i] = std::uint8_t(1 | (f.lo[0] == 0 ? 2 : 0) | (f.hi[0] == kLeaf - 1 ? 4 : 0) |
+                                        (f.lo[1] == 0 ? 8 : 0) | (f.hi[1] == kLeaf - 1 ? 16 : 0) |
+                                        (f.lo[2] == 0 ? 32 : 0) | (f.hi[2] == kLeaf - 1 ? 64 : 0));
                 for (int x = 0; x < 8; ++x) {
                     const std::uint64_t keep = ~st.flipped.w[x];
                     const openvdb::Index w = openvdb::Index(x);
