@@ -23,19 +23,68 @@ constexpr double kEscapeFraction = 0.2;  // below this share of open directions 
 constexpr std::size_t kMinLeakPoints = 8;
 
 /// Directions of the outward hemisphere around `axis`: the axis and rings at 30°, 55°, 80°.
+/// The rings' sines and cosines are the same for every axis: computed once.
 std::vector<Vec3d> hemisphere(const Vec3d& axis) {
+    struct Ring {
+        double cosT, sinT;
+        std::vector<std::pair<double, double>> around;  // cos p, sin p
+    };
+    static const std::vector<Ring> rings = [] {
+        std::vector<Ring> r;
+        for (const auto& [theta, count] : {std::make_pair(30.0, 6), std::make_pair(55.0, 9), std::make_pair(80.0, 12)}) {
+            const double t = theta * kPi / 180.0;
+            Ring ring{std::cos(t), std::sin(t), {}};
+            for (int i = 0; i < count; ++i) {
+                const double p = 2.0 * kPi * (double(i) + 0.5 * (theta == 55.0)) / double(count);
+                ring.around.emplace_back(std::cos(p), std::sin(p));
+            }
+            r.push_back(ring);
+        }
+        return r;
+    }();
     Vec3d t1 = std::abs(axis[0]) < 0.9 ? Vec3d(1, 0, 0).cross(axis) : Vec3d(0, 1, 0).cross(axis);
     t1.normalize();
     const Vec3d t2 = axis.cross(t1);
     std::vector<Vec3d> dirs{axis};
-    for (const auto& [theta, count] : {std::make_pair(30.0, 6), std::make_pair(55.0, 9), std::make_pair(80.0, 12)}) {
-        const double t = theta * kPi / 180.0;
-        for (int i = 0; i < count; ++i) {
-            const double p = 2.0 * kPi * (double(i) + 0.5 * (theta == 55.0)) / double(count);
-            dirs.push_back(axis * std::cos(t) + (t1 * std::cos(p) + t2 * std::sin(p)) * std::sin(t));
-        }
-    }
+    for (const Ring& ring : rings)
+        for (const auto& [c, s] : ring.around) dirs.push_back(axis * ring.cosT + (t1 * c + t2 * s) * ring.sinT);
     return dirs;
+}
+
+/// The 26 neighbour directions, unit length.
+const std::vector<Vec3d>& unitNeighbours26() {
+    static const std::vector<Vec3d> dirs = [] {
+        std::vector<Vec3d> d;
+        for (const Coord& c : neighbours26()) {
+            Vec3d v = c.asVec3d();
+            v.normalize();
+            d.push_back(v);
+        }
+        return d;
+    }();
+    return dirs;
+}
+
+/// Whether p is enclosed: fewer than kEscapeFraction of the rays from p along `dirs` (sampled
+/// at first, first + 1, … ≤ reach) leave `box` or reach `reach` without meeting `solid`. Stops
+/// casting as soon as the remaining rays cannot change the answer.
+bool enclosedByRays(const DenseMask& solid, const CoordBBox& box, const Vec3d& p, const std::vector<Vec3d>& dirs,
+                    double first, double reach) {
+    const double need = kEscapeFraction * double(dirs.size());  // open rays that make p not enclosed
+    int open = 0, left = int(dirs.size());
+    for (const Vec3d& d : dirs) {
+        --left;
+        bool blocked = false;
+        for (double s = first; s <= reach && !blocked; s += 1.0) {
+            const Coord q = Coord::round(p + d * s);
+            if (!box.isInside(q)) break;
+            blocked = solid.test(q);
+        }
+        open += !blocked;
+        if (!(double(open) < need)) return false;
+        if (double(open + left) < need) return true;
+    }
+    return double(open) < need;
 }
 
 }  // namespace
@@ -73,18 +122,7 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, candidates.size(), 64), [&](const tbb::blocked_range<std::size_t>& range) {
         for (std::size_t i = range.begin(); i != range.end(); ++i) {
             const auto& [p, out] = candidates[i];
-            int open = 0, total = 0;
-            for (const Vec3d& d : hemisphere(out)) {
-                ++total;
-                bool blocked = false;
-                for (double s = 1.5; s <= reach && !blocked; s += 1.0) {
-                    const Coord q = Coord::round(p.asVec3d() + d * s);
-                    if (!box.isInside(q)) break;
-                    blocked = solid.test(q);
-                }
-                open += !blocked;
-            }
-            enclosedFlag[i] = double(open) < kEscapeFraction * double(total);
+            enclosedFlag[i] = enclosedByRays(solid, box, p.asVec3d(), hemisphere(out), 1.5, reach);
         }
     });
     std::vector<Coord> enclosed;
@@ -189,19 +227,7 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
         // The cavity: outside voxels reached from the cluster through enclosed outside voxels
         // (most directions blocked by bone or caps); its core is the one farthest from bone.
         const auto enclosedVoxel = [&](std::size_t i) {
-            int open = 0;
-            for (const Coord& d : neighbours26()) {
-                Vec3d dir = d.asVec3d();
-                dir.normalize();
-                bool blocked = false;
-                for (double st = 1.0; st <= reach && !blocked; st += 1.0) {
-                    const Coord q = Coord::round(coordOf[i].asVec3d() + dir * st);
-                    if (!box.isInside(q)) break;
-                    blocked = solid.test(q);
-                }
-                open += !blocked;
-            }
-            return double(open) < kEscapeFraction * 26.0;
+            return enclosedByRays(solid, box, coordOf[i].asVec3d(), unitNeighbours26(), 1.0, reach);
         };
         std::vector<std::uint8_t> state(n, 0);  // 1: in the cavity, 2: rejected
         std::vector<std::size_t> stack;
