@@ -170,9 +170,14 @@ public:
         mData = static_cast<LeafState*>(p);
         tbb::parallel_for(std::size_t(0), capacity, [&](std::size_t i) { new (mData + i) LeafState(); });
     }
-    ~LeafStates() {
+    ~LeafStates() { release(); }
+    /// Destroys every state and frees their memory (the object holds none after it).
+    void release() {
+        if (!mData) return;
         tbb::parallel_for(std::size_t(0), mCapacity, [&](std::size_t i) { mData[i].~LeafState(); });
         std::free(mData);
+        mData = nullptr;
+        mCapacity = mSize = 0;
     }
     LeafStates(const LeafStates&) = delete;
     LeafStates& operator=(const LeafStates&) = delete;
@@ -464,8 +469,6 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     const int R = (k + 1 + kLeaf - 1) / kLeaf;  // leaves within which a flip matters
     const InitialSphere& sphere = result.sphere;
     ProgressScope scope(progress, "level set");
-
-    result.phiInitial = detail::initialPhiGrid(*in.chi, sphere, h, volume);
 
     // Initial inside: the sphere ∩ volume, voxel by voxel with the float φ(0) < 0 of the rule.
     auto inside = emptyMaskLike(*in.chi, "inside");
@@ -1242,6 +1245,10 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     result.front = out.front;
     result.tau = out.tau;
     result.inside = inside;
+    // φ(0) as a grid is an output only: made last, in the memory the states just gave back
+    // (fresh pages cost a fault each; first, it took ~65 ms of the 512³ phantom's setup).
+    leaves.release();
+    result.phiInitial = detail::initialPhiGrid(*in.chi, sphere, h, volume);
     clock.lap(kOutput);
     result.phaseSeconds = clock.result();
     return result;
