@@ -614,20 +614,14 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             LeafState& st = leaves[std::size_t(touched[j].first)];
             const Bits& z = fronts[touched[j].second];
             float* phiValues = st.phi.get();
-            // |p − c|² as squaredDistance() sums it, (dx² + dy²) + dz², from the squares per axis:
-            // the same bits only without FMA contraction (-ffp-contract=off, CMakeLists.txt).
-            double sq[3][kLeaf];
-            for (int a = 0; a < 3; ++a)
-                for (int i = 0; i < kLeaf; ++i) {
-                    const double d = double(st.origin[a] + i) - sphere.centre[a];
-                    sq[a][i] = d * d;
-                }
+            // |p − c|² from the squares per axis: squaredDistance()'s bits (see LeafAxisSquares).
+            const detail::LeafAxisSquares sq(sphere.centre, st.origin);
             for (int x = 0; x < 8; ++x) {
                 const std::uint64_t joining = z.w[x] & ~st.front.w[x];
                 std::uint64_t settled = 0;
                 for (std::uint64_t fresh = joining; fresh; fresh &= fresh - 1) {
                     const int bit = __builtin_ctzll(fresh);
-                    const double d2 = sq[0][x] + sq[1][bit >> 3] + sq[2][bit & 7];
+                    const double d2 = sq.at(x, bit >> 3, bit & 7);
                     if (d2 >= settledFrom) {
                         settled |= std::uint64_t(1) << bit;
                     } else {

@@ -396,6 +396,14 @@ TEST(OuterFront, SettledSquaredDistanceMatchesTheInteriorRule) {
         const int rv = int(std::ceil(c.r));
         for (int t : {0, 1, 2, 5, 13, 30, 57, 200}) {
             const double from = detail::settledSquaredDistance(interior, c.gamma, c.r, c.h, t);
+            // The least such d2: settled at `from`, not at the double just below it.
+            const auto settledAt = [&](double d2) {
+                return !(interior(detail::initialPhiOfSquaredDistance(d2, c.r, c.h), t) < -c.gamma);
+            };
+            ASSERT_TRUE(settledAt(from)) << "t " << t;
+            if (from > 0.0) {
+                ASSERT_FALSE(settledAt(std::nextafter(from, 0.0))) << "t " << t;
+            }
             std::size_t settled = 0, notSettled = 0;
             for (int x = -rv; x <= rv; x += 1)
                 for (int y = -rv; y <= rv; y += 3)
@@ -413,6 +421,29 @@ TEST(OuterFront, SettledSquaredDistanceMatchesTheInteriorRule) {
                 EXPECT_GT(notSettled, 0u) << "t " << t;
             }
         }
+    }
+}
+
+// The level set sums a joining point's squared distance from per-axis squares of its leaf; the
+// settled test compares it with settledSquaredDistance(), which is exact for squaredDistance():
+// the two sums must agree bit for bit, for any centre and leaf.
+TEST(OuterFront, LeafAxisSquaresSumToTheSquaredDistanceBitForBit) {
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> centreCoord(-300.0, 300.0);
+    std::uniform_int_distribution<int> leaf(-40, 40);
+    for (int trial = 0; trial < 200; ++trial) {
+        // Integer, half-integer and arbitrary centres.
+        Vec3d centre(centreCoord(rng), centreCoord(rng), centreCoord(rng));
+        if (trial % 3 == 0) centre = Vec3d(std::round(centre[0]), std::round(centre[1]), std::round(centre[2]));
+        if (trial % 3 == 1) centre = Vec3d(std::round(centre[0]) + 0.5, std::round(centre[1]), std::round(centre[2]) + 0.5);
+        const Coord origin(8 * leaf(rng), 8 * leaf(rng), 8 * leaf(rng));
+        const detail::LeafAxisSquares sq(centre, origin);
+        for (int x = 0; x < 8; ++x)
+            for (int y = 0; y < 8; ++y)
+                for (int z = 0; z < 8; ++z) {
+                    const double a = sq.at(x, y, z), b = detail::squaredDistance(centre, origin + Coord(x, y, z));
+                    ASSERT_EQ(std::memcmp(&a, &b, sizeof a), 0) << "centre " << centre << " at " << origin + Coord(x, y, z);
+                }
     }
 }
 

@@ -18,6 +18,23 @@ inline double squaredDistance(const Vec3d& centre, const Coord& p) {
     return dx * dx + dy * dy + dz * dz;
 }
 
+/// The squares (p_a − c_a)² of a leaf's 8 coordinates along each axis. A point's squared
+/// distance summed from them, (dx² + dy²) + dz², is squaredDistance()'s bit for bit: the same
+/// products and the same order of additions (no FMA contraction: -ffp-contract=off in
+/// CMakeLists.txt). A unit test checks it.
+struct LeafAxisSquares {
+    double sq[3][8];
+    LeafAxisSquares(const Vec3d& centre, const Coord& origin) {
+        for (int a = 0; a < 3; ++a)
+            for (int i = 0; i < 8; ++i) {
+                const double d = double(origin[a] + i) - centre[a];
+                sq[a][i] = d * d;
+            }
+    }
+    /// The squared distance of origin + (x, y, z), x, y, z in [0, 8).
+    double at(int x, int y, int z) const { return sq[0][x] + sq[1][y] + sq[2][z]; }
+};
+
 /// φ(0) of a point at squared distance d2 from the centre. Non-decreasing in d2 (each operation
 /// is monotone), which settledSquaredDistance() relies on.
 inline float initialPhiOfSquaredDistance(double d2, double radiusVoxels, double voxelSizeMm) {
