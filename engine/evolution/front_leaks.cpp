@@ -3,6 +3,7 @@
 #include "engine/core/dense_mask.h"
 #include "engine/core/errors.h"
 #include "engine/core/volume_info.h"
+#include "engine/evolution/detail/rays.h"
 #include "engine/evolution/outer_front.h"
 
 #include <tbb/blocked_range.h>
@@ -19,12 +20,14 @@ namespace engine {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-constexpr double kEscapeFraction = 0.2;  // below this share of open directions a point is enclosed
 constexpr std::size_t kMinLeakPoints = 8;
 
-/// Directions of the outward hemisphere around `axis`: the axis and rings at 30°, 55°, 80°.
-/// The rings' sines and cosines are the same for every axis: computed once.
+}  // namespace
+
+namespace detail {
+
 std::vector<Vec3d> hemisphere(const Vec3d& axis) {
+    // The rings' sines and cosines are the same for every axis: computed once.
     struct Ring {
         double cosT, sinT;
         std::vector<std::pair<double, double>> around;  // cos p, sin p
@@ -51,7 +54,6 @@ std::vector<Vec3d> hemisphere(const Vec3d& axis) {
     return dirs;
 }
 
-/// The 26 neighbour directions, unit length.
 const std::vector<Vec3d>& unitNeighbours26() {
     static const std::vector<Vec3d> dirs = [] {
         std::vector<Vec3d> d;
@@ -65,29 +67,29 @@ const std::vector<Vec3d>& unitNeighbours26() {
     return dirs;
 }
 
-/// Whether p is enclosed: fewer than kEscapeFraction of the rays from p along `dirs` (sampled
-/// at first, first + 1, … ≤ reach) leave `box` or reach `reach` without meeting `solid`. Stops
-/// casting as soon as the remaining rays cannot change the answer.
+bool rayIsOpen(const DenseMask& solid, const CoordBBox& box, const Vec3d& p, const Vec3d& d, double first, double reach) {
+    for (double s = first; s <= reach; s += 1.0) {
+        const Coord q = Coord::round(p + d * s);
+        if (!box.isInside(q)) return true;
+        if (solid.test(q)) return false;
+    }
+    return true;
+}
+
 bool enclosedByRays(const DenseMask& solid, const CoordBBox& box, const Vec3d& p, const std::vector<Vec3d>& dirs,
                     double first, double reach) {
     const double need = kEscapeFraction * double(dirs.size());  // open rays that make p not enclosed
     int open = 0, left = int(dirs.size());
     for (const Vec3d& d : dirs) {
         --left;
-        bool blocked = false;
-        for (double s = first; s <= reach && !blocked; s += 1.0) {
-            const Coord q = Coord::round(p + d * s);
-            if (!box.isInside(q)) break;
-            blocked = solid.test(q);
-        }
-        open += !blocked;
+        open += rayIsOpen(solid, box, p, d, first, reach);
         if (!(double(open) < need)) return false;
         if (double(open + left) < need) return true;
     }
     return double(open) < need;
 }
 
-}  // namespace
+}  // namespace detail
 
 std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontResult& result) {
     std::vector<FrontLeak> leaks;
@@ -122,7 +124,7 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, candidates.size(), 64), [&](const tbb::blocked_range<std::size_t>& range) {
         for (std::size_t i = range.begin(); i != range.end(); ++i) {
             const auto& [p, out] = candidates[i];
-            enclosedFlag[i] = enclosedByRays(solid, box, p.asVec3d(), hemisphere(out), 1.5, reach);
+            enclosedFlag[i] = detail::enclosedByRays(solid, box, p.asVec3d(), detail::hemisphere(out), 1.5, reach);
         }
     });
     std::vector<Coord> enclosed;
@@ -227,7 +229,7 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
         // The cavity: outside voxels reached from the cluster through enclosed outside voxels
         // (most directions blocked by bone or caps); its core is the one farthest from bone.
         const auto enclosedVoxel = [&](std::size_t i) {
-            return enclosedByRays(solid, box, coordOf[i].asVec3d(), unitNeighbours26(), 1.0, reach);
+            return detail::enclosedByRays(solid, box, coordOf[i].asVec3d(), detail::unitNeighbours26(), 1.0, reach);
         };
         std::vector<std::uint8_t> state(n, 0);  // 1: in the cavity, 2: rejected
         std::vector<std::size_t> stack;

@@ -1239,8 +1239,10 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     result.front = out.front;
     result.tau = out.tau;
     result.inside = inside;
-    // φ(0) as a grid is an output only: made last, in the memory the states just gave back
-    // (fresh pages cost a fault each; first, it took ~65 ms of the 512³ phantom's setup).
+    // φ(0) as a grid is an output only: made last, once the level set's φ, τ and normal
+    // arrays are freed (those of the emptied leaves during the run, the rest with the states
+    // here), so that its leaves can reuse that heap memory instead of faulting in fresh pages
+    // (made first, it took ~65 ms of the 512³ phantom's setup; now ~25 ms at the end).
     leaves.release();
     result.phiInitial = detail::initialPhiGrid(*in.chi, sphere, h, volume);
     clock.lap(kOutput);

@@ -5,6 +5,7 @@
 #include "engine/evolution/detail/front_output.h"
 #include "engine/evolution/detail/front_rules.h"
 #include "engine/evolution/detail/normal_cone.h"
+#include "engine/evolution/detail/rays.h"
 #include "engine/evolution/outer_front.h"
 #include "engine/pipeline/pipeline.h"
 #include "tests/support/test_support.h"
@@ -13,6 +14,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <map>
 #include <random>
 
 using namespace engine;
@@ -77,6 +79,14 @@ void expectSameEvolution(const OuterFrontResult& a, const OuterFrontResult& b) {
         ASSERT_EQ(a.history[i].front, b.history[i].front) << "step " << i;
         ASSERT_EQ(a.history[i].flipped, b.history[i].flipped) << "step " << i;
         ASSERT_EQ(a.history[i].waiting, b.history[i].waiting) << "step " << i;
+    }
+    // φ(0), an output: the same narrow band and values.
+    ASSERT_TRUE(a.phiInitial && b.phiInitial);
+    EXPECT_EQ(a.phiInitial->activeVoxelCount(), b.phiInitial->activeVoxelCount());
+    auto phi0B = b.phiInitial->getConstAccessor();
+    for (auto it = a.phiInitial->cbeginValueOn(); it; ++it) {
+        ASSERT_TRUE(phi0B.isValueOn(it.getCoord())) << it.getCoord();
+        ASSERT_EQ(*it, phi0B.getValue(it.getCoord())) << it.getCoord();
     }
     EXPECT_EQ(maskDifferences(*a.inside, *b.inside), 0u) << "sign of φ differs";
     EXPECT_EQ(maskDifferences(*a.front, *b.front), 0u);
@@ -561,4 +571,49 @@ TEST(OuterFront, NormalConeVerdictsAgreeWithTheFloatTestForEveryMember) {
     EXPECT_EQ(detail::alignedForAll(detail::coneOf(normals, set), Vec3f(0.0f, 0.0f, 1.0f), std::acos(0.5)), 0);
     set.w[0] = 0xdf;  // without it: all aligned
     EXPECT_EQ(detail::alignedForAll(detail::coneOf(normals, set), Vec3f(0.0f, 0.0f, 1.0f), std::acos(0.5)), 1);
+}
+
+// The leak check's ray test stops as soon as the remaining rays cannot change its verdict; it
+// must give the verdict of counting every ray (the same ray march, rayIsOpen, for each), also for points whose open rays are just below
+// and just at the threshold (5 and 6 of 28 or 26 rays: the threshold is 5.6 and 5.2).
+TEST(FrontLeaks, RayTestStoppingEarlyGivesTheFullCountsVerdict) {
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    const CoordBBox box(Coord(-12), Coord(12));
+    const double reach = 10.0;
+    std::map<int, int> seen[2];  // open-ray counts met: [0] the hemisphere, [1] the 26 directions
+    for (int trial = 0; trial < 300; ++trial) {
+        DenseMask solid(box);
+        const double density = 0.3 * u(rng);  // from open space to mostly blocked
+        for (int x = box.min().x(); x <= box.max().x(); ++x)
+            for (int y = box.min().y(); y <= box.max().y(); ++y)
+                for (int z = box.min().z(); z <= box.max().z(); ++z)
+                    if (u(rng) < density) solid.set(Coord(x, y, z));
+        Vec3d axis(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5);
+        axis.normalize();
+        const Vec3d p(2.0 * u(rng) - 1.0, 2.0 * u(rng) - 1.0, 2.0 * u(rng) - 1.0);
+        for (int set = 0; set < 2; ++set) {
+            const std::vector<Vec3d> dirs = set == 0 ? detail::hemisphere(axis) : detail::unitNeighbours26();
+            const double first = set == 0 ? 1.5 : 1.0;
+            int open = 0;  // every ray
+            for (const Vec3d& d : dirs) open += detail::rayIsOpen(solid, box, p, d, first, reach);
+            const bool enclosed = double(open) < detail::kEscapeFraction * double(dirs.size());
+            ASSERT_EQ(detail::enclosedByRays(solid, box, p, dirs, first, reach), enclosed)
+                << "trial " << trial << ", " << dirs.size() << " rays, " << open << " open";
+            ++seen[set][open];
+        }
+    }
+    for (int set = 0; set < 2; ++set) {
+        EXPECT_GT(seen[set][5], 0) << "no point with 5 open rays: the threshold was not exercised";
+        EXPECT_GT(seen[set][6], 0) << "no point with 6 open rays: the threshold was not exercised";
+    }
+    EXPECT_EQ(detail::hemisphere(Vec3d(0, 0, 1)).size(), 28u);
+    // A ray: blocked by a solid voxel on its way, open past it or when it leaves the box.
+    DenseMask wall(box);
+    wall.set(Coord(0, 0, 5));
+    EXPECT_FALSE(detail::rayIsOpen(wall, box, Vec3d(0.0), Vec3d(0, 0, 1), 1.0, reach));
+    EXPECT_TRUE(detail::rayIsOpen(wall, box, Vec3d(0.0), Vec3d(0, 0, 1), 1.0, 4.0));  // stops short of it
+    EXPECT_TRUE(detail::rayIsOpen(wall, box, Vec3d(0.0), Vec3d(0, 0, -1), 1.0, reach));
+    // No rays: nothing is open, but 0 < 0.2 · 0 is false, as the full count says: not enclosed.
+    EXPECT_FALSE(detail::enclosedByRays(DenseMask(box), box, Vec3d(0.0), {}, 1.0, reach));
 }

@@ -21,7 +21,8 @@ inline double squaredDistance(const Vec3d& centre, const Coord& p) {
 /// The squares (p_a − c_a)² of a leaf's 8 coordinates along each axis. A point's squared
 /// distance summed from them, (dx² + dy²) + dz², is squaredDistance()'s bit for bit: the same
 /// products and the same order of additions (no FMA contraction: -ffp-contract=off in
-/// CMakeLists.txt). A unit test checks it.
+/// CMakeLists.txt). A unit test checks the order of the additions (FMA contraction it could
+/// only catch on a target with FMA instructions, which x86-64-v2 lacks).
 struct LeafAxisSquares {
     double sq[3][8];
     LeafAxisSquares(const Vec3d& centre, const Coord& origin) {
