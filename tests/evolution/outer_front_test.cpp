@@ -574,8 +574,9 @@ TEST(OuterFront, NormalConeVerdictsAgreeWithTheFloatTestForEveryMember) {
 }
 
 // The leak check's ray test stops as soon as the remaining rays cannot change its verdict; it
-// must give the verdict of counting every ray (the same ray march, rayIsOpen, for each), also for points whose open rays are just below
-// and just at the threshold (5 and 6 of 28 or 26 rays: the threshold is 5.6 and 5.2).
+// must give the verdict of counting every ray (the same ray march, rayIsOpen, for each), also
+// for points whose open rays are just below and just at the threshold (5 and 6 of 28 or 26
+// rays: the threshold is 5.6 and 5.2).
 TEST(FrontLeaks, RayTestStoppingEarlyGivesTheFullCountsVerdict) {
     std::mt19937 rng(3);
     std::uniform_real_distribution<double> u(0.0, 1.0);
