@@ -50,7 +50,7 @@ OuterFrontResult evolveOuterFrontDense(const FrontInputs& in, const OuterFrontPa
     const float alpha = float(rp.normalAlignment);
     const int k = rp.boxHalfWidth;  // ⌈δ/Δg⌉
     ProgressScope scope(progress, "level set (dense reference)");
-    result.phiInitial = detail::initialPhiGrid(*in.chi, result.sphere, h, volume);
+    if (params.keepInitialPhi) result.phiInitial = detail::initialPhiGrid(*in.chi, result.sphere, h, volume);
 
     const Dense d(volume);
     const std::vector<std::uint8_t> chi = denseMask(d, *in.chi);

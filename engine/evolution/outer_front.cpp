@@ -1244,7 +1244,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     // here), so that its leaves can reuse that heap memory instead of faulting in fresh pages
     // (made first, it took ~65 ms of the 512³ phantom's setup; now ~25 ms at the end).
     leaves.release();
-    result.phiInitial = detail::initialPhiGrid(*in.chi, sphere, h, volume);
+    if (params.keepInitialPhi) result.phiInitial = detail::initialPhiGrid(*in.chi, sphere, h, volume);
     clock.lap(kOutput);
     result.phaseSeconds = clock.result();
     return result;

@@ -35,6 +35,7 @@ struct OuterFrontParams {
     double supportThreshold = 0.25; ///< λ ≥ this counts as enough support (§4.3: 1/4)
     std::optional<int> maxIterations;  ///< default: 2r/γ + 20(τ_max+1) + 100
     int snapshotEvery = 0;          ///< keep φ and τ every N steps (0: none)
+    bool keepInitialPhi = true;     ///< make φ(0)'s grid (an output only: the evolution never reads it)
 };
 
 /// The parameters after defaults, in the units the stage uses.
@@ -83,7 +84,7 @@ struct FrontStep {
 struct OuterFrontResult {
     ResolvedFrontParams params;
     InitialSphere sphere;
-    PhiGrid::Ptr phiInitial;  ///< φ(0): narrow-band level set of the sphere
+    PhiGrid::Ptr phiInitial;  ///< φ(0): narrow-band level set of the sphere (null unless keepInitialPhi)
     PhiGrid::Ptr phi;         ///< φ at the end: exact on the front, narrow band, GRID_LEVEL_SET
     MaskGrid::Ptr inside;     ///< {p : φ < 0}
     MaskGrid::Ptr front;      ///< Z

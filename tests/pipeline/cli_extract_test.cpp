@@ -7,7 +7,9 @@
 
 #include <cstdint>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
+#include <set>
 #include <vector>
 
 #include "engine/phantom/phantom.h"
@@ -80,6 +82,34 @@ TEST(CliExtract, AFillValueBelowTheThresholdIsRefusedBeforeAnythingIsWritten) {
     EXPECT_FALSE(exists(p.dir.file("y")));
     EXPECT_EQ(runCtfix("extract" + p.args + " --patches bogus --out " + p.dir.file("y"), nullptr, &err), 2);
     EXPECT_NE(err.find("--patches"), std::string::npos) << err;
+    EXPECT_FALSE(exists(p.dir.file("y")));
+}
+
+// Batch runs that need R only: the same surface, and only the surface files and the report.
+TEST(CliExtract, NoStagesAndNoPreviewWriteTheSameSurfaceAndNothingElse) {
+    Phantom p;
+    std::string err;
+    ASSERT_EQ(runCtfix("extract" + p.args + " --out " + p.dir.file("all"), nullptr, &err), 0) << err;
+    std::string out;
+    ASSERT_EQ(runCtfix("extract" + p.args + " --no-stages --no-preview --out " + p.dir.file("r"), &out, &err), 0) << err;
+    EXPECT_NE(out.find("outer_surface.ply, report.json\n"), std::string::npos) << out;
+    std::set<std::string> files;
+    for (const auto& e : std::filesystem::directory_iterator(p.dir.file("r"))) files.insert(e.path().filename().string());
+    EXPECT_EQ(files, (std::set<std::string>{"outer_surface.stl", "outer_surface.ply", "report.json"}));
+    EXPECT_EQ(readBytes(p.dir.file("r/outer_surface.stl")), readBytes(p.dir.file("all/outer_surface.stl")));
+    EXPECT_EQ(readBytes(p.dir.file("r/outer_surface.ply")), readBytes(p.dir.file("all/outer_surface.ply")));
+    const auto rep = readJson(p.dir.file("r/report.json"));
+    EXPECT_EQ(rep["outputs"]["stages_vdb"], false);
+    EXPECT_EQ(rep["outputs"]["preview"], false);
+    EXPECT_EQ(rep["outer_surface"], readJson(p.dir.file("all/report.json"))["outer_surface"]);
+    // Either alone leaves the other output in place.
+    ASSERT_EQ(runCtfix("extract" + p.args + " --no-preview --out " + p.dir.file("s"), nullptr, &err), 0) << err;
+    EXPECT_TRUE(exists(p.dir.file("s/stages.vdb")));
+    EXPECT_FALSE(exists(p.dir.file("s/preview")));
+    // Snapshots live only in stages.vdb: asking for both is a usage error, and nothing is written.
+    EXPECT_EQ(runCtfix("extract" + p.args + " --no-stages --snapshot-every 5 --out " + p.dir.file("y"), nullptr, &err), 2);
+    EXPECT_NE(err.find("--snapshot-every"), std::string::npos) << err;
+    EXPECT_NE(err.find("--no-stages"), std::string::npos) << err;
     EXPECT_FALSE(exists(p.dir.file("y")));
 }
 

@@ -33,6 +33,9 @@ void ExtractJobOptions::add(CLI::App& sub) {
                    "a value; off when not given")
         ->expected(0, 1)
         ->default_str("0.25");
+    sub.add_flag("--no-stages", noStages,
+                 "Do not write stages.vdb (every stage's grids, for vdb_view); for batch runs that need R only");
+    sub.add_flag("--no-preview", noPreview, "Do not render the preview/ pictures");
 }
 
 void ExtractJobOptions::protectInputs(OutputSet& outputs) const {
@@ -43,7 +46,10 @@ void ExtractJobOptions::protectInputs(OutputSet& outputs) const {
 ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& progress) {
     o.picks.check();
     const engine::CuttingParams cutParams = o.cut.params();
-    const engine::OuterFrontParams frontParams = o.front.params(o.cut.holeDiameter);
+    engine::OuterFrontParams frontParams = o.front.params(o.cut.holeDiameter);
+    if (o.noStages && frontParams.snapshotEvery > 0)
+        throw UsageError("--snapshot-every keeps φ and τ in stages.vdb, which --no-stages switches off: give one of them");
+    frontParams.keepInitialPhi = !o.noStages;
     engine::validateVoxelIndependent(frontParams);  // before hours of work, like ρ1 below
     const engine::FrontEngine which = o.front.which();
     engine::HoleFillingParams holeParams;
@@ -115,6 +121,7 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
         rep["outer_surface"]["smoothing"] = {{"max_displacement_bound_voxels", o.smooth},
                                              {"max_displacement_mm", r.surface.smoothing->maxDisplacementMm},
                                              {"mean_displacement_mm", r.surface.smoothing->meanDisplacementMm}};
+    rep["outputs"] = {{"stages_vdb", !o.noStages}, {"preview", !o.noPreview}};
     rep["warnings"] = warnings;
     return r;
 }
@@ -128,91 +135,124 @@ void printOuterSurfaceSummary(const ExtractJobResult& r) {
               << (r.front.front.converged ? "" : " (iteration cap)") << "\n";
 }
 
-void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, ExtractJobResult& r) {
+std::string extractOutputList(const ExtractJobOptions& o) {
+    std::string list = "outer_surface.stl, outer_surface.ply";
+    if (!o.noStages) list += ", stages.vdb";
+    list += ", report.json";
+    if (!o.noPreview) list += ", preview/";
+    return list;
+}
+
+namespace {
+/// Every stage's grids for stages.vdb, each with the parameters as metadata.
+openvdb::GridCPtrVec stageGrids(const ExtractJobOptions& o, const ExtractJobResult& r) {
     const auto& f = r.front.front;
     const auto& holes = r.surface.holes;
-    r.log.run("write", [&] {
-        openvdb::GridCPtrVec grids{r.volume.ct,      r.volume.chi,          r.volume.boundary,     r.cut.region,
-                                   r.cut.capStart,   r.cut.capEnd,          f.phiInitial,          f.phi,
-                                   f.front,          f.tau,                 holes.frontBetweenCaps, holes.holePatch,
-                                   holes.patch,      holes.surfaceLayer,    holes.ctFilled};
-        if (holes.patchRemoved) grids.push_back(holes.patchRemoved);
-        if (holes.patchAdded) grids.push_back(holes.patchAdded);
-        for (const auto& s : f.snapshots) {
-            grids.push_back(s.phi);
-            grids.push_back(s.tau);
-        }
-        for (const auto& g : grids) {
-            auto* m = const_cast<openvdb::GridBase*>(g.get());
-            m->insertMeta("ctfix_hole_diameter_mm", openvdb::DoubleMetadata(f.params.holeDiameterMm));
-            m->insertMeta("ctfix_threshold_hu", openvdb::DoubleMetadata(o.ct.threshold));
-        }
-        for (openvdb::GridBase* g : std::initializer_list<openvdb::GridBase*>{f.phi.get(), f.tau.get(), f.front.get()}) {
-            g->insertMeta("normal_alignment", openvdb::DoubleMetadata(f.params.normalAlignment));
-            g->insertMeta("speed_mm_per_step", openvdb::DoubleMetadata(f.params.speedMm));
-            g->insertMeta("tau_max_steps", openvdb::Int32Metadata(f.params.tauMax));
-            g->insertMeta("support_threshold", openvdb::DoubleMetadata(f.params.supportThreshold));
-        }
-        const std::string preview = dir + "/preview";
-        std::filesystem::create_directory(preview);
-        // R alone, and R (yellow) on the bone surface T around it (grey), drawn a voxel nearer.
-        // "Around": the bone in the box of the level set's initial sphere, not the whole scan
-        // (meshing a full-body skeleton for a thumbnail cost seconds and hundreds of MB).
-        const double h = engine::uniformVoxelSize(*r.volume.ct, "preview");
-        engine::DualContouringParams dc;
-        dc.isoValue = float(o.ct.threshold);
-        const double reach = f.sphere.radiusVoxels + 2.0;
-        const engine::CoordBBox around(engine::Coord::floor(f.sphere.centre - engine::Vec3d(reach)),
-                                       engine::Coord::ceil(f.sphere.centre + engine::Vec3d(reach)));
-        // Slices (of the sphere's box `around`): caps (green), φ's zero set (yellow outline), Ẑ (red), the patch (blue), R (orange).
-        const std::vector<engine::MaskOverlay> overlays{{r.cut.capStart.get(), {0.1f, 0.8f, 0.2f}, 0.35f},
-                                                        {r.cut.capEnd.get(), {0.1f, 0.8f, 0.2f}, 0.35f},
-                                                        {f.inside.get(), {1.0f, 0.85f, 0.0f}, 1.0f, true},
-                                                        {holes.frontBetweenCaps.get(), {1.0f, 0.2f, 0.1f}, 0.9f},
-                                                        {holes.patch.get(), {0.2f, 0.5f, 1.0f}, 1.0f}};
-        const std::vector<engine::MeshSliceOverlay> curves{{&r.surface.surface.mesh, {1.0f, 0.55f, 0.0f}}};
-        // Through a hole: the patch voxel nearest the middle of the patch.
-        std::optional<engine::Coord> throughHole;
-        if (!holes.patch->empty()) {
-            engine::Vec3d mean(0.0);
-            std::size_t n = 0;
-            for (auto it = holes.patch->cbeginValueOn(); it; ++it, ++n) mean += it.getCoord().asVec3d();
-            mean /= double(n);
-            double bestD = std::numeric_limits<double>::max();
-            for (auto it = holes.patch->cbeginValueOn(); it; ++it) {
-                const double d = (it.getCoord().asVec3d() - mean).lengthSqr();
-                if (d < bestD) {
-                    bestD = d;
-                    throughHole = it.getCoord();
-                }
+    openvdb::GridCPtrVec grids{r.volume.ct,      r.volume.chi,          r.volume.boundary,     r.cut.region,
+                               r.cut.capStart,   r.cut.capEnd,          f.phiInitial,          f.phi,
+                               f.front,          f.tau,                 holes.frontBetweenCaps, holes.holePatch,
+                               holes.patch,      holes.surfaceLayer,    holes.ctFilled};
+    if (holes.patchRemoved) grids.push_back(holes.patchRemoved);
+    if (holes.patchAdded) grids.push_back(holes.patchAdded);
+    for (const auto& s : f.snapshots) {
+        grids.push_back(s.phi);
+        grids.push_back(s.tau);
+    }
+    for (const auto& g : grids) {
+        auto* m = const_cast<openvdb::GridBase*>(g.get());
+        m->insertMeta("ctfix_hole_diameter_mm", openvdb::DoubleMetadata(f.params.holeDiameterMm));
+        m->insertMeta("ctfix_threshold_hu", openvdb::DoubleMetadata(o.ct.threshold));
+    }
+    for (openvdb::GridBase* g : std::initializer_list<openvdb::GridBase*>{f.phi.get(), f.tau.get(), f.front.get()}) {
+        g->insertMeta("normal_alignment", openvdb::DoubleMetadata(f.params.normalAlignment));
+        g->insertMeta("speed_mm_per_step", openvdb::DoubleMetadata(f.params.speedMm));
+        g->insertMeta("tau_max_steps", openvdb::Int32Metadata(f.params.tauMax));
+        g->insertMeta("support_threshold", openvdb::DoubleMetadata(f.params.supportThreshold));
+    }
+    return grids;
+}
+
+/// Queues preview/'s renders on `tasks`. `scratch` holds what they read and must outlive them.
+struct PreviewScratch {
+    engine::CoordBBox around;
+    std::vector<engine::MaskOverlay> overlays;
+    std::vector<engine::MeshSliceOverlay> curves;
+    std::optional<engine::Coord> throughHole;
+};
+
+void queuePreviews(const std::string& preview, const ExtractJobOptions& o, const ExtractJobResult& r,
+                   PreviewScratch& s, tbb::task_group& tasks) {
+    const auto& f = r.front.front;
+    const auto& holes = r.surface.holes;
+    std::filesystem::create_directory(preview);
+    // "Around": the bone in the box of the level set's initial sphere, not the whole scan
+    // (meshing a full-body skeleton for a thumbnail cost seconds and hundreds of MB).
+    const double reach = f.sphere.radiusVoxels + 2.0;
+    s.around = engine::CoordBBox(engine::Coord::floor(f.sphere.centre - engine::Vec3d(reach)),
+                                 engine::Coord::ceil(f.sphere.centre + engine::Vec3d(reach)));
+    // Slices (of the sphere's box `around`): caps (green), φ's zero set (yellow outline), Ẑ (red), the patch (blue), R (orange).
+    s.overlays = {{r.cut.capStart.get(), {0.1f, 0.8f, 0.2f}, 0.35f},
+                  {r.cut.capEnd.get(), {0.1f, 0.8f, 0.2f}, 0.35f},
+                  {f.inside.get(), {1.0f, 0.85f, 0.0f}, 1.0f, true},
+                  {holes.frontBetweenCaps.get(), {1.0f, 0.2f, 0.1f}, 0.9f},
+                  {holes.patch.get(), {0.2f, 0.5f, 1.0f}, 1.0f}};
+    s.curves = {{&r.surface.surface.mesh, {1.0f, 0.55f, 0.0f}}};
+    // Through a hole: the patch voxel nearest the middle of the patch.
+    if (!holes.patch->empty()) {
+        engine::Vec3d mean(0.0);
+        std::size_t n = 0;
+        for (auto it = holes.patch->cbeginValueOn(); it; ++it, ++n) mean += it.getCoord().asVec3d();
+        mean /= double(n);
+        double bestD = std::numeric_limits<double>::max();
+        for (auto it = holes.patch->cbeginValueOn(); it; ++it) {
+            const double d = (it.getCoord().asVec3d() - mean).lengthSqr();
+            if (d < bestD) {
+                bestD = d;
+                s.throughHole = it.getCoord();
             }
         }
+    }
+    const float iso = float(o.ct.threshold);
+    // R alone, and R (yellow) on the bone surface T around it (grey), drawn a voxel nearer.
+    tasks.run([preview, &r] {
+        engine::writePng(preview + "/outer-surface.png",
+                         engine::renderMeshes({{&r.surface.surface.mesh, {0.95f, 0.8f, 0.35f}}}));
+    });
+    tasks.run([preview, iso, &r, &s] {
+        const double h = engine::uniformVoxelSize(*r.volume.ct, "preview");
+        engine::DualContouringParams dc;
+        dc.isoValue = iso;
+        const engine::SurfaceMesh all =
+            engine::dualContour(*r.volume.ct, *engine::leavesOverlapping(*r.volume.chi, s.around), dc);
+        engine::writePng(preview + "/outer-surface-on-bone.png",
+                         engine::renderMeshes({{&all.mesh, {0.55f, 0.55f, 0.58f}},
+                                               {&r.surface.surface.mesh, {0.95f, 0.8f, 0.35f}, h}}));
+    });
+    tasks.run([preview, &r, &s] {
+        writeSlicePreviews(preview, "stages", *r.volume.ct, engine::Coord::round(r.front.front.sphere.centre), s.overlays,
+                           s.curves, s.around);
+    });
+    if (s.throughHole)
+        tasks.run([preview, &r, &s] {
+            writeSlicePreviews(preview, "patch", *r.volume.ct, *s.throughHole, s.overlays, s.curves, s.around);
+        });
+}
+}  // namespace
+
+void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, ExtractJobResult& r) {
+    r.log.run("write", [&] {
+        const openvdb::GridCPtrVec grids = o.noStages ? openvdb::GridCPtrVec{} : stageGrids(o, r);
+        PreviewScratch scratch;
         // The files are independent: written side by side (the VDB's Blosc compression is serial,
-        // the renders mostly so). Every task only reads the results and the locals above, which
+        // the renders mostly so). Every task only reads the results, `grids` and `scratch`, which
         // outlive the group (its destructor waits, also when an exception unwinds).
         tbb::task_group tasks;
-        tasks.run([&] { engine::writeVdb(dir + "/stages.vdb", grids); });
+        if (!o.noStages) tasks.run([&] { engine::writeVdb(dir + "/stages.vdb", grids); });
         tasks.run([&] {
             engine::writeMesh(dir + "/outer_surface.stl", r.surface.surface.mesh);
             engine::writeMesh(dir + "/outer_surface.ply", r.surface.surface.mesh);
         });
-        tasks.run([&] {
-            engine::writePng(preview + "/outer-surface.png",
-                             engine::renderMeshes({{&r.surface.surface.mesh, {0.95f, 0.8f, 0.35f}}}));
-        });
-        tasks.run([&] {
-            const engine::SurfaceMesh all =
-                engine::dualContour(*r.volume.ct, *engine::leavesOverlapping(*r.volume.chi, around), dc);
-            engine::writePng(preview + "/outer-surface-on-bone.png",
-                             engine::renderMeshes({{&all.mesh, {0.55f, 0.55f, 0.58f}},
-                                                   {&r.surface.surface.mesh, {0.95f, 0.8f, 0.35f}, h}}));
-        });
-        tasks.run([&] {
-            writeSlicePreviews(preview, "stages", *r.volume.ct, engine::Coord::round(f.sphere.centre), overlays, curves,
-                               around);
-        });
-        if (throughHole)
-            tasks.run([&] { writeSlicePreviews(preview, "patch", *r.volume.ct, *throughHole, overlays, curves, around); });
+        if (!o.noPreview) queuePreviews(dir + "/preview", o, r, scratch, tasks);
         tasks.wait();
     });
     r.report["stages"] = toJson(r.log);

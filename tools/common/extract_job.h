@@ -22,6 +22,8 @@ struct ExtractJobOptions {
     double fillValue = std::numeric_limits<double>::quiet_NaN();
     std::string patches = "flush";  ///< flush | paper
     double smooth = std::numeric_limits<double>::quiet_NaN();  ///< NaN: off; else the maximum displacement, voxels
+    bool noStages = false;   ///< --no-stages: no stages.vdb (and no φ(0) grid, which only it holds)
+    bool noPreview = false;  ///< --no-preview: no preview/ folder
     void add(CLI::App& sub);
     void protectInputs(OutputSet& outputs) const;
 };
@@ -40,7 +42,10 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& options, engine::Progres
 /// R's quality and the level set's step count, for the terminal.
 void printOuterSurfaceSummary(const ExtractJobResult& result);
 
-/// outer_surface.stl/.ply, stages.vdb, report.json and preview/ into `dir`.
+/// The files writeExtractOutputs writes, for the terminal: "outer_surface.stl, …, preview/".
+std::string extractOutputList(const ExtractJobOptions& options);
+
+/// outer_surface.stl/.ply, report.json, and unless switched off stages.vdb and preview/, into `dir`.
 void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& options, ExtractJobResult& result);
 
 }  // namespace tools

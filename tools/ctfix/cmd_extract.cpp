@@ -33,7 +33,7 @@ int runExtract(const ExtractOptions& o, const GlobalOptions& g) {
     writeExtractOutputs(dir, o.job, r);
     outputs.commitAll();
     printOuterSurfaceSummary(r);
-    std::cout << "written: " << o.out << "/outer_surface.stl, outer_surface.ply, stages.vdb, report.json, preview/\n";
+    std::cout << "written: " << o.out << "/" << extractOutputList(o.job) << "\n";
     return kExitOk;
 }
 }  // namespace

@@ -42,8 +42,7 @@ int runRun(const RunOptions& o, const GlobalOptions& g) {
     outputs.commitAll();
     printOuterSurfaceSummary(x);
     printFixtureSummary(f);
-    std::cout << "written: " << o.out << "/fixture.stl, fixture.3mf, plate_posed.stl, outer_surface.stl, "
-              << "outer_surface.ply, stages.vdb, report.json, preview/\n";
+    std::cout << "written: " << o.out << "/fixture.stl, fixture.3mf, plate_posed.stl, " << extractOutputList(o.extract) << "\n";
     return kExitOk;
 }
 }  // namespace
