@@ -2,9 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 # Benchmarks in one run: engine_bench (Google Benchmark) and the peer tools on the same
 # volumes and machine. Writes JSON into bench-results/ (tagged with commit, machine, date).
-# Usage: scripts/bench.sh [--threads N] [--sizes "256 512"] [--no-full-body] [--peers-only]
+# Usage: scripts/bench.sh [--threads N] [--sizes "256 512"] [--no-full-body] [--peers-only] [--peer-runs N]
 #   --no-full-body  skip the peers on the 512 x 512 x 2000 full-body phantom (~8 min)
 #   --peers-only    only the ctfix-vs-peers comparisons (no engine_bench, threads, scaling)
+#   --peer-runs N   run each side of those comparisons N times, interleaved, and take medians (1)
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$here"
@@ -12,12 +13,14 @@ threads="$(nproc)"
 sizes="256 512"
 full_body=1
 peers_only=0
+peer_runs=1
 while [ $# -gt 0 ]; do
     case "$1" in
         --threads) threads="$2"; shift 2 ;;
         --sizes) sizes="$2"; shift 2 ;;
         --no-full-body) full_body=0; shift ;;
         --peers-only) peers_only=1; shift ;;
+        --peer-runs) peer_runs="$2"; shift 2 ;;
         *) echo "unknown option $1" >&2; exit 2 ;;
     esac
 done
@@ -45,30 +48,58 @@ for n in $sizes; do
     echo "flying edges $n^3: $(/usr/bin/python3 scripts/vtk_flying_edges.py "$vol" 775 5)" | tee -a "$out/peers-$stamp.txt"
 done
 fi
-# One volume: ctfix extract, then the scipy + VTK and ITK recipes (same threshold and hole
-# diameter, from the phantom's .json), each with its wall time and peak RSS.
+# One volume: ctfix extract (all outputs, and R only), then the scipy + VTK and ITK recipes (same
+# threshold and hole diameter, from the phantom's .json), interleaved, $peer_runs times; medians.
+# Every run is a process timed the same way, by /usr/bin/time (wall from start to exit, peak
+# RSS), so the peers' interpreter start-up and imports count as ctfix's start-up does; the scipy
+# recipe writes its surface as binary STL, as ctfix does. The peers' own in-process totals
+# (file read to mesh) are kept too. The volume is read once first, so every run finds it in
+# the page cache.
 compare_peers() {  # volume label
-    local vol="$1" label="$2" T D S E work ct_s ct_kb peer itk
+    local vol="$1" label="$2" T D S E work peer itk runs=""
     read -r T D S E < <(/usr/bin/python3 -c "import json;s=json.load(open('$vol.json'))['suggested'];f=lambda v:','.join(map(str,v));print(s['threshold_hu'],s['hole_diameter_mm'],f(s['start_lps_mm']),f(s['end_lps_mm']))")
     work="$(mktemp -d)"
-    /usr/bin/time -f "%e %M" -o "$work/time" build/bin/ctfix extract --ct "$vol" --threshold "$T" \
-        --hole-diameter "$D" --start="$S" --end="$E" --out "$work/x" -q --threads "$threads" >/dev/null
-    read -r ct_s ct_kb < "$work/time"
-    peer="$(/usr/bin/python3 scripts/peer_scipy_extract.py "$vol" "$T" "$D")"
-    echo "$peer" > "$out/peer-extract-$label-$stamp.json"
-    itk="$(build/bin/peer_itk_extract --threads "$threads" "$vol" "$T" "$D")"
-    echo "$itk" > "$out/peer-itk-extract-$label-$stamp.json"
-    /usr/bin/python3 - "$label" "$ct_s" "$ct_kb" "$peer" "$itk" <<'PY' | tee -a "$out/peers-$stamp.txt"
-import json, sys
-label, ct_s, ct_kb = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
-peer, itk = json.loads(sys.argv[4]), json.loads(sys.argv[5])
-print(f"extract {label}: ctfix {ct_s:.2f} s, {ct_kb / 1024:.0f} MiB; scipy+VTK {peer['total_s']:.2f} s, "
-      f"{peer['peak_rss_mib']:.0f} MiB; ctfix is {peer['total_s'] / ct_s:.1f}x faster, "
-      f"{peer['peak_rss_mib'] / (ct_kb / 1024):.1f}x less memory")
-# ITK's total excludes meshing (ITK has no fast iso-surface): the speed ratio is a lower bound.
-print(f"extract {label}: ctfix {ct_s:.2f} s, {ct_kb / 1024:.0f} MiB; ITK (no meshing, {itk['threads']} "
-      f"threads) {itk['total_s']:.2f} s, {itk['peak_rss_mib']:.0f} MiB; ctfix is at least "
-      f"{itk['total_s'] / ct_s:.1f}x faster, {itk['peak_rss_mib'] / (ct_kb / 1024):.1f}x less memory")
+    cat "$vol" > /dev/null
+    timed() {  # name command… → appends "name seconds KiB" to $work/runs
+        local name="$1"; shift
+        /usr/bin/time -f "$name %e %M" -a -o "$work/runs" "$@"
+    }
+    for ((run = 0; run < peer_runs; run++)); do
+        rm -rf "$work/x" "$work/r"
+        timed all build/bin/ctfix extract --ct "$vol" --threshold "$T" --hole-diameter "$D" --start="$S" \
+            --end="$E" --out "$work/x" -q --threads "$threads" >/dev/null
+        timed r_only build/bin/ctfix extract --ct "$vol" --threshold "$T" --hole-diameter "$D" --start="$S" \
+            --end="$E" --out "$work/r" -q --threads "$threads" --no-stages --no-preview >/dev/null
+        peer="$(timed scipy /usr/bin/python3 scripts/peer_scipy_extract.py "$vol" "$T" "$D" "$work/peer.stl")"
+        echo "$peer" >> "$out/peer-extract-$label-$stamp.json"
+        itk="$(timed itk build/bin/peer_itk_extract --threads "$threads" "$vol" "$T" "$D")"
+        echo "$itk" >> "$out/peer-itk-extract-$label-$stamp.json"
+    done
+    /usr/bin/python3 - "$label" "$work/runs" "$out/peer-extract-$label-$stamp.json" \
+        "$out/peer-itk-extract-$label-$stamp.json" <<'PY' | tee -a "$out/peers-$stamp.txt"
+import json, statistics, sys
+label = sys.argv[1]
+runs = {}
+for line in open(sys.argv[2]):
+    name, s, kib = line.split()
+    runs.setdefault(name, []).append((float(s), float(kib) / 1024))
+def med(name, i):
+    return statistics.median(r[i] for r in runs[name])
+peer = [json.loads(l)["total_s"] for l in open(sys.argv[3])]
+itk = [json.loads(l) for l in open(sys.argv[4])]
+n = len(runs["all"])
+ct_s, ct_mib, r_s, r_mib = med("all", 0), med("all", 1), med("r_only", 0), med("r_only", 1)
+p_s, p_mib, i_s, i_mib = med("scipy", 0), med("scipy", 1), med("itk", 0), med("itk", 1)
+each = lambda name: "/".join(f"{r[0]:.2f}" for r in runs[name])
+print(f"extract {label} (median of {n}): ctfix {ct_s:.2f} s ({each('all')}), {ct_mib:.0f} MiB (all outputs); "
+      f"{r_s:.2f} s ({each('r_only')}), {r_mib:.0f} MiB (R only: --no-stages --no-preview)")
+print(f"extract {label}: scipy+VTK {p_s:.2f} s ({each('scipy')}), {p_mib:.0f} MiB (in-process "
+      f"{statistics.median(peer):.2f} s); ctfix is {p_s / r_s:.1f}x faster (R only), {p_s / ct_s:.1f}x (all "
+      f"outputs), {p_mib / r_mib:.1f}x less memory")
+# ITK's run excludes meshing (ITK has no fast iso-surface): the speed ratios are lower bounds.
+print(f"extract {label}: ITK (no meshing, {itk[0]['threads']} threads) {i_s:.2f} s ({each('itk')}), {i_mib:.0f} MiB "
+      f"(in-process {statistics.median(r['total_s'] for r in itk):.2f} s); ctfix is at least {i_s / r_s:.1f}x "
+      f"faster (R only), {i_s / ct_s:.1f}x (all outputs), {i_mib / r_mib:.1f}x less memory")
 PY
     rm -rf "$work"
 }

@@ -4,9 +4,11 @@
 surface without inner walls — threshold, scipy.ndimage.binary_closing (a ball of radius δ/2,
 which bridges openings narrower than δ) and binary_fill_holes (which removes the canal), then
 VTK's flying edges on the filled mask. Same NIfTI volume, threshold and δ as ctfix.
-Prints JSON: wall seconds per step and in total (file read included, as in `ctfix extract`),
-peak RSS of this process, triangles.
-Usage: peer_scipy_extract.py volume.nii threshold_hu hole_diameter_mm"""
+Prints JSON: wall seconds per step and in total (file read to the written surface; the
+interpreter's start-up and imports are not in it: scripts/bench.sh times the whole process),
+peak RSS of this process, triangles. With out.stl, writes the surface there (binary STL, as
+`ctfix extract` writes R).
+Usage: peer_scipy_extract.py volume.nii threshold_hu hole_diameter_mm [out.stl]"""
 import json
 import resource
 import sys
@@ -64,6 +66,14 @@ def main():
     fe.ComputeScalarsOff()
     fe.Update()
     steps["flying_edges"] = time.perf_counter() - t
+    if len(sys.argv) > 4:
+        t = time.perf_counter()
+        writer = vtk.vtkSTLWriter()
+        writer.SetInputConnection(fe.GetOutputPort())
+        writer.SetFileTypeToBinary()
+        writer.SetFileName(sys.argv[4])
+        writer.Write()
+        steps["write_stl"] = time.perf_counter() - t
     total = time.perf_counter() - t0
     print(json.dumps({"recipe": "scipy binary_closing + binary_fill_holes + vtkFlyingEdges3D",
                       "scipy": scipy.__version__, "vtk": vtk.vtkVersion.GetVTKVersion(),
