@@ -5,6 +5,7 @@ add_executable(engine_bench
     cutting/cutting_bench.cpp
     evolution/outer_front_bench.cpp
     io/load_bench.cpp
+    machine_bench.cpp
     meshing/dual_contouring_bench.cpp
 )
 target_include_directories(engine_bench PRIVATE ${PROJECT_SOURCE_DIR})

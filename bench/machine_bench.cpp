@@ -1,0 +1,82 @@
+// SPDX-License-Identifier: Apache-2.0
+// The machine's own parallel ceiling, for reading the engine's thread scaling (issues 4, 7):
+// the same oneTBB parallel_for over pure arithmetic (scales with the cores) and over a
+// streaming read of 512 MiB (scales with the memory bandwidth the machine gives two cores), and
+// the page faults of touching fresh memory.
+// Run once with --threads 1 and once with --threads 2: the ratios bound what any engine phase
+// of that kind can reach here.
+#include <benchmark/benchmark.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
+
+#include <sys/mman.h>
+
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+namespace {
+
+// 256 independent chains of dependent multiply-adds (latency-bound arithmetic, no memory).
+void BM_MachineCeilingCompute(benchmark::State& state) {
+    constexpr std::size_t kChains = 256;
+    constexpr int kSteps = 200000;
+    std::vector<double> out(kChains);
+    for (auto _ : state) {
+        tbb::parallel_for(std::size_t(0), kChains, [&](std::size_t i) {
+            double x = 1.0 + double(i) * 1e-9;
+            for (int s = 0; s < kSteps; ++s) x = x * 1.0000001 + 1e-9;
+            out[i] = x;
+        });
+        benchmark::DoNotOptimize(out.data());
+    }
+}
+BENCHMARK(BM_MachineCeilingCompute)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// Sums 512 MiB of 64-bit words (written once beforehand, so no page faults are timed).
+void BM_MachineCeilingStream(benchmark::State& state) {
+    const std::size_t n = std::size_t(64) << 20;
+    std::vector<std::uint64_t> data(n);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n), [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t i = r.begin(); i != r.end(); ++i) data[i] = i * 2654435761u;
+    });
+    for (auto _ : state) {
+        const std::uint64_t sum = tbb::parallel_reduce(
+            tbb::blocked_range<std::size_t>(0, n, 1 << 16), std::uint64_t(0),
+            [&](const tbb::blocked_range<std::size_t>& r, std::uint64_t s) {
+                for (std::size_t i = r.begin(); i != r.end(); ++i) s += data[i];
+                return s;
+            },
+            std::plus<>());
+        benchmark::DoNotOptimize(sum);
+    }
+    state.SetBytesProcessed(std::int64_t(state.iterations()) * std::int64_t(n * sizeof(std::uint64_t)));
+}
+BENCHMARK(BM_MachineCeilingStream)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// Writes one byte per 4 KiB page of a fresh 256 MiB mapping: the page faults of first touch
+// (what growing heaps and new arrays pay), which the kernel serves under shared locks.
+void BM_MachineCeilingFirstTouch(benchmark::State& state) {
+    const std::size_t bytes = std::size_t(256) << 20, page = 4096;
+    for (auto _ : state) {
+        state.PauseTiming();
+        void* p = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+        if (p == MAP_FAILED) {
+            state.SkipWithError("mmap failed");
+            break;
+        }
+        auto* bytesOut = static_cast<unsigned char*>(p);
+        state.ResumeTiming();
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, bytes / page, 256), [&](const tbb::blocked_range<std::size_t>& r) {
+            for (std::size_t i = r.begin(); i != r.end(); ++i) bytesOut[i * page] = 1;
+        });
+        state.PauseTiming();
+        munmap(p, bytes);
+        state.ResumeTiming();
+    }
+    state.SetBytesProcessed(std::int64_t(state.iterations()) * std::int64_t(bytes));
+}
+BENCHMARK(BM_MachineCeilingFirstTouch)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
