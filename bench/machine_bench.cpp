@@ -1,8 +1,9 @@
 // SPDX-License-Identifier: Apache-2.0
 // The machine's own parallel ceiling, for reading the engine's thread scaling (issues 4, 7):
-// the same oneTBB parallel_for over pure arithmetic (scales with the cores) and over a
-// streaming read of 512 MiB (scales with the memory bandwidth the machine gives two cores), and
-// the page faults of touching fresh memory.
+// oneTBB loops, as in the engine, over pure arithmetic (latency-bound chains: they scale with
+// hardware threads, so hyperthreads of one core would double them too), over a streaming read
+// of 512 MiB (a parallel_reduce: scales with the memory bandwidth the machine gives two
+// threads), and over the page faults of touching fresh memory.
 // Run once with --threads 1 and once with --threads 2: the ratios bound what any engine phase
 // of that kind can reach here.
 #include <benchmark/benchmark.h>

@@ -20,7 +20,8 @@ while [ $# -gt 0 ]; do
         --sizes) sizes="$2"; shift 2 ;;
         --no-full-body) full_body=0; shift ;;
         --peers-only) peers_only=1; shift ;;
-        --peer-runs) peer_runs="$2"; shift 2 ;;
+        --peer-runs) peer_runs="$2"; shift 2
+            [[ "$peer_runs" =~ ^[1-9][0-9]*$ ]] || { echo "--peer-runs needs a positive whole number, got '$peer_runs'" >&2; exit 2; } ;;
         *) echo "unknown option $1" >&2; exit 2 ;;
     esac
 done
@@ -53,10 +54,10 @@ fi
 # Every run is a process timed the same way, by /usr/bin/time (wall from start to exit, peak
 # RSS), so the peers' interpreter start-up and imports count as ctfix's start-up does; the scipy
 # recipe writes its surface as binary STL, as ctfix does. The peers' own in-process totals
-# (file read to mesh) are kept too. The volume is read once first, so every run finds it in
-# the page cache.
+# (file read to mesh) are kept too, one JSON object per run and line (.jsonl). The volume is
+# read once first, so every run finds it in the page cache.
 compare_peers() {  # volume label
-    local vol="$1" label="$2" T D S E work peer itk runs=""
+    local vol="$1" label="$2" T D S E work peer itk
     read -r T D S E < <(/usr/bin/python3 -c "import json;s=json.load(open('$vol.json'))['suggested'];f=lambda v:','.join(map(str,v));print(s['threshold_hu'],s['hole_diameter_mm'],f(s['start_lps_mm']),f(s['end_lps_mm']))")
     work="$(mktemp -d)"
     cat "$vol" > /dev/null
@@ -71,12 +72,12 @@ compare_peers() {  # volume label
         timed r_only build/bin/ctfix extract --ct "$vol" --threshold "$T" --hole-diameter "$D" --start="$S" \
             --end="$E" --out "$work/r" -q --threads "$threads" --no-stages --no-preview >/dev/null
         peer="$(timed scipy /usr/bin/python3 scripts/peer_scipy_extract.py "$vol" "$T" "$D" "$work/peer.stl")"
-        echo "$peer" >> "$out/peer-extract-$label-$stamp.json"
+        echo "$peer" >> "$out/peer-extract-$label-$stamp.jsonl"
         itk="$(timed itk build/bin/peer_itk_extract --threads "$threads" "$vol" "$T" "$D")"
-        echo "$itk" >> "$out/peer-itk-extract-$label-$stamp.json"
+        echo "$itk" >> "$out/peer-itk-extract-$label-$stamp.jsonl"
     done
-    /usr/bin/python3 - "$label" "$work/runs" "$out/peer-extract-$label-$stamp.json" \
-        "$out/peer-itk-extract-$label-$stamp.json" <<'PY' | tee -a "$out/peers-$stamp.txt"
+    /usr/bin/python3 - "$label" "$work/runs" "$out/peer-extract-$label-$stamp.jsonl" \
+        "$out/peer-itk-extract-$label-$stamp.jsonl" <<'PY' | tee -a "$out/peers-$stamp.txt"
 import json, statistics, sys
 label = sys.argv[1]
 runs = {}

@@ -44,6 +44,24 @@ Shared& shared() {
     return s;
 }
 
+// `run` with R only: the same fixture and surface, no stages.vdb and no pictures at all.
+TEST(CliFixture, RunWithoutStagesAndPreviewsWritesTheSameFixtureAndNoPictures) {
+    Shared& s = shared();
+    ASSERT_EQ(s.runExit, 0) << s.runErr;
+    std::string out, err;
+    ASSERT_EQ(runCtfix("run" + s.extractArgs + " --plate " + s.plate + " --no-stages --no-preview --out " + s.dir.file("lean"),
+                       &out, &err),
+              0)
+        << err;
+    EXPECT_FALSE(exists(s.dir.file("lean/stages.vdb")));
+    EXPECT_FALSE(exists(s.dir.file("lean/preview")));
+    EXPECT_EQ(out.find("preview"), std::string::npos) << out;
+    EXPECT_EQ(out.find("stages.vdb"), std::string::npos) << out;
+    for (const char* f : {"fixture.stl", "fixture.3mf", "plate_posed.stl", "outer_surface.stl", "outer_surface.ply"})
+        EXPECT_TRUE(readBytes(s.dir.file(std::string("lean/") + f)) == readBytes(s.dir.file(std::string("run/") + f))) << f;
+    EXPECT_EQ(readJson(s.dir.file("lean/report.json"))["outputs"]["preview"], false);
+}
+
 TEST(CliFixture, RunWritesAPrintableFixtureThatAdmeshAccepts) {
     Shared& s = shared();
     ASSERT_EQ(s.runExit, 0) << s.runErr;

@@ -172,7 +172,8 @@ openvdb::GridCPtrVec stageGrids(const ExtractJobOptions& o, const ExtractJobResu
     return grids;
 }
 
-/// Queues preview/'s renders on `tasks`. `scratch` holds what they read and must outlive them.
+/// Queues the renders into the folder `preview` (made already) on `tasks`. `scratch` holds what
+/// they read and must outlive them.
 struct PreviewScratch {
     engine::CoordBBox around;
     std::vector<engine::MaskOverlay> overlays;
@@ -184,7 +185,6 @@ void queuePreviews(const std::string& preview, const ExtractJobOptions& o, const
                    PreviewScratch& s, tbb::task_group& tasks) {
     const auto& f = r.front.front;
     const auto& holes = r.surface.holes;
-    std::filesystem::create_directory(preview);
     // "Around": the bone in the box of the level set's initial sphere, not the whole scan
     // (meshing a full-body skeleton for a thumbnail cost seconds and hundreds of MB).
     const double reach = f.sphere.radiusVoxels + 2.0;
@@ -243,16 +243,25 @@ void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, Ext
     r.log.run("write", [&] {
         const openvdb::GridCPtrVec grids = o.noStages ? openvdb::GridCPtrVec{} : stageGrids(o, r);
         PreviewScratch scratch;
+        const std::string preview = dir + "/preview";
+        if (!o.noPreview) std::filesystem::create_directory(preview);  // before any task runs
         // The files are independent: written side by side (the VDB's Blosc compression is serial,
         // the renders mostly so). Every task only reads the results, `grids` and `scratch`, which
-        // outlive the group (its destructor waits, also when an exception unwinds).
+        // outlive the group. Should queueing throw, the tasks are cancelled and waited for here,
+        // so that a task's own error is not thrown from the group's destructor while unwinding.
         tbb::task_group tasks;
-        if (!o.noStages) tasks.run([&] { engine::writeVdb(dir + "/stages.vdb", grids); });
-        tasks.run([&] {
-            engine::writeMesh(dir + "/outer_surface.stl", r.surface.surface.mesh);
-            engine::writeMesh(dir + "/outer_surface.ply", r.surface.surface.mesh);
-        });
-        if (!o.noPreview) queuePreviews(dir + "/preview", o, r, scratch, tasks);
+        try {
+            if (!o.noStages) tasks.run([&] { engine::writeVdb(dir + "/stages.vdb", grids); });
+            tasks.run([&] {
+                engine::writeMesh(dir + "/outer_surface.stl", r.surface.surface.mesh);
+                engine::writeMesh(dir + "/outer_surface.ply", r.surface.surface.mesh);
+            });
+            if (!o.noPreview) queuePreviews(preview, o, r, scratch, tasks);
+        } catch (...) {
+            tasks.cancel();
+            tasks.wait();
+            throw;
+        }
         tasks.wait();
     });
     r.report["stages"] = toJson(r.log);

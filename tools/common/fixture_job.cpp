@@ -353,11 +353,12 @@ FixtureJobResult runFixtureJob(const PreparedFixture& p, const SurfaceSource& su
 }
 
 void writeFixtureOutputs(const std::string& dir, const SurfaceSource& surface, const FixtureJobResult& r,
-                         engine::StageLog& log) {
+                         engine::StageLog& log, bool previews) {
     log.run("write fixture", [&] {
         engine::writeMesh(dir + "/fixture.stl", r.fixture.mesh);
         engine::writeMesh(dir + "/fixture.3mf", r.fixture.mesh);
         engine::writeMesh(dir + "/plate_posed.stl", r.posedPlate);
+        if (!previews) return;
         const std::string preview = dir + "/preview";
         std::filesystem::create_directories(preview);
         const engine::Vec3f bone{0.86f, 0.84f, 0.78f}, plate{0.25f, 0.5f, 0.95f};

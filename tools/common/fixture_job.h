@@ -76,9 +76,9 @@ struct FixtureJobResult {
 
 FixtureJobResult runFixtureJob(const PreparedFixture& prepared, const SurfaceSource& surface, engine::StageLog& log);
 
-/// fixture.stl, fixture.3mf, plate_posed.stl and preview/fixture-*.png into `dir`.
+/// fixture.stl, fixture.3mf, plate_posed.stl and (with `previews`) preview/fixture-*.png into `dir`.
 void writeFixtureOutputs(const std::string& dir, const SurfaceSource& surface, const FixtureJobResult& result,
-                         engine::StageLog& log);
+                         engine::StageLog& log, bool previews = true);
 
 /// One line per fact for the terminal.
 void printFixtureSummary(const FixtureJobResult& result);

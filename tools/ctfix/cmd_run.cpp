@@ -34,7 +34,7 @@ int runRun(const RunOptions& o, const GlobalOptions& g) {
     surface.description = {{"from", "this run"}, {"voxel_size_mm", surface.voxelSizeMm}};
     FixtureJobResult f = runFixtureJob(prepared, surface, x.log);
     noteWarnings(progress, f.report["warnings"]);
-    writeFixtureOutputs(dir, surface, f, x.log);
+    writeFixtureOutputs(dir, surface, f, x.log, !o.extract.noPreview);
     x.report["command"] = "run";
     x.report["fixture"] = f.report;
     for (const auto& w : f.report["warnings"]) x.report["warnings"].push_back(w);
