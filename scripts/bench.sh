@@ -59,6 +59,7 @@ fi
 compare_peers() {  # volume label
     local vol="$1" label="$2" T D S E work peer itk
     read -r T D S E < <(/usr/bin/python3 -c "import json;s=json.load(open('$vol.json'))['suggested'];f=lambda v:','.join(map(str,v));print(s['threshold_hu'],s['hole_diameter_mm'],f(s['start_lps_mm']),f(s['end_lps_mm']))")
+    local extract=(--ct "$vol" --threshold "$T" --hole-diameter "$D" --start="$S" --end="$E" -q --threads "$threads")
     work="$(mktemp -d)"
     cat "$vol" > /dev/null
     timed() {  # name command… → appends "name seconds KiB" to $work/runs
@@ -67,10 +68,8 @@ compare_peers() {  # volume label
     }
     for ((run = 0; run < peer_runs; run++)); do
         rm -rf "$work/x" "$work/r"
-        timed all build/bin/ctfix extract --ct "$vol" --threshold "$T" --hole-diameter "$D" --start="$S" \
-            --end="$E" --out "$work/x" -q --threads "$threads" >/dev/null
-        timed r_only build/bin/ctfix extract --ct "$vol" --threshold "$T" --hole-diameter "$D" --start="$S" \
-            --end="$E" --out "$work/r" -q --threads "$threads" --no-stages --no-preview >/dev/null
+        timed all build/bin/ctfix extract "${extract[@]}" --out "$work/x" >/dev/null
+        timed r_only build/bin/ctfix extract "${extract[@]}" --out "$work/r" --no-stages --no-preview >/dev/null
         peer="$(timed scipy /usr/bin/python3 scripts/peer_scipy_extract.py "$vol" "$T" "$D" "$work/peer.stl")"
         echo "$peer" >> "$out/peer-extract-$label-$stamp.jsonl"
         itk="$(timed itk build/bin/peer_itk_extract --threads "$threads" "$vol" "$T" "$D")"

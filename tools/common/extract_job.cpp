@@ -172,32 +172,24 @@ openvdb::GridCPtrVec stageGrids(const ExtractJobOptions& o, const ExtractJobResu
     return grids;
 }
 
-/// Queues the renders into the folder `preview` (made already) on `tasks`. `scratch` holds what
-/// they read and must outlive them.
-struct PreviewScratch {
-    engine::CoordBBox around;
-    std::vector<engine::MaskOverlay> overlays;
-    std::vector<engine::MeshSliceOverlay> curves;
-    std::optional<engine::Coord> throughHole;
-};
-
-void queuePreviews(const std::string& preview, const ExtractJobOptions& o, const ExtractJobResult& r,
-                   PreviewScratch& s, tbb::task_group& tasks) {
+/// The renders into the folder `preview` (made already), side by side; returns when all are written.
+void writePreviews(const std::string& preview, const ExtractJobOptions& o, const ExtractJobResult& r) {
     const auto& f = r.front.front;
     const auto& holes = r.surface.holes;
     // "Around": the bone in the box of the level set's initial sphere, not the whole scan
     // (meshing a full-body skeleton for a thumbnail cost seconds and hundreds of MB).
     const double reach = f.sphere.radiusVoxels + 2.0;
-    s.around = engine::CoordBBox(engine::Coord::floor(f.sphere.centre - engine::Vec3d(reach)),
-                                 engine::Coord::ceil(f.sphere.centre + engine::Vec3d(reach)));
+    const engine::CoordBBox around(engine::Coord::floor(f.sphere.centre - engine::Vec3d(reach)),
+                                   engine::Coord::ceil(f.sphere.centre + engine::Vec3d(reach)));
     // Slices (of the sphere's box `around`): caps (green), φ's zero set (yellow outline), Ẑ (red), the patch (blue), R (orange).
-    s.overlays = {{r.cut.capStart.get(), {0.1f, 0.8f, 0.2f}, 0.35f},
-                  {r.cut.capEnd.get(), {0.1f, 0.8f, 0.2f}, 0.35f},
-                  {f.inside.get(), {1.0f, 0.85f, 0.0f}, 1.0f, true},
-                  {holes.frontBetweenCaps.get(), {1.0f, 0.2f, 0.1f}, 0.9f},
-                  {holes.patch.get(), {0.2f, 0.5f, 1.0f}, 1.0f}};
-    s.curves = {{&r.surface.surface.mesh, {1.0f, 0.55f, 0.0f}}};
+    const std::vector<engine::MaskOverlay> overlays{{r.cut.capStart.get(), {0.1f, 0.8f, 0.2f}, 0.35f},
+                                                    {r.cut.capEnd.get(), {0.1f, 0.8f, 0.2f}, 0.35f},
+                                                    {f.inside.get(), {1.0f, 0.85f, 0.0f}, 1.0f, true},
+                                                    {holes.frontBetweenCaps.get(), {1.0f, 0.2f, 0.1f}, 0.9f},
+                                                    {holes.patch.get(), {0.2f, 0.5f, 1.0f}, 1.0f}};
+    const std::vector<engine::MeshSliceOverlay> curves{{&r.surface.surface.mesh, {1.0f, 0.55f, 0.0f}}};
     // Through a hole: the patch voxel nearest the middle of the patch.
+    std::optional<engine::Coord> throughHole;
     if (!holes.patch->empty()) {
         engine::Vec3d mean(0.0);
         std::size_t n = 0;
@@ -208,60 +200,52 @@ void queuePreviews(const std::string& preview, const ExtractJobOptions& o, const
             const double d = (it.getCoord().asVec3d() - mean).lengthSqr();
             if (d < bestD) {
                 bestD = d;
-                s.throughHole = it.getCoord();
+                throughHole = it.getCoord();
             }
         }
     }
-    const float iso = float(o.ct.threshold);
+    // Every task reads only the results and the locals above, which outlive the group (its
+    // destructor waits, also when an exception unwinds).
+    tbb::task_group tasks;
     // R alone, and R (yellow) on the bone surface T around it (grey), drawn a voxel nearer.
-    tasks.run([preview, &r] {
+    tasks.run([&] {
         engine::writePng(preview + "/outer-surface.png",
                          engine::renderMeshes({{&r.surface.surface.mesh, {0.95f, 0.8f, 0.35f}}}));
     });
-    tasks.run([preview, iso, &r, &s] {
+    tasks.run([&] {
         const double h = engine::uniformVoxelSize(*r.volume.ct, "preview");
         engine::DualContouringParams dc;
-        dc.isoValue = iso;
+        dc.isoValue = float(o.ct.threshold);
         const engine::SurfaceMesh all =
-            engine::dualContour(*r.volume.ct, *engine::leavesOverlapping(*r.volume.chi, s.around), dc);
+            engine::dualContour(*r.volume.ct, *engine::leavesOverlapping(*r.volume.chi, around), dc);
         engine::writePng(preview + "/outer-surface-on-bone.png",
                          engine::renderMeshes({{&all.mesh, {0.55f, 0.55f, 0.58f}},
                                                {&r.surface.surface.mesh, {0.95f, 0.8f, 0.35f}, h}}));
     });
-    tasks.run([preview, &r, &s] {
-        writeSlicePreviews(preview, "stages", *r.volume.ct, engine::Coord::round(r.front.front.sphere.centre), s.overlays,
-                           s.curves, s.around);
+    tasks.run([&] {
+        writeSlicePreviews(preview, "stages", *r.volume.ct, engine::Coord::round(f.sphere.centre), overlays, curves, around);
     });
-    if (s.throughHole)
-        tasks.run([preview, &r, &s] {
-            writeSlicePreviews(preview, "patch", *r.volume.ct, *s.throughHole, s.overlays, s.curves, s.around);
-        });
+    if (throughHole)
+        tasks.run([&] { writeSlicePreviews(preview, "patch", *r.volume.ct, *throughHole, overlays, curves, around); });
+    tasks.wait();
 }
 }  // namespace
 
 void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, ExtractJobResult& r) {
     r.log.run("write", [&] {
         const openvdb::GridCPtrVec grids = o.noStages ? openvdb::GridCPtrVec{} : stageGrids(o, r);
-        PreviewScratch scratch;
         const std::string preview = dir + "/preview";
-        if (!o.noPreview) std::filesystem::create_directory(preview);  // before any task runs
+        if (!o.noPreview) std::filesystem::create_directory(preview);
         // The files are independent: written side by side (the VDB's Blosc compression is serial,
-        // the renders mostly so). Every task only reads the results, `grids` and `scratch`, which
-        // outlive the group. Should queueing throw, the tasks are cancelled and waited for here,
-        // so that a task's own error is not thrown from the group's destructor while unwinding.
+        // the renders mostly so). Every task only reads the results and `grids`, which outlive
+        // the group (its destructor waits, also when an exception unwinds).
         tbb::task_group tasks;
-        try {
-            if (!o.noStages) tasks.run([&] { engine::writeVdb(dir + "/stages.vdb", grids); });
-            tasks.run([&] {
-                engine::writeMesh(dir + "/outer_surface.stl", r.surface.surface.mesh);
-                engine::writeMesh(dir + "/outer_surface.ply", r.surface.surface.mesh);
-            });
-            if (!o.noPreview) queuePreviews(preview, o, r, scratch, tasks);
-        } catch (...) {
-            tasks.cancel();
-            tasks.wait();
-            throw;
-        }
+        if (!o.noStages) tasks.run([&] { engine::writeVdb(dir + "/stages.vdb", grids); });
+        tasks.run([&] {
+            engine::writeMesh(dir + "/outer_surface.stl", r.surface.surface.mesh);
+            engine::writeMesh(dir + "/outer_surface.ply", r.surface.surface.mesh);
+        });
+        if (!o.noPreview) tasks.run([&] { writePreviews(preview, o, r); });
         tasks.wait();
     });
     r.report["stages"] = toJson(r.log);
