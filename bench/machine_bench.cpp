@@ -1,7 +1,8 @@
 // SPDX-License-Identifier: Apache-2.0
 // The machine's own parallel ceiling, for reading the engine's thread scaling (issues 4, 7):
 // oneTBB loops, as in the engine, over pure arithmetic (latency-bound chains: they scale with
-// hardware threads, so hyperthreads of one core would double them too), over a streaming read
+// hardware threads, so hyperthreads of one core would double them too; and throughput-bound
+// integer work, which they would not), over a streaming read
 // of 512 MiB (a parallel_reduce: scales with the memory bandwidth the machine gives two
 // threads), and over the page faults of touching fresh memory.
 // Run once with --threads 1 and once with --threads 2: the ratios bound what any engine phase
@@ -34,6 +35,32 @@ void BM_MachineCeilingCompute(benchmark::State& state) {
     }
 }
 BENCHMARK(BM_MachineCeilingCompute)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// Throughput-bound integer work of the decision pass's kind (shifts, xors, popcounts): 16
+// independent xorshift chains per task keep every ALU port of a core busy, so two hardware
+// threads of one core would share those ports (~1.0–1.3×) where two cores double it (2×).
+// Read next to the latency-bound test above, it tells the two apart.
+void BM_MachineCeilingThroughput(benchmark::State& state) {
+    constexpr std::size_t kTasks = 64;
+    constexpr int kChains = 16, kSteps = 400000;
+    std::vector<std::uint64_t> out(kTasks);
+    for (auto _ : state) {
+        tbb::parallel_for(std::size_t(0), kTasks, [&](std::size_t t) {
+            std::uint64_t x[kChains], c = 0;
+            for (int j = 0; j < kChains; ++j) x[j] = 0x9e3779b97f4a7c15ULL * (t * kChains + std::size_t(j) + 1);
+            for (int s = 0; s < kSteps; ++s)
+                for (int j = 0; j < kChains; ++j) {
+                    x[j] ^= x[j] << 13;
+                    x[j] ^= x[j] >> 7;
+                    x[j] ^= x[j] << 17;
+                    c += std::uint64_t(__builtin_popcountll(x[j]));
+                }
+            out[t] = c;
+        });
+        benchmark::DoNotOptimize(out.data());
+    }
+}
+BENCHMARK(BM_MachineCeilingThroughput)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // Sums 512 MiB of 64-bit words (written once beforehand, so no page faults are timed).
 void BM_MachineCeilingStream(benchmark::State& state) {

@@ -131,6 +131,10 @@ struct LeafState {
     Bits settled{};
     MaskLeaf* inside = nullptr;
     Bits chi{}, caps{}, watch{};  ///< χ, C_s ∪ C_e, the watched voxels (static)
+    Bits boundary{};  ///< B (static)
+    /// The leaf of the image normals at this leaf, if the normal grid has one (static; else
+    /// a point's normal is read from the tree).
+    const NormalGrid::TreeType::LeafNodeType* normalLeaf = nullptr;
     Bits front{};     ///< Z (state t)
     Bits bone{};      ///< Z ∩ χ
     /// Leaves holding bone front points within K leaves (count support in full) and within 2K
@@ -339,7 +343,7 @@ private:
     std::vector<double> mSeconds;
     std::chrono::steady_clock::time_point mLast = std::chrono::steady_clock::now();
 };
-enum Phase : std::size_t { kSetup, kMark, kNormals, kDecide, kInvalidate, kTopology, kJoinBits, kJoinStates, kJoinPoints, kJoin, kOutput };
+enum Phase : std::size_t { kSetup, kNormals, kDecide, kInvalidate, kTopology, kJoinBits, kJoinStates, kJoinPoints, kJoin, kOutput };
 
 /// The inside bits of a leaf (zero where there is no inside leaf).
 Bits insideBits(const LeafIndex& index, const Coord& origin) { return maskBits(index.insideAt(origin)); }
@@ -453,7 +457,7 @@ Bits frontBitsAt(const LeafIndex& index, const Coord& o) {
 
 OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams& params, Progress& progress) {
     detail::checkInputs(in);
-    PhaseClock clock({"setup", "bone marks", "normals", "decisions", "invalidation", "topology",
+    PhaseClock clock({"setup", "normals", "decisions", "invalidation", "topology",
                       "join: front bits", "join: states", "join: new points", "join: active list", "output"});
     const double h = uniformVoxelSize(*in.chi, "level set");
     const CoordBBox volume = volumeIndexBox(*in.chi);
@@ -587,6 +591,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             const Bits e = leafBits(in.capEnd->tree(), st.origin);
             for (int x = 0; x < 8; ++x) st.caps.w[x] |= e.w[x];
             if (in.watch) st.watch = leafBits(in.watch->tree(), st.origin);
+            st.boundary = leafBits(in.boundary->tree(), st.origin);
+            st.normalLeaf = in.normals->tree().probeConstLeaf(st.origin);
             for (int dx = -2 * K; dx <= 2 * K; ++dx)  // the bone leaves around it now
                 for (int dy = -2 * K; dy <= 2 * K; ++dy)
                     for (int dz = -2 * K; dz <= 2 * K; ++dz) {
@@ -640,14 +646,34 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         return slots;
     };
 
-    // The front leaves of state t, in slot order.
+    // Z ∩ χ of a front leaf, once its front is that of the next state; a leaf that gains or
+    // loses bone front points adds ±1 to the counts of the leaves around it (relaxed atomic
+    // additions: the same sums in any order). Returns |Z ∩ χ| of the leaf.
+    const auto markBone = [&](LeafState& st) {
+        std::uint32_t n = 0;
+        bool any = false;
+        for (int x = 0; x < 8; ++x) {
+            st.bone.w[x] = st.front.w[x] & st.chi.w[x];
+            n += std::uint32_t(__builtin_popcountll(st.bone.w[x]));
+            any |= st.bone.w[x] != 0;
+        }
+        if (any != st.boneLeaf) countBoneLeaf(st, any);
+        return n;
+    };
+    // The front leaves of state t, in slot order, and |Z ∩ χ| of state t.
     std::vector<std::int32_t> active;
+    std::atomic<std::uint32_t> boneTotal{0};
     {
         std::vector<Coord> origins;
         for (auto it = inside->tree().cbeginLeaf(); it; ++it) origins.push_back(it->origin());
         std::sort(origins.begin(), origins.end());
         active = joinFront(origins, 0);
         std::sort(active.begin(), active.end());
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size()), [&](const tbb::blocked_range<std::size_t>& range) {
+            std::uint32_t n = 0;
+            for (std::size_t i = range.begin(); i != range.end(); ++i) n += markBone(leaves[std::size_t(active[i])]);
+            boneTotal += n;
+        });
     }
 
     clock.lap(kSetup);
@@ -663,24 +689,6 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             result.snapshots.push_back(snapshotOf(*in.chi, *inside, leaves, SettledPhi{sphere, h, interiorPhi, step}, h, step));
         const auto stateAt = [&](const Coord& origin) { return index.frontAt(origin); };
         const std::uint32_t stamp = std::uint32_t(step) + 1;
-        // Z ∩ χ per leaf; a leaf that gains or loses bone front points adds ±1 to the counts of
-        // the leaves around it (relaxed atomic additions: the same sums in any order).
-        std::atomic<std::uint32_t> boneTotal{0};
-        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size()), [&](const tbb::blocked_range<std::size_t>& range) {
-            std::uint32_t n = 0;
-            for (std::size_t i = range.begin(); i != range.end(); ++i) {
-                LeafState& src = leaves[std::size_t(active[i])];
-                bool any = false;
-                for (int x = 0; x < 8; ++x) {
-                    src.bone.w[x] = src.front.w[x] & src.chi.w[x];
-                    n += std::uint32_t(__builtin_popcountll(src.bone.w[x]));
-                    any |= src.bone.w[x] != 0;
-                }
-                if (any != src.boneLeaf) countBoneLeaf(src, any);
-            }
-            boneTotal += n;
-        });
-        clock.lap(kMark);
         // Marks the leaves within K of leaf `o` (with relaxed atomic stores: several leaves may
         // mark one, always with the same value).
         const auto markAround = [&](const Coord& o, const auto& field, std::uint32_t value) {
@@ -693,8 +701,6 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         };
         // n of front points near bone: the image normal on B, else the inside's own normal.
         tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size()), [&](const tbb::blocked_range<std::size_t>& range) {
-            auto normalAcc = in.normals->getConstAccessor();
-            auto boundaryAcc = in.boundary->getConstAccessor();
             for (std::size_t i = range.begin(); i != range.end(); ++i) {
                 LeafState& s = leaves[std::size_t(active[i])];
                 if (s.boneWithin2K == 0) continue;
@@ -722,7 +728,12 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         const int y = bit >> 3, z = bit & 7;
                         const Coord c = o + Coord(x, y, z);
                         Vec3f n(0.0f);
-                        if (!isBone || !boundaryAcc.isValueOn(c) || !normalAcc.probeValue(c, n) || n == Vec3f(0.0f)) {
+                        // The image normal where it is on (in the leaf, else in the tree: a tile).
+                        const auto imageNormal = [&] {
+                            return s.normalLeaf ? s.normalLeaf->probeValue(openvdb::Index((x << 6) | bit), n)
+                                                : in.normals->tree().probeValue(c, n);
+                        };
+                        if (!isBone || !((s.boundary.w[x] >> bit) & 1u) || !imageNormal() || n == Vec3f(0.0f)) {
                             if (!padded) {
                                 BitNeighbourhood insideNb;
                                 insideNb.loadWith([&](const Coord& q) { return insideBits(index, q); }, o);
@@ -1194,15 +1205,19 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         std::merge(active.begin(), active.end(), joined.begin(), joined.end(), std::back_inserter(next));
         next.erase(std::unique(next.begin(), next.end()), next.end());
         // Leaves whose front emptied drop their arrays and caches (in parallel); the others
-        // stay, in slot order.
+        // stay, in slot order, with Z ∩ χ of the next state marked.
         keep.assign(next.size(), 0);
-        tbb::parallel_for(std::size_t(0), next.size(), [&](std::size_t i) {
+        boneTotal = 0;
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, next.size()), [&](const tbb::blocked_range<std::size_t>& range) {
+          std::uint32_t n = 0;
+          for (std::size_t i = range.begin(); i != range.end(); ++i) {
             LeafState& st = leaves[std::size_t(next[i])];
             if (st.front.any()) {
                 keep[i] = 1;
-                return;
+                n += markBone(st);
+                continue;
             }
-            if (!st.phi) return;
+            if (!st.phi) continue;
             if (st.boneLeaf) countBoneLeaf(st, false);
             st.phi.reset();
             index.setFront(st.origin, nullptr);
@@ -1213,6 +1228,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             st.cache = SupportCache{};
             st.hat.known = Bits{};  // (its events of this step are still to be read)
             st.hat.low.reset();
+          }
+          boneTotal += n;
         });
         active.clear();
         for (std::size_t i = 0; i < next.size(); ++i)
