@@ -36,6 +36,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -153,6 +154,7 @@ struct LeafState {
     HatBound hat;        ///< lower bounds on |Ŵ| of bone front points
     Bits move{};      ///< F = γ
     Bits flipped{};   ///< left the inside this step
+    std::uint16_t boneCount = 0;  ///< |Z ∩ χ| here, as last marked
     std::uint32_t waiting = 0, counted = 0;
 };
 
@@ -191,6 +193,7 @@ public:
         return mData[mSize++];
     }
     std::size_t size() const { return mSize; }
+    std::size_t capacity() const { return mCapacity; }
     LeafState& operator[](std::size_t i) { return mData[i]; }
     const LeafState& operator[](std::size_t i) const { return mData[i]; }
     const LeafState* begin() const { return mData; }
@@ -539,21 +542,53 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         __atomic_fetch_add(&n.boneWithinK, d, __ATOMIC_RELAXED);
                 }
     };
-    // The front leaves among `origins` (inside leaves with a front point) get their state, and
-    // φ and τ arrays if they had none; new front points get φ(step) in closed form and τ = 0.
-    // Parallel per leaf, but for handing out new states: slots are made in the order of
-    // `origins` (a deterministic order), so the result does not depend on threads.
+    // Z ∩ χ of a front leaf, once its front is that of the next state; a leaf that gains or
+    // loses bone front points adds ±1 to the counts of the leaves around it (relaxed atomic
+    // additions: the same sums in any order). Returns the change of |Z ∩ χ| of the leaf.
+    const auto markBone = [&](LeafState& st) {
+        std::uint32_t n = 0;
+        bool any = false;
+        for (int x = 0; x < 8; ++x) {
+            st.bone.w[x] = st.front.w[x] & st.chi.w[x];
+            n += std::uint32_t(__builtin_popcountll(st.bone.w[x]));
+            any |= st.bone.w[x] != 0;
+        }
+        if (any != st.boneLeaf) countBoneLeaf(st, any);
+        const std::int64_t change = std::int64_t(n) - std::int64_t(st.boneCount);
+        st.boneCount = std::uint16_t(n);
+        return change;
+    };
+    // |Z ∩ χ| of state t, kept up to date by the changes markBone returns.
+    std::atomic<std::int64_t> boneTotal{0};
+    // The leaves among `origins` (all whose front may have changed) after a change of the
+    // inside: front leaves get their state, and φ and τ arrays if they had none; new front
+    // points get φ(step) in closed form and τ = 0; leaves whose front emptied drop their arrays
+    // and caches; Z ∩ χ is marked. Returns the next state's front leaves in slot order:
+    // `active` (the current ones, in slot order) without the emptied, with the new.
+    // One parallel pass to find what each leaf needs, a serial one that hands out slots for
+    // new states in the order of `origins` (a deterministic order, so the result does not
+    // depend on threads), one parallel pass that does the rest.
+    struct Touch {
+        std::int32_t slot;
+        std::uint32_t at;  ///< position in origins
+        std::uint8_t need;
+    };
     std::vector<Bits> fronts;
-    std::vector<std::uint8_t> needs, sides, keep;
+    std::vector<std::uint8_t> needs, sides;
     std::vector<std::int32_t> slotOf;
-    const auto joinFront = [&](const std::vector<Coord>& origins, int step) {
-        // Per origin, in parallel: its front bits and what it needs — a state (kNew), φ and τ
-        // arrays (kGrow), a visit of its points (kTouch). Serial, reading only those flags:
-        // slots for new leaves in the order of `origins` (deterministic) and the lists.
+    std::vector<std::array<std::int32_t, 2>> boneNear;  // a new state's bone leaves within 2K, K
+    std::vector<Touch> touched;
+    std::vector<std::int32_t> joined;
+    std::vector<std::uint8_t> emptied(leaves.capacity(), 0);  // per slot: its front emptied now
+    const auto joinFront = [&](const std::vector<Coord>& origins, int step, const std::vector<std::int32_t>& active) {
         enum : std::uint8_t { kTouch = 1, kGrow = 2, kNew = 4 };
         fronts.assign(origins.size(), Bits{});
         needs.assign(origins.size(), 0);
         slotOf.resize(origins.size());
+        boneNear.resize(origins.size());
+        // Per origin: its front bits and what it needs — a state (kNew), φ and τ arrays (kGrow),
+        // a visit (kTouch); for a new state, the bone leaves around it now (the marks of this
+        // pass's state: nothing changes them before the last pass).
         tbb::parallel_for(std::size_t(0), origins.size(), [&](std::size_t i) {
             const std::int64_t c = index.cell(origins[i]);
             if (c < 0 || !index.inside(c)) return;
@@ -563,11 +598,19 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             slotOf[i] = s;
             const bool on = index.frontAt(origins[i]) != nullptr;
             needs[i] = std::uint8_t((s < 0 && any ? kNew : 0) | (!on && any ? kGrow : 0) | (on || any ? kTouch : 0));
+            if (!(needs[i] & kNew)) return;
+            std::array<std::int32_t, 2> n{0, 0};
+            for (int dx = -2 * K; dx <= 2 * K; ++dx)
+                for (int dy = -2 * K; dy <= 2 * K; ++dy)
+                    for (int dz = -2 * K; dz <= 2 * K; ++dz) {
+                        if (!index.boneAt(origins[i] + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf))) continue;
+                        ++n[0];
+                        if (std::abs(dx) <= K && std::abs(dy) <= K && std::abs(dz) <= K) ++n[1];
+                    }
+            boneNear[i] = n;
         });
         if (step > 0) clock.lap(kJoinBits);
-        std::vector<std::pair<std::int32_t, std::size_t>> touched;  // slot, position in origins
-        touched.reserve(origins.size());
-        std::vector<std::int32_t> fresh, grow;  // slots made now; slots that get φ and τ
+        touched.clear();
         for (std::size_t i = 0; i < origins.size(); ++i) {
             const std::uint8_t need = needs[i];
             if (!need) continue;
@@ -579,46 +622,40 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 index.slot(c) = s;
                 st.origin = origins[i];
                 st.inside = index.inside(c);
-                fresh.push_back(s);
+                st.boneWithin2K = boneNear[i][0];
+                st.boneWithinK = boneNear[i][1];
             }
-            if (need & kGrow) grow.push_back(s);
-            if (need & kTouch) touched.emplace_back(s, i);
+            touched.push_back({s, std::uint32_t(i), need});
         }
-        tbb::parallel_for(std::size_t(0), fresh.size(), [&](std::size_t j) {
-            LeafState& st = leaves[std::size_t(fresh[j])];
-            st.chi = leafBits(chiTree, st.origin);
-            st.caps = leafBits(in.capStart->tree(), st.origin);
-            const Bits e = leafBits(in.capEnd->tree(), st.origin);
-            for (int x = 0; x < 8; ++x) st.caps.w[x] |= e.w[x];
-            if (in.watch) st.watch = leafBits(in.watch->tree(), st.origin);
-            st.boundary = leafBits(in.boundary->tree(), st.origin);
-            st.normalLeaf = in.normals->tree().probeConstLeaf(st.origin);
-            for (int dx = -2 * K; dx <= 2 * K; ++dx)  // the bone leaves around it now
-                for (int dy = -2 * K; dy <= 2 * K; ++dy)
-                    for (int dz = -2 * K; dz <= 2 * K; ++dz) {
-                        if (!index.boneAt(st.origin + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf))) continue;
-                        ++st.boneWithin2K;
-                        if (std::abs(dx) <= K && std::abs(dy) <= K && std::abs(dz) <= K) ++st.boneWithinK;
-                    }
-        });
-        tbb::parallel_for(std::size_t(0), grow.size(), [&](std::size_t j) {
-            LeafState& st = leaves[std::size_t(grow[j])];
-            st.phi.reset(new float[512]);
-            index.setFront(st.origin, &st);
-            st.tau.reset(new std::int16_t[512]);
-            std::fill_n(st.tau.get(), 512, std::int16_t(0));
-            st.tauZero = true;
-        });
         if (step > 0) clock.lap(kJoinStates);
         // A joining point's φ is interiorPhi(φ(0), step); it has settled (is not stored) iff
         // its squared distance from the centre is ≥ this (exact, see settledSquaredDistance).
         const double settledFrom = detail::settledSquaredDistance(interiorPhi, gamma, sphere.radiusVoxels, h, step);
-        // τ of a joining point is 0 already: τ is 0 off the front (arrays start at 0, and a
-        // point leaves the front only by a flip, which only a moving point makes, and a moving
-        // point's τ is set to 0).
-        tbb::parallel_for(std::size_t(0), touched.size(), [&](std::size_t j) {
-            LeafState& st = leaves[std::size_t(touched[j].first)];
-            const Bits& z = fronts[touched[j].second];
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, touched.size()), [&](const tbb::blocked_range<std::size_t>& range) {
+          std::int64_t boneChange = 0;
+          for (std::size_t j = range.begin(); j != range.end(); ++j) {
+            const Touch& tc = touched[j];
+            LeafState& st = leaves[std::size_t(tc.slot)];
+            if (tc.need & kNew) {  // the static inputs
+                st.chi = leafBits(chiTree, st.origin);
+                st.caps = leafBits(in.capStart->tree(), st.origin);
+                const Bits e = leafBits(in.capEnd->tree(), st.origin);
+                for (int x = 0; x < 8; ++x) st.caps.w[x] |= e.w[x];
+                if (in.watch) st.watch = leafBits(in.watch->tree(), st.origin);
+                st.boundary = leafBits(in.boundary->tree(), st.origin);
+                st.normalLeaf = in.normals->tree().probeConstLeaf(st.origin);
+            }
+            if (tc.need & kGrow) {
+                st.phi.reset(new float[512]);
+                index.setFront(st.origin, &st);
+                st.tau.reset(new std::int16_t[512]);
+                std::fill_n(st.tau.get(), 512, std::int16_t(0));
+                st.tauZero = true;
+            }
+            // τ of a joining point is 0 already: τ is 0 off the front (arrays start at 0, and a
+            // point leaves the front only by a flip, which only a moving point makes, and a
+            // moving point's τ is set to 0).
+            const Bits& z = fronts[tc.at];
             float* phiValues = st.phi.get();
             // |p − c|² from the squares per axis: squaredDistance()'s bits (see LeafAxisSquares).
             const detail::LeafAxisSquares sq(sphere.centre, st.origin);
@@ -638,42 +675,48 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 st.front.w[x] |= joining;
                 st.settled.w[x] |= settled;
             }
+            boneChange += markBone(st);
+            if (st.front.any()) continue;
+            // The front left this leaf: it drops its arrays and caches.
+            emptied[std::size_t(tc.slot)] = 1;
+            st.phi.reset();
+            index.setFront(st.origin, nullptr);
+            st.tau.reset();
+            st.normals.reset();
+            st.normalKnown = Bits{};
+            st.cache = SupportCache{};
+            st.hat.known = Bits{};  // (its events of this step are still to be read)
+            st.hat.low.reset();
+          }
+          boneTotal += boneChange;
         });
         if (step > 0) clock.lap(kJoinPoints);
-        std::vector<std::int32_t> slots;
-        slots.reserve(touched.size());
-        for (const auto& t : touched) slots.push_back(t.first);
-        return slots;
+        // The next front leaves: the current ones but the emptied, with the new (kGrow; none
+        // of them was on the front), in slot order.
+        joined.clear();
+        for (const Touch& tc : touched)
+            if (tc.need & kGrow) joined.push_back(tc.slot);
+        std::sort(joined.begin(), joined.end());
+        std::vector<std::int32_t> next;
+        next.reserve(active.size() + joined.size());
+        auto j = joined.begin();
+        for (const std::int32_t s : active) {
+            if (emptied[std::size_t(s)]) continue;
+            for (; j != joined.end() && *j < s; ++j) next.push_back(*j);
+            next.push_back(s);
+        }
+        next.insert(next.end(), j, joined.end());
+        for (const Touch& tc : touched) emptied[std::size_t(tc.slot)] = 0;
+        return next;
     };
 
-    // Z ∩ χ of a front leaf, once its front is that of the next state; a leaf that gains or
-    // loses bone front points adds ±1 to the counts of the leaves around it (relaxed atomic
-    // additions: the same sums in any order). Returns |Z ∩ χ| of the leaf.
-    const auto markBone = [&](LeafState& st) {
-        std::uint32_t n = 0;
-        bool any = false;
-        for (int x = 0; x < 8; ++x) {
-            st.bone.w[x] = st.front.w[x] & st.chi.w[x];
-            n += std::uint32_t(__builtin_popcountll(st.bone.w[x]));
-            any |= st.bone.w[x] != 0;
-        }
-        if (any != st.boneLeaf) countBoneLeaf(st, any);
-        return n;
-    };
-    // The front leaves of state t, in slot order, and |Z ∩ χ| of state t.
+    // The front leaves of state t, in slot order.
     std::vector<std::int32_t> active;
-    std::atomic<std::uint32_t> boneTotal{0};
     {
         std::vector<Coord> origins;
         for (auto it = inside->tree().cbeginLeaf(); it; ++it) origins.push_back(it->origin());
         std::sort(origins.begin(), origins.end());
-        active = joinFront(origins, 0);
-        std::sort(active.begin(), active.end());
-        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size()), [&](const tbb::blocked_range<std::size_t>& range) {
-            std::uint32_t n = 0;
-            for (std::size_t i = range.begin(); i != range.end(); ++i) n += markBone(leaves[std::size_t(active[i])]);
-            boneTotal += n;
-        });
+        active = joinFront(origins, 0, {});
     }
 
     clock.lap(kSetup);
@@ -1115,7 +1158,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         clock.lap(kDecide);
 
         FrontStep stats;
-        stats.boneFront = boneTotal;
+        stats.boneFront = std::uint32_t(boneTotal.load());
         stats.flipped = flips;
         stats.flippedWatched = flipsWatched;
         stats.waiting = waiting;
@@ -1197,43 +1240,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         }
         // (Each leaf once, in the order of the front's slots: deterministic, no sort needed.)
         clock.lap(kTopology);
-        std::vector<std::int32_t> joined = joinFront(affected, step + 1);
-        // Drop front leaves that emptied; the next state's front leaves in slot order.
-        std::vector<std::int32_t> next;
-        next.reserve(active.size() + joined.size());
-        std::sort(joined.begin(), joined.end());
-        std::merge(active.begin(), active.end(), joined.begin(), joined.end(), std::back_inserter(next));
-        next.erase(std::unique(next.begin(), next.end()), next.end());
-        // Leaves whose front emptied drop their arrays and caches (in parallel); the others
-        // stay, in slot order, with Z ∩ χ of the next state marked.
-        keep.assign(next.size(), 0);
-        boneTotal = 0;
-        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, next.size()), [&](const tbb::blocked_range<std::size_t>& range) {
-          std::uint32_t n = 0;
-          for (std::size_t i = range.begin(); i != range.end(); ++i) {
-            LeafState& st = leaves[std::size_t(next[i])];
-            if (st.front.any()) {
-                keep[i] = 1;
-                n += markBone(st);
-                continue;
-            }
-            if (!st.phi) continue;
-            if (st.boneLeaf) countBoneLeaf(st, false);
-            st.phi.reset();
-            index.setFront(st.origin, nullptr);
-            st.tau.reset();
-            st.bone = Bits{};
-            st.normals.reset();
-            st.normalKnown = Bits{};
-            st.cache = SupportCache{};
-            st.hat.known = Bits{};  // (its events of this step are still to be read)
-            st.hat.low.reset();
-          }
-          boneTotal += n;
-        });
-        active.clear();
-        for (std::size_t i = 0; i < next.size(); ++i)
-            if (keep[i]) active.push_back(next[i]);
+        active = joinFront(affected, step + 1, active);
         clock.lap(kJoin);
         scope.setFraction(std::min(1.0, double(step + 1) / double(rp.maxIterations)));
         if (stats.flippedWatched == 0) {
