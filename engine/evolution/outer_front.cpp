@@ -217,19 +217,32 @@ struct SettledPhi {
     }
 };
 
-/// The front points with their φ and τ, from the leaf states (for the outputs and snapshots).
+/// The front points with their φ and τ, from the leaf states (for the outputs and snapshots),
+/// leaf by leaf in parallel into their places (a prefix sum of the leaves' counts).
 detail::FrontValues frontValues(const LeafStates& leaves, const SettledPhi& settledPhi) {
+    std::vector<std::size_t> start(leaves.size() + 1, 0);
+    tbb::parallel_for(std::size_t(0), leaves.size(), [&](std::size_t l) {
+        const LeafState& st = leaves[l];
+        std::size_t n = 0;
+        if (st.phi)
+            for (const std::uint64_t w : st.front.w) n += std::size_t(__builtin_popcountll(w));
+        start[l + 1] = n;
+    });
+    for (std::size_t l = 0; l < leaves.size(); ++l) start[l + 1] += start[l];
     detail::FrontValues values;
-    for (const LeafState& st : leaves) {
-        if (!st.phi) continue;
+    values.points.resize(start.back());
+    tbb::parallel_for(std::size_t(0), leaves.size(), [&](std::size_t l) {
+        const LeafState& st = leaves[l];
+        if (!st.phi) return;
+        std::size_t at = start[l];
         for (int x = 0; x < 8; ++x)
             for (std::uint64_t b = st.front.w[x]; b; b &= b - 1) {
                 const int bit = __builtin_ctzll(b), i = (x << 6) | bit;
                 const Coord c = st.origin + Coord(x, bit >> 3, bit & 7);
                 const float phi = (st.settled.w[x] >> bit) & 1u ? settledPhi(c) : st.phi[std::size_t(i)];
-                values.points.push_back({c, {phi, st.tau[std::size_t(i)]}});
+                values.points[at++] = {c, {phi, st.tau[std::size_t(i)]}};
             }
-    }
+    });
     return values;
 }
 

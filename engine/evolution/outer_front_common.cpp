@@ -13,9 +13,11 @@
 #include <openvdb/tools/Prune.h>
 #include <openvdb/tools/SignedFloodFill.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <utility>
 #include <vector>
 #include <sstream>
@@ -155,25 +157,98 @@ FrontOutput buildFrontOutput(const openvdb::GridBase& like, const MaskGrid& insi
     out.front = emptyMaskLike(like, "front");
     out.tau = TauGrid::create(0);
     copyVolumeInfo(like, *out.tau, tauName);
-    out.phi = PhiGrid::create(float(2.0 * voxelSize));
+    const float background = float(2.0 * voxelSize);
+    out.phi = PhiGrid::create(background);
     copyVolumeInfo(like, *out.phi, phiName);
     out.phi->setGridClass(openvdb::GRID_LEVEL_SET);
-    auto frontAcc = out.front->getAccessor();
-    auto tauAcc = out.tau->getAccessor();
-    auto phiAcc = out.phi->getAccessor();
-    auto insideAcc = inside.getConstAccessor();
-    for (const auto& [c, v] : front.points) {
-        frontAcc.setValueOn(c, true);
-        tauAcc.setValue(c, v.tau);
-        phiAcc.setValue(c, v.phi);
-    }
-    // Outside 6-neighbours of the front close the band (their φ is not tracked: Δg), then the
-    // interior and exterior become tiles of ∓ background.
-    for (const auto& [c, v] : front.points)
-        for (const Coord& d : neighbours6()) {
-            const Coord q = c + d;
-            if (!insideAcc.isValueOn(q) && !phiAcc.isValueOn(q)) phiAcc.setValue(q, voxelSize);
+    // Leaf by leaf, in parallel: the front points grouped by their leaf (positions into
+    // front.points, sorted by leaf origin), then each leaf of the output built on its own.
+    using MaskLeaf = MaskTree::LeafNodeType;
+    using PhiLeaf = PhiGrid::TreeType::LeafNodeType;
+    using TauLeaf = TauGrid::TreeType::LeafNodeType;
+    const auto leafOf = [](const Coord& c) { return Coord(c.x() & ~7, c.y() & ~7, c.z() & ~7); };
+    std::vector<std::pair<Coord, std::uint32_t>> order(front.points.size());
+    tbb::parallel_for(std::size_t(0), order.size(), [&](std::size_t i) {
+        order[i] = {leafOf(front.points[i].first), std::uint32_t(i)};
+    });
+    tbb::parallel_sort(order.begin(), order.end(), [](const auto& a, const auto& b) {
+        return a.first < b.first || (a.first == b.first && a.second < b.second);
+    });
+    std::vector<std::size_t> groupStart;  // group g is order[groupStart[g], groupStart[g + 1])
+    std::vector<Coord> groupOrigin;
+    for (std::size_t i = 0; i < order.size(); ++i)
+        if (i == 0 || order[i].first != order[i - 1].first) {
+            groupStart.push_back(i);
+            groupOrigin.push_back(order[i].first);
         }
+    groupStart.push_back(order.size());
+    const auto groupAt = [&](const Coord& origin) -> std::ptrdiff_t {
+        const auto it = std::lower_bound(groupOrigin.begin(), groupOrigin.end(), origin);
+        return it != groupOrigin.end() && *it == origin ? it - groupOrigin.begin() : -1;
+    };
+    // The front and τ: the groups' leaves.
+    std::vector<MaskLeaf*> frontLeaves(groupOrigin.size());
+    std::vector<TauLeaf*> tauLeaves(groupOrigin.size());
+    tbb::parallel_for(std::size_t(0), groupOrigin.size(), [&](std::size_t g) {
+        auto* f = new MaskLeaf(groupOrigin[g], false, false);
+        auto* t = new TauLeaf(groupOrigin[g], 0, false);
+        for (std::size_t i = groupStart[g]; i < groupStart[g + 1]; ++i) {
+            const auto& [c, v] = front.points[order[i].second];
+            f->setValueOn(c, true);
+            t->setValueOn(c, v.tau);
+        }
+        frontLeaves[g] = f;
+        tauLeaves[g] = t;
+    });
+    // φ: exact at the front points; Δg at their outside 6-neighbours, which close the band (their
+    // φ is not tracked; a front point is inside, so no front point is among them). The leaves
+    // of φ are the groups' and their face neighbours'.
+    std::vector<Coord> phiOrigins;
+    phiOrigins.reserve(groupOrigin.size() * 7);
+    for (const Coord& o : groupOrigin) {
+        phiOrigins.push_back(o);
+        for (const Coord& d : neighbours6()) phiOrigins.push_back(o + Coord(8 * d.x(), 8 * d.y(), 8 * d.z()));
+    }
+    std::sort(phiOrigins.begin(), phiOrigins.end());
+    phiOrigins.erase(std::unique(phiOrigins.begin(), phiOrigins.end()), phiOrigins.end());
+    const auto frontBits = [&](const Coord& origin) {
+        const std::ptrdiff_t g = groupAt(origin);
+        Bits b{};
+        if (g >= 0)
+            for (int x = 0; x < 8; ++x)
+                b.w[x] = frontLeaves[std::size_t(g)]->getValueMask().template getWord<std::uint64_t>(openvdb::Index(x));
+        return b;
+    };
+    std::vector<PhiLeaf*> phiLeaves(phiOrigins.size(), nullptr);
+    tbb::parallel_for(std::size_t(0), phiOrigins.size(), [&](std::size_t l) {
+        const Coord o = phiOrigins[l];
+        // The band here: the points with a front point among their six face neighbours, not inside.
+        BitNeighbourhood nb;
+        nb.loadFacesWith(frontBits, o);
+        Bits band{}, n;
+        for (int d = 0; d < 6; ++d) {
+            nb.neighbour(d, n);
+            for (int x = 0; x < 8; ++x) band.w[x] |= n.w[x];
+        }
+        const Bits in = leafBits(inside.tree(), o);
+        for (int x = 0; x < 8; ++x) band.w[x] &= ~in.w[x];
+        const std::ptrdiff_t g = groupAt(o);
+        if (g < 0 && !band.any()) return;
+        auto* leaf = new PhiLeaf(o, background, false);
+        for (int x = 0; x < 8; ++x)
+            for (std::uint64_t b = band.w[x]; b; b &= b - 1) leaf->setValueOn(openvdb::Index((x << 6) | __builtin_ctzll(b)), voxelSize);
+        if (g >= 0)
+            for (std::size_t i = groupStart[std::size_t(g)]; i < groupStart[std::size_t(g) + 1]; ++i) {
+                const auto& [c, v] = front.points[order[i].second];
+                leaf->setValueOn(c, v.phi);
+            }
+        phiLeaves[l] = leaf;
+    });
+    for (auto* leaf : frontLeaves) out.front->tree().addLeaf(leaf);
+    for (auto* leaf : tauLeaves) out.tau->tree().addLeaf(leaf);
+    for (auto* leaf : phiLeaves)
+        if (leaf) out.phi->tree().addLeaf(leaf);
+    // The interior and exterior become tiles of ∓ background.
     openvdb::tools::signedFloodFill(out.phi->tree());
     for (auto* g : std::initializer_list<openvdb::GridBase*>{out.front.get(), out.tau.get(), out.phi.get()})
         g->insertMeta("step", openvdb::Int32Metadata(step));
