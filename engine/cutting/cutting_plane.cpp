@@ -8,6 +8,7 @@
 #include <openvdb/math/Mat3.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 
 #include <algorithm>
 #include <cmath>
@@ -154,14 +155,18 @@ void checkPickPair(const ChiGrid& chi, const Pick& start, const Pick& end, const
 
 namespace {
 
-/// Flood fill of N(π) in a dense box around the pick; one per thread, reused across candidates.
+/// χ and B in a dense box around the pick, read by every flood.
+struct SlabMasks {
+    SlabMasks(const ChiGrid& chi, const MaskGrid& boundary, const CoordBBox& box) : bone(box), boundary(box) {
+        tbb::parallel_invoke([&] { bone.load(chi); }, [&] { this->boundary.load(boundary); });
+    }
+    DenseMask bone, boundary;
+};
+
+/// Flood fill of N(π) in the box of `SlabMasks`; one per thread, reused across candidates.
 class SlabFlood {
 public:
-    SlabFlood(const ChiGrid& chi, const MaskGrid& boundary, const CoordBBox& box)
-        : mBone(box), mBoundary(box), mSeen(box) {
-        mBone.load(chi);
-        mBoundary.load(boundary);
-    }
+    explicit SlabFlood(const SlabMasks& masks) : mBone(masks.bone), mBoundary(masks.boundary), mSeen(masks.bone.box()) {}
     /// N(π) in flood order (deterministic); `touchedBox` is set if the slab reached the box face.
     void run(const Plane& plane, double delta, const Coord& seed, std::vector<Coord>& n, bool& touchedBox) {
         for (std::size_t i : mTouched) mSeen.resetIndex(i);
@@ -208,7 +213,9 @@ public:
     }
 
 private:
-    DenseMask mBone, mBoundary, mSeen;
+    const DenseMask& mBone;
+    const DenseMask& mBoundary;
+    DenseMask mSeen;
     std::vector<std::size_t> mTouched;
 };
 
@@ -246,7 +253,8 @@ CuttingPlane optimalCuttingPlane(const ChiGrid& chi, const MaskGrid& boundary, c
     ProgressScope scope(progress, "cutting plane");
     const double delta = params.holeDiameterMm / h;
     const CoordBBox box = boxAround(pick, int(std::ceil(params.searchRadiusMm / h)), volumeIndexBox(chi));
-    tbb::enumerable_thread_specific<SlabFlood> floods([&] { return SlabFlood(chi, boundary, box); });
+    const SlabMasks masks(chi, boundary, box);
+    tbb::enumerable_thread_specific<SlabFlood> floods([&] { return SlabFlood(masks); });
     tbb::enumerable_thread_specific<std::vector<Coord>> scratch;
 
     const Vec3d q = pick.asVec3d();
@@ -352,7 +360,8 @@ PlaneNeighbourhood planeNeighbourhood(const ChiGrid& chi, const MaskGrid& bounda
                                       const Coord& pick, const CuttingParams& params) {
     const double h = uniformVoxelSize(chi, "cut");
     const CoordBBox box = boxAround(pick, int(std::ceil(params.searchRadiusMm / h)), volumeIndexBox(chi));
-    SlabFlood flood(chi, boundary, box);
+    const SlabMasks masks(chi, boundary, box);
+    SlabFlood flood(masks);
     std::vector<Coord> n;
     bool touched = false;
     flood.run(plane, params.holeDiameterMm / h, pick, n, touched);

@@ -169,29 +169,28 @@ HoleFillingResult fillHoles(const HoleFillingInputs& in, const HoleFillingParams
                                        openvdb::tools::IGNORE_TILES);
     CoordBBox box = near->evalActiveVoxelBoundingBox();
     DenseMask domain(box), barrier(box), reached(box);
-    {
-        auto z = in.front->deepCopy();
-        z->tree().topologyIntersection(near->tree());
-        domain.load(*z);
-    }
+    auto zNear = in.front->deepCopy();
+    zNear->tree().topologyIntersection(near->tree());
+    zNear->tree().voxelizeActiveTiles();
+    domain.load(*zNear);
     DenseMask caps(box);
     caps.load(*in.capStart);
     caps.load(*in.capEnd);
+    // The domain's points (Z near M; the flood's result is a set, so their order does not matter).
     std::deque<Coord> queue;
-    for (int x = box.min().x(); x <= box.max().x(); ++x)
-        for (int y = box.min().y(); y <= box.max().y(); ++y)
-            for (int z = box.min().z(); z <= box.max().z(); ++z) {
-                const Coord c(x, y, z);
-                if (!domain.test(c)) continue;
-                const double ds = in.planeStart->signedDistance(c), de = in.planeEnd->signedDistance(c);
-                // The barrier on both sides (slip 4), and the caps themselves.
-                if ((ds > -delta && ds < 0.0) || (de >= 0.0 && de < delta) || caps.test(c)) {
-                    barrier.set(c);
-                    continue;
-                }
-                // Seeds: "N+(π_s)" of Z: within δ in front of π_s.
-                if (ds >= 0.0 && ds < delta && reached.testAndSet(c)) queue.push_back(c);
-            }
+    for (auto it = zNear->cbeginValueOn(); it; ++it) {
+        const Coord c = it.getCoord();
+        if (!box.isInside(c)) continue;
+        const double ds = in.planeStart->signedDistance(c), de = in.planeEnd->signedDistance(c);
+        // The barrier on both sides (slip 4), and the caps themselves.
+        if ((ds > -delta && ds < 0.0) || (de >= 0.0 && de < delta) || caps.test(c)) {
+            barrier.set(c);
+            continue;
+        }
+        // Seeds: "N+(π_s)" of Z: within δ in front of π_s.
+        if (ds >= 0.0 && ds < delta && reached.testAndSet(c)) queue.push_back(c);
+    }
+    zNear.reset();
     while (!queue.empty()) {
         const Coord x = queue.front();
         queue.pop_front();

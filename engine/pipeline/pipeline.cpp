@@ -5,6 +5,7 @@
 #include "engine/core/mask_ops.h"
 #include "engine/core/volume_info.h"
 
+#include <tbb/parallel_invoke.h>
 #include <openvdb/tools/Count.h>
 #include <openvdb/tools/Morphology.h>
 
@@ -105,11 +106,15 @@ CutResult runCut(const VolumeStages& volume, const Vec3d& startLps, const Vec3d&
         return boundaryNormals(*volume.ct, *where, NormalParams{}, progress);
     });
     log.run("cutting planes", [&] {
-        r.planeStart = optimalCuttingPlane(*volume.chi, *volume.boundary, *r.normals, r.start.voxel, params, progress);
-        r.planeEnd = optimalCuttingPlane(*volume.chi, *volume.boundary, *r.normals, r.end.voxel, params, progress);
+        // The two picks' searches are independent: side by side, so that each one's serial
+        // part (the refinement's fixed-point iteration) overlaps the other's work.
+        tbb::parallel_invoke(
+            [&] { r.planeStart = optimalCuttingPlane(*volume.chi, *volume.boundary, *r.normals, r.start.voxel, params, progress); },
+            [&] { r.planeEnd = optimalCuttingPlane(*volume.chi, *volume.boundary, *r.normals, r.end.voxel, params, progress); });
         orientPlanes(r.planeStart, r.planeEnd);
-        r.neighbourhoodStart = planeNeighbourhood(*volume.chi, *volume.boundary, r.planeStart.plane, r.start.voxel, params);
-        r.neighbourhoodEnd = planeNeighbourhood(*volume.chi, *volume.boundary, r.planeEnd.plane, r.end.voxel, params);
+        tbb::parallel_invoke(
+            [&] { r.neighbourhoodStart = planeNeighbourhood(*volume.chi, *volume.boundary, r.planeStart.plane, r.start.voxel, params); },
+            [&] { r.neighbourhoodEnd = planeNeighbourhood(*volume.chi, *volume.boundary, r.planeEnd.plane, r.end.voxel, params); });
     });
     const auto& xf = volume.ct->transform();
     r.planeStartNeighbourhood = maskOf(*volume.boundary, r.neighbourhoodStart, "plane_start_neighborhood", r.planeStart.plane, xf);
