@@ -62,6 +62,34 @@ void BM_MachineCeilingThroughput(benchmark::State& state) {
 }
 BENCHMARK(BM_MachineCeilingThroughput)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+/// Integer work of about `steps` dependent xorshift rounds (~1 ns each).
+std::uint64_t spin(std::uint64_t x, int steps) {
+    for (int s = 0; s < steps; ++s) {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+    }
+    return x;
+}
+
+// The shape of a level-set step: 1 000 short parallel loops (64 tasks of ~2 µs, ~130 µs of work
+// in all) with ~20 µs of serial work between them. Each loop must wake or find the other thread;
+// where waking an idle virtual CPU is slow, this scales worse than the long loops above.
+void BM_MachineCeilingShortLoops(benchmark::State& state) {
+    constexpr int kLoops = 1000, kTasks = 64;
+    std::vector<std::uint64_t> out(kTasks);
+    std::uint64_t serial = 1;
+    for (auto _ : state) {
+        for (int l = 0; l < kLoops; ++l) {
+            tbb::parallel_for(0, kTasks, [&](int t) { out[std::size_t(t)] = spin(std::uint64_t(t + l) * 0x9e3779b97f4a7c15ULL + 1, 600); });
+            serial = spin(serial + out[0], 6000);
+        }
+        benchmark::DoNotOptimize(serial);
+        benchmark::DoNotOptimize(out.data());
+    }
+}
+BENCHMARK(BM_MachineCeilingShortLoops)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 // Sums 512 MiB of 64-bit words (written once beforehand, so no page faults are timed).
 void BM_MachineCeilingStream(benchmark::State& state) {
     const std::size_t n = std::size_t(64) << 20;
