@@ -122,6 +122,9 @@ echo "== threads: every stage of ctfix extract, 1 vs $threads threads (512³)"
 if [ "$threads" -ge 2 ]; then
     /usr/bin/python3 scripts/thread_scaling.py --ctfix build/bin/ctfix --cache "$cache" --threads "$threads" \
         --json "$out/threads-$stamp.json" | tee -a "$out/peers-$stamp.txt"
+    echo "== threads: the level set, 1 vs $threads threads, next to the machine's ceilings"
+    /usr/bin/python3 scripts/level_set_threads.py --bench build/bin/engine_bench --threads "$threads" \
+        --json "$out/level-set-threads-$stamp.json" | tee -a "$out/peers-$stamp.txt"
 fi
 echo "== scaling: ctfix extract over volumes and fronts (plots into docs/)"
 /usr/bin/python3 scripts/scaling.py --ctfix build/bin/ctfix --cache "$cache" --out "$here/docs" --threads "$threads" \

@@ -18,6 +18,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <utility>
 #include <vector>
 #include <sstream>
@@ -167,6 +168,7 @@ FrontOutput buildFrontOutput(const openvdb::GridBase& like, const MaskGrid& insi
     using PhiLeaf = PhiGrid::TreeType::LeafNodeType;
     using TauLeaf = TauGrid::TreeType::LeafNodeType;
     const auto leafOf = [](const Coord& c) { return Coord(c.x() & ~7, c.y() & ~7, c.z() & ~7); };
+    // (32-bit positions: 2³² front points would take over 64 GB before this point.)
     std::vector<std::pair<Coord, std::uint32_t>> order(front.points.size());
     tbb::parallel_for(std::size_t(0), order.size(), [&](std::size_t i) {
         order[i] = {leafOf(front.points[i].first), std::uint32_t(i)};
@@ -187,18 +189,19 @@ FrontOutput buildFrontOutput(const openvdb::GridBase& like, const MaskGrid& insi
         return it != groupOrigin.end() && *it == origin ? it - groupOrigin.begin() : -1;
     };
     // The front and τ: the groups' leaves.
-    std::vector<MaskLeaf*> frontLeaves(groupOrigin.size());
-    std::vector<TauLeaf*> tauLeaves(groupOrigin.size());
+    // (Held by unique_ptr until the trees take them: a throwing task leaks none.)
+    std::vector<std::unique_ptr<MaskLeaf>> frontLeaves(groupOrigin.size());
+    std::vector<std::unique_ptr<TauLeaf>> tauLeaves(groupOrigin.size());
     tbb::parallel_for(std::size_t(0), groupOrigin.size(), [&](std::size_t g) {
-        auto* f = new MaskLeaf(groupOrigin[g], false, false);
-        auto* t = new TauLeaf(groupOrigin[g], 0, false);
+        auto f = std::make_unique<MaskLeaf>(groupOrigin[g], false, false);
+        auto t = std::make_unique<TauLeaf>(groupOrigin[g], 0, false);
         for (std::size_t i = groupStart[g]; i < groupStart[g + 1]; ++i) {
             const auto& [c, v] = front.points[order[i].second];
             f->setValueOn(c, true);
             t->setValueOn(c, v.tau);
         }
-        frontLeaves[g] = f;
-        tauLeaves[g] = t;
+        frontLeaves[g] = std::move(f);
+        tauLeaves[g] = std::move(t);
     });
     // φ: exact at the front points; Δg at their outside 6-neighbours, which close the band (their
     // φ is not tracked; a front point is inside, so no front point is among them). The leaves
@@ -219,7 +222,7 @@ FrontOutput buildFrontOutput(const openvdb::GridBase& like, const MaskGrid& insi
                 b.w[x] = frontLeaves[std::size_t(g)]->getValueMask().template getWord<std::uint64_t>(openvdb::Index(x));
         return b;
     };
-    std::vector<PhiLeaf*> phiLeaves(phiOrigins.size(), nullptr);
+    std::vector<std::unique_ptr<PhiLeaf>> phiLeaves(phiOrigins.size());
     tbb::parallel_for(std::size_t(0), phiOrigins.size(), [&](std::size_t l) {
         const Coord o = phiOrigins[l];
         // The band here: the points with a front point among their six face neighbours, not inside.
@@ -234,7 +237,7 @@ FrontOutput buildFrontOutput(const openvdb::GridBase& like, const MaskGrid& insi
         for (int x = 0; x < 8; ++x) band.w[x] &= ~in.w[x];
         const std::ptrdiff_t g = groupAt(o);
         if (g < 0 && !band.any()) return;
-        auto* leaf = new PhiLeaf(o, background, false);
+        auto leaf = std::make_unique<PhiLeaf>(o, background, false);
         for (int x = 0; x < 8; ++x)
             for (std::uint64_t b = band.w[x]; b; b &= b - 1) leaf->setValueOn(openvdb::Index((x << 6) | __builtin_ctzll(b)), voxelSize);
         if (g >= 0)
@@ -242,12 +245,12 @@ FrontOutput buildFrontOutput(const openvdb::GridBase& like, const MaskGrid& insi
                 const auto& [c, v] = front.points[order[i].second];
                 leaf->setValueOn(c, v.phi);
             }
-        phiLeaves[l] = leaf;
+        phiLeaves[l] = std::move(leaf);
     });
-    for (auto* leaf : frontLeaves) out.front->tree().addLeaf(leaf);
-    for (auto* leaf : tauLeaves) out.tau->tree().addLeaf(leaf);
-    for (auto* leaf : phiLeaves)
-        if (leaf) out.phi->tree().addLeaf(leaf);
+    for (auto& leaf : frontLeaves) out.front->tree().addLeaf(leaf.release());
+    for (auto& leaf : tauLeaves) out.tau->tree().addLeaf(leaf.release());
+    for (auto& leaf : phiLeaves)
+        if (leaf) out.phi->tree().addLeaf(leaf.release());
     // The interior and exterior become tiles of ∓ background.
     openvdb::tools::signedFloodFill(out.phi->tree());
     for (auto* g : std::initializer_list<openvdb::GridBase*>{out.front.get(), out.tau.get(), out.phi.get()})
