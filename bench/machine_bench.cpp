@@ -14,8 +14,10 @@
 
 #include <sys/mman.h>
 
+#include <atomic>
 #include <cstdint>
 #include <functional>
+#include <thread>
 #include <vector>
 
 namespace {
@@ -89,6 +91,37 @@ void BM_MachineCeilingShortLoops(benchmark::State& state) {
     }
 }
 BENCHMARK(BM_MachineCeilingShortLoops)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// One cache line passed back and forth between two threads (always two, whatever --threads
+// says): the round trip is the price of every line the engine's threads share or both write
+// (atomic counts, marks, neighbouring leaves' states). The compute and streaming ceilings above
+// share nothing, so they cannot show a machine whose virtual CPUs sit far apart.
+void BM_MachineCeilingPingPong(benchmark::State& state) {
+    constexpr std::uint64_t kTrips = 100000;
+    struct alignas(64) Line {
+        std::atomic<std::uint64_t> v{0};
+    };
+    for (auto _ : state) {
+        Line line;
+        std::thread other([&] {
+            for (std::uint64_t i = 0; i < kTrips; ++i) {
+                while (line.v.load(std::memory_order_acquire) != 2 * i + 1) {
+                }
+                line.v.store(2 * i + 2, std::memory_order_release);
+            }
+        });
+        for (std::uint64_t i = 0; i < kTrips; ++i) {
+            line.v.store(2 * i + 1, std::memory_order_release);
+            while (line.v.load(std::memory_order_acquire) != 2 * i + 2) {
+            }
+        }
+        other.join();
+    }
+    // Time per round trip, shown in seconds with an SI prefix (e.g. "150n").
+    state.counters["round_trip"] =
+        benchmark::Counter(double(kTrips), benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_MachineCeilingPingPong)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // Sums 512 MiB of 64-bit words (written once beforehand, so no page faults are timed).
 void BM_MachineCeilingStream(benchmark::State& state) {

@@ -29,7 +29,8 @@ if args.rounds < 1 or args.repetitions < 1:
     ap.error("--rounds and --repetitions must be at least 1")
 
 names = [f"BM_OuterFrontSparse/{n}/" for n in args.sizes]
-names += ["BM_MachineCeilingThroughput", "BM_MachineCeilingStream", "BM_MachineCeilingShortLoops"]
+names += ["BM_MachineCeilingThroughput", "BM_MachineCeilingStream", "BM_MachineCeilingShortLoops",
+          "BM_MachineCeilingPingPong"]  # ping-pong: always 2 threads; its time is 100 000 round trips
 pattern = "|".join(names)
 times = {}  # (benchmark, threads) -> [ms]
 rounds = {}  # (benchmark, threads) -> [median of each round, ms]
