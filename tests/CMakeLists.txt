@@ -13,6 +13,7 @@ add_executable(engine_tests
     core/atomic_output_test.cpp
     core/distance_transform_test.cpp
     cutting/cutting_test.cpp
+    evolution/array_pool_test.cpp
     evolution/outer_front_test.cpp
     fixture/fixture_test.cpp
     holes/outer_surface_test.cpp

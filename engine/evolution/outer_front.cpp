@@ -24,6 +24,7 @@
 #include "engine/core/errors.h"
 #include "engine/core/mask_ops.h"
 #include "engine/core/volume_info.h"
+#include "engine/evolution/detail/array_pool.h"
 #include "engine/evolution/detail/front_output.h"
 #include "engine/evolution/detail/front_rules.h"
 #include "engine/evolution/detail/normal_cone.h"
@@ -99,7 +100,7 @@ struct HatEvent {
 /// |W(p)| counted exactly, p is supported without the Ŵ loop. An image normal on B is read
 /// from a fixed grid and never changes; the bound of p is dropped when n(p) changes.
 struct HatBound {
-    std::unique_ptr<std::uint16_t[]> low;  ///< 512 entries, valid at `known`
+    std::uint16_t* low = nullptr;  ///< 512 entries (of `LeafArrays`), valid at `known`
     Bits known{};
     /// This leaf's events for the decisions of step `stamp`: the bone points that left the
     /// front (written by step t for t + 1, so double-buffered by parity: they are read while
@@ -122,8 +123,9 @@ struct LeafState {
     /// `front` & ~`settled`); null while the leaf
     /// holds no front point. Kept here, not in OpenVDB trees: a step would otherwise insert
     /// and remove leaves of two trees one by one (serial); the grids are built at the end.
-    std::unique_ptr<float[]> phi;
-    std::unique_ptr<std::int16_t[]> tau;  // τ ≤ τ_max ≤ 10 000
+    /// (The arrays are `LeafArrays`', which outlive the states.)
+    float* phi = nullptr;
+    std::int16_t* tau = nullptr;  // τ ≤ τ_max ≤ 10 000
     /// The front points whose φ is not stored: they joined the front with their interior φ
     /// settled in [−γ, 0) and have not moved since, so φ = interiorPhi(φ(0), any later step)
     /// (computed only for the outputs), and their first move takes φ to ≥ 0 (φ + γ ≥ 0 in
@@ -144,7 +146,7 @@ struct LeafState {
     std::int32_t boneWithinK = 0, boneWithin2K = 0;
     bool boneLeaf = false;
     bool tauZero = false;      ///< τ = 0 on every front point (free leaves skip the reset)
-    std::unique_ptr<Vec3f[]> normals;  ///< n of the front points (512 entries), where needed
+    Vec3f* normals = nullptr;  ///< n of the front points (512 entries), where needed
     Bits normalKnown{};  ///< the entries of `normals` still valid (the inside within 1 unchanged)
     /// Cones of the normals of the air [0] and bone [1] front points, made when a normal was
     /// last computed here: points joining the front always get a new normal, so the cones
@@ -156,6 +158,15 @@ struct LeafState {
     Bits flipped{};   ///< left the inside this step
     std::uint16_t boneCount = 0;  ///< |Z ∩ χ| here, as last marked
     std::uint32_t waiting = 0, counted = 0;
+};
+
+/// The states' arrays of 512 entries: leaves join the front on one thread and leave it on
+/// either, so they come from pools, not from malloc (see ArrayPool).
+struct LeafArrays {
+    detail::ArrayPool<float, 512> phi;
+    detail::ArrayPool<std::int16_t, 512> tau;
+    detail::ArrayPool<Vec3f, 512> normals;
+    detail::ArrayPool<std::uint16_t, 512> low;
 };
 
 /// A fixed number of leaf states (~1 KB each), default-constructed in parallel up front: one per
@@ -534,6 +545,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     for (auto it = inside->tree().beginLeaf(); it; ++it) index.inside(index.cell(it->origin())) = &*it;
 
     // At most one state per inside leaf (states are made for inside leaves only, once each).
+    LeafArrays arrays;  // before `leaves`: their arrays are its
     LeafStates leaves(inside->tree().leafCount());
     const detail::InteriorPhi interiorPhi(gamma);
     const MaskTree& chiTree = in.chi->tree();
@@ -659,17 +671,17 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 st.normalLeaf = in.normals->tree().probeConstLeaf(st.origin);
             }
             if (tc.need & kGrow) {
-                st.phi.reset(new float[512]);
+                st.phi = arrays.phi.take();
                 index.setFront(st.origin, &st);
-                st.tau.reset(new std::int16_t[512]);
-                std::fill_n(st.tau.get(), 512, std::int16_t(0));
+                st.tau = arrays.tau.take();
+                std::fill_n(st.tau, 512, std::int16_t(0));
                 st.tauZero = true;
             }
             // τ of a joining point is 0 already: τ is 0 off the front (arrays start at 0, and a
             // point leaves the front only by a flip, which only a moving point makes, and a
             // moving point's τ is set to 0).
             const Bits& z = fronts[tc.at];
-            float* phiValues = st.phi.get();
+            float* phiValues = st.phi;
             // |p − c|² from the squares per axis: squaredDistance()'s bits (see LeafAxisSquares).
             const detail::LeafAxisSquares sq(sphere.centre, st.origin);
             for (int x = 0; x < 8; ++x) {
@@ -692,14 +704,14 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             if (st.front.any()) continue;
             // The front left this leaf: it drops its arrays and caches.
             emptied[std::size_t(tc.slot)] = 1;
-            st.phi.reset();
+            arrays.phi.give(std::exchange(st.phi, nullptr));
             index.setFront(st.origin, nullptr);
-            st.tau.reset();
-            st.normals.reset();
+            arrays.tau.give(std::exchange(st.tau, nullptr));
+            arrays.normals.give(std::exchange(st.normals, nullptr));
             st.normalKnown = Bits{};
             st.cache = SupportCache{};
             st.hat.known = Bits{};  // (its events of this step are still to be read)
-            st.hat.low.reset();
+            arrays.low.give(std::exchange(st.hat.low, nullptr));
           }
           boneTotal += boneChange;
         });
@@ -761,8 +773,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 LeafState& s = leaves[std::size_t(active[i])];
                 if (s.boneWithin2K == 0) continue;
                 if (!s.normals) {
-                    s.normals.reset(new Vec3f[512]);
-                    std::fill_n(s.normals.get(), 512, Vec3f(0.0f));
+                    s.normals = arrays.normals.take();
+                    std::fill_n(s.normals, 512, Vec3f(0.0f));
                     s.normalKnown = Bits{};
                 }
                 Bits todo;
@@ -816,8 +828,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     markAround(o, [](HatBound& h) -> std::uint32_t& { return h.normalsNear; }, stamp);
                 Bits air;
                 for (int x = 0; x < 8; ++x) air.w[x] = s.front.w[x] & ~s.bone.w[x];
-                s.cones[0] = coneOf(s.normals.get(), air);
-                s.cones[1] = coneOf(s.normals.get(), s.bone);
+                s.cones[0] = coneOf(s.normals, air);
+                s.cones[1] = coneOf(s.normals, s.bone);
             }
         });
 
@@ -830,7 +842,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         };
         std::atomic<std::uint32_t> flips{0}, flipsWatched{0}, waiting{0}, counted{0}, frontTotal{0};
         const auto advance = [&](LeafState& s, Tally& t) {
-            float* values = s.phi.get();
+            float* values = s.phi;
             int x0 = -1, x1 = -1;
             std::uint64_t any = 0;
             for (int x = 0; x < 8; ++x) {
@@ -899,7 +911,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 // all move except in the caps, and τ := 0 everywhere — word by word (which keeps τ = 0
                 // off the front, as joining points rely on).
                 for (int x = 0; x < 8; ++x) s.move.w[x] = s.front.w[x] & ~caps.w[x];
-                if (!s.tauZero) std::fill_n(s.tau.get(), 512, std::int16_t(0));
+                if (!s.tauZero) std::fill_n(s.tau, 512, std::int16_t(0));
                 s.tauZero = true;
                 s.cache.known = Bits{};  // unused here; so invalidation can skip this leaf
                 s.hat.known = Bits{};
@@ -996,7 +1008,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         forRowSegments(x, y, [&](const LeafState& t, int wx, int wy, int lz) {
                             const std::uint64_t fb = (t.front.w[wx] >> (wy * 8)) & 0xffu;
                             const std::uint64_t bb = (t.bone.w[wx] >> (wy * 8)) & 0xffu;
-                            segments[lz + K] = t.normals.get() + ((wx << 6) | (wy << 3));
+                            segments[lz + K] = t.normals + ((wx << 6) | (wy << 3));
                             const int shift = lz * 8 + k;
                             if (shift >= 0) {
                                 f |= fb << shift;
@@ -1066,7 +1078,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 if (candidates < need) return false;  // need ≥ 1 here (s > 0, |W| > 0)
                 const auto keep = [&](std::uint32_t low) {
                     if (!isBone) return;
-                    if (!st.hat.low) st.hat.low.reset(new std::uint16_t[512]);
+                    if (!st.hat.low) st.hat.low = arrays.low.take();
                     st.hat.low[pi] = std::uint16_t(std::min<std::uint32_t>(low, 0xffffu));
                     st.hat.known.w[x] |= one;
                 };
@@ -1110,7 +1122,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 keep(same);
                 return same >= need;
             };
-            std::int16_t* tauValues = s.tau.get();
+            std::int16_t* tauValues = s.tau;
             for (int x = 0; x < 8; ++x) {
                 std::uint64_t bits = s.front.w[x];
                 while (bits) {
