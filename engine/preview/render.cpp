@@ -181,7 +181,11 @@ void writePng(const std::string& path, const Image& image) {
     png_init_io(png, f);
     png_set_IHDR(png, info, png_uint_32(image.width), png_uint_32(image.height), 8, PNG_COLOR_TYPE_RGB,
                  PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
-    png_set_compression_level(png, 1);  // previews: fast zlib (the files stay small, the write stage is on the critical path)
+    // Previews: fast zlib and one filter (Sub) for every row, not libpng's per-row trial of all five
+    // (which took most of the encoding time); the files stay small, the write stage is on the
+    // critical path.
+    png_set_compression_level(png, 1);
+    png_set_filter(png, PNG_FILTER_TYPE_BASE, PNG_FILTER_SUB);
     png_write_info(png, info);
     for (int y = 0; y < image.height; ++y)
         png_write_row(png, &image.rgb[std::size_t(y) * std::size_t(image.width) * 3]);
