@@ -347,6 +347,9 @@ CuttingPlane optimalCuttingPlane(const ChiGrid& chi, const MaskGrid& boundary, c
     result.objective = current.objective;
     result.neighbourhoodSize = current.size;
     result.reachedSearchBox = current.touched;
+    // N(π) of the plane chosen, for the region and caps (one more flood, with the masks loaded).
+    bool touched = false;
+    floods.local().run(result.plane, delta, pick, result.neighbourhood, touched);
     return result;
 }
 
@@ -365,8 +368,12 @@ PlaneNeighbourhood planeNeighbourhood(const ChiGrid& chi, const MaskGrid& bounda
     std::vector<Coord> n;
     bool touched = false;
     flood.run(plane, params.holeDiameterMm / h, pick, n, touched);
+    return splitBySide(plane, n);
+}
+
+PlaneNeighbourhood splitBySide(const Plane& plane, const std::vector<Coord>& neighbourhood) {
     PlaneNeighbourhood out;
-    for (const Coord& p : n) (plane.signedDistance(p) >= 0.0 ? out.front : out.back).push_back(p);
+    for (const Coord& p : neighbourhood) (plane.signedDistance(p) >= 0.0 ? out.front : out.back).push_back(p);
     return out;
 }
 

@@ -54,6 +54,8 @@ struct CuttingPlane {
     Coord pick;
     double objective = 0.0;         ///< Σ over N(π) of |⟨v, n⟩| (Eq. 3.1)
     std::size_t neighbourhoodSize = 0;  ///< |N(π)|
+    /// N(π) of `plane`, in flood order (the same set for either orientation of the normal).
+    std::vector<Coord> neighbourhood;
     int evaluations = 0;            ///< candidate normals evaluated
     bool reachedSearchBox = false;  ///< N(π) touched the search box (the bone may be wider)
     /// Refined search only: it did not settle within its iteration limit, or moved farther from
@@ -78,6 +80,8 @@ struct PlaneNeighbourhood {
 };
 PlaneNeighbourhood planeNeighbourhood(const ChiGrid& chi, const MaskGrid& boundary, const Plane& plane,
                                       const Coord& pick, const CuttingParams& params);
+/// N+ and N− of a known N(π) (e.g. `CuttingPlane::neighbourhood`), in its order.
+PlaneNeighbourhood splitBySide(const Plane& plane, const std::vector<Coord>& neighbourhood);
 
 /// Unit normal of an index-space direction in LPS.
 Vec3d normalToWorld(const openvdb::math::Transform& xform, const Vec3d& indexDirection);

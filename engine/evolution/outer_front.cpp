@@ -550,22 +550,27 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     const detail::InteriorPhi interiorPhi(gamma);
     const MaskTree& chiTree = in.chi->tree();
 
+    // fn(origin, withinK) for the leaf cells within 2K leaves of leaf `o` (the reach of a
+    // leaf's boneWithin2K), withinK: also within K (boneWithinK).
+    const auto forCellsWithin2K = [&](const Coord& o, const auto& fn) {
+        for (int dx = -2 * K; dx <= 2 * K; ++dx)
+            for (int dy = -2 * K; dy <= 2 * K; ++dy)
+                for (int dz = -2 * K; dz <= 2 * K; ++dz)
+                    fn(o + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf), std::abs(dx) <= K && std::abs(dy) <= K && std::abs(dz) <= K);
+    };
     // `st` becomes (or stops being) a leaf with bone front points: ±1 to the counts of the
     // states within 2K leaves. A state made later counts its neighbours itself (joinFront).
     const auto countBoneLeaf = [&](LeafState& st, bool bone) {
         st.boneLeaf = bone;
         index.setBone(st.origin, bone);
         const std::int32_t d = bone ? 1 : -1;
-        for (int dx = -2 * K; dx <= 2 * K; ++dx)
-            for (int dy = -2 * K; dy <= 2 * K; ++dy)
-                for (int dz = -2 * K; dz <= 2 * K; ++dz) {
-                    const std::int32_t t = index.slotAt(st.origin + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf));
-                    if (t < 0) continue;
-                    LeafState& n = leaves[std::size_t(t)];
-                    __atomic_fetch_add(&n.boneWithin2K, d, __ATOMIC_RELAXED);
-                    if (std::abs(dx) <= K && std::abs(dy) <= K && std::abs(dz) <= K)
-                        __atomic_fetch_add(&n.boneWithinK, d, __ATOMIC_RELAXED);
-                }
+        forCellsWithin2K(st.origin, [&](const Coord& c, bool withinK) {
+            const std::int32_t t = index.slotAt(c);
+            if (t < 0) return;
+            LeafState& n = leaves[std::size_t(t)];
+            __atomic_fetch_add(&n.boneWithin2K, d, __ATOMIC_RELAXED);
+            if (withinK) __atomic_fetch_add(&n.boneWithinK, d, __ATOMIC_RELAXED);
+        });
     };
     // Z ∩ χ of a front leaf, once its front is that of the next state; a leaf that gains or
     // loses bone front points adds ±1 to the counts of the leaves around it (relaxed atomic
@@ -625,13 +630,11 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             needs[i] = std::uint8_t((s < 0 && any ? kNew : 0) | (!on && any ? kGrow : 0) | (on || any ? kTouch : 0));
             if (!(needs[i] & kNew)) return;
             std::array<std::int32_t, 2> n{0, 0};
-            for (int dx = -2 * K; dx <= 2 * K; ++dx)
-                for (int dy = -2 * K; dy <= 2 * K; ++dy)
-                    for (int dz = -2 * K; dz <= 2 * K; ++dz) {
-                        if (!index.boneAt(origins[i] + Coord(dx * kLeaf, dy * kLeaf, dz * kLeaf))) continue;
-                        ++n[0];
-                        if (std::abs(dx) <= K && std::abs(dy) <= K && std::abs(dz) <= K) ++n[1];
-                    }
+            forCellsWithin2K(origins[i], [&](const Coord& c, bool withinK) {
+                if (!index.boneAt(c)) return;
+                ++n[0];
+                if (withinK) ++n[1];
+            });
             boneNear[i] = n;
         });
         if (step > 0) clock.lap(kJoinBits);

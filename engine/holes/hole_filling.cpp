@@ -176,11 +176,11 @@ HoleFillingResult fillHoles(const HoleFillingInputs& in, const HoleFillingParams
     DenseMask caps(box);
     caps.load(*in.capStart);
     caps.load(*in.capEnd);
-    // The domain's points (Z near M; the flood's result is a set, so their order does not matter).
+    // The domain's points (Z near M, so inside `box`; the flood's result is a set, so their order
+    // does not matter).
     std::deque<Coord> queue;
     for (auto it = zNear->cbeginValueOn(); it; ++it) {
         const Coord c = it.getCoord();
-        if (!box.isInside(c)) continue;
         const double ds = in.planeStart->signedDistance(c), de = in.planeEnd->signedDistance(c);
         // The barrier on both sides (slip 4), and the caps themselves.
         if ((ds > -delta && ds < 0.0) || (de >= 0.0 && de < delta) || caps.test(c)) {

@@ -112,9 +112,12 @@ CutResult runCut(const VolumeStages& volume, const Vec3d& startLps, const Vec3d&
             [&] { r.planeStart = optimalCuttingPlane(*volume.chi, *volume.boundary, *r.normals, r.start.voxel, params, progress); },
             [&] { r.planeEnd = optimalCuttingPlane(*volume.chi, *volume.boundary, *r.normals, r.end.voxel, params, progress); });
         orientPlanes(r.planeStart, r.planeEnd);
-        tbb::parallel_invoke(
-            [&] { r.neighbourhoodStart = planeNeighbourhood(*volume.chi, *volume.boundary, r.planeStart.plane, r.start.voxel, params); },
-            [&] { r.neighbourhoodEnd = planeNeighbourhood(*volume.chi, *volume.boundary, r.planeEnd.plane, r.end.voxel, params); });
+        // N± by the oriented planes, from the N(π) each search found (flipping a normal
+        // changes no |dis|, so the set is the same), not from a second load and flood.
+        for (CuttingPlane* p : {&r.planeStart, &r.planeEnd}) {
+            (p == &r.planeStart ? r.neighbourhoodStart : r.neighbourhoodEnd) = splitBySide(p->plane, p->neighbourhood);
+            std::vector<Coord>().swap(p->neighbourhood);  // kept once, split
+        }
     });
     const auto& xf = volume.ct->transform();
     r.planeStartNeighbourhood = maskOf(*volume.boundary, r.neighbourhoodStart, "plane_start_neighborhood", r.planeStart.plane, xf);

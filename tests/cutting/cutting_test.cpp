@@ -73,6 +73,29 @@ TEST(CuttingPlane, RefinedNormalsFollowTheTiltedAxisWithinOneDegree) {
     EXPECT_GT(r.planeStart.neighbourhoodSize, 100u);
 }
 
+// runCut splits the N(π) each search found; a fresh flood of the oriented plane must give the
+// same N+ and N−, point for point and in order (the region and caps depend on both).
+TEST(CuttingPlane, NeighbourhoodsFromTheSearchEqualAFreshFlood) {
+    const Scene s = straightShaft();
+    for (const PlaneSearch mode : {PlaneSearch::Refined, PlaneSearch::Paper}) {
+        CuttingParams c;
+        c.holeDiameterMm = s.params.suggestedHoleDiameterMm;
+        c.search = mode;
+        StageLog log;
+        const CutResult r = runCut(s.volume, s.params.pickStartMm, s.params.pickEndMm, c, log, Progress::none());
+        for (const bool start : {true, false}) {
+            const CuttingPlane& p = start ? r.planeStart : r.planeEnd;
+            const PlaneNeighbourhood& got = start ? r.neighbourhoodStart : r.neighbourhoodEnd;
+            const PlaneNeighbourhood fresh = planeNeighbourhood(*s.volume.chi, *s.volume.boundary, p.plane, p.pick, c);
+            EXPECT_EQ(got.front, fresh.front) << (start ? "start" : "end");
+            EXPECT_EQ(got.back, fresh.back) << (start ? "start" : "end");
+            EXPECT_FALSE(got.front.empty());
+            EXPECT_FALSE(got.back.empty());
+            EXPECT_EQ(got.front.size() + got.back.size(), p.neighbourhoodSize);
+        }
+    }
+}
+
 TEST(CuttingPlane, PaperModeIsWithinTheResolutionOfItsThirtyDegreeGrid) {
     const Scene s = straightShaft();
     const CutResult r = cut(s, s.params.pickStartMm, s.params.pickEndMm, PlaneSearch::Paper);
