@@ -55,6 +55,7 @@ struct CuttingPlane {
     double objective = 0.0;         ///< Σ over N(π) of |⟨v, n⟩| (Eq. 3.1)
     std::size_t neighbourhoodSize = 0;  ///< |N(π)|
     /// N(π) of `plane`, in flood order (the same set for either orientation of the normal).
+    /// runCut() empties it once it is split into CutResult::neighbourhoodStart / End.
     std::vector<Coord> neighbourhood;
     int evaluations = 0;            ///< candidate normals evaluated
     bool reachedSearchBox = false;  ///< N(π) touched the search box (the bone may be wider)

@@ -47,6 +47,7 @@
 #include <new>
 #include <sys/mman.h>
 #include <memory>
+#include <optional>
 #include <iterator>
 #include <utility>
 #include <vector>
@@ -545,7 +546,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     for (auto it = inside->tree().beginLeaf(); it; ++it) index.inside(index.cell(it->origin())) = &*it;
 
     // At most one state per inside leaf (states are made for inside leaves only, once each).
-    LeafArrays arrays;  // before `leaves`: their arrays are its
+    std::optional<LeafArrays> arrays{std::in_place};  // before `leaves`: their arrays are its
     LeafStates leaves(inside->tree().leafCount());
     const detail::InteriorPhi interiorPhi(gamma);
     const MaskTree& chiTree = in.chi->tree();
@@ -674,9 +675,9 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 st.normalLeaf = in.normals->tree().probeConstLeaf(st.origin);
             }
             if (tc.need & kGrow) {
-                st.phi = arrays.phi.take();
+                st.phi = arrays->phi.take();
                 index.setFront(st.origin, &st);
-                st.tau = arrays.tau.take();
+                st.tau = arrays->tau.take();
                 std::fill_n(st.tau, 512, std::int16_t(0));
                 st.tauZero = true;
             }
@@ -707,14 +708,14 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             if (st.front.any()) continue;
             // The front left this leaf: it drops its arrays and caches.
             emptied[std::size_t(tc.slot)] = 1;
-            arrays.phi.give(std::exchange(st.phi, nullptr));
+            arrays->phi.give(std::exchange(st.phi, nullptr));
             index.setFront(st.origin, nullptr);
-            arrays.tau.give(std::exchange(st.tau, nullptr));
-            arrays.normals.give(std::exchange(st.normals, nullptr));
+            arrays->tau.give(std::exchange(st.tau, nullptr));
+            arrays->normals.give(std::exchange(st.normals, nullptr));
             st.normalKnown = Bits{};
             st.cache = SupportCache{};
             st.hat.known = Bits{};  // (its events of this step are still to be read)
-            arrays.low.give(std::exchange(st.hat.low, nullptr));
+            arrays->low.give(std::exchange(st.hat.low, nullptr));
           }
           boneTotal += boneChange;
         });
@@ -776,7 +777,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 LeafState& s = leaves[std::size_t(active[i])];
                 if (s.boneWithin2K == 0) continue;
                 if (!s.normals) {
-                    s.normals = arrays.normals.take();
+                    s.normals = arrays->normals.take();
                     std::fill_n(s.normals, 512, Vec3f(0.0f));
                     s.normalKnown = Bits{};
                 }
@@ -1081,7 +1082,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 if (candidates < need) return false;  // need ≥ 1 here (s > 0, |W| > 0)
                 const auto keep = [&](std::uint32_t low) {
                     if (!isBone) return;
-                    if (!st.hat.low) st.hat.low = arrays.low.take();
+                    if (!st.hat.low) st.hat.low = arrays->low.take();
                     st.hat.low[pi] = std::uint16_t(std::min<std::uint32_t>(low, 0xffffu));
                     st.hat.known.w[x] |= one;
                 };
@@ -1291,11 +1292,12 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     result.front = out.front;
     result.tau = out.tau;
     result.inside = inside;
-    // φ(0) as a grid is an output only: made last, once the level set's φ, τ and normal
-    // arrays are freed (those of the emptied leaves during the run, the rest with the states
-    // here), so that its leaves can reuse that heap memory instead of faulting in fresh pages
-    // (made first, it took ~65 ms of the 512³ phantom's setup; now ~25 ms at the end).
+    // φ(0) as a grid is an output only: made last, once the states and the level set's φ, τ
+    // and normal arrays (the pools' chunks) are freed, so that its leaves can reuse that heap
+    // memory instead of faulting in fresh pages (made first, it took ~65 ms of the 512³
+    // phantom's setup; now ~25 ms at the end).
     leaves.release();
+    arrays.reset();
     if (params.keepInitialPhi) result.phiInitial = detail::initialPhiGrid(*in.chi, sphere, h, volume);
     clock.lap(kOutput);
     result.phaseSeconds = clock.result();

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 #include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <condition_variable>
@@ -61,9 +62,12 @@ private:
 TEST(ArrayPool, ArraysInUseAreDistinctAndWhole) {
     Pool pool;
     constexpr std::size_t n = 1000;
+    constexpr std::size_t threads = 2;  // the arena's, so the bound below holds on any machine
     std::vector<std::uint32_t*> arrays(n, nullptr);
+    tbb::task_arena arena{static_cast<int>(threads)};
     // Taken, filled and checked from the threads of a parallel loop, twice: the second round
     // reuses what the first gave back.
+    arena.execute([&] {
     for (int round = 0; round < 2; ++round) {
         tbb::parallel_for(std::size_t(0), n, [&](std::size_t i) {
             arrays[i] = pool.take();
@@ -78,10 +82,13 @@ TEST(ArrayPool, ArraysInUseAreDistinctAndWhole) {
         tbb::parallel_for(std::size_t(0), n, [&](std::size_t i) { pool.give(arrays[i]); });
         pool.give(nullptr);  // ignored
         if (round == 1) {
-            EXPECT_LE(made, n + 2 * Pool::kBatch * std::thread::hardware_concurrency() + Pool::kBatch)
+            // Without reuse the second round would make another n.
+            static_assert(n + 2 * Pool::kBatch * threads + Pool::kBatch < 2 * n, "the bound must be able to fail");
+            EXPECT_LE(made, n + 2 * Pool::kBatch * threads + Pool::kBatch)
                 << "the second round should reuse the first round's arrays";
         }
     }
+    });
 }
 
 TEST(ArrayPool, OneThreadTakesTheOtherGivesBackBounded) {

@@ -21,14 +21,16 @@ namespace engine::detail {
 ///
 /// Each thread keeps its own free list. It refills from a shared depot (under a mutex, `kBatch`
 /// arrays at a time), and only when the depot is empty are new arrays made (`kBatch` in one
-/// chunk). A thread whose list grows to 2 `kBatch` moves `kBatch` of them to the depot. So the
+/// chunk of at most 120 KiB: below glibc's mmap threshold, so the chunks are heap memory that
+/// later allocations reuse once the pool is gone, not mappings returned to the system). A thread whose list grows to 2 `kBatch` moves `kBatch` of them to the depot. So the
 /// arrays made never exceed the most ever in use plus 2 `kBatch` per thread: a thread that
 /// mostly frees cannot make the other one mint arrays without end. Memory goes back when the
 /// pool is destroyed: the arrays must not outlive it.
 template <typename T, std::size_t N>
 class ArrayPool {
 public:
-    static constexpr std::size_t kBatch = 64;
+    static constexpr std::size_t kChunkBytes = 120 * 1024;
+    static constexpr std::size_t kBatch = N * sizeof(T) >= kChunkBytes ? 1 : kChunkBytes / (N * sizeof(T));
 
     ArrayPool() = default;
     ArrayPool(const ArrayPool&) = delete;
@@ -68,7 +70,8 @@ private:
             mDepot.resize(mDepot.size() - n);
             return;
         }
-        mChunks.emplace_back(new T[N * kBatch]);
+        std::unique_ptr<T[]> made(new T[N * kBatch]);
+        mChunks.push_back(std::move(made));  // (if this throws, `made` frees the chunk)
         T* chunk = mChunks.back().get();
         for (std::size_t i = kBatch; i-- > 0;) free.push_back(chunk + i * N);
     }
