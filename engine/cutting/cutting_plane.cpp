@@ -258,9 +258,9 @@ CuttingPlane optimalCuttingPlane(const ChiGrid& chi, const MaskGrid& boundary, c
     tbb::enumerable_thread_specific<std::vector<Coord>> scratch;
 
     const Vec3d q = pick.asVec3d();
-    const auto evaluate = [&](const Vec3d& v) {
+    // Floods N(π(q, v)) into `n` and sums Eq. 3.1 over it.
+    const auto evaluate = [&](const Vec3d& v, std::vector<Coord>& n) {
         Plane plane{q, v};
-        std::vector<Coord>& n = scratch.local();
         Evaluation e;
         floods.local().run(plane, delta, pick, n, e.touched);
         auto acc = normals.getConstAccessor();
@@ -273,7 +273,7 @@ CuttingPlane optimalCuttingPlane(const ChiGrid& chi, const MaskGrid& boundary, c
     const auto evaluateAll = [&](const std::vector<Vec3d>& vs) {
         std::vector<Evaluation> out(vs.size());
         tbb::parallel_for(std::size_t(0), vs.size(), [&](std::size_t i) {
-            if (!progress.stopRequested()) out[i] = evaluate(vs[i]);
+            if (!progress.stopRequested()) out[i] = evaluate(vs[i], scratch.local());
         });
         scope.throwIfCancelled();
         return out;
@@ -293,7 +293,6 @@ CuttingPlane optimalCuttingPlane(const ChiGrid& chi, const MaskGrid& boundary, c
     result.evaluations = int(candidates.size());
     std::size_t best = argmin(evals);
     Vec3d v = candidates[best];
-    Evaluation current = evals[best];
 
     if (params.search == PlaneSearch::Refined) {
         // The continuous version of the search the paper discretises (ROSA, its ref. [9]): the
@@ -339,17 +338,16 @@ CuttingPlane optimalCuttingPlane(const ChiGrid& chi, const MaskGrid& boundary, c
             v = sample;
             result.refinementFellBack = true;
         } else {
-            current = evaluate(v);
-            ++result.evaluations;
+            ++result.evaluations;  // the final evaluation below
         }
     }
+    // The plane chosen, evaluated once more: its objective and N(π), which the region and caps
+    // use (for a paper sample the same values as its evaluation above).
     result.plane = Plane{q, v};
+    const Evaluation current = evaluate(v, result.neighbourhood);
     result.objective = current.objective;
     result.neighbourhoodSize = current.size;
     result.reachedSearchBox = current.touched;
-    // N(π) of the plane chosen, for the region and caps (one more flood, with the masks loaded).
-    bool touched = false;
-    floods.local().run(result.plane, delta, pick, result.neighbourhood, touched);
     return result;
 }
 

@@ -114,10 +114,10 @@ CutResult runCut(const VolumeStages& volume, const Vec3d& startLps, const Vec3d&
         orientPlanes(r.planeStart, r.planeEnd);
         // N± by the oriented planes, from the N(π) each search found (flipping a normal
         // changes no |dis|, so the set is the same), not from a second load and flood.
-        for (CuttingPlane* p : {&r.planeStart, &r.planeEnd}) {
-            (p == &r.planeStart ? r.neighbourhoodStart : r.neighbourhoodEnd) = splitBySide(p->plane, p->neighbourhood);
-            std::vector<Coord>().swap(p->neighbourhood);  // kept once, split
-        }
+        r.neighbourhoodStart = splitBySide(r.planeStart.plane, r.planeStart.neighbourhood);
+        r.neighbourhoodEnd = splitBySide(r.planeEnd.plane, r.planeEnd.neighbourhood);
+        std::vector<Coord>().swap(r.planeStart.neighbourhood);  // kept once, split
+        std::vector<Coord>().swap(r.planeEnd.neighbourhood);
     });
     const auto& xf = volume.ct->transform();
     r.planeStartNeighbourhood = maskOf(*volume.boundary, r.neighbourhoodStart, "plane_start_neighborhood", r.planeStart.plane, xf);
