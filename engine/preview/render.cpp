@@ -60,15 +60,18 @@ Image renderMeshes(const std::vector<MeshLayer>& layers, const RenderParams& par
                 sy[k] = 0.5 * params.height - (w[k].dot(upv) - cv) * scale;
                 sz[k] = w[k].dot(forward) - layer.depthBiasMm;
             }
+            // The pixels whose centres (x + 0.5, y + 0.5) lie in the triangle's screen box: most
+            // triangles of a CT surface cover a few pixels or none, so the box test comes first.
+            const int x0 = std::max(0, int(std::ceil(std::min({sx[0], sx[1], sx[2]}) - 0.5)));
+            const int x1 = std::min(params.width - 1, int(std::floor(std::max({sx[0], sx[1], sx[2]}) - 0.5)));
+            const int y0 = std::max(0, int(std::ceil(std::min({sy[0], sy[1], sy[2]}) - 0.5)));
+            const int y1 = std::min(params.height - 1, int(std::floor(std::max({sy[0], sy[1], sy[2]}) - 0.5)));
+            if (x0 > x1 || y0 > y1) continue;
             Vec3d n = (w[1] - w[0]).cross(w[2] - w[0]);
             const double len = n.length();
             if (len <= 0) continue;
             n /= len;
             const double shade = 0.25 + 0.75 * std::abs(n.dot(forward));
-            const int x0 = std::max(0, int(std::floor(std::min({sx[0], sx[1], sx[2]}))));
-            const int x1 = std::min(params.width - 1, int(std::ceil(std::max({sx[0], sx[1], sx[2]}))));
-            const int y0 = std::max(0, int(std::floor(std::min({sy[0], sy[1], sy[2]}))));
-            const int y1 = std::min(params.height - 1, int(std::ceil(std::max({sy[0], sy[1], sy[2]}))));
             const double area = (sx[1] - sx[0]) * (sy[2] - sy[0]) - (sx[2] - sx[0]) * (sy[1] - sy[0]);
             if (std::abs(area) < 1e-12) continue;
             for (int y = y0; y <= y1; ++y)
