@@ -120,6 +120,8 @@ struct HatBound {
 /// neither gathers leaves from the trees nor hashes their origins.
 struct LeafState {
     Coord origin;
+    /// Its place in the order of the front's leaves (`active`): Morton order of the origin.
+    std::uint64_t spaceKey = 0;
     /// φ and τ of the front points (512 entries each; τ valid at `front` and 0 elsewhere, φ at
     /// `front` & ~`settled`); null while the leaf
     /// holds no front point. Kept here, not in OpenVDB trees: a step would otherwise insert
@@ -270,6 +272,22 @@ FrontSnapshot snapshotOf(const openvdb::GridBase& like, const MaskGrid& inside, 
 
 /// Leaf cell → inside leaf and leaf state, over the box of the initial inside set (plus a
 /// margin of empty cells so neighbour look-ups need no special case at its border).
+/// Morton (Z-order) key of a leaf origin: leaves near in space are near in this order, so the
+/// contiguous parts of the front that the passes hand to the threads are compact in space.
+inline std::uint64_t mortonKey(const Coord& origin) {
+    const auto spread = [](std::uint64_t v) {  // bit i of v to bit 3i (21 bits)
+        v &= 0x1fffff;
+        v = (v | v << 32) & 0x1f00000000ffffull;
+        v = (v | v << 16) & 0x1f0000ff0000ffull;
+        v = (v | v << 8) & 0x100f00f00f00f00full;
+        v = (v | v << 4) & 0x10c30c30c30c30c3ull;
+        v = (v | v << 2) & 0x1249249249249249ull;
+        return v;
+    };
+    const auto leafCoord = [](int v) { return std::uint64_t(std::int64_t(v >> 3) + (std::int64_t(1) << 20)); };
+    return spread(leafCoord(origin.x())) << 2 | spread(leafCoord(origin.y())) << 1 | spread(leafCoord(origin.z()));
+}
+
 class LeafIndex {
 public:
     LeafIndex(const CoordBBox& voxels, int margin) {
@@ -606,6 +624,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     };
     std::vector<Bits> fronts;
     std::vector<std::uint8_t> needs, sides;
+    std::vector<Coord> sideOrigins;  // per front leaf with flips: its origin (read serially after the pass)
     std::vector<std::int32_t> slotOf;
     std::vector<std::array<std::int32_t, 2>> boneNear;  // a new state's bone leaves within 2K, K
     std::vector<Touch> touched;
@@ -650,6 +669,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 LeafState& st = leaves.add();
                 index.slot(c) = s;
                 st.origin = origins[i];
+                st.spaceKey = mortonKey(origins[i]);
                 st.inside = index.inside(c);
                 st.boneWithin2K = boneNear[i][0];
                 st.boneWithinK = boneNear[i][1];
@@ -725,13 +745,16 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         joined.clear();
         for (const Touch& tc : touched)
             if (tc.need & kGrow) joined.push_back(tc.slot);
-        std::sort(joined.begin(), joined.end());
+        const auto before = [&](std::int32_t a, std::int32_t b) {
+            return leaves[std::size_t(a)].spaceKey < leaves[std::size_t(b)].spaceKey;
+        };
+        std::sort(joined.begin(), joined.end(), before);
         std::vector<std::int32_t> next;
         next.reserve(active.size() + joined.size());
         auto j = joined.begin();
         for (const std::int32_t s : active) {
             if (emptied[std::size_t(s)]) continue;
-            for (; j != joined.end() && *j < s; ++j) next.push_back(*j);
+            for (; j != joined.end() && before(*j, s); ++j) next.push_back(*j);
             next.push_back(s);
         }
         next.insert(next.end(), j, joined.end());
@@ -1208,11 +1231,13 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         // leaf's value is its active state; and its front bits). Nothing in this pass reads
         // another leaf's masks.
         sides.assign(active.size(), 0);
+        sideOrigins.resize(active.size());
         tbb::parallel_for(std::size_t(0), active.size(), [&](std::size_t i) {
             LeafState& st = leaves[std::size_t(active[i])];
             if (st.flipped.any()) {
                 ENGINE_ASSERT(st.inside, "level set: a front leaf without inside leaf");
                 const LeafIndex::FlipBox& f = *index.flipBoxAt(st.origin, stamp);
+                sideOrigins[i] = st.origin;
                 sides[i] = std::uint8_t(1 | (f.lo[0] == 0 ? 2 : 0) | (f.hi[0] == kLeaf - 1 ? 4 : 0) |
                                         (f.lo[1] == 0 ? 8 : 0) | (f.hi[1] == kLeaf - 1 ? 16 : 0) |
                                         (f.lo[2] == 0 ? 32 : 0) | (f.hi[2] == kLeaf - 1 ? 64 : 0));
@@ -1259,7 +1284,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                                        Coord(0, kLeaf, 0), Coord(0, 0, -kLeaf), Coord(0, 0, kLeaf)};
         for (std::size_t i = 0; i < active.size(); ++i) {
             if (!sides[i]) continue;
-            const Coord o = leaves[std::size_t(active[i])].origin;
+            const Coord o = sideOrigins[i];
             for (int d = 0; d < 7; ++d) {
                 if (!(sides[i] >> d & 1)) continue;
                 const Coord leaf = o + kSide[d];
