@@ -13,7 +13,9 @@ target_include_directories(tools_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(tools_common PUBLIC engine nlohmann_json::nlohmann_json CLI11::CLI11
                       PRIVATE engine_warnings)
 
-add_executable(ctfix
+# The program: ctfix-core. `ctfix` is its launcher (tools/launcher/main.cpp): it starts ctfix-core
+# with glibc's malloc tunables (huge pages for the heap), which can only be set at start-up.
+add_executable(ctfix-core
     ctfix/main.cpp
     ctfix/cmd_cut.cpp
     ctfix/cmd_extract.cpp
@@ -23,4 +25,11 @@ add_executable(ctfix
     ctfix/cmd_mesh.cpp
     ctfix/cmd_phantom.cpp
 )
-target_link_libraries(ctfix PRIVATE tools_common engine engine_warnings)
+target_link_libraries(ctfix-core PRIVATE tools_common engine engine_warnings)
+
+# libc only (no C++ library is linked: --as-needed drops it), so it starts in about a millisecond.
+add_executable(ctfix launcher/main.cpp)
+target_include_directories(ctfix PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(ctfix PRIVATE engine_warnings)
+target_link_options(ctfix PRIVATE -Wl,--as-needed)
+add_dependencies(ctfix ctfix-core)

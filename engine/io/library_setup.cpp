@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "engine/io/library_setup.h"
 
+#include "engine/core/allocator_tuning.h"
+
 #include <gdcmTrace.h>
 #include "engine/io/detail/itk_compiler_fix.h"  // first: before any ITK header
 #include <itkObject.h>
@@ -10,7 +12,6 @@
 #include <cstdlib>
 #ifdef __GLIBC__
 #include <malloc.h>
-#include <sys/resource.h>
 #endif
 
 namespace engine {
@@ -25,19 +26,33 @@ namespace {
 /// at a time (`extract` 512³: 38 k → 30 k page faults, 2–5 % faster than 16 MiB). Growth asks
 /// for that much address space at once, and a trim keeps that much, so under an address-space
 /// limit (`ulimit -v`, `prlimit --as`) it stays at 16 MiB, where the limit's headroom matters
-/// more. A user's own MALLOC_* or GLIBC_TUNABLES settings win.
+/// more. A user's own MALLOC_* or GLIBC_TUNABLES settings win. Started by the `ctfix` launcher,
+/// the process already has these settings as glibc tunables, with huge pages for the heap
+/// (engine/core/allocator_tuning.h; page faults 26 k → 2.5 k for `extract` 512³).
+const char* gAllocatorSetup = "default";
+
 void tuneAllocator() {
 #ifdef __GLIBC__
-    for (const char* v : {"GLIBC_TUNABLES", "MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "MALLOC_TOP_PAD_"})
-        if (std::getenv(v)) return;
-    mallopt(M_MMAP_THRESHOLD, 32 << 20);
-    mallopt(M_TRIM_THRESHOLD, 256 << 20);
-    rlimit as{};
-    const bool limited = ::getrlimit(RLIMIT_AS, &as) == 0 && as.rlim_cur != RLIM_INFINITY;
-    mallopt(M_TOP_PAD, limited ? 16 << 20 : 128 << 20);
+    namespace a = allocator;
+    if (std::getenv(a::kLauncherMark)) {  // the launcher's tunables are in effect: not the user's
+        ::unsetenv("GLIBC_TUNABLES");
+        ::unsetenv(a::kLauncherMark);
+        gAllocatorSetup = "glibc tunables from the ctfix launcher (huge pages)";
+        return;
+    }
+    if (a::userSettingsPresent()) {
+        gAllocatorSetup = "the user's GLIBC_TUNABLES / MALLOC_* settings";
+        return;
+    }
+    mallopt(M_MMAP_THRESHOLD, int(a::kMmapThreshold));
+    mallopt(M_TRIM_THRESHOLD, int(a::kTrimThreshold));
+    mallopt(M_TOP_PAD, int(a::topPad()));
+    gAllocatorSetup = "glibc mallopt (no huge pages: started without the ctfix launcher)";
 #endif
 }
 }  // namespace
+
+const char* allocatorSetup() { return gAllocatorSetup; }
 
 void initializeLibraries() {
     tuneAllocator();

@@ -9,4 +9,9 @@ namespace engine {
 /// reports through exceptions and Progress instead). The only global set-up in the project.
 void initializeLibraries();
 
+/// @brief How malloc was set up at start-up, for reports (timings depend on it):
+/// "glibc tunables from the ctfix launcher (huge pages)", "glibc mallopt (no huge pages: started
+/// without the launcher)", "the user's GLIBC_TUNABLES / MALLOC_* settings", or "default".
+const char* allocatorSetup();
+
 }  // namespace engine

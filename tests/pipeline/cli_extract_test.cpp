@@ -7,9 +7,11 @@
 
 #include <cstdint>
 #include <cstdlib>
+#include <sys/wait.h>
 #include <filesystem>
 #include <fstream>
 #include <set>
+#include <string>
 #include <vector>
 
 #include "engine/phantom/phantom.h"
@@ -111,6 +113,38 @@ TEST(CliExtract, NoStagesAndNoPreviewWriteTheSameSurfaceAndNothingElse) {
     EXPECT_NE(err.find("--snapshot-every"), std::string::npos) << err;
     EXPECT_NE(err.find("--no-stages"), std::string::npos) << err;
     EXPECT_FALSE(exists(p.dir.file("y")));
+}
+
+// `ctfix` is a launcher: it starts ctfix-core with glibc's malloc tunables (huge pages), unless
+// the user has malloc settings of their own. The report says which; the outputs are the same.
+TEST(CliLauncher, StartsTheCoreWithItsTunablesUnlessTheUserHasOwnSettings) {
+    Phantom p;
+    const std::string args = "extract" + p.args + " --no-stages --no-preview --threads 2 --out ";
+    std::string err;
+    ASSERT_EQ(runCtfix(args + p.dir.file("l"), nullptr, &err), 0) << err;
+    const auto launched = readJson(p.dir.file("l/report.json"))["runtime"];
+    EXPECT_EQ(launched["allocator"], "glibc tunables from the ctfix launcher (huge pages)");
+    EXPECT_EQ(launched["threads"], 2);
+    ASSERT_EQ(::setenv("GLIBC_TUNABLES", "glibc.malloc.mmap_threshold=4194304", 1), 0);
+    const int userRc = runCtfix(args + p.dir.file("u"), nullptr, &err);
+    ::unsetenv("GLIBC_TUNABLES");
+    ASSERT_EQ(userRc, 0) << err;
+    EXPECT_EQ(readJson(p.dir.file("u/report.json"))["runtime"]["allocator"], "the user's GLIBC_TUNABLES / MALLOC_* settings");
+    // ctfix-core started directly sets the same thresholds itself (without huge pages).
+    const std::string core = std::filesystem::path(CTFIX_BINARY).parent_path() / "ctfix-core";
+    ASSERT_EQ(std::system((core + " " + args + p.dir.file("c") + " 2>" + p.dir.file("c.err")).c_str()), 0);
+    EXPECT_EQ(readJson(p.dir.file("c/report.json"))["runtime"]["allocator"],
+              "glibc mallopt (no huge pages: started without the ctfix launcher)");
+    for (const char* d : {"u", "c"})
+        EXPECT_EQ(readBytes(p.dir.file(std::string(d) + "/outer_surface.stl")), readBytes(p.dir.file("l/outer_surface.stl"))) << d;
+    // Without ctfix-core next to it, the launcher says what it cannot start, and exits 127.
+    const std::string alone = p.dir.file("alone");
+    std::filesystem::create_directory(alone);
+    std::filesystem::copy_file(CTFIX_BINARY, alone + "/ctfix");
+    const int rc = std::system((alone + "/ctfix --version >" + p.dir.file("a.out") + " 2>" + p.dir.file("a.err")).c_str());
+    ASSERT_TRUE(WIFEXITED(rc));
+    EXPECT_EQ(WEXITSTATUS(rc), 127);
+    EXPECT_NE(readBytes(p.dir.file("a.err")).find(alone + "/ctfix-core"), std::string::npos) << readBytes(p.dir.file("a.err"));
 }
 
 }  // namespace

@@ -44,7 +44,8 @@ struct Case {
 
 /// The report without what may differ between equal runs: timings, memory, output paths.
 nlohmann::json comparable(nlohmann::json r) {
-    r.erase("stages");  // timings
+    r.erase("stages");   // timings
+    r.erase("runtime");  // the thread count, which differs by design
     if (r.contains("level_set")) r["level_set"].erase("phase_seconds");
     return r;
 }

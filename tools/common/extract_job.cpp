@@ -249,6 +249,7 @@ void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, Ext
         tasks.wait();
     });
     r.report["stages"] = toJson(r.log);
+    r.report["runtime"] = runtimeJson();
     writeJsonFile(dir + "/report.json", r.report);
 }
 

@@ -2,11 +2,14 @@
 #include "tools/common/job_options.h"
 
 #include "engine/core/mask_ops.h"
+#include "engine/io/library_setup.h"
 #include "engine/io/markups.h"
 #include "tools/common/cli_helpers.h"
 #include "tools/common/exit_codes.h"
 
 #include <sstream>
+
+#include <tbb/global_control.h>
 
 namespace tools {
 
@@ -203,6 +206,11 @@ nlohmann::json toJson(const engine::StageLog& log) {
     for (const auto& s : log.records())
         stages.push_back({{"stage", s.name}, {"seconds", s.seconds}, {"peak_rss_bytes", s.peakRssBytes}});
     return stages;
+}
+
+nlohmann::json runtimeJson() {
+    return {{"threads", tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism)},
+            {"allocator", engine::allocatorSetup()}};
 }
 
 }  // namespace tools

@@ -70,5 +70,7 @@ nlohmann::json frontLeakWarning(const engine::FrontLeak& leak);
 nlohmann::json toJson(const engine::CutResult& cut, const engine::CuttingParams& params,
                       const openvdb::math::Transform& xform);
 nlohmann::json toJson(const engine::StageLog& log);
+/// The conditions of the run, for reading its timings: threads, and how malloc was set up.
+nlohmann::json runtimeJson();
 
 }  // namespace tools

@@ -54,6 +54,7 @@ int runCutCommand(const CutCommandOptions& o, const GlobalOptions& g) {
     for (const auto& w : cut.warnings) warnings.push_back({{"code", "cutting"}, {"message", w}});
     report["warnings"] = warnings;
     report["stages"] = toJson(log);
+    report["runtime"] = runtimeJson();
     writeJsonFile(dir + "/report.json", report);
     outputs.commitAll();
     const auto& xf = volume.ct->transform();

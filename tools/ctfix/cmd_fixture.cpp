@@ -71,6 +71,7 @@ int runFixtureCommand(const FixtureCommandOptions& o, const GlobalOptions& g) {
     report["fixture"] = r.report;
     report["warnings"] = r.report["warnings"];
     report["stages"] = toJson(log);
+    report["runtime"] = runtimeJson();
     writeJsonFile(dir + "/report.json", report);
     outputs.commitAll();
     printFixtureSummary(r);
