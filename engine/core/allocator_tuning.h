@@ -10,6 +10,7 @@
 #include <string>
 
 #include <sys/resource.h>
+#include <stdlib.h>
 
 namespace engine::allocator {
 
@@ -46,6 +47,15 @@ inline std::string tunables() {
     return "glibc.malloc.hugetlb=1:glibc.malloc.mmap_threshold=" + std::to_string(kMmapThreshold) +
            ":glibc.malloc.trim_threshold=" + std::to_string(kTrimThreshold) +
            ":glibc.malloc.top_pad=" + std::to_string(topPad());
+}
+
+/// For a process about to exec ctfix-core (or itself): the tunables and the mark, unless the user
+/// has settings of their own. True if it set them.
+inline bool prepareEnvironment() {
+    if (userSettingsPresent()) return false;
+    ::setenv("GLIBC_TUNABLES", tunables().c_str(), 1);
+    ::setenv(kLauncherMark, "1", 1);
+    return true;
 }
 
 }  // namespace engine::allocator

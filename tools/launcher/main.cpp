@@ -7,7 +7,8 @@
 // phantom takes ~26 000 of them; with huge pages ~2 500 (docs/benchmarks.md). So this launcher
 // (libc only: it starts in about a millisecond) sets GLIBC_TUNABLES and replaces itself with
 // ctfix-core: same process, same arguments, exit code and signals. A user's own GLIBC_TUNABLES or
-// MALLOC_* settings are left as they are.
+// MALLOC_* settings are left as they are. (engine_bench starts itself once more the same way, so
+// that benchmarks measure the engine as ctfix runs it.)
 #include "engine/core/allocator_tuning.h"
 
 #include <cerrno>
@@ -31,11 +32,7 @@ int main(int argc, char** argv) {
     std::string core(self);
     core.resize(core.rfind('/') + 1);
     core += "ctfix-core";
-    if (!engine::allocator::userSettingsPresent()) {
-        const std::string t = engine::allocator::tunables();
-        ::setenv("GLIBC_TUNABLES", t.c_str(), 1);
-        ::setenv(engine::allocator::kLauncherMark, "1", 1);
-    }
+    engine::allocator::prepareEnvironment();
     ::execv(core.c_str(), argv);
     std::fprintf(stderr, "ctfix: cannot start %s: %s\n", core.c_str(), std::strerror(errno));
     return 127;
