@@ -18,8 +18,10 @@ int main(int argc, char** argv) {
     // Measure the engine as `ctfix` runs it: with the launcher's malloc tunables (huge pages),
     // which glibc reads only at start-up, so the benchmark starts itself once more with them.
     // (A GLIBC_TUNABLES or MALLOC_* setting of your own is kept as it is.)
-    if (!std::getenv(engine::allocator::kLauncherMark) && engine::allocator::prepareEnvironment())
-        ::execv("/proc/self/exe", argv);  // on failure: on without them (the context says which)
+    if (!std::getenv(engine::allocator::kLauncherMark) && engine::allocator::prepareEnvironment()) {
+        ::execv("/proc/self/exe", argv);
+        engine::allocator::clearEnvironment();  // it failed: on without them (the context says which)
+    }
     engine::initializeLibraries();
     benchmark::AddCustomContext("allocator", engine::allocatorSetup());
     std::vector<char*> rest;

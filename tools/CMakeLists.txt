@@ -27,9 +27,10 @@ add_executable(ctfix-core
 )
 target_link_libraries(ctfix-core PRIVATE tools_common engine engine_warnings)
 
-# libc only (no C++ library is linked: --as-needed drops it), so it starts in about a millisecond.
+# libc only (it uses no C++ library: --as-needed drops libstdc++), so it starts in about a
+# millisecond. engine_options: C++17 and, in sanitizer builds, the same instrumentation.
 add_executable(ctfix launcher/main.cpp)
 target_include_directories(ctfix PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(ctfix PRIVATE engine_warnings)
+target_link_libraries(ctfix PRIVATE engine_options engine_warnings)
 target_link_options(ctfix PRIVATE -Wl,--as-needed)
 add_dependencies(ctfix ctfix-core)

@@ -270,10 +270,9 @@ FrontSnapshot snapshotOf(const openvdb::GridBase& like, const MaskGrid& inside, 
     return {step, out.phi, out.tau};
 }
 
-/// Leaf cell → inside leaf and leaf state, over the box of the initial inside set (plus a
-/// margin of empty cells so neighbour look-ups need no special case at its border).
 /// Morton (Z-order) key of a leaf origin: leaves near in space are near in this order, so the
 /// contiguous parts of the front that the passes hand to the threads are compact in space.
+/// Leaf coordinates (voxel / 8) in [−2²⁰, 2²⁰) per axis, voxel indices within ±8 million.
 inline std::uint64_t mortonKey(const Coord& origin) {
     const auto spread = [](std::uint64_t v) {  // bit i of v to bit 3i (21 bits)
         v &= 0x1fffff;
@@ -284,10 +283,16 @@ inline std::uint64_t mortonKey(const Coord& origin) {
         v = (v | v << 2) & 0x1249249249249249ull;
         return v;
     };
-    const auto leafCoord = [](int v) { return std::uint64_t(std::int64_t(v >> 3) + (std::int64_t(1) << 20)); };
+    const auto leafCoord = [](int v) {
+        const std::int64_t c = std::int64_t(v >> 3) + (std::int64_t(1) << 20);
+        ENGINE_ASSERT(c >= 0 && c < (std::int64_t(1) << 21), "level set: a leaf outside the Morton key's range");
+        return std::uint64_t(c);
+    };
     return spread(leafCoord(origin.x())) << 2 | spread(leafCoord(origin.y())) << 1 | spread(leafCoord(origin.z()));
 }
 
+/// Leaf cell → inside leaf and leaf state, over the box of the initial inside set (plus a
+/// margin of empty cells so neighbour look-ups need no special case at its border).
 class LeafIndex {
 public:
     LeafIndex(const CoordBBox& voxels, int margin) {
@@ -612,8 +617,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     // The leaves among `origins` (all whose front may have changed) after a change of the
     // inside: front leaves get their state, and φ and τ arrays if they had none; new front
     // points get φ(step) in closed form and τ = 0; leaves whose front emptied drop their arrays
-    // and caches; Z ∩ χ is marked. Returns the next state's front leaves in slot order:
-    // `active` (the current ones, in slot order) without the emptied, with the new.
+    // and caches; Z ∩ χ is marked. Returns the next state's front leaves in Morton order:
+    // `active` (the current ones, in Morton order) without the emptied, with the new.
     // One parallel pass to find what each leaf needs, a serial one that hands out slots for
     // new states in the order of `origins` (a deterministic order, so the result does not
     // depend on threads), one parallel pass that does the rest.
@@ -741,7 +746,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         });
         if (step > 0) clock.lap(kJoinPoints);
         // The next front leaves: the current ones but the emptied, with the new (kGrow; none
-        // of them was on the front), in slot order.
+        // of them was on the front), in Morton order (mortonKey).
         joined.clear();
         for (const Touch& tc : touched)
             if (tc.need & kGrow) joined.push_back(tc.slot);
@@ -762,7 +767,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         return next;
     };
 
-    // The front leaves of state t, in slot order.
+    // The front leaves of state t, in Morton order.
     std::vector<std::int32_t> active;
     {
         std::vector<Coord> origins;

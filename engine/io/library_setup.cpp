@@ -10,6 +10,7 @@
 #include <openvdb/openvdb.h>
 
 #include <cstdlib>
+#include <string>
 #ifdef __GLIBC__
 #include <malloc.h>
 #endif
@@ -30,13 +31,34 @@ namespace {
 /// the process already has these settings as glibc tunables, with huge pages for the heap
 /// (engine/core/allocator_tuning.h; page faults 26 k → 2.5 k for `extract` 512³).
 const char* gAllocatorSetup = "default";
+std::string gTunables;  // GLIBC_TUNABLES at start-up
+
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+constexpr bool kSanitizerAllocator = true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+constexpr bool kSanitizerAllocator = true;
+#else
+constexpr bool kSanitizerAllocator = false;
+#endif
+#else
+constexpr bool kSanitizerAllocator = false;
+#endif
 
 void tuneAllocator() {
 #ifdef __GLIBC__
     namespace a = allocator;
-    if (std::getenv(a::kLauncherMark)) {  // the launcher's tunables are in effect: not the user's
+    if (const char* t = std::getenv("GLIBC_TUNABLES")) gTunables = t;
+    const bool launched = std::getenv(a::kLauncherMark) != nullptr;
+    if (launched) {  // the launcher's tunables are in effect: not the user's
         ::unsetenv("GLIBC_TUNABLES");
         ::unsetenv(a::kLauncherMark);
+    }
+    if (kSanitizerAllocator) {
+        gAllocatorSetup = "the sanitizer's allocator (malloc settings do not apply)";
+        return;
+    }
+    if (launched) {
         gAllocatorSetup = "glibc tunables from the ctfix launcher (huge pages)";
         return;
     }
@@ -53,6 +75,7 @@ void tuneAllocator() {
 }  // namespace
 
 const char* allocatorSetup() { return gAllocatorSetup; }
+const std::string& allocatorTunables() { return gTunables; }
 
 void initializeLibraries() {
     tuneAllocator();

@@ -12,8 +12,10 @@
 #include <fstream>
 #include <set>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include "engine/core/allocator_tuning.h"
 #include "engine/phantom/phantom.h"
 
 using testing_support::exists;
@@ -118,23 +120,50 @@ TEST(CliExtract, NoStagesAndNoPreviewWriteTheSameSurfaceAndNothingElse) {
 // `ctfix` is a launcher: it starts ctfix-core with glibc's malloc tunables (huge pages), unless
 // the user has malloc settings of their own. The report says which; the outputs are the same.
 TEST(CliLauncher, StartsTheCoreWithItsTunablesUnlessTheUserHasOwnSettings) {
+    // This test sets the variables itself: the caller's are put back at the end.
+    struct SavedEnvironment {
+        std::vector<std::pair<std::string, std::string>> saved;
+        SavedEnvironment() {
+            for (const char* v : {"GLIBC_TUNABLES", "MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "MALLOC_TOP_PAD_",
+                                  engine::allocator::kLauncherMark})
+                if (const char* x = std::getenv(v)) {
+                    saved.emplace_back(v, x);
+                    ::unsetenv(v);
+                }
+        }
+        ~SavedEnvironment() {
+            ::unsetenv("GLIBC_TUNABLES");
+            for (const auto& [k, v] : saved) ::setenv(k.c_str(), v.c_str(), 1);
+        }
+    } environment;
     Phantom p;
     const std::string args = "extract" + p.args + " --no-stages --no-preview --threads 2 --out ";
     std::string err;
     ASSERT_EQ(runCtfix(args + p.dir.file("l"), nullptr, &err), 0) << err;
     const auto launched = readJson(p.dir.file("l/report.json"))["runtime"];
-    EXPECT_EQ(launched["allocator"], "glibc tunables from the ctfix launcher (huge pages)");
+    // In sanitizer builds the sanitizer's allocator replaces glibc's: the same label every time.
+    const std::string sanitizer = "the sanitizer's allocator (malloc settings do not apply)";
+    const bool sanitized = launched["allocator"] == sanitizer;
+    EXPECT_EQ(launched["allocator"], sanitized ? sanitizer : "glibc tunables from the ctfix launcher (huge pages)");
+    char expected[engine::allocator::kTunablesSize];
+    engine::allocator::tunables(expected);
+    EXPECT_EQ(launched["glibc_tunables"], expected);
+    EXPECT_NE(std::string(expected).find("glibc.malloc.hugetlb=1"), std::string::npos) << expected;
     EXPECT_EQ(launched["threads"], 2);
-    ASSERT_EQ(::setenv("GLIBC_TUNABLES", "glibc.malloc.mmap_threshold=4194304", 1), 0);
+    const std::string mine = "glibc.malloc.mmap_threshold=4194304";
+    ASSERT_EQ(::setenv("GLIBC_TUNABLES", mine.c_str(), 1), 0);
     const int userRc = runCtfix(args + p.dir.file("u"), nullptr, &err);
     ::unsetenv("GLIBC_TUNABLES");
     ASSERT_EQ(userRc, 0) << err;
-    EXPECT_EQ(readJson(p.dir.file("u/report.json"))["runtime"]["allocator"], "the user's GLIBC_TUNABLES / MALLOC_* settings");
+    const auto user = readJson(p.dir.file("u/report.json"))["runtime"];
+    EXPECT_EQ(user["allocator"], sanitized ? sanitizer : "the user's GLIBC_TUNABLES / MALLOC_* settings");
+    EXPECT_EQ(user["glibc_tunables"], mine);
     // ctfix-core started directly sets the same thresholds itself (without huge pages).
     const std::string core = std::filesystem::path(CTFIX_BINARY).parent_path() / "ctfix-core";
     ASSERT_EQ(std::system((core + " " + args + p.dir.file("c") + " 2>" + p.dir.file("c.err")).c_str()), 0);
-    EXPECT_EQ(readJson(p.dir.file("c/report.json"))["runtime"]["allocator"],
-              "glibc mallopt (no huge pages: started without the ctfix launcher)");
+    const auto direct = readJson(p.dir.file("c/report.json"))["runtime"];
+    EXPECT_EQ(direct["allocator"], sanitized ? sanitizer : "glibc mallopt (no huge pages: started without the ctfix launcher)");
+    EXPECT_EQ(direct["glibc_tunables"], "");
     for (const char* d : {"u", "c"})
         EXPECT_EQ(readBytes(p.dir.file(std::string(d) + "/outer_surface.stl")), readBytes(p.dir.file("l/outer_surface.stl"))) << d;
     // Without ctfix-core next to it, the launcher says what it cannot start, and exits 127.
@@ -144,7 +173,9 @@ TEST(CliLauncher, StartsTheCoreWithItsTunablesUnlessTheUserHasOwnSettings) {
     const int rc = std::system((alone + "/ctfix --version >" + p.dir.file("a.out") + " 2>" + p.dir.file("a.err")).c_str());
     ASSERT_TRUE(WIFEXITED(rc));
     EXPECT_EQ(WEXITSTATUS(rc), 127);
-    EXPECT_NE(readBytes(p.dir.file("a.err")).find(alone + "/ctfix-core"), std::string::npos) << readBytes(p.dir.file("a.err"));
+    const std::string message = readBytes(p.dir.file("a.err"));
+    EXPECT_NE(message.find(std::filesystem::canonical(alone).string() + "/ctfix-core"), std::string::npos) << message;
+    EXPECT_NE(message.find("same folder"), std::string::npos) << message;
 }
 
 }  // namespace

@@ -210,7 +210,8 @@ nlohmann::json toJson(const engine::StageLog& log) {
 
 nlohmann::json runtimeJson() {
     return {{"threads", tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism)},
-            {"allocator", engine::allocatorSetup()}};
+            {"allocator", engine::allocatorSetup()},
+            {"glibc_tunables", engine::allocatorTunables()}};
 }
 
 }  // namespace tools

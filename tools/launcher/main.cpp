@@ -14,26 +14,44 @@
 #include <cerrno>
 #include <climits>
 #include <cstdio>
-#include <cstdlib>
 #include <cstring>
-#include <string>
 
 #include <unistd.h>
 
+namespace {
+/// `dir` + "ctfix-core" into `out`, where `dir` is the folder part of `path` (up to its last
+/// '/'; empty if it has none). False if it does not fit.
+bool coreBeside(const char* path, char (&out)[PATH_MAX]) {
+    const char* slash = std::strrchr(path, '/');
+    const std::size_t dir = slash ? std::size_t(slash - path + 1) : 0;
+    static const char kCore[] = "ctfix-core";
+    if (dir + sizeof kCore > sizeof out) return false;
+    std::memcpy(out, path, dir);
+    std::memcpy(out + dir, kCore, sizeof kCore);
+    return true;
+}
+}  // namespace
+
 int main(int argc, char** argv) {
-    (void)argc;
-    char self[PATH_MAX];
-    const ssize_t n = ::readlink("/proc/self/exe", self, sizeof self - 1);
-    if (n <= 0) {
-        std::fprintf(stderr, "ctfix: cannot find its own location (/proc/self/exe): %s\n", std::strerror(errno));
-        return 127;
+    static char fallbackName[] = "ctfix";
+    char* fallbackArgv[] = {fallbackName, nullptr};
+    if (argc < 1 || !argv[0]) argv = fallbackArgv;  // started without argv[0]
+    // The folder of this program: /proc/self/exe (symbolic links resolved), else argv[0] if it
+    // names a path; else ctfix-core is looked up on PATH, as this program was.
+    char self[PATH_MAX], core[PATH_MAX];
+    const ssize_t n = ::readlink("/proc/self/exe", self, sizeof self);
+    bool found = false;
+    if (n > 0 && std::size_t(n) < sizeof self) {
+        self[n] = '\0';
+        found = coreBeside(self, core);
     }
-    self[n] = '\0';
-    std::string core(self);
-    core.resize(core.rfind('/') + 1);
-    core += "ctfix-core";
+    if (!found && std::strchr(argv[0], '/')) found = coreBeside(argv[0], core);
     engine::allocator::prepareEnvironment();
-    ::execv(core.c_str(), argv);
-    std::fprintf(stderr, "ctfix: cannot start %s: %s\n", core.c_str(), std::strerror(errno));
+    if (found)
+        ::execv(core, argv);
+    else
+        ::execvp("ctfix-core", argv);
+    std::fprintf(stderr, "ctfix: cannot start %s: %s (ctfix-core must be in the same folder as ctfix)\n",
+                 found ? core : "ctfix-core", std::strerror(errno));
     return 127;
 }

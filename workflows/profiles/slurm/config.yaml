@@ -3,6 +3,7 @@
 #
 #   snakemake -s workflows/Snakefile --profile workflows/profiles/slurm \
 #       --config cases=/shared/study/cases.tsv out=/shared/study/results ctfix=/shared/bin/ctfix
+#   (/shared/bin holds both ctfix, the launcher, and the ctfix-core it starts.)
 #
 # Written for Snakemake 7.x, the version Debian 12 ships (7.21.0): its built-in Slurm executor
 # (`--slurm`, Snakemake >= 7.19) submits each job with `sbatch`, passing the rule's `threads` as
