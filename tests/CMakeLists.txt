@@ -11,6 +11,7 @@ add_executable(engine_tests
     support/test_main.cpp
     core/allocation_cap_test.cpp
     core/atomic_output_test.cpp
+    core/dense_mask_test.cpp
     core/distance_transform_test.cpp
     cutting/cutting_test.cpp
     evolution/array_pool_test.cpp
