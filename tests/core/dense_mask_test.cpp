@@ -33,7 +33,7 @@ TEST(DenseMask, LoadAndToGridEqualTheVoxelByVoxelDefinition) {
     // Boxes not aligned to leaves (origins and sizes off multiples of 8, negative coordinates),
     // z sizes that make rows straddle 64-bit words; masks reaching beyond the box; 1 and 2 threads.
     const std::vector<CoordBBox> boxes{CoordBBox(Coord(-13, 5, -7), Coord(20, 29, 30)),
-                                       CoordBBox(Coord(3, -9, 1), Coord(11, 2, 60)),
+                                       CoordBBox(Coord(0, -9, 1), Coord(11, 2, 60)),
                                        CoordBBox(Coord(0, 0, 0), Coord(15, 15, 15))};
     for (const int threads : {1, 2})
         for (std::size_t b = 0; b < boxes.size(); ++b) {
@@ -42,8 +42,9 @@ TEST(DenseMask, LoadAndToGridEqualTheVoxelByVoxelDefinition) {
             CoordBBox around = box;
             around.expand(9);
             const auto mask = randomMask(std::uint32_t(17 + b), around, 0.3);
-            // An active tile too (loaded voxel by voxel).
+            // Active tiles too (loaded voxel by voxel): one inside the box, one that it cuts.
             mask->tree().addTile(1, Coord(8, 8, 8), true, true);
+            mask->tree().addTile(1, Coord(16, 24, 24), true, true);
             DenseMask d(box);
             d.load(*mask);
             std::uint64_t expected = 0;
@@ -65,6 +66,22 @@ TEST(DenseMask, LoadAndToGridEqualTheVoxelByVoxelDefinition) {
                 EXPECT_TRUE(d.test(it.getCoord()));
             }
             for (auto it = g->tree().cbeginLeaf(); it; ++it) EXPECT_FALSE(it->isEmpty()) << it->origin();
+            // Leaf for leaf the grid that setting each voxel on gives (active states and values).
+            auto reference = MaskGrid::create(false);
+            {
+                auto acc = reference->getAccessor();
+                for (int x = box.min().x(); x <= box.max().x(); ++x)
+                    for (int y = box.min().y(); y <= box.max().y(); ++y)
+                        for (int z = box.min().z(); z <= box.max().z(); ++z)
+                            if (d.test(Coord(x, y, z))) acc.setValueOn(Coord(x, y, z), true);
+            }
+            ASSERT_EQ(g->tree().leafCount(), reference->tree().leafCount());
+            for (auto it = reference->tree().cbeginLeaf(); it; ++it) {
+                const auto* leaf = g->tree().probeConstLeaf(it->origin());
+                ASSERT_NE(leaf, nullptr) << it->origin();
+                EXPECT_TRUE(leaf->getValueMask() == it->getValueMask()) << it->origin();
+                EXPECT_TRUE(leaf->buffer() == it->buffer()) << it->origin();
+            }
         }
 }
 
