@@ -31,10 +31,7 @@ void DenseMask::load(const MaskGrid& mask) {
             const Coord o = leaf.origin();
             if (!mBox.isInside(leaf.getNodeBoundingBox())) {  // at the box's edge: voxel by voxel
                 for (auto it = leaf.cbeginValueOn(); it; ++it)
-                    if (mBox.isInside(it.getCoord())) {
-                        const std::size_t i = index(it.getCoord());
-                        __atomic_fetch_or(&mBits[i >> 6], std::uint64_t(1) << (i & 63), __ATOMIC_RELAXED);
-                    }
+                    if (mBox.isInside(it.getCoord())) orAt(index(it.getCoord()), 1);
                 continue;
             }
             for (int x = 0; x < 8; ++x) {
@@ -42,10 +39,7 @@ void DenseMask::load(const MaskGrid& mask) {
                 for (int y = 0; y < 8; ++y) {
                     const std::uint64_t row = (word >> (8 * y)) & 0xffu;
                     if (!row) continue;
-                    const std::size_t i = index(o + Coord(x, y, 0));
-                    const unsigned shift = unsigned(i & 63);
-                    __atomic_fetch_or(&mBits[i >> 6], row << shift, __ATOMIC_RELAXED);
-                    if (shift > 56) __atomic_fetch_or(&mBits[(i >> 6) + 1], row >> (64 - shift), __ATOMIC_RELAXED);
+                    orAt(index(o + Coord(x, y, 0)), row);
                 }
             }
         }

@@ -61,6 +61,14 @@ public:
     std::uint64_t count() const;
 
 private:
+    /// Bits `bits` (at most 8) into the set from linear index `i` on, with atomic ORs (the
+    /// bits may straddle two words; parallel callers may share words).
+    void orAt(std::size_t i, std::uint64_t bits) {
+        const unsigned shift = unsigned(i & 63);
+        __atomic_fetch_or(&mBits[i >> 6], bits << shift, __ATOMIC_RELAXED);
+        const std::uint64_t high = shift > 56 ? bits >> (64 - shift) : 0;  // set bits only: in the box
+        if (high) __atomic_fetch_or(&mBits[(i >> 6) + 1], high, __ATOMIC_RELAXED);
+    }
     std::size_t index(const Coord& c) const {
         return (std::size_t(c.x() - mBox.min().x()) * std::size_t(mDim.y()) +
                 std::size_t(c.y() - mBox.min().y())) *

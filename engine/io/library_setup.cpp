@@ -50,10 +50,7 @@ void tuneAllocator() {
     namespace a = allocator;
     if (const char* t = std::getenv("GLIBC_TUNABLES")) gTunables = t;
     const bool launched = std::getenv(a::kLauncherMark) != nullptr;
-    if (launched) {  // the launcher's tunables are in effect: not the user's
-        ::unsetenv("GLIBC_TUNABLES");
-        ::unsetenv(a::kLauncherMark);
-    }
+    if (launched) a::clearEnvironment();  // the launcher's tunables are in effect: not the user's
     if (kSanitizerAllocator) {
         gAllocatorSetup = "the sanitizer's allocator (malloc settings do not apply)";
         return;

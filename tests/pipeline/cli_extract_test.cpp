@@ -124,12 +124,14 @@ TEST(CliLauncher, StartsTheCoreWithItsTunablesUnlessTheUserHasOwnSettings) {
     struct SavedEnvironment {
         std::vector<std::pair<std::string, std::string>> saved;
         SavedEnvironment() {
-            for (const char* v : {"GLIBC_TUNABLES", "MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "MALLOC_TOP_PAD_",
-                                  engine::allocator::kLauncherMark})
+            const auto save = [&](const char* v) {
                 if (const char* x = std::getenv(v)) {
                     saved.emplace_back(v, x);
                     ::unsetenv(v);
                 }
+            };
+            for (const char* v : engine::allocator::kUserSettings) save(v);
+            save(engine::allocator::kLauncherMark);
         }
         ~SavedEnvironment() {
             ::unsetenv("GLIBC_TUNABLES");

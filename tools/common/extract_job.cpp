@@ -248,8 +248,7 @@ void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, Ext
         if (!o.noPreview) tasks.run([&] { writePreviews(preview, o, r); });
         tasks.wait();
     });
-    r.report["stages"] = toJson(r.log);
-    r.report["runtime"] = runtimeJson();
+    putTimings(r.report, r.log);
     writeJsonFile(dir + "/report.json", r.report);
 }
 

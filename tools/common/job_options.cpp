@@ -201,17 +201,14 @@ nlohmann::json frontLeakWarning(const engine::FrontLeak& leak) {
             {"bridging_hole_diameter_mm", leak.bridgingHoleDiameterMm}};
 }
 
-nlohmann::json toJson(const engine::StageLog& log) {
+void putTimings(nlohmann::json& report, const engine::StageLog& log) {
     nlohmann::json stages = nlohmann::json::array();
     for (const auto& s : log.records())
         stages.push_back({{"stage", s.name}, {"seconds", s.seconds}, {"peak_rss_bytes", s.peakRssBytes}});
-    return stages;
-}
-
-nlohmann::json runtimeJson() {
-    return {{"threads", tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism)},
-            {"allocator", engine::allocatorSetup()},
-            {"glibc_tunables", engine::allocatorTunables()}};
+    report["stages"] = std::move(stages);
+    report["runtime"] = {{"threads", tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism)},
+                         {"allocator", engine::allocatorSetup()},
+                         {"glibc_tunables", engine::allocatorTunables()}};
 }
 
 }  // namespace tools

@@ -69,8 +69,8 @@ nlohmann::json frontLeakWarning(const engine::FrontLeak& leak);
 
 nlohmann::json toJson(const engine::CutResult& cut, const engine::CuttingParams& params,
                       const openvdb::math::Transform& xform);
-nlohmann::json toJson(const engine::StageLog& log);
-/// The conditions of the run, for reading its timings: threads, and how malloc was set up.
-nlohmann::json runtimeJson();
+/// The report's timing sections: `stages` (per stage: seconds, peak RSS) and `runtime` (the
+/// conditions to read them with: threads, and how malloc was set up).
+void putTimings(nlohmann::json& report, const engine::StageLog& log);
 
 }  // namespace tools

@@ -53,8 +53,7 @@ int runCutCommand(const CutCommandOptions& o, const GlobalOptions& g) {
     nlohmann::json warnings = nlohmann::json::array();
     for (const auto& w : cut.warnings) warnings.push_back({{"code", "cutting"}, {"message", w}});
     report["warnings"] = warnings;
-    report["stages"] = toJson(log);
-    report["runtime"] = runtimeJson();
+    putTimings(report, log);
     writeJsonFile(dir + "/report.json", report);
     outputs.commitAll();
     const auto& xf = volume.ct->transform();

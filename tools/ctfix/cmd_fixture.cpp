@@ -70,8 +70,7 @@ int runFixtureCommand(const FixtureCommandOptions& o, const GlobalOptions& g) {
     report["command"] = "fixture";
     report["fixture"] = r.report;
     report["warnings"] = r.report["warnings"];
-    report["stages"] = toJson(log);
-    report["runtime"] = runtimeJson();
+    putTimings(report, log);
     writeJsonFile(dir + "/report.json", report);
     outputs.commitAll();
     printFixtureSummary(r);
