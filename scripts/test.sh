@@ -40,6 +40,7 @@ export LD_LIBRARY_PATH="$here/.deps/tbb-tsan/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_
 # In-process tests of every stage that runs in parallel (the CLI tests spawn processes and are
 # covered by steps 1–2); Determinism runs `ctfix run` with 1, 2 and 4 threads. The load is a
 # pipeline (StreamingLoad, the parallel stored→HU conversion), the slice previews render side by
-# side (Preview); DenseMask loads and converts leaves in parallel.
-parallel='^(ArrayPool|DenseMask|Threshold|Boundary|Normals|Region|Caps|Cutting|CuttingPlane|DualContouring|NoisyManifold|DistanceTransform|VolumeStages|OuterFront|Parameters/OuterFrontEquality|Bones/OuterFrontCoarse|OuterSurface|HoleFilling|Fixture|Modes/FixtureOnTube|Determinism|StreamingLoad|Preview)[.]|^CtReader[.]StoredToHu'
+# side (Preview); DenseMask loads and converts leaves in parallel; MeetingFor hands out chunks
+# to racing threads.
+parallel='^(ArrayPool|DenseMask|MeetingFor|Threshold|Boundary|Normals|Region|Caps|Cutting|CuttingPlane|DualContouring|NoisyManifold|DistanceTransform|VolumeStages|OuterFront|Parameters/OuterFrontEquality|Bones/OuterFrontCoarse|OuterSurface|HoleFilling|Fixture|Modes/FixtureOnTube|Determinism|StreamingLoad|Preview)[.]|^CtReader[.]StoredToHu'
 ctest --test-dir build-tsan --output-on-failure -j "$jobs" --timeout 3000 -R "$parallel" "$@"

@@ -21,6 +21,7 @@
 // counting — exactly what the full count would give.
 #include "engine/core/dense_mask.h"
 #include "engine/core/detail/leaf_bits.h"
+#include "engine/core/detail/meeting_for.h"
 #include "engine/core/errors.h"
 #include "engine/core/mask_ops.h"
 #include "engine/core/volume_info.h"
@@ -644,7 +645,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         // Per origin: its front bits and what it needs — a state (kNew), φ and τ arrays (kGrow),
         // a visit (kTouch); for a new state, the bone leaves around it now (the marks of this
         // pass's state: nothing changes them before the last pass).
-        tbb::parallel_for(std::size_t(0), origins.size(), [&](std::size_t i) {
+        const auto frontOf = [&](std::size_t i) {
             const std::int64_t c = index.cell(origins[i]);
             if (c < 0 || !index.inside(c)) return;
             fronts[i] = frontBitsAt(index, origins[i]);
@@ -661,6 +662,9 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 if (withinK) ++n[1];
             });
             boneNear[i] = n;
+        };
+        detail::meetingFor(origins.size(), 16, [&](const tbb::blocked_range<std::size_t>& range) {
+            for (std::size_t i = range.begin(); i != range.end(); ++i) frontOf(i);
         });
         if (step > 0) clock.lap(kJoinBits);
         touched.clear();
@@ -685,7 +689,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         // A joining point's φ is interiorPhi(φ(0), step); it has settled (is not stored) iff
         // its squared distance from the centre is ≥ this (exact, see settledSquaredDistance).
         const double settledFrom = detail::settledSquaredDistance(interiorPhi, gamma, sphere.radiusVoxels, h, step);
-        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, touched.size()), [&](const tbb::blocked_range<std::size_t>& range) {
+        detail::meetingFor(touched.size(), 8, [&](const tbb::blocked_range<std::size_t>& range) {
           std::int64_t boneChange = 0;
           for (std::size_t j = range.begin(); j != range.end(); ++j) {
             const Touch& tc = touched[j];
@@ -800,7 +804,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     }
         };
         // n of front points near bone: the image normal on B, else the inside's own normal.
-        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size()), [&](const tbb::blocked_range<std::size_t>& range) {
+        detail::meetingFor(active.size(), 4, [&](const tbb::blocked_range<std::size_t>& range) {
             for (std::size_t i = range.begin(); i != range.end(); ++i) {
                 LeafState& s = leaves[std::size_t(active[i])];
                 if (s.boneWithin2K == 0) continue;
@@ -927,7 +931,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             t.counted += s.counted;
         };
         // ---- decisions (state t only): F ∈ {0, γ} and τ(t+1), written per point
-        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, active.size()), [&](const tbb::blocked_range<std::size_t>& range) {
+        detail::meetingFor(active.size(), 4, [&](const tbb::blocked_range<std::size_t>& range) {
           DecisionScratch& scratch = scratches.local();
           std::vector<std::uint64_t>& rowF = scratch.rowF;
           std::vector<std::uint64_t>& rowB = scratch.rowB;
@@ -1237,7 +1241,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         // another leaf's masks.
         sides.assign(active.size(), 0);
         sideOrigins.resize(active.size());
-        tbb::parallel_for(std::size_t(0), active.size(), [&](std::size_t i) {
+        const auto invalidate = [&](std::size_t i) {
             LeafState& st = leaves[std::size_t(active[i])];
             if (st.flipped.any()) {
                 ENGINE_ASSERT(st.inside, "level set: a front leaf without inside leaf");
@@ -1279,6 +1283,9 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         if (support) forget(st.cache.known, lo - Coord(k + 1), hi + Coord(k + 1));
                         if (normals) forget(st.normalKnown, lo - Coord(1), hi + Coord(1));
                     }
+        };
+        detail::meetingFor(active.size(), 16, [&](const tbb::blocked_range<std::size_t>& range) {
+            for (std::size_t i = range.begin(); i != range.end(); ++i) invalidate(i);
         });
         clock.lap(kInvalidate);
         // A flip changes the front at its face neighbours only: the leaf itself, and the
