@@ -10,6 +10,8 @@ namespace engine {
 namespace {
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
+/// Boxes of at least this many voxels run each pass in parallel.
+constexpr std::size_t kParallelVoxels = std::size_t(1) << 18;
 
 /// One 1-D pass: d[i] := min_j (f[j] + (i-j)²) over a line with `n` samples at `stride`.
 void envelope(float* line, std::ptrdiff_t stride, int n, std::vector<float>& f, std::vector<int>& v,
@@ -64,27 +66,37 @@ DenseField squaredDistanceToSet(const CoordBBox& box, const std::function<bool(c
     const int nx = dim.x(), ny = dim.y(), nz = dim.z();
     out.values.assign(std::size_t(nx) * std::size_t(ny) * std::size_t(nz), kInf);
     float* data = out.values.data();
-    tbb::parallel_for(0, nx, [&](int x) {
+    // fn(i) for i in [0, n): in parallel for a large box, else in order on this thread (the hole
+    // filling's boxes are small and many, and run in parallel themselves).
+    const bool parallel = out.values.size() >= kParallelVoxels;
+    const auto each = [parallel](int n, const auto& fn) {
+        if (parallel) {
+            tbb::parallel_for(0, n, fn);
+        } else {
+            for (int i = 0; i < n; ++i) fn(i);
+        }
+    };
+    each(nx, [&](int x) {
         for (int y = 0; y < ny; ++y)
             for (int z = 0; z < nz; ++z)
                 if (inSet(Coord(box.min().x() + x, box.min().y() + y, box.min().z() + z)))
                     data[(std::size_t(x) * std::size_t(ny) + std::size_t(y)) * std::size_t(nz) + std::size_t(z)] = 0.0f;
     });
     // z lines, then y lines, then x lines.
-    tbb::parallel_for(0, nx, [&](int x) {
+    each(nx, [&](int x) {
         std::vector<float> f, zz;
         std::vector<int> v;
         for (int y = 0; y < ny; ++y)
             envelope(data + (std::size_t(x) * std::size_t(ny) + std::size_t(y)) * std::size_t(nz), 1, nz, f, v, zz);
     });
-    tbb::parallel_for(0, nx, [&](int x) {
+    each(nx, [&](int x) {
         std::vector<float> f, zz;
         std::vector<int> v;
         for (int z = 0; z < nz; ++z)
             envelope(data + std::size_t(x) * std::size_t(ny) * std::size_t(nz) + std::size_t(z), std::ptrdiff_t(nz), ny,
                      f, v, zz);
     });
-    tbb::parallel_for(0, ny, [&](int y) {
+    each(ny, [&](int y) {
         std::vector<float> f, zz;
         std::vector<int> v;
         for (int z = 0; z < nz; ++z)

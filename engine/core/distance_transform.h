@@ -25,7 +25,8 @@ struct DenseField {
 
 /// @brief Squared distance, in voxels², from every voxel of `box` to the nearest voxel of the
 /// box where `inSet` holds (voxels outside the box are not considered); +inf if there is none.
-/// `inSet` is called once per voxel, from several threads.
+/// `inSet` is called once per voxel: on the calling thread for a box under 2^18 voxels (so
+/// that many small boxes can run in parallel, each on one thread), else from several threads.
 DenseField squaredDistanceToSet(const CoordBBox& box, const std::function<bool(const Coord&)>& inSet);
 
 }  // namespace engine

@@ -12,6 +12,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <deque>
 #include <limits>
@@ -80,11 +81,15 @@ FlushedPatches flushPatches(const HoleFillingInputs& in, const DenseMask& region
     }
     // Closings by balls of radius r and rKeep in each box, with exact distance transforms:
     // D = {d(·, M) ≤ ρ}, closing = {d(·, complement of D) > ρ}. Outside a box counts as D.
-    DenseMask closedR(box), closedKeep(box);
-    for (const LocalBox& lb : boxes) {
+    // The boxes in parallel (each box's transforms on one thread); each box lists its closed
+    // voxels, set afterwards (boxes overlap, and DenseMask::set is not atomic; the union does not
+    // depend on the order).
+    std::vector<std::array<std::vector<Coord>, 2>> closedIn(boxes.size());
+    tbb::parallel_for(std::size_t(0), boxes.size(), [&](std::size_t i) {
+        const LocalBox& lb = boxes[i];
         const CoordBBox& b = lb.outer;
         const DenseField toM = squaredDistanceToSet(b, [&](const Coord& c) { return region.test(c); });
-        const auto closing = [&](double rho, DenseMask& out) {
+        const auto closing = [&](double rho, std::vector<Coord>& out) {
             const float rho2 = float(rho * rho) + 1e-4f;
             const DenseField toOutside =
                 squaredDistanceToSet(b, [&](const Coord& c) { return !(toM.at(c) <= rho2); });
@@ -93,11 +98,16 @@ FlushedPatches flushPatches(const HoleFillingInputs& in, const DenseMask& region
                 for (int y = lb.inner.min().y(); y <= lb.inner.max().y(); ++y)
                     for (int z = lb.inner.min().z(); z <= lb.inner.max().z(); ++z) {
                         const Coord c(x, y, z);
-                        if (inWindow.test(c) && toOutside.at(c) > rho2) out.set(c);
+                        if (inWindow.test(c) && toOutside.at(c) > rho2) out.push_back(c);
                     }
         };
-        closing(r, closedR);
-        closing(rKeep, closedKeep);
+        closing(r, closedIn[i][0]);
+        closing(rKeep, closedIn[i][1]);
+    });
+    DenseMask closedR(box), closedKeep(box);
+    for (const auto& [inR, inKeep] : closedIn) {
+        for (const Coord& c : inR) closedR.set(c);
+        for (const Coord& c : inKeep) closedKeep.set(c);
     }
 
     auto insideAcc = in.inside->getConstAccessor();
