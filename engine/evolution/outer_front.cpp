@@ -303,7 +303,6 @@ public:
         const std::size_t cells = std::size_t(mN.x()) * std::size_t(mN.y()) * std::size_t(mN.z());
         mInside.assign(cells, nullptr);
         mSlot.assign(cells, -1);
-        mStamp.assign(cells, 0);
         mFront.assign(cells, nullptr);
         mBone.assign(cells, 0);
         mFlips.assign(cells, FlipBox{});
@@ -326,13 +325,6 @@ public:
     const FlipBox* flipBoxAt(const Coord& origin, std::uint32_t stamp) const {
         const std::int64_t c = cell(origin);
         return c < 0 || mFlips[std::size_t(c)].stamp != stamp ? nullptr : &mFlips[std::size_t(c)];
-    }
-    /// True the first time cell `c` is marked with `stamp` (> 0): de-duplication without sorting.
-    bool firstMark(std::int64_t c, std::uint32_t stamp) {
-        std::uint32_t& s = mStamp[std::size_t(c)];
-        if (s == stamp) return false;
-        s = stamp;
-        return true;
     }
     /// Cell of a leaf origin, or −1 outside the box.
     std::int64_t cell(const Coord& origin) const {
@@ -369,7 +361,6 @@ private:
     Coord mLo, mN;
     std::vector<MaskLeaf*> mInside;
     std::vector<std::int32_t> mSlot;
-    std::vector<std::uint32_t> mStamp;
     std::vector<const LeafState*> mFront;
     std::vector<std::uint8_t> mBone;
     std::vector<FlipBox> mFlips;
@@ -395,6 +386,10 @@ private:
     std::vector<double> mSeconds;
     std::chrono::steady_clock::time_point mLast = std::chrono::steady_clock::now();
 };
+/// A leaf and its six face neighbours: the offsets of their origins (0: the leaf; 1…6: −x, +x,
+/// −y, +y, −z, +z).
+const Coord kSide[7] = {Coord(0), Coord(-kLeaf, 0, 0), Coord(kLeaf, 0, 0), Coord(0, -kLeaf, 0),
+                        Coord(0, kLeaf, 0), Coord(0, 0, -kLeaf), Coord(0, 0, kLeaf)};
 enum Phase : std::size_t { kSetup, kNormals, kDecide, kInvalidate, kTopology, kJoinBits, kJoinStates, kJoinPoints, kJoin, kOutput };
 
 /// The inside bits of a leaf (zero where there is no inside leaf).
@@ -630,7 +625,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     };
     std::vector<Bits> fronts;
     std::vector<std::uint8_t> needs, sides;
-    std::vector<Coord> sideOrigins;  // per front leaf with flips: its origin (read serially after the pass)
+    std::vector<Coord> sideOrigins;  // per front leaf that reports changed leaves: its origin (read serially after the pass)
     std::vector<std::int32_t> slotOf;
     std::vector<std::array<std::int32_t, 2>> boneNear;  // a new state's bone leaves within 2K, K
     std::vector<Touch> touched;
@@ -1239,17 +1234,45 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         // In the same pass each leaf applies its own flips (its inside mask word by word: a mask
         // leaf's value is its active state; and its front bits). Nothing in this pass reads
         // another leaf's masks.
+        // The front changes only in a leaf that flipped and in its face neighbours whose side its
+        // flip box touches. A leaf that flipped reports, in this pass (in parallel), itself (bit 0
+        // of `sides`) and the face neighbours that did not flip whose side its flip box touches
+        // (bit d: the one at kSide[d]), unless a flipping face neighbour of theirs with a smaller
+        // Morton key touches them too (that one reports them). So each changed leaf is reported
+        // once, by a rule every leaf applies alone; the list is gathered after the pass.
         sides.assign(active.size(), 0);
         sideOrigins.resize(active.size());
+        const auto opposite = [](int d) { return d % 2 == 1 ? d + 1 : d - 1; };
+        // Whether flip box f touches its leaf's side d (1…6: −x, +x, −y, +y, −z, +z).
+        const auto touches = [](const LeafIndex::FlipBox& f, int d) {
+            const int a = (d - 1) / 2;
+            return d % 2 == 1 ? f.lo[a] == 0 : f.hi[a] == kLeaf - 1;
+        };
         const auto invalidate = [&](std::size_t i) {
             LeafState& st = leaves[std::size_t(active[i])];
+            const Coord o = st.origin;
+            std::uint8_t report = 0;
+            if (st.flipped.any()) {
+                report = 1;
+                const LeafIndex::FlipBox& f = *index.flipBoxAt(o, stamp);
+                for (int d = 1; d <= 6; ++d) {
+                    if (!touches(f, d)) continue;
+                    const Coord x = o + kSide[d];
+                    if (index.cell(x) < 0 || index.flipBoxAt(x, stamp)) continue;  // a leaf that flipped reports itself
+                    bool mine = true;
+                    for (int e = 1; e <= 6 && mine; ++e) {
+                        const Coord y = x + kSide[e];
+                        if (e == opposite(d)) continue;  // (that is this leaf)
+                        const LeafIndex::FlipBox* g = index.flipBoxAt(y, stamp);
+                        mine = !(g && touches(*g, opposite(e)) && mortonKey(y) < st.spaceKey);
+                    }
+                    if (mine) report |= std::uint8_t(1u << d);
+                }
+            }
+            sides[i] = report;
+            if (report) sideOrigins[i] = o;
             if (st.flipped.any()) {
                 ENGINE_ASSERT(st.inside, "level set: a front leaf without inside leaf");
-                const LeafIndex::FlipBox& f = *index.flipBoxAt(st.origin, stamp);
-                sideOrigins[i] = st.origin;
-                sides[i] = std::uint8_t(1 | (f.lo[0] == 0 ? 2 : 0) | (f.hi[0] == kLeaf - 1 ? 4 : 0) |
-                                        (f.lo[1] == 0 ? 8 : 0) | (f.hi[1] == kLeaf - 1 ? 16 : 0) |
-                                        (f.lo[2] == 0 ? 32 : 0) | (f.hi[2] == kLeaf - 1 ? 64 : 0));
                 for (int x = 0; x < 8; ++x) {
                     const std::uint64_t keep = ~st.flipped.w[x];
                     const openvdb::Index w = openvdb::Index(x);
@@ -1261,7 +1284,6 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             }
             const bool support = st.cache.known.any(), normals = st.normalKnown.any();
             if (!support && !normals) return;
-            const Coord o = st.origin;
             const auto forget = [&](Bits& known, const Coord& lo, const Coord& hi) {
                 CoordBBox part(lo, hi);
                 part.intersect(CoordBBox(o, o + Coord(kLeaf - 1)));
@@ -1288,23 +1310,13 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             for (std::size_t i = range.begin(); i != range.end(); ++i) invalidate(i);
         });
         clock.lap(kInvalidate);
-        // A flip changes the front at its face neighbours only: the leaf itself, and the
-        // face-adjacent leaves whose side its flip box touches. Found per leaf in the pass above (a
-        // bit per direction, `sides`), gathered serially in the order of the front's slots.
+        // The changed leaves, in the order of the front (Morton order), each once.
         std::vector<Coord> affected;
-        static const Coord kSide[7] = {Coord(0), Coord(-kLeaf, 0, 0), Coord(kLeaf, 0, 0), Coord(0, -kLeaf, 0),
-                                       Coord(0, kLeaf, 0), Coord(0, 0, -kLeaf), Coord(0, 0, kLeaf)};
         for (std::size_t i = 0; i < active.size(); ++i) {
             if (!sides[i]) continue;
-            const Coord o = sideOrigins[i];
-            for (int d = 0; d < 7; ++d) {
-                if (!(sides[i] >> d & 1)) continue;
-                const Coord leaf = o + kSide[d];
-                const std::int64_t c = index.cell(leaf);
-                if (c >= 0 && index.firstMark(c, std::uint32_t(step) + 1)) affected.push_back(leaf);
-            }
+            for (int d = 0; d <= 6; ++d)
+                if (sides[i] >> d & 1) affected.push_back(sideOrigins[i] + kSide[d]);
         }
-        // (Each leaf once, in the order of the front's slots: deterministic, no sort needed.)
         clock.lap(kTopology);
         active = joinFront(affected, step + 1, active);
         clock.lap(kJoin);
