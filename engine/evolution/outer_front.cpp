@@ -631,6 +631,9 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     std::vector<Touch> touched;
     std::vector<std::int32_t> joined;
     std::vector<std::uint8_t> emptied(leaves.capacity(), 0);  // per slot: its front emptied now
+    // Per slot: its state's spaceKey, for the serial merge of the front (a compact array that
+    // only that serial part writes, not ~1 KB states the threads have just written).
+    std::vector<std::uint64_t> keyOf(leaves.capacity(), 0);
     const auto joinFront = [&](const std::vector<Coord>& origins, int step, const std::vector<std::int32_t>& active) {
         enum : std::uint8_t { kTouch = 1, kGrow = 2, kNew = 4 };
         fronts.assign(origins.size(), Bits{});
@@ -674,6 +677,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 index.slot(c) = s;
                 st.origin = origins[i];
                 st.spaceKey = mortonKey(origins[i]);
+                keyOf[std::size_t(s)] = st.spaceKey;
                 st.inside = index.inside(c);
                 st.boneWithin2K = boneNear[i][0];
                 st.boneWithinK = boneNear[i][1];
@@ -750,7 +754,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         for (const Touch& tc : touched)
             if (tc.need & kGrow) joined.push_back(tc.slot);
         const auto before = [&](std::int32_t a, std::int32_t b) {
-            return leaves[std::size_t(a)].spaceKey < leaves[std::size_t(b)].spaceKey;
+            return keyOf[std::size_t(a)] < keyOf[std::size_t(b)];
         };
         std::sort(joined.begin(), joined.end(), before);
         std::vector<std::int32_t> next;
