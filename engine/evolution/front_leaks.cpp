@@ -107,19 +107,33 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
     // Candidates: bone front points of M (the front on the picked bone between the planes),
     // with their outward direction; then the rays of each, side by side (the flags keep the
     // front's order, so the result does not depend on threads).
+    // Leaf by leaf in parallel, each leaf's candidates in its voxel order, joined in the tree's
+    // leaf order: the order of the front's value iterator (the front has no tiles: it is
+    // built from the level set's leaves).
+    ENGINE_ASSERT(result.front->tree().activeTileCount() == 0, "leak check: a front with active tiles");
+    std::vector<const MaskTree::LeafNodeType*> frontLeaves;
+    frontLeaves.reserve(result.front->tree().leafCount());
+    for (auto it = result.front->tree().cbeginLeaf(); it; ++it) frontLeaves.push_back(&*it);
+    std::vector<std::vector<std::pair<Coord, Vec3d>>> perLeaf(frontLeaves.size());
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, frontLeaves.size(), 16), [&](const tbb::blocked_range<std::size_t>& range) {
+        auto regionAcc = in.region->getConstAccessor();
+        auto chiAcc = in.chi->getConstAccessor();
+        auto normalAcc = in.normals->getConstAccessor();
+        for (std::size_t l = range.begin(); l != range.end(); ++l)
+            for (auto it = frontLeaves[l]->cbeginValueOn(); it; ++it) {
+                const Coord p = it.getCoord();
+                if (!regionAcc.isValueOn(p) || !chiAcc.isValueOn(p)) continue;
+                Vec3f n(0.0f);
+                if (!normalAcc.probeValue(p, n) || n == Vec3f(0.0f)) continue;
+                Vec3d out = -Vec3d(n);  // n points into the bone
+                out.normalize();
+                perLeaf[l].emplace_back(p, out);
+            }
+    });
     std::vector<std::pair<Coord, Vec3d>> candidates;
-    auto regionAcc = in.region->getConstAccessor();
+    for (const auto& part : perLeaf) candidates.insert(candidates.end(), part.begin(), part.end());
+    perLeaf = {};
     auto chiAcc = in.chi->getConstAccessor();
-    auto normalAcc = in.normals->getConstAccessor();
-    for (auto it = result.front->cbeginValueOn(); it; ++it) {
-        const Coord p = it.getCoord();
-        if (!regionAcc.isValueOn(p) || !chiAcc.isValueOn(p)) continue;
-        Vec3f n(0.0f);
-        if (!normalAcc.probeValue(p, n) || n == Vec3f(0.0f)) continue;
-        Vec3d out = -Vec3d(n);  // n points into the bone
-        out.normalize();
-        candidates.emplace_back(p, out);
-    }
     std::vector<std::uint8_t> enclosedFlag(candidates.size(), 0);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, candidates.size(), 64), [&](const tbb::blocked_range<std::size_t>& range) {
         for (std::size_t i = range.begin(); i != range.end(); ++i) {
