@@ -390,12 +390,13 @@ CtGrid::Ptr buildCtGrid(SliceSource& source, const CtLoadParams& params, Progres
     };
     const auto resampleSlice = [&](std::int64_t kk, std::vector<float>& dst) {
         dst.resize(std::size_t(planeOut));
-        const Tap zt = tz[std::size_t(kk)];
-        const std::vector<float>& lower = sourceSlice(zt.i0);
-        if (sameSampling) {
-            std::copy(lower.begin(), lower.end(), dst.begin());
+        if (sameSampling) {  // output slice kk is source slice kk: read it in place (no copy)
+            ENGINE_ASSERT(kk == nextToRead, "load: source slices requested out of order");
+            source.readSlice(nextToRead++, dst.data());
             return;
         }
+        const Tap zt = tz[std::size_t(kk)];
+        const std::vector<float>& lower = sourceSlice(zt.i0);
         const std::vector<float>& upper = zt.f > 0.0f ? sourceSlice(zt.i0 + 1) : lower;
         const float fz = zt.f;
         if (inPlaneIdentity) {
