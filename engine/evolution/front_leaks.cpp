@@ -108,12 +108,17 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
     // with their outward direction; then the rays of each, side by side (the flags keep the
     // front's order, so the result does not depend on threads).
     // Leaf by leaf in parallel, each leaf's candidates in its voxel order, joined in the tree's
-    // leaf order: the order of the front's value iterator (the front has no tiles: it is
-    // built from the level set's leaves).
-    ENGINE_ASSERT(result.front->tree().activeTileCount() == 0, "leak check: a front with active tiles");
+    // leaf order. (The level set builds its front from leaves; a front with active tiles, e.g.
+    // one read back from a file, is visited through a copy with its tiles as leaves.)
+    MaskGrid::ConstPtr front = result.front;
+    if (front->tree().activeTileCount() > 0) {
+        auto voxels = result.front->deepCopy();
+        voxels->tree().voxelizeActiveTiles();
+        front = voxels;
+    }
     std::vector<const MaskTree::LeafNodeType*> frontLeaves;
-    frontLeaves.reserve(result.front->tree().leafCount());
-    for (auto it = result.front->tree().cbeginLeaf(); it; ++it) frontLeaves.push_back(&*it);
+    frontLeaves.reserve(front->tree().leafCount());
+    for (auto it = front->tree().cbeginLeaf(); it; ++it) frontLeaves.push_back(&*it);
     std::vector<std::vector<std::pair<Coord, Vec3d>>> perLeaf(frontLeaves.size());
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, frontLeaves.size(), 16), [&](const tbb::blocked_range<std::size_t>& range) {
         auto regionAcc = in.region->getConstAccessor();

@@ -634,6 +634,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     // Per slot: its state's spaceKey, for the serial merge of the front (a compact array that
     // only that serial part writes, not ~1 KB states the threads have just written).
     std::vector<std::uint64_t> keyOf(leaves.capacity(), 0);
+    std::vector<std::uint8_t> listed(leaves.capacity(), 0);  // per slot: in this join's list already
     const auto joinFront = [&](const std::vector<Coord>& origins, int step, const std::vector<std::int32_t>& active) {
         enum : std::uint8_t { kTouch = 1, kGrow = 2, kNew = 4 };
         fronts.assign(origins.size(), Bits{});
@@ -672,6 +673,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             std::int32_t s = slotOf[i];
             if (need & kNew) {
                 const std::int64_t c = index.cell(origins[i]);
+                ENGINE_ASSERT(index.slot(c) < 0, "level set: a new front leaf listed twice in one join");
                 s = std::int32_t(leaves.size());
                 LeafState& st = leaves.add();
                 index.slot(c) = s;
@@ -682,8 +684,12 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 st.boneWithin2K = boneNear[i][0];
                 st.boneWithinK = boneNear[i][1];
             }
+            // Each leaf once: two entries for one state would be two tasks on it in the next pass.
+            ENGINE_ASSERT(!listed[std::size_t(s)], "level set: a front leaf listed twice in one join");
+            listed[std::size_t(s)] = 1;
             touched.push_back({s, std::uint32_t(i), need});
         }
+        for (const Touch& tc : touched) listed[std::size_t(tc.slot)] = 0;
         if (step > 0) clock.lap(kJoinStates);
         // A joining point's φ is interiorPhi(φ(0), step); it has settled (is not stored) iff
         // its squared distance from the centre is ≥ this (exact, see settledSquaredDistance).
@@ -1314,7 +1320,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
             for (std::size_t i = range.begin(); i != range.end(); ++i) invalidate(i);
         });
         clock.lap(kInvalidate);
-        // The changed leaves, in the order of the front (Morton order), each once.
+        // The changed leaves, each once, in the order of the leaves that report them (the front's
+        // Morton order; a neighbour right after the leaf that reports it).
         std::vector<Coord> affected;
         for (std::size_t i = 0; i < active.size(); ++i) {
             if (!sides[i]) continue;

@@ -13,6 +13,8 @@
 #include <chrono>
 #include <map>
 #include <mutex>
+#include <stdexcept>
+#include <string>
 #include <thread>
 #include <utility>
 #include <vector>
@@ -63,14 +65,62 @@ TEST(MeetingFor, CoversEveryIndexExactlyOnceWithAnyThreadCount) {
 
 TEST(MeetingFor, ChunksNeverGetSmallerThanTheMinimumButAtTheMeetingPoint) {
     tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
+    tbb::task_arena arena(2);  // (two lanes even on a one-core machine)
     for (const std::size_t minChunk : {1, 8, 33}) {
-        const std::vector<Visit> v = visits(5000, minChunk);
+        std::vector<Visit> v;
+        arena.execute([&] { v = visits(5000, minChunk); });
         std::size_t small = 0;
         for (const Visit& x : v) small += x.end - x.begin < minChunk ? 1 : 0;
         EXPECT_LE(small, 1u) << "only the last piece of the span may be short";
         // Chunks are an eighth of what is left: far fewer calls than elements.
         EXPECT_LT(v.size(), 100u);
     }
+}
+
+TEST(MeetingFor, ALimitBelowTheArenaStillCoversEachIndexOnce) {
+    // Four arena slots, two threads allowed: thread indices may be 0–3 while the loop plans for 2.
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
+    tbb::task_arena arena(4);
+    for (int round = 0; round < 20; ++round) {
+        std::vector<Visit> v;
+        arena.execute([&] { v = visits(777, 3, std::chrono::microseconds(round % 2)); });
+        std::vector<int> seen(777, 0);
+        for (const Visit& x : v)
+            for (std::size_t i = x.begin; i < x.end; ++i) ++seen[i];
+        for (std::size_t i = 0; i < seen.size(); ++i) ASSERT_EQ(seen[i], 1) << "index " << i << ", round " << round;
+    }
+}
+
+TEST(MeetingFor, ABodyThatThrowsStopsTheLoopAndTheExceptionReachesTheCaller) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
+    tbb::task_arena arena(2);
+    const std::size_t n = 100000;
+    std::atomic<std::size_t> visited{0};
+    std::atomic<int> otherChunks{0};
+    bool caught = false;
+    arena.execute([&] {
+        try {
+            meetingFor(n, 1, [&](const tbb::blocked_range<std::size_t>& r) {
+                visited += r.size();
+                if (tbb::this_task_arena::current_thread_index() == 0) {
+                    // Thread 0 throws in its first chunk, once the other thread is at work
+                    // (or after a second, if it never comes: a busy machine).
+                    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(1);
+                    while (otherChunks.load() == 0 && std::chrono::steady_clock::now() < until) std::this_thread::yield();
+                    throw std::runtime_error("stop");
+                }
+                std::this_thread::sleep_for(std::chrono::milliseconds(1));
+                ++otherChunks;
+            });
+        } catch (const std::runtime_error& e) {
+            caught = std::string(e.what()) == "stop";
+        }
+    });
+    EXPECT_TRUE(caught);
+    // The other thread finishes the chunk it holds and takes no more: without the stop it would
+    // go on through the whole rest (~90 chunks of 1 ms).
+    EXPECT_LE(otherChunks.load(), 5);
+    EXPECT_LT(visited.load(), n);
 }
 
 TEST(MeetingFor, WithTwoThreadsTheFirstTakesAPrefixAndTheSecondASuffix) {

@@ -2,13 +2,12 @@
 // A parallel loop whose threads keep the same part of a list from one call to the next.
 #pragma once
 
-#include "engine/core/errors.h"
-
 #include <tbb/blocked_range.h>
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 #include <tbb/partitioner.h>
 #include <tbb/task_arena.h>
+#include <tbb/task_group.h>
 
 #include <algorithm>
 #include <atomic>
@@ -30,7 +29,8 @@ namespace engine::detail {
 /// that stay on that thread from loop to loop except near the meeting points, so data one
 /// loop writes is read by the next on the same core (on this machine's two vCPUs a cache line
 /// passed between cores costs ~0.2 µs). Which thread visits an element never matters to a
-/// correct body; the order of visits within a chunk is ascending.
+/// correct body; the order of visits within a chunk is ascending. A body that throws stops the
+/// loop (the other threads take no further chunk) and the exception reaches the caller.
 template <class Body>
 void meetingFor(std::size_t n, std::size_t minChunk, const Body& body) {
     const int threads = int(std::min<std::size_t>(std::size_t(tbb::this_task_arena::max_concurrency()),
@@ -40,7 +40,10 @@ void meetingFor(std::size_t n, std::size_t minChunk, const Body& body) {
         if (n > 0) body(tbb::blocked_range<std::size_t>(0, n));
         return;
     }
-    ENGINE_ASSERT(n < (std::size_t(1) << 32), "meetingFor: more than 2^32 elements");
+    if (n >= (std::size_t(1) << 32)) {  // (the bounds are packed in 32 bits each)
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n), body);
+        return;
+    }
     struct alignas(64) Span {
         std::atomic<std::uint64_t> bounds;  ///< front (low 32 bits) and back (high 32 bits), [front, back)
     };
@@ -73,12 +76,14 @@ void meetingFor(std::size_t n, std::size_t minChunk, const Body& body) {
             int me = tbb::this_task_arena::current_thread_index();
             me = me < 0 ? lane : me % threads;
             const int own = me / 2;
+            // A body that throws cancels the loop's task group: the others stop at their next chunk.
+            const auto going = [] { return !tbb::is_current_task_group_canceling(); };
             std::size_t begin = 0, end = 0;
-            while (claim(spans[std::size_t(own)], me % 2 == 1, begin, end))
+            while (going() && claim(spans[std::size_t(own)], me % 2 == 1, begin, end))
                 body(tbb::blocked_range<std::size_t>(begin, end));
             for (int d = 1; d < spanCount; ++d) {
                 Span& other = spans[std::size_t((own + d) % spanCount)];
-                while (claim(other, false, begin, end)) body(tbb::blocked_range<std::size_t>(begin, end));
+                while (going() && claim(other, false, begin, end)) body(tbb::blocked_range<std::size_t>(begin, end));
             }
         },
         tbb::static_partitioner());
