@@ -29,4 +29,13 @@ typename GridT::Ptr leavesOverlapping(const GridT& grid, const CoordBBox& box) {
     return out;
 }
 
+/// The active voxels of `mask` inside `box`, as a copy (transform, metadata): what
+/// `mask.deepCopy()` then `clip(box)` gives, without copying the whole mask first (only the
+/// leaves that overlap the box are copied; a mask with active tiles takes the general way).
+inline MaskGrid::Ptr clippedCopy(const MaskGrid& mask, const CoordBBox& box) {
+    MaskGrid::Ptr out = mask.tree().activeTileCount() > 0 ? mask.deepCopy() : leavesOverlapping(mask, box);
+    out->clip(box);
+    return out;
+}
+
 }  // namespace engine

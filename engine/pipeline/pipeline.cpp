@@ -99,8 +99,7 @@ CutResult runCut(const VolumeStages& volume, const Vec3d& startLps, const Vec3d&
         const int half = int(std::ceil(params.searchRadiusMm / h));
         auto where = emptyMaskLike(*volume.boundary, "near_picks");
         for (const Pick* p : {&r.start, &r.end}) {
-            auto part = volume.boundary->deepCopy();
-            part->clip(CoordBBox(p->voxel - Coord(half), p->voxel + Coord(half)));
+            const auto part = clippedCopy(*volume.boundary, CoordBBox(p->voxel - Coord(half), p->voxel + Coord(half)));
             where->tree().topologyUnion(part->tree());
         }
         return boundaryNormals(*volume.ct, *where, NormalParams{}, progress);
@@ -157,9 +156,9 @@ FrontStageResult runOuterFront(const VolumeStages& volume, const CutResult& cut,
     FrontStageResult r;
     const InitialSphere sphere = initialSphere(*cut.region);
     r.normals = log.run("normals (sphere)", [&] {
-        auto where = volume.boundary->deepCopy();
         const double reach = sphere.radiusVoxels + 2.0;
-        where->clip(CoordBBox(Coord::floor(sphere.centre - Vec3d(reach)), Coord::ceil(sphere.centre + Vec3d(reach))));
+        const auto where = clippedCopy(
+            *volume.boundary, CoordBBox(Coord::floor(sphere.centre - Vec3d(reach)), Coord::ceil(sphere.centre + Vec3d(reach))));
         // Support asks whether the front lies on one smooth surface at the scale of δ: the normals
         // are taken from ρ smoothed at that scale (σ = δ/2), so a hole narrower than δ does not
         // tear the surface's normal field (its rim would otherwise lack support and be cut).
