@@ -13,6 +13,7 @@ add_executable(engine_tests
     core/atomic_output_test.cpp
     core/dense_mask_test.cpp
     core/meeting_for_test.cpp
+    core/mask_ops_test.cpp
     core/distance_transform_test.cpp
     cutting/cutting_test.cpp
     evolution/array_pool_test.cpp
