@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
 include(GoogleTest)
 
-add_library(engine_test_support STATIC support/test_support.cpp)
+add_library(engine_test_support STATIC support/test_support.cpp support/surface_truth.cpp support/level_set_case.cpp)
 target_include_directories(engine_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(engine_test_support PUBLIC engine GTest::gtest nlohmann_json::nlohmann_json PRIVATE engine_warnings)
 target_compile_definitions(engine_test_support PUBLIC CTFIX_BINARY="$<TARGET_FILE:ctfix>")
@@ -36,6 +36,11 @@ target_link_libraries(engine_tests PRIVATE engine_test_support engine_warnings
 target_include_directories(engine_tests SYSTEM PRIVATE ${NIFTI_INCLUDE_DIR}/.. ${NIFTI_INCLUDE_DIR} ${GDCM_INCLUDE_DIRS})
 add_dependencies(engine_tests ctfix)
 gtest_discover_tests(engine_tests DISCOVERY_TIMEOUT 60)
+
+# The level-set sweep over voxel sizes, cortices, samplings and seeds (scripts/level_set_sweep.py
+# runs all of it; the unit tests a spread subset).
+add_executable(level_set_sweep evolution/level_set_sweep_main.cpp)
+target_link_libraries(level_set_sweep PRIVATE engine_test_support engine_warnings)
 
 # The stage grids as users inspect them: vdb_print and python3-openvdb (Debian's python).
 add_test(NAME cli.stages_readable_by_vdb_tools

@@ -139,14 +139,23 @@ struct Tube {
     }
 };
 
-/// The suggested pick at `station` on a long bone's outer wall (angle 90° of its cross-section).
-Vec3d pointOnOuterWall(const LongBoneParams& bone, double station) {
+}  // namespace
+
+Vec3d pointOnOuterWall(const LongBoneParams& bone, double station, double angleDeg) {
     Tube t;
     t.p = bone;
     t.u = tiltedAxis(bone.tiltDeg, bone.azimuthDeg);
     completeFrame(t.u, t.w, t.v);
-    return t.centre(station) + t.radialDirection(station, 90.0) * t.outerRadius(station);
+    if (bone.bendAngleDeg != 0.0) {  // as the Phantom turns the bend plane
+        const double a = radians(bone.bendAngleDeg);
+        const Vec3d w = t.w * std::cos(a) + t.v * std::sin(a);
+        t.v = t.u.cross(w);
+        t.w = w;
+    }
+    return t.centre(station) + t.radialDirection(station, angleDeg) * t.outerRadius(station);
 }
+
+namespace {
 
 struct Bar {
     BarParams p;
@@ -180,31 +189,75 @@ struct Phantom::Impl {
     std::vector<openvdb::BBoxd> tubeBoxes;  ///< LPS boxes outside which a tube has no effect
 
     /// ρ without noise at x, from the given tubes only (the others must have no effect at x).
-    double hu(const PhantomParams& P, const Vec3d& x, const std::vector<const Tube*>& near) const {
+    /// `edge`, if given, receives a lower bound on the distance from x to the nearest edge
+    /// (bone, canal, body, bead), where ρ changes; beyond 6σ of every edge ρ is constant.
+    double hu(const PhantomParams& P, const Vec3d& x, const std::vector<const Tube*>& near, double* edge = nullptr) const {
+        double nearest = kFar;
         double base = P.softTissueHu;
         if (P.bodySemiAxisLMm > 0.0 && P.bodySemiAxisPMm > 0.0) {
             const double e = std::hypot(x[0] / P.bodySemiAxisLMm, x[1] / P.bodySemiAxisPMm);
             const double d = (e - 1.0) * std::min(P.bodySemiAxisLMm, P.bodySemiAxisPMm);
             base = P.airHu + (P.softTissueHu - P.airHu) * coverage(d, P.blurMm);
+            nearest = std::abs(d);
         }
         double boneD = kFar;
         for (const Tube* t : near) {
             if (t->chordDistance(x) > t->reach + margin) continue;
             if (t->p.hasCanal) {
                 const Tube::Local l = t->local(x);
-                if (std::abs(l.s) <= t->p.halfLengthMm)
-                    base += (P.marrowHu - base) * coverage(l.radial - t->innerRadius(l.s), P.blurMm);
+                if (std::abs(l.s) <= t->p.halfLengthMm) {
+                    const double d = l.radial - t->innerRadius(l.s);
+                    base += (P.marrowHu - base) * coverage(d, P.blurMm);
+                    nearest = std::min(nearest, std::abs(d));
+                }
             }
             boneD = std::min(boneD, t->boneDistance(x, margin));
         }
         for (const auto& b : bars) boneD = std::min(boneD, b.distance(x));
         for (const auto& s : P.spheres) boneD = std::min(boneD, sphereDistance(s, x));
+        nearest = std::min(nearest, std::abs(boneD));
         double v = base + (P.boneHu - base) * coverage(boneD, P.blurMm);
-        if (P.hasBead)
-            v += (P.beadHu - v) * coverage((x - P.beadCentreMm).length() - P.beadRadiusMm, P.blurMm);
+        if (P.hasBead) {
+            const double d = (x - P.beadCentreMm).length() - P.beadRadiusMm;
+            v += (P.beadHu - v) * coverage(d, P.blurMm);
+            nearest = std::min(nearest, std::abs(d));
+        }
+        if (edge) *edge = nearest;
         return v;
     }
+
+    /// ρ of voxel (i, j, k) without noise, by the phantom's sampling. A box sample is the mean
+    /// of 4 × 4 × 4 points spread over the voxel where an edge may lie within it (the distance
+    /// bounds are those of CSG on radial distances: a safety factor covers their slope), else
+    /// the centre's value, which the whole box then shares.
+    double voxelHu(const PhantomParams& P, const VolumeGeometry& g, std::int64_t i, std::int64_t j, std::int64_t k,
+                   const std::vector<const Tube*>& near) const {
+        const Vec3d centre{double(i), double(j), double(k)};
+        if (P.sampling == PhantomSampling::Point) return double(float(hu(P, g.indexToWorld(centre), near)));
+        double edge = 0.0;
+        const double atCentre = hu(P, g.indexToWorld(centre), near, &edge);
+        const double halfDiagonal = 0.5 * P.spacingMm.length();
+        if (edge > 1.5 * halfDiagonal + 6.0 * P.blurMm) return double(float(atCentre));
+        constexpr int n = 4;
+        double sum = 0.0;
+        for (int a = 0; a < n; ++a)
+            for (int b = 0; b < n; ++b)
+                for (int c = 0; c < n; ++c) {
+                    const Vec3d offset((a + 0.5) / n - 0.5, (b + 0.5) / n - 0.5, (c + 0.5) / n - 0.5);
+                    sum += hu(P, g.indexToWorld(centre + offset), near);
+                }
+        return double(float(sum / double(n * n * n)));
+    }
 };
+
+namespace {
+/// The stored value: ρ plus noise, rounded to whole HU if asked.
+float finishSample(const PhantomParams& P, double hu, std::int64_t i, std::int64_t j, std::int64_t k) {
+    if (P.noiseHu > 0.0) hu += P.noiseHu * hashedGaussian(P.seed, i, j, k);
+    if (P.integerHu) hu = std::nearbyint(hu);
+    return float(hu);
+}
+}  // namespace
 
 std::vector<std::string> phantomPresetNames() {
     return {"long-bone", "curved-bone", "defect-bone", "bar", "sphere", "hollow-sphere", "full-body"};
@@ -525,10 +578,9 @@ float Phantom::expectedHu(const Vec3d& x) const {
 }
 
 float Phantom::sampleHu(std::int64_t i, std::int64_t j, std::int64_t k) const {
-    const Vec3d x = mHeader.geometry.indexToWorld(Vec3d(double(i), double(j), double(k)));
-    double hu = expectedHu(x);
-    if (mParams.noiseHu > 0.0) hu += mParams.noiseHu * hashedGaussian(mParams.seed, i, j, k);
-    return float(hu);
+    std::vector<const Tube*> all;
+    for (const auto& t : mImpl->tubes) all.push_back(&t);
+    return finishSample(mParams, mImpl->voxelHu(mParams, mHeader.geometry, i, j, k, all), i, j, k);
 }
 
 void Phantom::readSlice(std::int64_t k, float* out) {
@@ -543,12 +595,8 @@ void Phantom::readSlice(std::int64_t k, float* out) {
     for (std::size_t t = 0; t < mImpl->tubes.size(); ++t)
         if (mImpl->tubeBoxes[t].hasOverlap(slice)) near.push_back(&mImpl->tubes[t]);
     tbb::parallel_for(std::int64_t(0), ny, [&](std::int64_t j) {
-        for (std::int64_t i = 0; i < nx; ++i) {
-            const Vec3d x = mHeader.geometry.indexToWorld(Vec3d(double(i), double(j), double(k)));
-            double hu = double(float(mImpl->hu(mParams, x, near)));  // as sampleHu: expectedHu is a float
-            if (mParams.noiseHu > 0.0) hu += mParams.noiseHu * hashedGaussian(mParams.seed, i, j, k);
-            out[j * nx + i] = float(hu);
-        }
+        for (std::int64_t i = 0; i < nx; ++i)
+            out[j * nx + i] = finishSample(mParams, mImpl->voxelHu(mParams, mHeader.geometry, i, j, k, near), i, j, k);
     });
 }
 
@@ -610,6 +658,8 @@ std::string Phantom::describeJson() const {
     j["hu"] = {{"bone", P.boneHu}, {"marrow", P.marrowHu}, {"soft_tissue", P.softTissueHu},
                {"air", P.airHu}, {"bead", P.beadHu}};
     j["blur_mm"] = P.blurMm;
+    j["sampling"] = P.sampling == PhantomSampling::Box ? "box" : "point";
+    j["integer_hu"] = P.integerHu;
     j["noise_hu"] = P.noiseHu;
     j["seed"] = P.seed;
     nlohmann::json bones = nlohmann::json::array();

@@ -51,6 +51,12 @@ struct SphereParams {
     double shellMm = 0.0;  ///< 0: solid; > 0: hollow shell of that thickness
 };
 
+/// How a voxel's value is taken from the continuous phantom.
+enum class PhantomSampling {
+    Point,  ///< the value at the voxel centre (the blur σ models the scanner's partial volume)
+    Box,    ///< the mean over the voxel's box (4 × 4 × 4 sub-samples where an edge is near)
+};
+
 /// Everything that defines a generated CT phantom. Geometry is in LPS mm, independent of the
 /// sampling grid, so the same bone can be sampled at any resolution and orientation.
 struct PhantomParams {
@@ -82,6 +88,10 @@ struct PhantomParams {
     double bodySemiAxisPMm = 0.0;
     double blurMm = 0.5;    ///< partial-volume blur σ (Gaussian edge profile)
     double noiseHu = 15.0;  ///< σ of the additive noise
+    PhantomSampling sampling = PhantomSampling::Point;
+    /// Round every value to a whole HU, as scanners store them (int16): many voxels then hold
+    /// exactly an integer threshold.
+    bool integerHu = false;
     std::uint64_t seed = 1;
 
     /// Suggested picks (LPS mm, on the outer wall of the first long bone) and parameters.
@@ -98,6 +108,10 @@ struct PhantomParams {
 /// @throw InvalidInput for an unknown preset.
 PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3],
                             const Vec3d& spacingMm);
+
+/// The LPS point at `station` (mm along the axis from its centre) on a long bone's outer wall,
+/// at `angleDeg` around the axis in its cross-section frame (the suggested picks use 90°).
+Vec3d pointOnOuterWall(const LongBoneParams& bone, double station, double angleDeg = 90.0);
 
 /// Names of the presets, for help texts.
 std::vector<std::string> phantomPresetNames();
@@ -120,7 +134,7 @@ public:
     const PhantomParams& params() const { return mParams; }
     /// ρ at an LPS point, without noise (the expected CT value).
     float expectedHu(const Vec3d& lps) const;
-    /// ρ at voxel (i,j,k) of the phantom's own grid, with noise.
+    /// ρ at voxel (i,j,k) of the phantom's own grid, by its sampling, with noise (rounded if integerHu).
     float sampleHu(std::int64_t i, std::int64_t j, std::int64_t k) const;
 
     /// Signed distance-like function to the outer wall of long bone `b` (< 0 inside its outer

@@ -4,6 +4,7 @@
 #include "engine/io/ct_writer.h"
 #include "engine/meshing/mesh_quality.h"
 #include "engine/pipeline/pipeline.h"
+#include "tests/support/surface_truth.h"
 #include "tests/support/test_support.h"
 
 #include <gtest/gtest.h>
@@ -65,43 +66,9 @@ PhantomParams bone(double spacing = 0.7, int n = 80) {
     return testing_support::presetParams("long-bone", n, n, n * 6 / 5, Vec3d(spacing));
 }
 
-/// Area-weighted distances of R to the phantom's true outer wall (triangle centroids), mm.
-std::vector<std::pair<double, double>> wallDistances(const Extracted& e) {
-    std::vector<std::pair<double, double>> out;
-    const Mesh& m = e.surface.surface.mesh;
-    for (const auto& t : m.triangles) {
-        const Vec3d a(m.points[t[0]]), b(m.points[t[1]]), c(m.points[t[2]]);
-        const double area = 0.5 * (b - a).cross(c - a).length();
-        out.emplace_back(std::abs(e.phantom->outerWallDistance((a + b + c) / 3.0)), area);
-    }
-    return out;
-}
+using testing_support::WallStats;
 
-struct WallStats {
-    double mean = 0.0, p99 = 0.0;  // voxels
-};
-
-WallStats wallStats(const Extracted& e) {
-    auto d = wallDistances(e);
-    double sum = 0, area = 0;
-    for (const auto& [dist, a] : d) {
-        sum += dist * a;
-        area += a;
-    }
-    WallStats s;
-    if (area <= 0.0) return s;
-    s.mean = sum / area / e.h;
-    std::sort(d.begin(), d.end());
-    double acc = 0;
-    for (const auto& [dist, a] : d) {
-        acc += a;
-        if (acc >= 0.99 * area) {
-            s.p99 = dist / e.h;
-            break;
-        }
-    }
-    return s;
-}
+WallStats wallStats(const Extracted& e) { return testing_support::wallStats(e.surface.surface.mesh, *e.phantom, e.h); }
 
 void expectCloseToTheOuterWall(const Extracted& e) {
     ASSERT_FALSE(e.surface.surface.mesh.triangles.empty());
@@ -112,73 +79,14 @@ void expectCloseToTheOuterWall(const Extracted& e) {
 
 /// Fraction of the true outer wall between the planes (3 mm margins) within one voxel of R.
 double coverage(const Extracted& e) {
-    // Sample R densely (vertices and triangle centroids) into a hash of voxels for lookups.
-    const Mesh& m = e.surface.surface.mesh;
-    std::vector<Vec3d> samples;
-    for (const auto& p : m.points) samples.emplace_back(p);
-    for (const auto& t : m.triangles)
-        samples.push_back((Vec3d(m.points[t[0]]) + Vec3d(m.points[t[1]]) + Vec3d(m.points[t[2]])) / 3.0);
-    auto grid = openvdb::Int32Grid::create(-1);
-    grid->setTransform(e.volume.ct->transform().copy());
-    std::vector<std::vector<Vec3d>> buckets;
-    auto acc = grid->getAccessor();
-    for (const Vec3d& s : samples) {
-        const Coord c = Coord::round(e.volume.ct->transform().worldToIndex(s));
-        int idx = acc.getValue(c);
-        if (idx < 0) {
-            idx = int(buckets.size());
-            buckets.emplace_back();
-            acc.setValue(c, idx);
-        }
-        buckets[std::size_t(idx)].push_back(s);
-    }
-    const auto nearest = [&](const Vec3d& x) {
-        const Coord c = Coord::round(e.volume.ct->transform().worldToIndex(x));
-        double best = 1e9;
-        for (int dx = -2; dx <= 2; ++dx)
-            for (int dy = -2; dy <= 2; ++dy)
-                for (int dz = -2; dz <= 2; ++dz) {
-                    const int idx = acc.getValue(c.offsetBy(dx, dy, dz));
-                    if (idx < 0) continue;
-                    for (const Vec3d& s : buckets[std::size_t(idx)]) best = std::min(best, (s - x).length());
-                }
-        return best;
-    };
-    const auto& b = e.params.longBones[0];
-    const Vec3d axis = e.phantom->axisTangentAt(e.params.pickStartMm);
-    const double s0 = e.phantom->stationOf(e.params.pickStartMm), s1 = e.phantom->stationOf(e.params.pickEndMm);
-    Vec3d w = axis.cross(Vec3d(0, 0, 1));
-    w.normalize();
-    const Vec3d v = axis.cross(w);
-    std::size_t n = 0, covered = 0;
-    const double margin = 3.0 + e.params.suggestedHoleDiameterMm;
-    for (double st = std::min(s0, s1) + margin; st <= std::max(s0, s1) - margin; st += 0.5 * e.h)
-        for (double a = 0; a < 2 * M_PI; a += 0.5 * e.h / b.outerRadiusMm) {
-            // Find the wall along this ray by bisection on the analytic distance.
-            const Vec3d centre = b.centreMm + axis * st;
-            const Vec3d dir = w * std::cos(a) + v * std::sin(a);
-            double lo = 0.2 * b.outerRadiusMm, hi = 2.0 * b.outerRadiusMm;
-            for (int i = 0; i < 40; ++i) {
-                const double mid = 0.5 * (lo + hi);
-                (e.phantom->outerWallDistance(centre + dir * mid) < 0 ? lo : hi) = mid;
-            }
-            const Vec3d x = centre + dir * lo;
-            if (std::abs(e.phantom->otherBonesDistance(x)) < 2.0 * e.h) continue;
-            ++n;
-            covered += nearest(x) <= e.h;
-        }
-    return n ? double(covered) / double(n) : 0.0;
+    return testing_support::wallCoverage(e.surface.surface.mesh, *e.phantom, e.volume.ct->transform(), e.h,
+                                         e.params.suggestedHoleDiameterMm);
 }
 
 void expectOuterSurfaceOnly(const Extracted& e) {
-    std::size_t onCanal = 0, onOther = 0;
-    for (const auto& p : e.surface.surface.mesh.points) {
-        const Vec3d x(p);
-        if (e.phantom->canalDistance(x) < 1.0 * e.h) ++onCanal;
-        if (std::abs(e.phantom->otherBonesDistance(x)) < 2.0 * e.h) ++onOther;
-    }
-    EXPECT_EQ(onCanal, 0u) << "R has vertices on the canal wall";
-    EXPECT_EQ(onOther, 0u) << "R has vertices on the second bone";
+    const testing_support::StrayVertices s = testing_support::strayVertices(e.surface.surface.mesh, *e.phantom, e.h);
+    EXPECT_EQ(s.onCanal, 0u) << "R has vertices on the canal wall";
+    EXPECT_EQ(s.onOtherBone, 0u) << "R has vertices on the second bone";
 }
 
 void expectOneTube(const Extracted& e) {

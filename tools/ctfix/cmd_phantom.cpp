@@ -23,6 +23,10 @@ struct PhantomOptions {
     double noiseHu = -1.0;
     double blurMm = -1.0;
     std::uint64_t seed = 1;
+    std::string sampling = "point";
+    bool integerHu = false;
+    double cortexMm = -1.0;
+    std::vector<double> foramina;  ///< empty: the preset's
     bool noSecondBone = false;
     std::string out;
     std::string format;
@@ -60,6 +64,35 @@ int runPhantom(const PhantomOptions& o, const GlobalOptions& g) {
     if (o.noiseHu >= 0.0) params.noiseHu = o.noiseHu;
     if (o.blurMm >= 0.0) params.blurMm = o.blurMm;
     params.seed = o.seed;
+    if (o.sampling == "box")
+        params.sampling = engine::PhantomSampling::Box;
+    else if (o.sampling != "point")
+        throw UsageError("--sampling must be point or box, got '" + o.sampling + "'");
+    params.integerHu = o.integerHu;
+    if (o.cortexMm >= 0.0 || !o.foramina.empty()) {
+        if (params.longBones.empty())
+            throw UsageError("--cortex and --foramina apply to the long-bone presets, not to '" + o.preset + "'");
+        engine::LongBoneParams& bone = params.longBones[0];
+        if (o.cortexMm >= 0.0) {
+            if (!(o.cortexMm > 0.0 && o.cortexMm < bone.outerRadiusMm))
+                throw UsageError("--cortex must be between 0 and the bone's outer radius (" +
+                                 std::to_string(bone.outerRadiusMm) + " mm), got " + std::to_string(o.cortexMm));
+            bone.cortexMm = o.cortexMm;
+        }
+        if (!o.foramina.empty()) {
+            std::vector<engine::PhantomHole> holes;
+            for (const auto& h : bone.holes)
+                if (h.diameterMm < 0.5 * bone.outerRadiusMm) holes.push_back(h);  // the foramina, not a defect
+            if (o.foramina.size() > holes.size())
+                throw UsageError("--foramina: the preset has " + std::to_string(holes.size()) + " foramina, got " +
+                                 std::to_string(o.foramina.size()) + " diameters");
+            for (std::size_t i = 0; i < o.foramina.size(); ++i) {
+                if (!(o.foramina[i] > 0.0)) throw UsageError("--foramina: diameters must be positive");
+                for (auto& h : bone.holes)
+                    if (h.stationMm == holes[i].stationMm && h.angleDeg == holes[i].angleDeg) h.diameterMm = o.foramina[i];
+            }
+        }
+    }
     if (o.noSecondBone && params.longBones.size() > 1) params.longBones.resize(1);
     engine::Phantom phantom(params);
 
@@ -112,6 +145,13 @@ void addPhantomCommand(CLI::App& app, GlobalOptions& globals, Runner& runner) {
     sub->add_option("--noise", o->noiseHu, "Noise σ in HU (default 15)");
     sub->add_option("--blur", o->blurMm, "Partial-volume blur σ in mm (default 0.5)");
     sub->add_option("--seed", o->seed, "Noise seed")->capture_default_str();
+    sub->add_option("--sampling", o->sampling,
+                    "point: the value at each voxel centre; box: the mean over each voxel (partial volume)")
+        ->capture_default_str();
+    sub->add_flag("--integer-hu", o->integerHu, "Round values to whole HU, as scanners store them");
+    sub->add_option("--cortex", o->cortexMm, "Cortical thickness of the picked long bone, mm");
+    sub->add_option("--foramina", o->foramina, "Diameters of the picked bone's foramina, mm (D1,D2,…)")
+        ->delimiter(',');
     sub->add_flag("--no-second-bone", o->noSecondBone, "Leave out the neighbouring bone");
     sub->add_option("--out", o->out, "Output file (.nii, .nii.gz, .nrrd, .mha, .vdb) or DICOM folder")
         ->required();

@@ -1,0 +1,246 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "tests/support/level_set_case.h"
+
+#include "engine/core/volume_info.h"
+#include "engine/volume/bone_mask.h"
+#include "tests/support/surface_truth.h"
+#include "tests/support/test_support.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+using namespace engine;
+
+namespace testing_support {
+
+namespace {
+
+/// A number in [0, 1) from the seed and a stream index (splitmix64).
+double unitHash(std::uint64_t seed, std::uint64_t stream) {
+    std::uint64_t x = seed * 0x9e3779b97f4a7c15ULL + stream * 0xbf58476d1ce4e5b9ULL + 0x94d049bb133111ebULL;
+    x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+    x ^= x >> 31;
+    return double(x >> 11) * 0x1.0p-53;
+}
+
+std::string format(double v, int digits) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%.*f", digits, v);
+    return b;
+}
+
+constexpr double kPickStationMm = 12.0;
+
+}  // namespace
+
+std::string LevelSetCase::name() const {
+    std::ostringstream s;
+    s << family << "_h" << format(voxelMm, 2);
+    if (family == "tube") s << "_c" << format(cortexMm, 1);
+    s << (sampling == PhantomSampling::Box ? "_box" : "_point") << "_s" << seed;
+    if (!defectsMm.empty()) s << "_defect" << format(defectsMm[0], 1);
+    if (deltaMm != 2.5) s << "_d" << format(deltaMm, 1);
+    return s.str();
+}
+
+PhantomParams phantomOf(const LevelSetCase& c) {
+    const double h = c.voxelMm;
+    PhantomParams p;
+    if (c.family == "long-bone") {
+        // The default grid's extent (127 × 127 × 159 intervals of 0.6 mm) at this voxel size.
+        const std::int64_t n = std::int64_t(std::lround(76.2 / h)) + 1, nz = std::int64_t(std::lround(95.4 / h)) + 1;
+        p = presetParams("long-bone", n, n, nz, Vec3d(h));
+    } else {
+        LongBoneParams bone;
+        bone.outerRadiusMm = c.tubeRadiusMm;
+        bone.cortexMm = c.cortexMm;
+        bone.tiltDeg = 15.0;
+        bone.azimuthDeg = 30.0 + 37.0 * double(c.seed - 1);
+        bone.radiusVariation = 0.06;
+        bone.wavelengthMm = 90.0;
+        const double angles[] = {150.0, 220.0, 300.0};
+        const double stations[] = {-0.45, 0.0, 0.45};
+        for (std::size_t i = 0; i < c.foraminaMm.size(); ++i)
+            bone.holes.push_back({stations[i % 3] * kPickStationMm, angles[i % 3], c.foraminaMm[i]});
+        for (const double d : c.defectsMm) bone.holes.push_back({0.05 * kPickStationMm, 40.0, d});
+        p.longBones = {bone};
+        // Room for the bone's 15° tilt across the volume and for the initial sphere's cut.
+        const double lateral = 2.0 * (c.tubeRadiusMm + 11.0), length = 50.0;
+        p.dims[0] = p.dims[1] = std::int64_t(std::lround(lateral / h)) + 1;
+        p.dims[2] = std::int64_t(std::lround(length / h)) + 1;
+        p.spacingMm = Vec3d(h);
+        p.hasBead = false;
+        p.blurMm = std::max(0.5, 0.45 * h);
+        p.pickStartMm = pointOnOuterWall(bone, -kPickStationMm);
+        p.pickEndMm = pointOnOuterWall(bone, kPickStationMm);
+        p.suggestedHoleDiameterMm = c.deltaMm;
+    }
+    p.seed = c.seed;
+    p.sampling = c.sampling;
+    p.integerHu = c.integerHu;
+    if (c.sampling == PhantomSampling::Box) p.blurMm = 0.0;  // partial volume from the box alone
+    // Where the grid falls on the bone: a sub-voxel shift of the volume.
+    p.volumeCentreMm += Vec3d(unitHash(c.seed, 1) - 0.5, unitHash(c.seed, 2) - 0.5, unitHash(c.seed, 3) - 0.5) * h;
+    return p;
+}
+
+LevelSetVerdict runLevelSetCase(const LevelSetCase& c, FrontEngine engine) {
+    const auto t0 = std::chrono::steady_clock::now();
+    LevelSetVerdict v;
+    v.input = c;
+    const PhantomParams p = phantomOf(c);
+    Phantom phantom(p);
+    const float rho0 = suggestedThreshold(p);
+    const double delta = c.family == "long-bone" ? p.suggestedHoleDiameterMm : c.deltaMm;
+    VolumeStages volume;
+    CtLoadParams load;
+    load.boneBandThreshold = rho0;
+    volume.ct = loadPhantom(phantom, load);
+    ThresholdParams t;
+    t.boneThreshold = rho0;
+    volume.chi = threshold(*volume.ct, t);
+    volume.boundary = boundaryPoints(*volume.chi);
+    const double h = uniformVoxelSize(*volume.ct, "sweep");
+    StageLog log;
+    CuttingParams cp;
+    cp.holeDiameterMm = delta;
+    const CutResult cut = runCut(volume, p.pickStartMm, p.pickEndMm, cp, log, Progress::none());
+    OuterFrontParams fp;
+    fp.holeDiameterMm = delta;
+    fp.keepInitialPhi = false;
+    const auto t1 = std::chrono::steady_clock::now();
+    const FrontStageResult front = runOuterFront(volume, cut, fp, engine, log, Progress::none());
+    v.levelSetSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+    HoleFillingParams hp;
+    hp.boneThreshold = rho0;
+    hp.holeDiameterMm = delta;
+    const OuterSurfaceResult surface = runOuterSurface(volume, cut, front, hp, {}, log, Progress::none());
+
+    const OuterFrontResult& f = front.front;
+    v.steps = f.iterations;
+    v.converged = f.converged;
+    v.tauMax = f.params.tauMax;
+    v.speedMm = f.params.speedMm;
+    v.leaks = front.leaks;
+    for (const auto& w : cut.warnings) {
+        (void)w;
+        v.warnings.push_back("cutting");
+    }
+    if (!f.converged) v.warnings.push_back("iteration_cap");
+    for (std::size_t i = 0; i < front.leaks.size(); ++i) v.warnings.push_back("front_leak");
+
+    const auto& xf = volume.ct->transform();
+    // The landing distance: how far the sphere's front travels to the farthest point of the
+    // true outer wall between the planes it must reach (the wall points of M).
+    double landing = 0.0;
+    for (auto it = cut.region->cbeginValueOn(); it; ++it) {
+        const Vec3d x = xf.indexToWorld(it.getCoord());
+        if (std::abs(phantom.outerWallDistance(x)) > h) continue;
+        landing = std::max(landing, f.sphere.radiusVoxels - (it.getCoord().asVec3d() - f.sphere.centre).length());
+    }
+    v.landingMm = landing * h;
+    v.expectedSteps = int(std::ceil(v.landingMm / v.speedMm)) + v.tauMax + 1;
+
+    // The canal between the planes must stay inside; no final front point may lie on its wall.
+    const Plane& ps = cut.planeStart.plane;
+    const Plane& pe = cut.planeEnd.plane;
+    const auto between = [&](const Coord& q) { return ps.signedDistance(q) >= 0.0 && pe.signedDistance(q) <= 0.0; };
+    CoordBBox box = cut.region->evalActiveVoxelBoundingBox();
+    box.expand(2);
+    auto inside = f.inside->getConstAccessor();
+    for (int x = box.min().x(); x <= box.max().x(); ++x)
+        for (int y = box.min().y(); y <= box.max().y(); ++y)
+            for (int z = box.min().z(); z <= box.max().z(); ++z) {
+                const Coord q(x, y, z);
+                if (!between(q) || phantom.canalDistance(xf.indexToWorld(q)) >= -0.5 * h) continue;
+                ++v.canalVoxels;
+                v.canalLost += !inside.isValueOn(q);
+            }
+    for (auto it = f.front->cbeginValueOn(); it; ++it)
+        if (between(it.getCoord()) && phantom.canalDistance(xf.indexToWorld(it.getCoord())) < h) ++v.frontOnInner;
+
+    const MeshQuality& q = surface.quality;
+    v.components = q.components;
+    v.boundaryLoops = q.boundaryLoops;
+    v.nonManifold = q.nonManifoldEdges + q.nonManifoldVertices;
+    v.eulerCharacteristic = long(q.eulerCharacteristic);
+    if (q.components != 1 || q.boundaryLoops != 2 || !q.isManifold()) v.warnings.push_back("surface_topology");
+    const WallStats w = wallStats(surface.surface.mesh, phantom, h);
+    v.wallMean = w.mean;
+    v.wallP99 = w.p99;
+    v.coverage = wallCoverage(surface.surface.mesh, phantom, xf, h, delta);
+    const StrayVertices s = strayVertices(surface.surface.mesh, phantom, h);
+    v.onCanal = s.onCanal;
+    v.onOtherBone = s.onOtherBone;
+    v.caseSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return v;
+}
+
+std::string LevelSetVerdict::failures() const {
+    std::ostringstream f;
+    const auto add = [&](const std::string& what) { f << (f.tellp() > 0 ? "; " : "") << what; };
+    if (canalLost > 0) add("canal lost " + std::to_string(canalLost) + " of " + std::to_string(canalVoxels) + " voxels");
+    if (frontOnInner > 0) add(std::to_string(frontOnInner) + " front points on the canal wall");
+    if (!leaks.empty()) add(std::to_string(leaks.size()) + " front_leak");
+    if (!converged) add("iteration cap");
+    const double bound = 1.5 * (landingMm / speedMm + tauMax);
+    if (double(steps) > bound) add(std::to_string(steps) + " steps > 1.5 (landing/γ + τ_max) = " + format(bound, 0));
+    if (components != 1 || boundaryLoops != 2 || nonManifold != 0 || eulerCharacteristic != 0)
+        add("R: " + std::to_string(components) + " components, " + std::to_string(boundaryLoops) + " loops, χ = " +
+            std::to_string(eulerCharacteristic) + ", " + std::to_string(nonManifold) + " non-manifold");
+    if (wallMean > 0.25 || wallP99 > 0.6) add("R off the wall: mean " + format(wallMean, 2) + ", p99 " + format(wallP99, 2) + " voxels");
+    if (coverage < 0.99) add("R covers " + format(100.0 * coverage, 1) + " % of the wall");
+    if (onCanal > 0 || onOtherBone > 0)
+        add("R vertices on the canal " + std::to_string(onCanal) + ", on another bone " + std::to_string(onOtherBone));
+    return f.str();
+}
+
+std::string LevelSetVerdict::header() {
+    return "case\tfamily\tvoxel_mm\tcortex_mm\tsampling\tseed\tsteps\texpected_steps\tlanding_mm\tconverged\tcanal_lost\t"
+           "front_on_inner\tleaks\tcomponents\tloops\teuler\twall_mean_vox\twall_p99_vox\tcoverage\tlevel_set_s\tcase_s\t"
+           "failures";
+}
+
+std::string LevelSetVerdict::row() const {
+    std::ostringstream r;
+    r << input.name() << '\t' << input.family << '\t' << format(input.voxelMm, 2) << '\t'
+      << (input.family == "tube" ? format(input.cortexMm, 1) : "-") << '\t'
+      << (input.sampling == PhantomSampling::Box ? "box" : "point") << '\t' << input.seed << '\t' << steps << '\t'
+      << expectedSteps << '\t' << format(landingMm, 2) << '\t' << (converged ? 1 : 0) << '\t' << canalLost << '\t'
+      << frontOnInner << '\t' << leaks.size() << '\t' << components << '\t' << boundaryLoops << '\t'
+      << eulerCharacteristic << '\t' << format(wallMean, 3) << '\t' << format(wallP99, 3) << '\t' << format(coverage, 4)
+      << '\t' << format(levelSetSeconds, 3) << '\t' << format(caseSeconds, 2) << '\t' << failures();
+    return r.str();
+}
+
+std::vector<LevelSetCase> fullSweep() {
+    std::vector<LevelSetCase> cases;
+    for (int i = 0; i <= 15; ++i) {
+        const double h = 0.25 + 0.05 * i;
+        for (const double cortex : {1.5, 2.0, 2.6, 3.2, 4.2})
+            for (const PhantomSampling s : {PhantomSampling::Point, PhantomSampling::Box})
+                for (std::uint64_t seed = 1; seed <= 3; ++seed) {
+                    LevelSetCase c;
+                    c.voxelMm = h;
+                    c.cortexMm = cortex;
+                    c.sampling = s;
+                    c.seed = seed;
+                    cases.push_back(c);
+                }
+    }
+    for (int i = 0; i <= 15; ++i)
+        for (std::uint64_t seed = 1; seed <= 3; ++seed) {
+            LevelSetCase c;
+            c.family = "long-bone";
+            c.voxelMm = 0.25 + 0.05 * i;
+            c.seed = seed;
+            cases.push_back(c);
+        }
+    return cases;
+}
+
+}  // namespace testing_support
