@@ -2,7 +2,7 @@
 // The dense reference of §4: plain arrays over the whole volume, serial, one loop per line of
 // the paper's pseudo-code. The test oracle for the sparse engine and its performance baseline.
 // It shares with the engine only the definitions it must agree on bit for bit: φ(0), the
-// alignment test and the normal of a bone point without an image normal (detail/front_rules.h).
+// alignment test and the support normal's ball (detail/front_rules.h).
 #include "engine/core/errors.h"
 #include "engine/core/mask_ops.h"
 #include "engine/core/volume_info.h"
@@ -54,7 +54,6 @@ OuterFrontResult evolveOuterFrontDense(const FrontInputs& in, const OuterFrontPa
 
     const Dense d(volume);
     const std::vector<std::uint8_t> chi = denseMask(d, *in.chi);
-    const std::vector<std::uint8_t> boundary = denseMask(d, *in.boundary);
     std::vector<std::uint8_t> cap = denseMask(d, *in.capStart);
     {
         const std::vector<std::uint8_t> capEnd = denseMask(d, *in.capEnd);
@@ -62,16 +61,7 @@ OuterFrontResult evolveOuterFrontDense(const FrontInputs& in, const OuterFrontPa
     }
     std::vector<std::uint8_t> watched(d.size(), 1);
     if (in.watch) watched = denseMask(d, *in.watch);
-    std::vector<Vec3f> imageNormal(d.size(), Vec3f(0.0f));
-    {
-        auto acc = in.normals->getConstAccessor();
-        for (int x = 0; x < d.nx; ++x)
-            for (int y = 0; y < d.ny; ++y)
-                for (int z = 0; z < d.nz; ++z) {
-                    Vec3f n(0.0f);
-                    if (boundary[d.at(x, y, z)] && acc.probeValue(d.coord(x, y, z), n)) imageNormal[d.at(x, y, z)] = n;
-                }
-    }
+    const detail::NormalBall ball(rp.normalRadiusVoxels);
 
     // φ(0, p) = dis(p, c) − r; τ(0, p) = 0 (§4.2).
     std::vector<float> phi(d.size()), F(d.size());
@@ -110,6 +100,7 @@ OuterFrontResult evolveOuterFrontDense(const FrontInputs& in, const OuterFrontPa
     };
 
     int stall = 0, step = 0;
+    bool reached = false;  // the front has reached the watched voxels
     for (; step < rp.maxIterations; ++step) {
         scope.throwIfCancelled();
         computeFront();
@@ -121,26 +112,22 @@ OuterFrontResult evolveOuterFrontDense(const FrontInputs& in, const OuterFrontPa
             result.snapshots.push_back({step, snap.first.phi, snap.first.tau});
         }
         FrontStep stats;
-        // n(p) of front points: the image normal on B for bone, else the inside's own normal.
+        // n(p) of front points, bone and air alike: the inside set's own normal, Σ d over the
+        // offsets d of the ball with p + d inside.
         for (int x = 0; x < d.nx; ++x)
             for (int y = 0; y < d.ny; ++y)
                 for (int z = 0; z < d.nz; ++z) {
                     const std::size_t i = d.at(x, y, z);
                     if (!front[i]) continue;
                     if (chi[i]) ++stats.boneFront;
-                    if (chi[i] && imageNormal[i] != Vec3f(0.0f)) {
-                        n[i] = imageNormal[i];
-                        continue;
-                    }
                     int g[3] = {0, 0, 0};
-                    for (int dx = -1; dx <= 1; ++dx)
-                        for (int dy = -1; dy <= 1; ++dy)
-                            for (int dz = -1; dz <= 1; ++dz)
-                                if ((dx || dy || dz) && inside(x + dx, y + dy, z + dz)) {
-                                    g[0] += dx;
-                                    g[1] += dy;
-                                    g[2] += dz;
-                                }
+                    for (const auto& row : ball.rows)
+                        for (int dz = -row.hz; dz <= row.hz; ++dz)
+                            if (inside(x + row.dx, y + row.dy, z + dz)) {
+                                g[0] += row.dx;
+                                g[1] += row.dy;
+                                g[2] += dz;
+                            }
                     n[i] = detail::normalFromGradient(g[0], g[1], g[2]);
                 }
         for (int x = 0; x < d.nx; ++x)
@@ -154,6 +141,7 @@ OuterFrontResult evolveOuterFrontDense(const FrontInputs& in, const OuterFrontPa
                         continue;
                     }
                     ++stats.front;
+                    stats.frontWatched += watched[i];
                     if (cap[i]) {  // p ∈ Z(t) ∩ (C_s ∪ C_e)
                         F[i] = 0.0f;
                         tauNext[i] = 0;
@@ -201,7 +189,8 @@ OuterFrontResult evolveOuterFrontDense(const FrontInputs& in, const OuterFrontPa
                 }
         stats.supportComputed = stats.front;
         result.history.push_back(stats);
-        if (stats.flippedWatched == 0) {
+        reached = reached || stats.frontWatched > 0;
+        if (stats.flippedWatched == 0 && reached) {
             if (++stall >= rp.tauMax + 1) {
                 result.converged = true;
                 ++step;

@@ -3,6 +3,7 @@
 #include "engine/core/dense_mask.h"
 #include "engine/core/errors.h"
 #include "engine/core/volume_info.h"
+#include "engine/evolution/detail/front_rules.h"
 #include "engine/evolution/detail/rays.h"
 #include "engine/evolution/outer_front.h"
 
@@ -119,20 +120,26 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
     std::vector<const MaskTree::LeafNodeType*> frontLeaves;
     frontLeaves.reserve(front->tree().leafCount());
     for (auto it = front->tree().cbeginLeaf(); it; ++it) frontLeaves.push_back(&*it);
+    // The outward direction of a candidate: against the inside set's own normal (the level
+    // set's support normal, detail::NormalBall), which points into the final inside.
+    DenseMask insideMask(box);
+    insideMask.load(*result.inside);
+    const detail::NormalBall ball(result.params.normalRadiusVoxels);
     std::vector<std::vector<std::pair<Coord, Vec3d>>> perLeaf(frontLeaves.size());
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, frontLeaves.size(), 16), [&](const tbb::blocked_range<std::size_t>& range) {
         auto regionAcc = in.region->getConstAccessor();
         auto chiAcc = in.chi->getConstAccessor();
-        auto normalAcc = in.normals->getConstAccessor();
         for (std::size_t l = range.begin(); l != range.end(); ++l)
             for (auto it = frontLeaves[l]->cbeginValueOn(); it; ++it) {
                 const Coord p = it.getCoord();
                 if (!regionAcc.isValueOn(p) || !chiAcc.isValueOn(p)) continue;
-                Vec3f n(0.0f);
-                if (!normalAcc.probeValue(p, n) || n == Vec3f(0.0f)) continue;
-                Vec3d out = -Vec3d(n);  // n points into the bone
-                out.normalize();
-                perLeaf[l].emplace_back(p, out);
+                Vec3d g(0.0);
+                for (const auto& row : ball.rows)
+                    for (int dz = -row.hz; dz <= row.hz; ++dz)
+                        if (insideMask.test(p + Coord(row.dx, row.dy, dz))) g += Vec3d(row.dx, row.dy, dz);
+                if (g == Vec3d(0.0)) continue;
+                g.normalize();
+                perLeaf[l].emplace_back(p, -g);
             }
     });
     std::vector<std::pair<Coord, Vec3d>> candidates;

@@ -99,8 +99,9 @@ struct HatEvent {
 /// gave way) or if its normal changes from one aligned with n(p) to one that is not; a point
 /// that joins the front can only enter Ŵ(p), and χ and the box are fixed. So the bound is
 /// lowered by exactly those events (HatEvent) in p's box, and while it is ≥ ⌈s·|W(p)|⌉, with
-/// |W(p)| counted exactly, p is supported without the Ŵ loop. An image normal on B is read
-/// from a fixed grid and never changes; the bound of p is dropped when n(p) changes.
+/// |W(p)| counted exactly, p is supported without the Ŵ loop. A normal changes only when it is
+/// recomputed after a flip within the ball's reach, and each change is an event; the bound of p
+/// is dropped when n(p) changes.
 struct HatBound {
     std::uint16_t* low = nullptr;  ///< 512 entries (of `LeafArrays`), valid at `known`
     Bits known{};
@@ -138,10 +139,6 @@ struct LeafState {
     Bits settled{};
     MaskLeaf* inside = nullptr;
     Bits chi{}, caps{}, watch{};  ///< χ, C_s ∪ C_e, the watched voxels (static)
-    Bits boundary{};  ///< B (static)
-    /// The leaf of the image normals at this leaf, if the normal grid has one (static; else
-    /// a point's normal is read from the tree).
-    const NormalGrid::TreeType::LeafNodeType* normalLeaf = nullptr;
     Bits front{};     ///< Z (state t)
     Bits bone{};      ///< Z ∩ χ
     /// Leaves holding bone front points within K leaves (count support in full) and within 2K
@@ -452,34 +449,39 @@ struct DecisionScratch {
     std::vector<std::uint32_t> col, slide, sumF, sumB;
 };
 
-/// The inside bits of a leaf and a one-voxel rim as rows along z: `row[x + 1][y + 1]` holds,
-/// at bit z + 1, the voxel (x, y, z) for x, y, z in [−1, 8]. The 3×3×3 indicator gradient of
-/// a point (the sum of the offsets of its inside neighbours) is then nine 3-bit windows and
-/// their popcounts: the same integers as testing the 26 neighbours one by one.
+/// The inside bits of a leaf and a rim of up to 8 voxels as rows along z: `row[x + 8][y + 8]`
+/// holds, at bit z + 8, the voxel (x, y, z) for x, y, z in [−8, 16). The ball gradient of a point
+/// (detail::NormalBall) is then one window of each of its rows, its popcount and the popcounts of
+/// its bit planes: the same integers as testing the ball's offsets one by one.
 struct InsideRows {
-    std::uint16_t row[10][10];
-    void load(const BitNeighbourhood& nb) {
-        for (int i = 0; i < 10; ++i)
-            for (int j = 0; j < 10; ++j) {
-                const int lx = i - 1, ly = j - 1;
+    std::uint32_t row[24][24];
+    /// The rows within `reach` of the leaf (the others are not read).
+    void load(const BitNeighbourhood& nb, int reach) {
+        for (int lx = -reach; lx < kLeaf + reach; ++lx)
+            for (int ly = -reach; ly < kLeaf + reach; ++ly) {
                 const int a = (lx + 8) >> 3, b = (ly + 8) >> 3, wx = lx & 7, sy = (ly & 7) * 8;
-                const std::uint64_t below = (nb.nb[a][b][0].w[wx] >> (sy + 7)) & 1u;
-                const std::uint64_t mid = (nb.nb[a][b][1].w[wx] >> sy) & 0xffu;
-                const std::uint64_t above = (nb.nb[a][b][2].w[wx] >> sy) & 1u;
-                row[i][j] = std::uint16_t(below | (mid << 1) | (above << 9));
+                const std::uint32_t below = std::uint32_t(nb.nb[a][b][0].w[wx] >> sy) & 0xffu;
+                const std::uint32_t mid = std::uint32_t(nb.nb[a][b][1].w[wx] >> sy) & 0xffu;
+                const std::uint32_t above = std::uint32_t(nb.nb[a][b][2].w[wx] >> sy) & 0xffu;
+                row[lx + 8][ly + 8] = below | (mid << 8) | (above << 16);
             }
     }
-    /// g = Σ over the inside points q ≠ p of the 3×3×3 block around p of q − p.
-    void gradient(int x, int y, int z, int g[3]) const {
+    /// g = Σ over the offsets d of the ball with p + d inside of d, p = (x, y, z) in the leaf.
+    void gradient(const detail::NormalBall& ball, int x, int y, int z, int g[3]) const {
         int gx = 0, gy = 0, gz = 0;
-        for (int dx = 0; dx < 3; ++dx)
-            for (int dy = 0; dy < 3; ++dy) {
-                const unsigned w = unsigned(row[x + dx][y + dy] >> z) & 7u;  // z − 1, z, z + 1
-                const int count = __builtin_popcount(w);
-                gx += (dx - 1) * count;
-                gy += (dy - 1) * count;
-                gz += int(w >> 2) - int(w & 1u);
-            }
+        for (const detail::NormalBall::Row& r : ball.rows) {
+            // Bit j of w is z − hz + j, j in [0, 2hz].
+            const std::uint32_t w = (row[x + r.dx + 8][y + r.dy + 8] >> (z + 8 - r.hz)) & ((2u << (2 * r.hz)) - 1u);
+            if (!w) continue;
+            const int count = __builtin_popcount(w);
+            gx += r.dx * count;
+            gy += r.dy * count;
+            // Σ j over the set bits, from the bit planes of j (j < 17 < 32).
+            const int sumJ = __builtin_popcount(w & 0xaaaaaaaau) + 2 * __builtin_popcount(w & 0xccccccccu) +
+                             4 * __builtin_popcount(w & 0xf0f0f0f0u) + 8 * __builtin_popcount(w & 0xff00ff00u) +
+                             16 * __builtin_popcount(w & 0xffff0000u);
+            gz += sumJ - r.hz * count;
+        }
         g[0] = gx;
         g[1] = gy;
         g[2] = gz;
@@ -517,7 +519,11 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     const double acosAlpha = std::acos(double(alpha));
     const int k = rp.boxHalfWidth;
     const int K = (k + kLeaf - 1) / kLeaf;  // neighbour leaves a W box can reach
-    const int R = (k + 1 + kLeaf - 1) / kLeaf;  // leaves within which a flip matters
+    // n(p) reads the inside within the ball's reach m of p; front membership within 1 ≤ m. So
+    // λ(p) (front, χ and n of the points of its box) depends on the inside within k + m of p.
+    const detail::NormalBall ball(rp.normalRadiusVoxels);
+    const int m = ball.reach;
+    const int R = (k + m + kLeaf - 1) / kLeaf;  // leaves within which a flip matters
     const InitialSphere& sphere = result.sphere;
     ProgressScope scope(progress, "level set");
 
@@ -705,8 +711,6 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 const Bits e = leafBits(in.capEnd->tree(), st.origin);
                 for (int x = 0; x < 8; ++x) st.caps.w[x] |= e.w[x];
                 if (in.watch) st.watch = leafBits(in.watch->tree(), st.origin);
-                st.boundary = leafBits(in.boundary->tree(), st.origin);
-                st.normalLeaf = in.normals->tree().probeConstLeaf(st.origin);
             }
             if (tc.need & kGrow) {
                 st.phi = arrays->phi.take();
@@ -787,6 +791,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
 
     clock.lap(kSetup);
     int stall = 0;
+    bool reached = false;  // the front has reached the watched voxels (quiet steps count from then)
     int step = 0;
     const int span = kLeaf + 2 * k;
     // The decision pass's buffers, one set per thread for the whole evolution (each task of
@@ -808,7 +813,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         if (t >= 0) __atomic_store_n(&field(leaves[std::size_t(t)].hat), value, __ATOMIC_RELAXED);
                     }
         };
-        // n of front points near bone: the image normal on B, else the inside's own normal.
+        // n of front points near bone, air and bone alike: the inside set's own normal over the
+        // ball (detail::NormalBall).
         detail::meetingFor(active.size(), 4, [&](const tbb::blocked_range<std::size_t>& range) {
             for (std::size_t i = range.begin(); i != range.end(); ++i) {
                 LeafState& s = leaves[std::size_t(active[i])];
@@ -822,8 +828,12 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 for (int x = 0; x < 8; ++x) todo.w[x] = s.front.w[x] & ~s.normalKnown.w[x];
                 if (!todo.any()) continue;
                 const Coord o = s.origin;
-                InsideRows insideRows;  // loaded when a first gradient is needed
-                bool padded = false;
+                InsideRows insideRows;
+                {
+                    BitNeighbourhood insideNb;
+                    insideNb.loadWith([&](const Coord& q) { return insideBits(index, q); }, o);
+                    insideRows.load(insideNb, m);
+                }
                 s.hat.normals.clear();
                 s.hat.normalStamp = stamp;
                 for (int x = 0; x < 8; ++x) {
@@ -836,23 +846,9 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         bits &= bits - 1;
                         const int y = bit >> 3, z = bit & 7;
                         const Coord c = o + Coord(x, y, z);
-                        Vec3f n(0.0f);
-                        // The image normal where it is on (in the leaf, else in the tree: a tile).
-                        const auto imageNormal = [&] {
-                            return s.normalLeaf ? s.normalLeaf->probeValue(openvdb::Index((x << 6) | bit), n)
-                                                : in.normals->tree().probeValue(c, n);
-                        };
-                        if (!isBone || !((s.boundary.w[x] >> bit) & 1u) || !imageNormal() || n == Vec3f(0.0f)) {
-                            if (!padded) {
-                                BitNeighbourhood insideNb;
-                                insideNb.loadWith([&](const Coord& q) { return insideBits(index, q); }, o);
-                                insideRows.load(insideNb);
-                                padded = true;
-                            }
-                            int g[3];
-                            insideRows.gradient(x, y, z, g);
-                            n = detail::normalFromGradient(g[0], g[1], g[2]);
-                        }
+                        int g[3];
+                        insideRows.gradient(ball, x, y, z, g);
+                        const Vec3f n = detail::normalFromGradient(g[0], g[1], g[2]);
                         // A bone normal that changes is an event for the bounds around (for a
                         // point that joins, the entry is an old one or zero: an event too many,
                         // which only lowers bounds), and voids the point's own bound.
@@ -879,9 +875,9 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         // step); points reaching φ ≥ 0 are marked `flipped` and leave the inside afterwards.
         // Counts are summed per chunk of leaves, then once per chunk into the totals.
         struct Tally {
-            std::uint32_t flips = 0, watched = 0, front = 0, waiting = 0, counted = 0;
+            std::uint32_t flips = 0, watched = 0, front = 0, frontWatched = 0, waiting = 0, counted = 0;
         };
-        std::atomic<std::uint32_t> flips{0}, flipsWatched{0}, waiting{0}, counted{0}, frontTotal{0};
+        std::atomic<std::uint32_t> flips{0}, flipsWatched{0}, waiting{0}, counted{0}, frontTotal{0}, frontWatched{0};
         const auto advance = [&](LeafState& s, Tally& t) {
             float* values = s.phi;
             int x0 = -1, x1 = -1;
@@ -904,6 +900,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 }
                 t.watched += std::uint32_t(__builtin_popcountll(in.watch ? s.flipped.w[x] & s.watch.w[x] : s.flipped.w[x]));
                 t.front += std::uint32_t(__builtin_popcountll(s.front.w[x]));
+                t.frontWatched += std::uint32_t(__builtin_popcountll(in.watch ? s.front.w[x] & s.watch.w[x] : s.front.w[x]));
             }
             if (any) {
                 int y0 = 8, y1 = -1;
@@ -1219,6 +1216,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
           waiting += tally.waiting;
           counted += tally.counted;
           frontTotal += tally.front;
+          frontWatched += tally.frontWatched;
         });
         scope.throwIfCancelled();
         clock.lap(kDecide);
@@ -1230,6 +1228,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         stats.waiting = waiting;
         stats.supportComputed = counted;
         stats.front = frontTotal;
+        stats.frontWatched = frontWatched;
         result.history.push_back(stats);
 
         // ---- topology: flipped points leave inside and the front; their inside neighbours join
@@ -1304,7 +1303,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 for (int y = a0.y(); y <= a1.y(); ++y) m |= zrun << (8 * y);
                 for (int x = a0.x(); x <= a1.x(); ++x) known.w[x] &= ~m;
             };
-            const int reach = support ? R : 1;
+            const int reach = support ? R : (m + kLeaf - 1) / kLeaf;
             for (int dx = -reach; dx <= reach; ++dx)
                 for (int dy = -reach; dy <= reach; ++dy)
                     for (int dz = -reach; dz <= reach; ++dz) {
@@ -1312,8 +1311,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         const LeafIndex::FlipBox* f = index.flipBoxAt(no, stamp);
                         if (!f) continue;  // no flips there this step
                         const Coord lo = no + Coord(f->lo[0], f->lo[1], f->lo[2]), hi = no + Coord(f->hi[0], f->hi[1], f->hi[2]);
-                        if (support) forget(st.cache.known, lo - Coord(k + 1), hi + Coord(k + 1));
-                        if (normals) forget(st.normalKnown, lo - Coord(1), hi + Coord(1));
+                        if (support) forget(st.cache.known, lo - Coord(k + m), hi + Coord(k + m));
+                        if (normals) forget(st.normalKnown, lo - Coord(m), hi + Coord(m));
                     }
         };
         detail::meetingFor(active.size(), 16, [&](const tbb::blocked_range<std::size_t>& range) {
@@ -1332,7 +1331,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         active = joinFront(affected, step + 1, active);
         clock.lap(kJoin);
         scope.setFraction(std::min(1.0, double(step + 1) / double(rp.maxIterations)));
-        if (stats.flippedWatched == 0) {
+        reached = reached || stats.frontWatched > 0;
+        if (stats.flippedWatched == 0 && reached) {
             if (++stall >= rp.tauMax + 1) {
                 result.converged = true;
                 ++step;

@@ -16,14 +16,14 @@ namespace engine {
 /// The grids the level set reads (all with the CT's transform and volume box).
 struct FrontInputs {
     const ChiGrid* chi = nullptr;        ///< χ
-    const MaskGrid* boundary = nullptr;  ///< B
-    const NormalGrid* normals = nullptr; ///< n = ∇ρ̃/|∇ρ̃| on (at least) the B points inside the sphere
     const MaskGrid* region = nullptr;    ///< M: the initial sphere is built around its box (§4.2)
     const MaskGrid* capStart = nullptr;  ///< C_s
     const MaskGrid* capEnd = nullptr;    ///< C_e
     /// If given, "the front stopped moving" (§4.3, note 8) is judged on these voxels only: the
     /// part of the front that becomes R (around M). Elsewhere — the bone's ends where the sphere
-    /// cuts it, a neighbouring bone — low-support bone can erode slowly for long after.
+    /// cuts it, a neighbouring bone — low-support bone can erode slowly for long after. The
+    /// quiet steps are counted from the first step whose front reaches the watched voxels (the
+    /// sphere starts beyond them).
     const MaskGrid* watch = nullptr;
 };
 
@@ -33,6 +33,9 @@ struct OuterFrontParams {
     std::optional<double> speedMm;  ///< γ [mm/step]; default Δg; must be ≤ Δg (CFL, Eq. 4.2)
     std::optional<int> tauMax;      ///< τ_max [steps]; default ⌈δ/γ⌉ (Eq. 4.3)
     double supportThreshold = 0.25; ///< λ ≥ this counts as enough support (§4.3: 1/4)
+    /// Radius of the ball over which a front point's normal is taken from the inside set [mm];
+    /// default δ/2 (at least √3 voxels, at most 8).
+    std::optional<double> normalRadiusMm;
     std::optional<int> maxIterations;  ///< default: 2r/γ + 20(τ_max+1) + 100
     int snapshotEvery = 0;          ///< keep φ and τ every N steps (0: none)
     bool keepInitialPhi = true;     ///< make φ(0)'s grid (an output only: the evolution never reads it)
@@ -47,6 +50,7 @@ struct ResolvedFrontParams {
     double speedMm = 1.0;       ///< γ
     int tauMax = 0;
     double supportThreshold = 0.25;
+    double normalRadiusVoxels = 1.7320508075688772;  ///< the normal's ball, in [√3, 8] voxels
     int maxIterations = 0;
 };
 
@@ -77,6 +81,7 @@ struct FrontStep {
     std::uint32_t boneFront = 0; ///< |Z(t) ∩ χ|
     std::uint32_t flipped = 0;   ///< points that left the inside
     std::uint32_t flippedWatched = 0;  ///< of those, in the watched region
+    std::uint32_t frontWatched = 0;    ///< |Z(t) ∩ watched region|
     std::uint32_t waiting = 0;   ///< front points whose τ grew
     std::uint32_t supportComputed = 0;  ///< points whose W box held bone (λ computed in full)
 };

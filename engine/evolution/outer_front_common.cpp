@@ -54,6 +54,19 @@ ResolvedFrontParams resolve(const OuterFrontParams& p, double h, double sphereRa
     if (r.tauMax < 0 || r.tauMax > 10000)
         throw InvalidInput("--tau-max must be 0 … 10000 steps, got " + std::to_string(r.tauMax));
     r.supportThreshold = p.supportThreshold;
+    constexpr double kMinNormalRadius = 1.7320508075688772, kMaxNormalRadius = 8.0;  // √3: the 3×3×3 block
+    if (p.normalRadiusMm) {
+        const double v = *p.normalRadiusMm / h;
+        if (!(v >= kMinNormalRadius - 1e-9 && v <= kMaxNormalRadius + 1e-9)) {
+            std::ostringstream msg;
+            msg << "--normal-radius must be between √3 and 8 voxels (" << kMinNormalRadius * h << " … " << kMaxNormalRadius * h
+                << " mm at " << h << " mm voxels), got " << *p.normalRadiusMm << " mm";
+            throw InvalidInput(msg.str());
+        }
+        r.normalRadiusVoxels = std::clamp(v, kMinNormalRadius, kMaxNormalRadius);
+    } else {
+        r.normalRadiusVoxels = std::clamp(0.5 * p.holeDiameterMm / h, kMinNormalRadius, kMaxNormalRadius);
+    }
     const int defaultCap = int(std::ceil(2.0 * sphereRadiusMm / r.speedMm)) + 20 * (r.tauMax + 1) + 100;
     r.maxIterations = p.maxIterations.value_or(defaultCap);
     return r;
@@ -69,6 +82,8 @@ void validateVoxelIndependent(const OuterFrontParams& p) {
     if (!(p.supportThreshold > 0.0 && p.supportThreshold <= 1.0))
         throw InvalidInput("--support-threshold must be in (0, 1], got " + formatNumber(p.supportThreshold));
     if (p.maxIterations && *p.maxIterations < 1) throw InvalidInput("--max-iterations must be at least 1");
+    if (p.normalRadiusMm && !(*p.normalRadiusMm > 0.0))
+        throw InvalidInput("--normal-radius must be positive, got " + formatNumber(*p.normalRadiusMm) + " mm");
     if (p.snapshotEvery < 0) throw InvalidInput("--snapshot-every must be ≥ 0");
 }
 
@@ -84,7 +99,7 @@ InitialSphere initialSphere(const MaskGrid& region) {
 namespace detail {
 
 void checkInputs(const FrontInputs& in) {
-    if (!in.chi || !in.boundary || !in.normals || !in.region || !in.capStart || !in.capEnd)
+    if (!in.chi || !in.region || !in.capStart || !in.capEnd)
         throw InvalidInput("level set: missing input grid");
     if (in.region->empty()) throw InvalidInput("level set: the region M is empty");
 }

@@ -8,6 +8,8 @@
 #include <tbb/parallel_invoke.h>
 #include <openvdb/tools/Count.h>
 #include <openvdb/tools/Morphology.h>
+#include <openvdb/tools/Prune.h>
+#include <openvdb/tree/LeafManager.h>
 
 #include <algorithm>
 #include <sstream>
@@ -154,29 +156,39 @@ CutResult runCut(const VolumeStages& volume, const Vec3d& startLps, const Vec3d&
 FrontStageResult runOuterFront(const VolumeStages& volume, const CutResult& cut, const OuterFrontParams& params,
                                FrontEngine engine, StageLog& log, Progress& progress) {
     FrontStageResult r;
-    const InitialSphere sphere = initialSphere(*cut.region);
-    r.normals = log.run("normals (sphere)", [&] {
-        const double reach = sphere.radiusVoxels + 2.0;
-        const auto where = clippedCopy(
-            *volume.boundary, CoordBBox(Coord::floor(sphere.centre - Vec3d(reach)), Coord::ceil(sphere.centre + Vec3d(reach))));
-        // Support asks whether the front lies on one smooth surface at the scale of δ: the normals
-        // are taken from ρ smoothed at that scale (σ = δ/2), so a hole narrower than δ does not
-        // tear the surface's normal field (its rim would otherwise lack support and be cut).
-        NormalParams np;
-        np.smoothingVoxels = std::clamp(0.5 * params.holeDiameterMm / volume.chi->voxelSize()[0], 1.0, 6.0);
-        return boundaryNormals(*volume.ct, *where, np, progress);
-    });
     FrontInputs in;
     in.chi = volume.chi.get();
-    in.boundary = volume.boundary.get();
-    in.normals = r.normals.get();
     in.region = cut.region.get();
     in.capStart = cut.capStart.get();
     in.capEnd = cut.capEnd.get();
-    // Termination watches the front around M: within ⌈δ/Δg⌉ + 1 voxels of it.
+    // Termination watches the part of the front that can become R, away from the caps: within
+    // ⌈δ/Δg⌉ + 1 voxels of M (the domain of Ẑ, §5) and at least δ inside both planes. The caps
+    // hold every point of their box, bone and air, so next to them (a W box reaches δ) a bone
+    // point's support is lowered by the caps' frozen air; such points give way one at a time,
+    // every τ_max + 1 steps, for as long as the bone beyond the caps erodes, which does not
+    // change R. Where the planes are closer than 2δ, the watch is everything between them.
     auto watch = cut.region->deepCopy();
-    openvdb::tools::dilateActiveValues(watch->tree(), int(std::ceil(params.holeDiameterMm / volume.chi->voxelSize()[0])) + 1,
+    const double h = volume.chi->voxelSize()[0];
+    openvdb::tools::dilateActiveValues(watch->tree(), int(std::ceil(params.holeDiameterMm / h)) + 1,
                                        openvdb::tools::NN_FACE_EDGE_VERTEX, openvdb::tools::IGNORE_TILES);
+    const auto clipped = [&](const MaskGrid& grid, double margin) {
+        const Plane& ps = cut.planeStart.plane;
+        const Plane& pe = cut.planeEnd.plane;
+        auto out = grid.deepCopy();
+        openvdb::tree::LeafManager<MaskTree> leaves(out->tree());
+        leaves.foreach([&](MaskTree::LeafNodeType& leaf, std::size_t) {
+            for (auto it = leaf.beginValueOn(); it; ++it) {
+                const Coord c = it.getCoord();
+                if (!(ps.signedDistance(c) >= margin && pe.signedDistance(c) < -margin)) it.setValueOff();
+            }
+        });
+        openvdb::tools::pruneInactive(out->tree());
+        return out;
+    };
+    {
+        auto inner = clipped(*watch, params.holeDiameterMm / h);
+        watch = inner->empty() ? clipped(*watch, 0.0) : inner;
+    }
     in.watch = watch.get();
     r.watch = watch;
     r.front = log.run("level set", [&] {

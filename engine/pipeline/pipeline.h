@@ -63,12 +63,11 @@ CutResult runCut(const VolumeStages& volume, const Vec3d& startLps, const Vec3d&
 /// Which implementation of §4 to run.
 enum class FrontEngine { Sparse, DenseReference };
 
-/// The level set of §4 between the caps of `cut`: normals on B around the sphere, then φ.
+/// The level set of §4 between the caps of `cut`, and its leak check.
 struct FrontStageResult {
     OuterFrontResult front;
-    NormalGrid::Ptr normals;  ///< n on B within the sphere's box
     FrontInputs inputs;       ///< what the level set read (grids owned by the volume stages and cut)
-    MaskGrid::Ptr watch;      ///< where termination is judged (M dilated by ⌈δ/Δg⌉ + 1)
+    MaskGrid::Ptr watch;      ///< where termination is judged (M dilated by ⌈δ/Δg⌉ + 1, δ inside the planes)
     std::vector<FrontLeak> leaks;  ///< the front reached an inner surface (front_leak warnings)
 };
 FrontStageResult runOuterFront(const VolumeStages& volume, const CutResult& cut, const OuterFrontParams& params,

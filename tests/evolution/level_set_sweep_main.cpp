@@ -2,7 +2,8 @@
 // level_set_sweep: runs the level-set sweep's cases (tests/support/level_set_case.h) and prints
 // one tab-separated row per case. scripts/level_set_sweep.py runs it in shards and writes the
 // table and the plot in docs/.
-//   level_set_sweep [--shard I/N] [--threads T] [--filter TEXT] [--engine sparse|dense] [--list]
+//   level_set_sweep [--shard I/N] [--threads T] [--filter TEXT] [--engine sparse|dense] [--diagnose] [--list]
+// --diagnose prints, for each case, where the points that left the inside after the landing lie.
 #include "tests/support/level_set_case.h"
 
 #include <openvdb/openvdb.h>
@@ -18,7 +19,7 @@
 int main(int argc, char** argv) {
     int shard = 0, shards = 1, threads = 0;
     std::string filter;
-    bool list = false;
+    bool list = false, diagnose = false;
     engine::FrontEngine which = engine::FrontEngine::Sparse;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
@@ -47,10 +48,12 @@ int main(int argc, char** argv) {
                 std::cerr << "level_set_sweep: --engine must be sparse or dense, got " << v << "\n";
                 return 2;
             }
+        } else if (a == "--diagnose") {
+            diagnose = true;
         } else if (a == "--list") {
             list = true;
         } else {
-            std::cerr << "usage: level_set_sweep [--shard I/N] [--threads T] [--filter TEXT] [--engine sparse|dense] [--list]\n";
+            std::cerr << "usage: level_set_sweep [--shard I/N] [--threads T] [--filter TEXT] [--engine sparse|dense] [--diagnose] [--list]\n";
             return 2;
         }
     }
@@ -68,7 +71,7 @@ int main(int argc, char** argv) {
             continue;
         }
         try {
-            const auto v = testing_support::runLevelSetCase(cases[i], which);
+            const auto v = testing_support::runLevelSetCase(cases[i], which, diagnose);
             failed += !v.failures().empty();
             std::cout << v.row() << std::endl;
         } catch (const std::exception& e) {

@@ -210,11 +210,8 @@ TEST(OuterFront, ShrinksToNothingInOpenAir) {
     region->tree().setValueOn(Coord(10, 12, 9), true);
     region->tree().setValueOn(Coord(37, 33, 40), true);
     auto none = emptyMaskLike(*ct, "none");
-    auto normals = NormalGrid::create(Vec3f(0.0f));
     FrontInputs in;
     in.chi = chi.get();
-    in.boundary = none.get();
-    in.normals = normals.get();
     in.region = region.get();
     in.capStart = none.get();
     in.capEnd = none.get();

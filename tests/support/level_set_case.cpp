@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "tests/support/level_set_case.h"
 
+#include "engine/core/dense_mask.h"
 #include "engine/core/volume_info.h"
 #include "engine/volume/bone_mask.h"
 #include "tests/support/surface_truth.h"
@@ -88,7 +89,7 @@ PhantomParams phantomOf(const LevelSetCase& c) {
     return p;
 }
 
-LevelSetVerdict runLevelSetCase(const LevelSetCase& c, FrontEngine engine) {
+LevelSetVerdict runLevelSetCase(const LevelSetCase& c, FrontEngine engine, bool diagnose) {
     const auto t0 = std::chrono::steady_clock::now();
     LevelSetVerdict v;
     v.input = c;
@@ -112,6 +113,7 @@ LevelSetVerdict runLevelSetCase(const LevelSetCase& c, FrontEngine engine) {
     OuterFrontParams fp;
     fp.holeDiameterMm = delta;
     fp.keepInitialPhi = false;
+    if (diagnose) fp.snapshotEvery = 10;
     const auto t1 = std::chrono::steady_clock::now();
     const FrontStageResult front = runOuterFront(volume, cut, fp, engine, log, Progress::none());
     v.levelSetSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
@@ -160,9 +162,56 @@ LevelSetVerdict runLevelSetCase(const LevelSetCase& c, FrontEngine engine) {
                 ++v.canalVoxels;
                 v.canalLost += !inside.isValueOn(q);
             }
-    for (auto it = f.front->cbeginValueOn(); it; ++it)
-        if (between(it.getCoord()) && phantom.canalDistance(xf.indexToWorld(it.getCoord())) < h) ++v.frontOnInner;
+    // A front point on the inner surface: in the canal, or with an outside face neighbour in it
+    // (the front faces the canal). On a cortex thinner than two voxels the outer wall's front
+    // points lie within a voxel of the canal wall, so nearness alone does not tell.
+    for (auto it = f.front->cbeginValueOn(); it; ++it) {
+        const Coord q = it.getCoord();
+        if (!between(q)) continue;
+        bool faces = phantom.canalDistance(xf.indexToWorld(q)) < 0.0;
+        for (const Coord& d : neighbours6())
+            if (!faces && !inside.isValueOn(q + d)) faces = phantom.canalDistance(xf.indexToWorld(q + d)) < 0.0;
+        v.frontOnInner += faces;
+    }
 
+    if (diagnose && f.snapshots.size() > 2) {
+        // Points that left the inside between successive snapshots from the landing on: where.
+        const int landed = int(std::ceil(v.landingMm / v.speedMm));
+        for (std::size_t i = 1; i < f.snapshots.size(); ++i) {
+            if (f.snapshots[i].step < landed) continue;
+            auto before = f.snapshots[i - 1].phi->getConstAccessor();
+            std::size_t n = 0, bone = 0, betweenN = 0, caps = 0, nearWall = 0, nearCanal = 0;
+            double dsMin = 1e9, dsMax = -1e9, deMin = 1e9, deMax = -1e9;
+            for (auto it = f.snapshots[i].phi->cbeginValueOn(); it; ++it) {
+                if (*it < 0.0f) continue;
+                const Coord q = it.getCoord();
+                if (!(before.getValue(q) < 0.0f)) continue;
+                ++n;
+                const Vec3d x = xf.indexToWorld(q);
+                bone += volume.chi->tree().isValueOn(q);
+                betweenN += between(q);
+                caps += cut.capStart->tree().isValueOn(q) || cut.capEnd->tree().isValueOn(q);
+                nearWall += std::abs(phantom.outerWallDistance(x)) < 2.0 * h;
+                nearCanal += phantom.canalDistance(x) < 2.0 * h;
+                const double ds = ps.signedDistance(q) * h, de = pe.signedDistance(q) * h;
+                const bool watched = front.watch->tree().isValueOn(q);
+                if (watched)
+                    std::fprintf(stderr, "  watched: %d %d %d  dis to pi_s %.2f, to pi_e %.2f mm, outer wall %.2f, canal %.2f mm, bone %d\n",
+                                 q.x(), q.y(), q.z(), ds, de, phantom.outerWallDistance(x), phantom.canalDistance(x),
+                                 int(volume.chi->tree().isValueOn(q)));
+                dsMin = std::min(dsMin, ds);
+                dsMax = std::max(dsMax, ds);
+                deMin = std::min(deMin, de);
+                deMax = std::max(deMax, de);
+            }
+            if (n == 0) continue;
+            std::fprintf(stderr,
+                         "steps %d-%d: %zu flipped (bone %zu, between planes %zu, caps %zu, near outer wall %zu, near "
+                         "canal %zu); dis to pi_s [%.1f, %.1f] mm, to pi_e [%.1f, %.1f] mm\n",
+                         f.snapshots[i - 1].step, f.snapshots[i].step, n, bone, betweenN, caps, nearWall, nearCanal, dsMin,
+                         dsMax, deMin, deMax);
+        }
+    }
     const MeshQuality& q = surface.quality;
     v.components = q.components;
     v.boundaryLoops = q.boundaryLoops;

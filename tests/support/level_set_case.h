@@ -63,7 +63,10 @@ struct LevelSetVerdict {
     static std::string header();
 };
 
-LevelSetVerdict runLevelSetCase(const LevelSetCase& c, engine::FrontEngine engine = engine::FrontEngine::Sparse);
+/// `diagnose`: also print, to stderr, where the points that left the inside after the front
+/// landed lie (for a run that does not settle).
+LevelSetVerdict runLevelSetCase(const LevelSetCase& c, engine::FrontEngine engine = engine::FrontEngine::Sparse,
+                                bool diagnose = false);
 
 /// The sweep's grid: voxel 0.25–1.0 mm every 0.05, cortex 1.5 / 2.0 / 2.6 / 3.2 / 4.2 mm, seeds
 /// 1–3, point and box sampling; then the long-bone preset at every voxel size and seed.

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <vector>
 
 namespace engine::detail {
 
@@ -166,8 +167,34 @@ inline double settledSquaredDistance(const InteriorPhi& interior, float gamma, d
     return asDouble(hi);
 }
 
-/// The unit normal of the inside set from its 3×3×3 indicator gradient g (pointing inwards);
-/// used for bone front points without an image normal.
+/// The ball the support normal sums over: the offsets d with |d|² ≤ r² (r in voxels, at least
+/// √3, so that it holds the 3×3×3 block), listed as z-runs [−hz, hz] per (dx, dy).
+struct NormalBall {
+    struct Row {
+        int dx, dy, hz;
+    };
+    int reach = 1;  ///< the largest |d| along an axis: n(p) reads the inside within this of p
+    int radiusSquared = 3;
+    std::vector<Row> rows;
+    explicit NormalBall(double radiusVoxels) {
+        radiusSquared = std::max(3, int(std::floor(radiusVoxels * radiusVoxels + 1e-9)));
+        reach = int(std::floor(std::sqrt(double(radiusSquared)) + 1e-9));
+        while ((reach + 1) * (reach + 1) <= radiusSquared) ++reach;
+        while (reach * reach > radiusSquared) --reach;
+        for (int dx = -reach; dx <= reach; ++dx)
+            for (int dy = -reach; dy <= reach; ++dy) {
+                const int left = radiusSquared - dx * dx - dy * dy;
+                if (left < 0) continue;
+                int hz = 0;
+                while ((hz + 1) * (hz + 1) <= left) ++hz;
+                rows.push_back({dx, dy, hz});
+            }
+    }
+};
+
+/// The unit normal of the inside set at p from its gradient over the ball, g = Σ d over the
+/// offsets d of the ball with p + d inside (it points inwards); the same for every front point,
+/// bone or air (docs/algorithm.md, "Normals").
 inline Vec3f normalFromGradient(int gx, int gy, int gz) {
     const float x = float(gx), y = float(gy), z = float(gz);
     const float len = std::sqrt(x * x + y * y + z * z);
