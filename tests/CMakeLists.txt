@@ -41,6 +41,9 @@ gtest_discover_tests(engine_tests DISCOVERY_TIMEOUT 60)
 # runs all of it; the unit tests a spread subset).
 add_executable(level_set_sweep evolution/level_set_sweep_main.cpp)
 target_link_libraries(level_set_sweep PRIVATE engine_test_support engine_warnings)
+add_executable(level_set_sweep_tests support/test_main.cpp evolution/level_set_sweep_test.cpp)
+target_link_libraries(level_set_sweep_tests PRIVATE engine_test_support engine_warnings)
+gtest_discover_tests(level_set_sweep_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "sweep" TIMEOUT 900)
 
 # The stage grids as users inspect them: vdb_print and python3-openvdb (Debian's python).
 add_test(NAME cli.stages_readable_by_vdb_tools

@@ -278,11 +278,19 @@ CuttingPlane optimalCuttingPlane(const ChiGrid& chi, const MaskGrid& boundary, c
         scope.throwIfCancelled();
         return out;
     };
-    // Ties go to the earlier candidate, so the choice does not depend on scheduling.
-    const auto argmin = [](const std::vector<Evaluation>& es) {
+    // Ties go to the earlier candidate, so the choice does not depend on scheduling. A plane
+    // whose N(π) stays inside the search box comes before one whose N(π) runs into it: a plane
+    // across the bone cuts a closed ring from it, while one along the bone (its axis in the
+    // plane, every normal of N(π) perpendicular to v) scores as well on Eq. 3.1 and floods the
+    // cortex lengthwise to the box's faces.
+    const auto better = [](const Evaluation& a, const Evaluation& b) {
+        if (a.touched != b.touched) return !a.touched;
+        return a.objective < b.objective;
+    };
+    const auto argmin = [&](const std::vector<Evaluation>& es) {
         std::size_t best = 0;
         for (std::size_t i = 1; i < es.size(); ++i)
-            if (es[i].objective < es[best].objective) best = i;
+            if (better(es[i], es[best])) best = i;
         return best;
     };
 
@@ -332,11 +340,23 @@ CuttingPlane optimalCuttingPlane(const ChiGrid& chi, const MaskGrid& boundary, c
                 break;
             }
         }
-        // A fixed point belongs to the sample it started from: one that did not settle, or that
-        // wandered past the neighbouring samples, is not trusted over the sample itself.
-        if (!settled || v.dot(sample) < std::cos(radians(params.paperStepDeg))) {
+        // A fixed point belongs to the sample it started from: one that did not settle is not
+        // trusted over the sample; one that wandered past the neighbouring samples is kept only
+        // if it is the better plane by the rule above (its N(π) closed where the sample's ran
+        // into the search box, or a lower Eq. 3.1).
+        if (!settled) {
             v = sample;
             result.refinementFellBack = true;
+        } else if (v.dot(sample) < std::cos(radians(params.paperStepDeg))) {
+            std::vector<Coord>& n = scratch.local();
+            const Evaluation refined = evaluate(v, n);
+            ++result.evaluations;
+            if (!better(refined, evals[best])) {
+                v = sample;
+                result.refinementFellBack = true;
+            } else {
+                ++result.evaluations;  // the final evaluation below
+            }
         } else {
             ++result.evaluations;  // the final evaluation below
         }

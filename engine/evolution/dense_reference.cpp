@@ -43,7 +43,7 @@ OuterFrontResult evolveOuterFrontDense(const FrontInputs& in, const OuterFrontPa
     const double h = uniformVoxelSize(*in.chi, "level set");
     const CoordBBox volume = volumeIndexBox(*in.chi);
     OuterFrontResult result;
-    result.sphere = initialSphere(*in.region);
+    result.sphere = initialSphere(in);
     result.params = resolve(params, h, result.sphere.radiusVoxels * h);
     const ResolvedFrontParams& rp = result.params;
     const float gamma = float(rp.speedMm);

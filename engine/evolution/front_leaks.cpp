@@ -21,7 +21,6 @@ namespace engine {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-constexpr std::size_t kMinLeakPoints = 8;
 
 }  // namespace
 
@@ -156,7 +155,9 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
     std::vector<Coord> enclosed;
     for (std::size_t i = 0; i < candidates.size(); ++i)
         if (enclosedFlag[i]) enclosed.push_back(candidates[i].first);
-    if (enclosed.size() < kMinLeakPoints) return leaks;
+    // Areas in mm², not voxel counts: the same inner surface at any voxel size.
+    const std::size_t minPoints = std::max<std::size_t>(1, std::size_t(std::ceil(kMinLeakAreaMm2 / (h * h) - 1e-9)));
+    if (enclosed.size() < minPoints) return leaks;
 
     // Clusters of enclosed points (26-connected).
     std::sort(enclosed.begin(), enclosed.end());
@@ -199,8 +200,9 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
             sum += in.chi->transform().indexToWorld(enclosed[i]);
             b.expand(enclosed[i]);
         }
-        if (leak.points < kMinLeakPoints) continue;
+        if (leak.points < minPoints) continue;
         leak.positionLps = sum / double(leak.points);
+        leak.areaMm2 = double(leak.points) * h * h;
         b.expand(margin);
         b.intersect(box);
         const Coord dim = b.dim();
@@ -309,12 +311,20 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
             }
             if (added[core] && find(exterior) == find(core)) {
                 bottleneck = dist[i];
+                leak.openingFound = true;
                 leak.openingLps = in.chi->transform().indexToWorld(ci);
                 break;
             }
         }
-        leak.openingDiameterMm = 2.0 * bottleneck * h;
-        leak.bridgingHoleDiameterMm = std::ceil((leak.openingDiameterMm + h) * 10.0) / 10.0;
+        leak.chamberDiameterMm = 2.0 * double(dist[core]) * h;
+        const double delta = result.params.holeDiameterMm;
+        if (leak.openingFound) {
+            leak.openingDiameterMm = 2.0 * bottleneck * h;
+            // A chamber behind a neck, or a pit as wide as its mouth (a foramen entered part-way)?
+            if (leak.chamberDiameterMm < leak.openingDiameterMm + 2.0 * std::max(h, 0.25 * delta)) continue;
+            const double bridging = std::ceil((leak.openingDiameterMm + h) * 10.0 - 1e-9) / 10.0;
+            leak.bridgingHoleDiameterMm = bridging > delta ? bridging : 0.0;
+        }
         leaks.push_back(leak);
     }
     std::sort(leaks.begin(), leaks.end(), [](const FrontLeak& a, const FrontLeak& b) { return a.points > b.points; });

@@ -511,7 +511,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     const double h = uniformVoxelSize(*in.chi, "level set");
     const CoordBBox volume = volumeIndexBox(*in.chi);
     OuterFrontResult result;
-    result.sphere = initialSphere(*in.region);
+    result.sphere = initialSphere(in);
     result.params = resolve(params, h, result.sphere.radiusVoxels * h);
     const ResolvedFrontParams& rp = result.params;
     const float gamma = float(rp.speedMm);

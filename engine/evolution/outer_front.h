@@ -34,7 +34,7 @@ struct OuterFrontParams {
     std::optional<int> tauMax;      ///< τ_max [steps]; default ⌈δ/γ⌉ (Eq. 4.3)
     double supportThreshold = 0.25; ///< λ ≥ this counts as enough support (§4.3: 1/4)
     /// Radius of the ball over which a front point's normal is taken from the inside set [mm];
-    /// default δ/2 (at least √3 voxels, at most 8).
+    /// default δ/2 (at least 2 voxels, at most 8).
     std::optional<double> normalRadiusMm;
     std::optional<int> maxIterations;  ///< default: 2r/γ + 20(τ_max+1) + 100
     int snapshotEvery = 0;          ///< keep φ and τ every N steps (0: none)
@@ -50,7 +50,7 @@ struct ResolvedFrontParams {
     double speedMm = 1.0;       ///< γ
     int tauMax = 0;
     double supportThreshold = 0.25;
-    double normalRadiusVoxels = 1.7320508075688772;  ///< the normal's ball, in [√3, 8] voxels
+    double normalRadiusVoxels = 2.0;  ///< the normal's ball, in [2, 8] voxels
     int maxIterations = 0;
 };
 
@@ -61,12 +61,15 @@ void validateVoxelIndependent(const OuterFrontParams& params);
 /// @throw InvalidInput naming the parameter (γ > Δg, α outside [−1, 1), τ_max < 0 …).
 ResolvedFrontParams resolve(const OuterFrontParams& params, double voxelSizeMm, double sphereRadiusMm);
 
-/// The sphere of §4.2 (index space): centre of M's box, radius half its diagonal.
+/// The sphere of §4.2 (index space): centre of the box of M and the caps, radius half its
+/// diagonal. The paper boxes M; the sphere must hold "the whole of the bone part" (§4.2), and a
+/// cap that reaches outside it is no cap there: its points outside the sphere are never inside,
+/// so the canal beyond the cut would open into the region between the planes.
 struct InitialSphere {
     Vec3d centre{0.0};
     double radiusVoxels = 0.0;
 };
-InitialSphere initialSphere(const MaskGrid& region);
+InitialSphere initialSphere(const FrontInputs& inputs);
 
 /// A snapshot of the evolution for inspection.
 struct FrontSnapshot {
@@ -110,21 +113,33 @@ struct OuterFrontResult {
 OuterFrontResult evolveOuterFront(const FrontInputs& inputs, const OuterFrontParams& params,
                                   Progress& progress = Progress::none());
 
-/// The front went through an opening wider than δ and settled on an inner surface.
+/// The front went through an opening into a chamber of the bone (the medullary canal) and
+/// settled on its inner surface.
 struct FrontLeak {
     Vec3d positionLps{0.0};        ///< centre of the inner-surface points the front reached
     std::size_t points = 0;        ///< how many front points lie on that inner surface
-    Vec3d openingLps{0.0};         ///< the narrowest point of the passage it came through
-    double openingDiameterMm = 0.0;    ///< width of that passage
-    double bridgingHoleDiameterMm = 0.0;  ///< a --hole-diameter that would have bridged it
+    double areaMm2 = 0.0;          ///< the area they cover (points × Δg²)
+    double chamberDiameterMm = 0.0;  ///< width of the chamber behind the opening (twice its core's distance to bone)
+    bool openingFound = false;     ///< the passage to open space was found within the search box
+    Vec3d openingLps{0.0};         ///< the narrowest point of that passage (if found)
+    double openingDiameterMm = 0.0;    ///< its width (if found)
+    /// A --hole-diameter that would bridge the opening (opening + Δg, rounded up to 0.1 mm),
+    /// always above the δ in use; 0 if the opening is narrower than δ (the bone around it gave
+    /// way: a larger δ is not the remedy) or was not found.
+    double bridgingHoleDiameterMm = 0.0;
 };
 
 /// @brief Find where the final front lies on an inner surface of the bone between the planes:
-/// bone front points of M from which almost no direction of the outward hemisphere reaches open
-/// space (the caps count as closed). Each cluster of them is a leak; its opening is the widest
-/// passage through the outside region from the cluster to the exterior (a bottleneck search on
-/// the distance to bone).
+/// clusters of bone front points of M (at least kMinLeakAreaMm2 of them) from which almost no
+/// direction of the outward hemisphere reaches open space (the caps count as closed), facing a
+/// cavity that is a chamber behind a neck: wider, by more than max(Δg, δ/4) on each side, than
+/// the narrowest point of the widest passage from it to open space (a bottleneck search on the
+/// distance to bone). A pit (a foramen the front entered part-way) is as wide as its mouth and
+/// is not a leak.
 std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& inputs, const OuterFrontResult& result);
+
+/// The smallest inner-surface area reported as a leak [mm²].
+inline constexpr double kMinLeakAreaMm2 = 2.0;
 
 /// @brief The same evolution on dense arrays, serial, line by line after the paper's
 /// pseudo-code: the test oracle and the performance baseline. Returns the same grids.

@@ -54,18 +54,21 @@ ResolvedFrontParams resolve(const OuterFrontParams& p, double h, double sphereRa
     if (r.tauMax < 0 || r.tauMax > 10000)
         throw InvalidInput("--tau-max must be 0 … 10000 steps, got " + std::to_string(r.tauMax));
     r.supportThreshold = p.supportThreshold;
-    constexpr double kMinNormalRadius = 1.7320508075688772, kMaxNormalRadius = 8.0;  // √3: the 3×3×3 block
+    // At least 2 voxels (the 3×3×3 block and the six points two voxels away): a smaller ball
+    // makes the normal of a few voxels' staircase, which tells an edge of the bone (the paper's
+    // Fig. 10) from a face too coarsely. At most 8: the leaf and its neighbours.
+    constexpr double kMinNormalRadius = 2.0, kMaxNormalRadius = 8.0;
     if (p.normalRadiusMm) {
         const double v = *p.normalRadiusMm / h;
         if (!(v >= kMinNormalRadius - 1e-9 && v <= kMaxNormalRadius + 1e-9)) {
             std::ostringstream msg;
-            msg << "--normal-radius must be between √3 and 8 voxels (" << kMinNormalRadius * h << " … " << kMaxNormalRadius * h
+            msg << "--normal-radius must be between 2 and 8 voxels (" << kMinNormalRadius * h << " … " << kMaxNormalRadius * h
                 << " mm at " << h << " mm voxels), got " << *p.normalRadiusMm << " mm";
             throw InvalidInput(msg.str());
         }
         r.normalRadiusVoxels = std::clamp(v, kMinNormalRadius, kMaxNormalRadius);
     } else {
-        r.normalRadiusVoxels = std::clamp(0.5 * p.holeDiameterMm / h, kMinNormalRadius, kMaxNormalRadius);
+        r.normalRadiusVoxels = std::clamp(0.75 * p.holeDiameterMm / h, kMinNormalRadius, kMaxNormalRadius);
     }
     const int defaultCap = int(std::ceil(2.0 * sphereRadiusMm / r.speedMm)) + 20 * (r.tauMax + 1) + 100;
     r.maxIterations = p.maxIterations.value_or(defaultCap);
@@ -87,9 +90,11 @@ void validateVoxelIndependent(const OuterFrontParams& p) {
     if (p.snapshotEvery < 0) throw InvalidInput("--snapshot-every must be ≥ 0");
 }
 
-InitialSphere initialSphere(const MaskGrid& region) {
-    const CoordBBox box = region.evalActiveVoxelBoundingBox();
+InitialSphere initialSphere(const FrontInputs& in) {
+    CoordBBox box = in.region->evalActiveVoxelBoundingBox();
     if (box.empty()) throw InvalidInput("level set: the region M is empty");
+    for (const MaskGrid* cap : {in.capStart, in.capEnd})
+        if (cap && !cap->empty()) box.expand(cap->evalActiveVoxelBoundingBox());
     InitialSphere s;
     s.centre = (box.min().asVec3d() + box.max().asVec3d()) * 0.5;
     s.radiusVoxels = 0.5 * (box.max().asVec3d() - box.min().asVec3d()).length();

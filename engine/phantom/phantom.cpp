@@ -123,7 +123,10 @@ struct Tube {
             const Vec3d e = radialDirection(h.stationMm, h.angleDeg);
             const double t = (x - c).dot(e);
             if (t < 0.0) continue;
-            best = std::min(best, (x - c - e * t).length() - 0.5 * h.diameterMm);
+            double d = (x - c - e * t).length() - 0.5 * h.diameterMm;
+            // A blind pit: only the outermost depthMm of the cortex.
+            if (h.depthMm > 0.0) d = std::max(d, (outerRadius(h.stationMm) - h.depthMm) - t);
+            best = std::min(best, d);
         }
         return best;
     }
@@ -670,6 +673,7 @@ std::string Phantom::describeJson() const {
             holes.push_back({{"station_mm", t.p.holes[h].stationMm},
                              {"angle_deg", t.p.holes[h].angleDeg},
                              {"diameter_mm", t.p.holes[h].diameterMm},
+                             {"depth_mm", t.p.holes[h].depthMm},
                              {"centre_on_outer_wall_lps_mm", toJson(holeCentreOnWall(h, b))},
                              {"direction_lps", toJson(holeDirection(h, b))}});
         bones.push_back({{"kind", "long-bone"},

@@ -11,11 +11,12 @@
 namespace engine {
 
 /// A hole through the cortex, drilled radially from the canal outwards (a nutrient foramen or,
-/// when wide, a defect).
+/// when wide, a defect), or a blind pit in the outer wall.
 struct PhantomHole {
     double stationMm = 0.0;  ///< position along the bone axis, from the axis centre
     double angleDeg = 0.0;   ///< around the axis, in the bone's cross-section frame
     double diameterMm = 1.5;
+    double depthMm = 0.0;    ///< > 0: a blind pit this deep from the outer wall; 0: through to the canal
 };
 
 /// A long bone: a tube of cortical bone around a medullary canal, along a (gently curved)

@@ -196,7 +196,36 @@ FrontStageResult runOuterFront(const VolumeStages& volume, const CutResult& cut,
                                              : evolveOuterFrontDense(in, params, progress);
     });
     r.inputs = in;
-    r.leaks = log.run("leak check", [&] { return detectFrontLeaks(in, r.front); });
+    r.leaks = log.run("leak check", [&] {
+        // The eroded part of M, and the bone's width at the planes (for the advice).
+        std::size_t points = 0, eroded = 0;
+        auto insideAcc = r.front.inside->getConstAccessor();
+        for (auto it = cut.region->cbeginValueOn(); it; ++it, ++points) eroded += !insideAcc.isValueOn(it.getCoord());
+        r.erosion.regionPoints = points;
+        r.erosion.eroded = eroded;
+        double radii = 0.0;
+        int planes = 0;
+        const std::pair<const PlaneNeighbourhood*, const Plane*> cuts[] = {{&cut.neighbourhoodStart, &cut.planeStart.plane},
+                                                                            {&cut.neighbourhoodEnd, &cut.planeEnd.plane}};
+        for (const auto& [n, plane] : cuts) {
+            Vec3d centre(0.0);
+            std::size_t count = 0;
+            for (const auto* side : {&n->front, &n->back})
+                for (const Coord& c : *side) centre += c.asVec3d(), ++count;
+            if (count == 0) continue;
+            centre /= double(count);
+            double far = 0.0;  // in the plane: N(π) is a slab 2δ thick
+            for (const auto* side : {&n->front, &n->back})
+                for (const Coord& c : *side) {
+                    const Vec3d d = c.asVec3d() - centre;
+                    far = std::max(far, (d - plane->normal * d.dot(plane->normal)).length());
+                }
+            radii += far;
+            ++planes;
+        }
+        r.erosion.boneWidthMm = planes ? 2.0 * radii / planes * h : 0.0;
+        return detectFrontLeaks(in, r.front);
+    });
     return r;
 }
 

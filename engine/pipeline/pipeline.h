@@ -63,12 +63,26 @@ CutResult runCut(const VolumeStages& volume, const Vec3d& startLps, const Vec3d&
 /// Which implementation of §4 to run.
 enum class FrontEngine { Sparse, DenseReference };
 
+/// How much of M (the bone's boundary points between the planes) the level set cut away: a δ
+/// too large for the bone makes the front erode it (its support box spans the bone's curvature)
+/// and R then covers only part of the bone, or none of its outer wall.
+struct BoneErosion {
+    std::size_t regionPoints = 0;  ///< |M|
+    std::size_t eroded = 0;        ///< points of M outside the final front (φ ≥ 0)
+    double boneWidthMm = 0.0;      ///< the bone's width at the planes (twice the mean largest distance of N(π) from its centre)
+    double fraction() const { return regionPoints ? double(eroded) / double(regionPoints) : 0.0; }
+};
+
+/// More than this fraction of M eroded is reported (`bone_eroded`).
+inline constexpr double kErodedRegionWarning = 0.05;
+
 /// The level set of §4 between the caps of `cut`, and its leak check.
 struct FrontStageResult {
     OuterFrontResult front;
     FrontInputs inputs;       ///< what the level set read (grids owned by the volume stages and cut)
     MaskGrid::Ptr watch;      ///< where termination is judged (M dilated by ⌈δ/Δg⌉ + 1, δ inside the planes)
     std::vector<FrontLeak> leaks;  ///< the front reached an inner surface (front_leak warnings)
+    BoneErosion erosion;
 };
 FrontStageResult runOuterFront(const VolumeStages& volume, const CutResult& cut, const OuterFrontParams& params,
                                FrontEngine engine, StageLog& log, Progress& progress);

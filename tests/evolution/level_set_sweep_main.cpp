@@ -2,7 +2,9 @@
 // level_set_sweep: runs the level-set sweep's cases (tests/support/level_set_case.h) and prints
 // one tab-separated row per case. scripts/level_set_sweep.py runs it in shards and writes the
 // table and the plot in docs/.
-//   level_set_sweep [--shard I/N] [--threads T] [--filter TEXT] [--engine sparse|dense] [--diagnose] [--list]
+//   level_set_sweep [--shard I/N] [--threads T] [--filter TEXT] [--engine sparse|dense]
+//                   [--normal-radius MM] [--delta MM] [--tube-radius MM] [--defect MM] [--diagnose] [--list]
+// --normal-radius and --delta override the cases' level-set parameters (for experiments).
 // --diagnose prints, for each case, where the points that left the inside after the landing lie.
 #include "tests/support/level_set_case.h"
 
@@ -20,6 +22,7 @@ int main(int argc, char** argv) {
     int shard = 0, shards = 1, threads = 0;
     std::string filter;
     bool list = false, diagnose = false;
+    double normalRadius = 0.0, delta = 0.0, radius = 0.0, defect = 0.0;
     engine::FrontEngine which = engine::FrontEngine::Sparse;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
@@ -48,19 +51,35 @@ int main(int argc, char** argv) {
                 std::cerr << "level_set_sweep: --engine must be sparse or dense, got " << v << "\n";
                 return 2;
             }
+        } else if (a == "--normal-radius") {
+            normalRadius = std::atof(value().c_str());
+        } else if (a == "--delta") {
+            delta = std::atof(value().c_str());
+        } else if (a == "--tube-radius") {
+            radius = std::atof(value().c_str());
+        } else if (a == "--defect") {
+            defect = std::atof(value().c_str());
         } else if (a == "--diagnose") {
             diagnose = true;
         } else if (a == "--list") {
             list = true;
         } else {
-            std::cerr << "usage: level_set_sweep [--shard I/N] [--threads T] [--filter TEXT] [--engine sparse|dense] [--diagnose] [--list]\n";
+            std::cerr << "usage: level_set_sweep [--shard I/N] [--threads T] [--filter TEXT] [--engine sparse|dense] [--normal-radius MM] [--delta MM] [--tube-radius MM] [--defect MM] [--diagnose] [--list]\n";
             return 2;
         }
     }
     openvdb::initialize();
     std::unique_ptr<tbb::global_control> limit;
     if (threads > 0) limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, threads);
-    const auto cases = testing_support::fullSweep();
+    auto cases = testing_support::fullSweep();
+    if (normalRadius > 0.0)
+        for (auto& c : cases) c.normalRadiusMm = normalRadius;
+    if (delta > 0.0)
+        for (auto& c : cases) c.deltaMm = delta;
+    if (radius > 0.0)
+        for (auto& c : cases) c.tubeRadiusMm = radius;
+    if (defect > 0.0)
+        for (auto& c : cases) c.defectsMm = {defect};
     if (!list) std::cout << testing_support::LevelSetVerdict::header() << std::endl;
     int failed = 0;
     for (std::size_t i = 0; i < cases.size(); ++i) {

@@ -246,7 +246,9 @@ TEST(OuterFront, StopsOnTheOuterSurfaceAndBridgesForamina) {
             if (std::abs(d) > 1.5 * s.h) ++farOffWall;
         }
         if (s.phantom->canalDistance(x) < 0.0) ++inCanal;
-        if (d < -0.5 * cortex) ++intoForamen;
+        // The front may dip into a foramen narrower than δ (its air points keep moving while they
+        // have support), but never through the inner quarter of the cortex.
+        if (d < -0.75 * cortex) ++intoForamen;
     });
     EXPECT_GT(n, 1000u);
     // Front points are voxel centres: bone voxels of B sit up to about a voxel inside the wall,

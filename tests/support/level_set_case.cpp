@@ -44,6 +44,8 @@ std::string LevelSetCase::name() const {
     if (family == "tube") s << "_c" << format(cortexMm, 1);
     s << (sampling == PhantomSampling::Box ? "_box" : "_point") << "_s" << seed;
     if (!defectsMm.empty()) s << "_defect" << format(defectsMm[0], 1);
+    if (!pitsMm.empty()) s << "_pit" << format(pitsMm[0], 1);
+    if (tubeRadiusMm != 11.0) s << "_r" << format(tubeRadiusMm, 1);
     if (deltaMm != 2.5) s << "_d" << format(deltaMm, 1);
     return s.str();
 }
@@ -68,6 +70,8 @@ PhantomParams phantomOf(const LevelSetCase& c) {
         for (std::size_t i = 0; i < c.foraminaMm.size(); ++i)
             bone.holes.push_back({stations[i % 3] * kPickStationMm, angles[i % 3], c.foraminaMm[i]});
         for (const double d : c.defectsMm) bone.holes.push_back({0.05 * kPickStationMm, 40.0, d});
+        for (std::size_t i = 0; i < c.pitsMm.size(); ++i)
+            bone.holes.push_back({(0.25 - 0.5 * double(i)) * kPickStationMm, 80.0 + 45.0 * double(i), c.pitsMm[i], 1.5});
         p.longBones = {bone};
         // Room for the bone's 15° tilt across the volume and for the initial sphere's cut.
         const double lateral = 2.0 * (c.tubeRadiusMm + 11.0), length = 50.0;
@@ -89,30 +93,46 @@ PhantomParams phantomOf(const LevelSetCase& c) {
     return p;
 }
 
+LevelSetScene::LevelSetScene(const LevelSetCase& c)
+    : input(c), params(phantomOf(c)), phantom(std::make_unique<Phantom>(params)) {
+    threshold = suggestedThreshold(params);
+    deltaMm = c.family == "long-bone" ? params.suggestedHoleDiameterMm : c.deltaMm;
+    CtLoadParams load;
+    load.boneBandThreshold = threshold;
+    volume.ct = loadPhantom(*phantom, load);
+    ThresholdParams t;
+    t.boneThreshold = threshold;
+    volume.chi = engine::threshold(*volume.ct, t);
+    volume.boundary = boundaryPoints(*volume.chi);
+    voxelMm = uniformVoxelSize(*volume.ct, "sweep");
+    StageLog log;
+    CuttingParams cp;
+    cp.holeDiameterMm = deltaMm;
+    cut = runCut(volume, params.pickStartMm, params.pickEndMm, cp, log, Progress::none());
+}
+
+OuterFrontParams LevelSetScene::frontParams() const {
+    OuterFrontParams fp;
+    fp.holeDiameterMm = deltaMm;
+    fp.keepInitialPhi = false;
+    fp.normalRadiusMm = input.normalRadiusMm;
+    return fp;
+}
+
 LevelSetVerdict runLevelSetCase(const LevelSetCase& c, FrontEngine engine, bool diagnose) {
     const auto t0 = std::chrono::steady_clock::now();
     LevelSetVerdict v;
     v.input = c;
-    const PhantomParams p = phantomOf(c);
-    Phantom phantom(p);
-    const float rho0 = suggestedThreshold(p);
-    const double delta = c.family == "long-bone" ? p.suggestedHoleDiameterMm : c.deltaMm;
-    VolumeStages volume;
-    CtLoadParams load;
-    load.boneBandThreshold = rho0;
-    volume.ct = loadPhantom(phantom, load);
-    ThresholdParams t;
-    t.boneThreshold = rho0;
-    volume.chi = threshold(*volume.ct, t);
-    volume.boundary = boundaryPoints(*volume.chi);
-    const double h = uniformVoxelSize(*volume.ct, "sweep");
+    const LevelSetScene scene(c);
+    const PhantomParams& p = scene.params;
+    const Phantom& phantom = *scene.phantom;
+    const float rho0 = scene.threshold;
+    const double delta = scene.deltaMm;
+    const VolumeStages& volume = scene.volume;
+    const double h = scene.voxelMm;
+    const CutResult& cut = scene.cut;
     StageLog log;
-    CuttingParams cp;
-    cp.holeDiameterMm = delta;
-    const CutResult cut = runCut(volume, p.pickStartMm, p.pickEndMm, cp, log, Progress::none());
-    OuterFrontParams fp;
-    fp.holeDiameterMm = delta;
-    fp.keepInitialPhi = false;
+    OuterFrontParams fp = scene.frontParams();
     if (diagnose) fp.snapshotEvery = 10;
     const auto t1 = std::chrono::steady_clock::now();
     const FrontStageResult front = runOuterFront(volume, cut, fp, engine, log, Progress::none());
@@ -128,6 +148,9 @@ LevelSetVerdict runLevelSetCase(const LevelSetCase& c, FrontEngine engine, bool 
     v.tauMax = f.params.tauMax;
     v.speedMm = f.params.speedMm;
     v.leaks = front.leaks;
+    v.erodedFraction = front.erosion.fraction();
+    v.boneWidthMm = front.erosion.boneWidthMm;
+    if (v.erodedFraction > kErodedRegionWarning) v.warnings.push_back("bone_eroded");
     for (const auto& w : cut.warnings) {
         (void)w;
         v.warnings.push_back("cutting");
@@ -212,6 +235,44 @@ LevelSetVerdict runLevelSetCase(const LevelSetCase& c, FrontEngine engine, bool 
                          dsMax, deMin, deMax);
         }
     }
+    if (diagnose) {
+        for (const FrontLeak& l : v.leaks)
+            std::fprintf(stderr, "  leak: %zu points around (%.2f, %.2f, %.2f), opening %s %.2f mm at (%.2f, %.2f, %.2f), chamber %.2f mm\n",
+                         l.points, l.positionLps[0], l.positionLps[1], l.positionLps[2], l.openingFound ? "found" : "not found",
+                         l.openingDiameterMm, l.openingLps[0], l.openingLps[1], l.openingLps[2], l.chamberDiameterMm);
+        for (const Vec3d& pick : {p.pickStartMm, p.pickEndMm})
+            std::fprintf(stderr, "  pick (%.2f, %.2f, %.2f)\n", pick[0], pick[1], pick[2]);
+        const Vec3d axis = phantom.axisTangentAt(p.pickStartMm);
+        for (const CuttingPlane* cp : {&cut.planeStart, &cut.planeEnd}) {
+            const Vec3d nrm = cp->plane.normal;
+            std::fprintf(stderr, "  plane normal (index) (%.3f, %.3f, %.3f), axis (%.3f, %.3f, %.3f): %.1f deg, |N| %zu, evaluations %d\n",
+                         nrm[0], nrm[1], nrm[2], axis[0], axis[1], axis[2],
+                         std::acos(std::min(1.0, std::abs(nrm.dot(axis)) / nrm.length())) * 180.0 / M_PI, cp->neighbourhoodSize, cp->evaluations);
+        }
+        for (const auto& w : cut.warnings) std::fprintf(stderr, "  cut warning: %s\n", w.c_str());
+        for (std::size_t i = 0; i < p.longBones[0].holes.size(); ++i) {
+            const Vec3d c = phantom.holeCentreOnWall(i);
+            std::fprintf(stderr, "  hole %zu (%.2f mm) at (%.2f, %.2f, %.2f)\n", i, p.longBones[0].holes[i].diameterMm, c[0],
+                         c[1], c[2]);
+            // The final front and R along the hole's axis, from outside to the canal.
+            const Vec3d e = phantom.holeDirection(i);
+            for (double t = 1.0; t >= -p.longBones[0].cortexMm - 1.0; t -= 0.5 * h) {
+                const Vec3d x = c + e * t;
+                const Coord q = Coord::round(xf.worldToIndex(x));
+                std::fprintf(stderr, "    t %+.2f: chi %d inside %d front %d patch %d layer %d ct %.0f\n", t,
+                             int(volume.chi->tree().isValueOn(q)), int(f.inside->tree().isValueOn(q)),
+                             int(f.front->tree().isValueOn(q)), int(surface.holes.holePatch->tree().isValueOn(q)),
+                             int(surface.holes.surfaceLayer->tree().isValueOn(q)), volume.ct->tree().getValue(q));
+            }
+        }
+        const double cortex = p.longBones[0].cortexMm;
+        for (const auto& pt : surface.surface.mesh.points) {
+            const Vec3d x(pt);
+            if (phantom.canalDistance(x) < std::min(h, 0.5 * cortex))
+                std::fprintf(stderr, "  R vertex near the canal: (%.2f, %.2f, %.2f) canal %.2f, outer wall %.2f mm\n", x[0],
+                             x[1], x[2], phantom.canalDistance(x), phantom.outerWallDistance(x));
+        }
+    }
     const MeshQuality& q = surface.quality;
     v.components = q.components;
     v.boundaryLoops = q.boundaryLoops;
@@ -235,6 +296,7 @@ std::string LevelSetVerdict::failures() const {
     if (canalLost > 0) add("canal lost " + std::to_string(canalLost) + " of " + std::to_string(canalVoxels) + " voxels");
     if (frontOnInner > 0) add(std::to_string(frontOnInner) + " front points on the canal wall");
     if (!leaks.empty()) add(std::to_string(leaks.size()) + " front_leak");
+    if (erodedFraction > kErodedRegionWarning) add("bone_eroded (" + format(100.0 * erodedFraction, 1) + " % of M)");
     if (!converged) add("iteration cap");
     const double bound = 1.5 * (landingMm / speedMm + tauMax);
     if (double(steps) > bound) add(std::to_string(steps) + " steps > 1.5 (landing/γ + τ_max) = " + format(bound, 0));
@@ -250,7 +312,7 @@ std::string LevelSetVerdict::failures() const {
 
 std::string LevelSetVerdict::header() {
     return "case\tfamily\tvoxel_mm\tcortex_mm\tsampling\tseed\tsteps\texpected_steps\tlanding_mm\tconverged\tcanal_lost\t"
-           "front_on_inner\tleaks\tcomponents\tloops\teuler\twall_mean_vox\twall_p99_vox\tcoverage\tlevel_set_s\tcase_s\t"
+           "front_on_inner\tleaks\teroded_pct\tcomponents\tloops\teuler\twall_mean_vox\twall_p99_vox\tcoverage\tlevel_set_s\tcase_s\t"
            "failures";
 }
 
@@ -260,7 +322,7 @@ std::string LevelSetVerdict::row() const {
       << (input.family == "tube" ? format(input.cortexMm, 1) : "-") << '\t'
       << (input.sampling == PhantomSampling::Box ? "box" : "point") << '\t' << input.seed << '\t' << steps << '\t'
       << expectedSteps << '\t' << format(landingMm, 2) << '\t' << (converged ? 1 : 0) << '\t' << canalLost << '\t'
-      << frontOnInner << '\t' << leaks.size() << '\t' << components << '\t' << boundaryLoops << '\t'
+      << frontOnInner << '\t' << leaks.size() << '\t' << format(100.0 * erodedFraction, 2) << '\t' << components << '\t' << boundaryLoops << '\t'
       << eulerCharacteristic << '\t' << format(wallMean, 3) << '\t' << format(wallP99, 3) << '\t' << format(coverage, 4)
       << '\t' << format(levelSetSeconds, 3) << '\t' << format(caseSeconds, 2) << '\t' << failures();
     return r.str();

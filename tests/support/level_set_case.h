@@ -11,6 +11,9 @@
 #include "engine/pipeline/pipeline.h"
 
 #include <cstdint>
+#include <memory>
+#include <optional>
+#include <ostream>
 #include <string>
 #include <vector>
 
@@ -25,16 +28,35 @@ struct LevelSetCase {
     double cortexMm = 3.2;                        ///< tube only
     std::vector<double> foraminaMm{1.0, 1.25, 1.5};  ///< tube only
     std::vector<double> defectsMm;                ///< tube only: wider holes (which δ must not bridge)
+    std::vector<double> pitsMm;                   ///< tube only: blind pits this wide, 1.5 mm deep
     engine::PhantomSampling sampling = engine::PhantomSampling::Point;
     std::uint64_t seed = 1;                       ///< noise, sub-voxel placement and the axis' azimuth
     double deltaMm = 2.5;                         ///< δ (tube; long-bone uses its suggestion)
     double tubeRadiusMm = 11.0;
     bool integerHu = false;
+    std::optional<double> normalRadiusMm;         ///< the level set's --normal-radius (default δ/2)
 
     std::string name() const;
 };
 
+/// For gtest's messages: the case's name.
+inline void PrintTo(const LevelSetCase& c, std::ostream* os) { *os << c.name(); }
+
 engine::PhantomParams phantomOf(const LevelSetCase& c);
+
+/// A case's phantom loaded and cut: the volume stages and the cut, ready for the level set.
+struct LevelSetScene {
+    explicit LevelSetScene(const LevelSetCase& c);
+    LevelSetCase input;
+    engine::PhantomParams params;
+    std::unique_ptr<engine::Phantom> phantom;
+    float threshold = 0.0f;
+    double deltaMm = 2.5, voxelMm = 1.0;
+    engine::VolumeStages volume;
+    engine::CutResult cut;
+    /// The level set's parameters for this case (δ, the normal radius).
+    engine::OuterFrontParams frontParams() const;
+};
 
 struct LevelSetVerdict {
     LevelSetCase input;
@@ -47,6 +69,8 @@ struct LevelSetVerdict {
     std::size_t canalVoxels = 0, canalLost = 0;  ///< canal voxels between the planes; of those, φ ≥ 0 at the end
     std::size_t frontOnInner = 0;                ///< final front points between the planes on the canal wall
     std::vector<engine::FrontLeak> leaks;
+    double erodedFraction = 0.0;                 ///< of M
+    double boneWidthMm = 0.0;
     std::vector<std::string> warnings;           ///< warning codes the pipeline gave
     std::size_t components = 0, boundaryLoops = 0, nonManifold = 0;
     long eulerCharacteristic = 0;

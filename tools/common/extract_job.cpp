@@ -80,7 +80,9 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
         warnings.push_back({{"code", "iteration_cap"},
                             {"message", "the level set hit the iteration cap (" + std::to_string(f.params.maxIterations) +
                                             " steps) before it stopped moving; R may be incomplete"}});
-    for (const auto& leak : r.front.leaks) warnings.push_back(frontLeakWarning(leak));
+    for (const auto& leak : r.front.leaks) warnings.push_back(frontLeakWarning(leak, f.params.holeDiameterMm));
+    const engine::BoneErosion& erosion = r.front.erosion;
+    if (erosion.fraction() > engine::kErodedRegionWarning) warnings.push_back(boneErodedWarning(erosion, f.params));
     const auto& q = r.surface.quality;
     if (q.components != 1 || q.boundaryLoops != 2 || !q.isManifold())
         warnings.push_back({{"code", "surface_topology"},
@@ -98,6 +100,8 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
     rep["cut"] = toJson(r.cut, cutParams, r.volume.ct->transform());
     rep["level_set"] = toJson(f);
     rep["level_set"]["engine"] = o.front.engine;
+    rep["level_set"]["eroded_region_fraction"] = erosion.fraction();
+    rep["level_set"]["bone_width_mm"] = erosion.boneWidthMm;
     rep["hole_filling"] = {{"fill_value_hu", r.surface.holes.fillValue}, {"patches", o.patches}};
     rep["counts"] = {{"boundary", engine::countVoxels(*r.volume.boundary)},
                      {"region", engine::countVoxels(*r.cut.region)},

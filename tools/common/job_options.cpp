@@ -135,6 +135,9 @@ void FrontOptions::add(CLI::App& sub) {
     sub.add_option("--speed", speed, "γ: front speed in mm per step (default Δg; at most Δg, Eq. 4.2)");
     sub.add_option("--tau-max", tauMax, "τ_max: waiting time in steps (default ⌈δ/γ⌉, Eq. 4.3)");
     sub.add_option("--support-threshold", supportThreshold, "λ needed to hold (§4.3: 1/4)")->capture_default_str();
+    sub.add_option("--normal-radius", normalRadius,
+                   "Radius of the ball over which each front point's normal is taken from the front's inside, mm "
+                   "(default δ/2, at least 2 and at most 8 voxels)");
     sub.add_option("--max-iterations", maxIterations, "Iteration cap (default 2r/γ + 20(τ_max+1) + 100)");
     sub.add_option("--snapshot-every", snapshotEvery, "Also keep phi_NNNN and tau_NNNN every N steps");
     sub.add_option("--engine", engine, "sparse (default) or dense (the reference implementation)")
@@ -148,6 +151,7 @@ engine::OuterFrontParams FrontOptions::params(double holeDiameterMm) const {
     if (speed != 0.0) p.speedMm = speed;
     if (tauMax != -1) p.tauMax = tauMax;
     p.supportThreshold = supportThreshold;
+    if (normalRadius != 0.0) p.normalRadiusMm = normalRadius;
     if (maxIterations != 0) p.maxIterations = maxIterations;
     p.snapshotEvery = snapshotEvery;
     return p;
@@ -170,6 +174,7 @@ nlohmann::json toJson(const engine::OuterFrontResult& f) {
              {{"hole_diameter_mm", p.holeDiameterMm},
               {"box_half_width_voxels", p.boxHalfWidth},
               {"normal_alignment", p.normalAlignment},
+              {"normal_radius_voxels", p.normalRadiusVoxels},
               {"speed_mm_per_step", p.speedMm},
               {"tau_max_steps", p.tauMax},
               {"support_threshold", p.supportThreshold},
@@ -184,21 +189,68 @@ nlohmann::json toJson(const engine::OuterFrontResult& f) {
             {"phase_seconds", phases}};
 }
 
-nlohmann::json frontLeakWarning(const engine::FrontLeak& leak) {
+nlohmann::json frontLeakWarning(const engine::FrontLeak& leak, double holeDiameterMm) {
     std::ostringstream msg;
     msg.precision(4);
-    msg << "the front passed an opening of about " << leak.openingDiameterMm << " mm at ("
-        << leak.openingLps[0] << ", " << leak.openingLps[1] << ", " << leak.openingLps[2]
-        << ") LPS mm and reached an inner surface of the bone (" << leak.points << " points around ("
-        << leak.positionLps[0] << ", " << leak.positionLps[1] << ", " << leak.positionLps[2]
-        << ")); --hole-diameter " << leak.bridgingHoleDiameterMm << " would have bridged it";
-    return {{"code", "front_leak"},
-            {"message", msg.str()},
-            {"position_lps_mm", toJson(leak.openingLps)},
-            {"inner_surface_centre_lps_mm", toJson(leak.positionLps)},
-            {"points", leak.points},
-            {"opening_diameter_mm", leak.openingDiameterMm},
-            {"bridging_hole_diameter_mm", leak.bridgingHoleDiameterMm}};
+    const auto at = [&](const engine::Vec3d& p) {
+        std::ostringstream s;
+        s.precision(4);
+        s << "(" << p[0] << ", " << p[1] << ", " << p[2] << ") LPS mm";
+        return s.str();
+    };
+    msg << "the front reached an inner surface of the bone (" << leak.areaMm2 << " mm² around " << at(leak.positionLps)
+        << ", a chamber about " << leak.chamberDiameterMm << " mm wide); R includes that inner wall. ";
+    if (!leak.openingFound)
+        msg << "The passage it came through was not found near it; look at `front` and `chi` in stages.vdb there";
+    else if (leak.bridgingHoleDiameterMm > 0.0)
+        msg << "It came through an opening of about " << leak.openingDiameterMm << " mm at " << at(leak.openingLps)
+            << ", wider than --hole-diameter " << holeDiameterMm << "; --hole-diameter " << leak.bridgingHoleDiameterMm
+            << " would bridge it";
+    else
+        msg << "It came through an opening of about " << leak.openingDiameterMm << " mm at " << at(leak.openingLps)
+            << ", narrower than --hole-diameter " << holeDiameterMm
+            << ", so the bone around the opening gave way (its support stayed below --support-threshold for "
+               "--tau-max steps); a larger --hole-diameter is not the remedy: check that --threshold keeps the "
+               "cortex there (stages.vdb: chi)";
+    nlohmann::json w = {{"code", "front_leak"},
+                        {"message", msg.str()},
+                        {"inner_surface_centre_lps_mm", toJson(leak.positionLps)},
+                        {"points", leak.points},
+                        {"area_mm2", leak.areaMm2},
+                        {"chamber_diameter_mm", leak.chamberDiameterMm},
+                        {"opening_found", leak.openingFound}};
+    if (leak.openingFound) {
+        w["position_lps_mm"] = toJson(leak.openingLps);
+        w["opening_diameter_mm"] = leak.openingDiameterMm;
+    }
+    if (leak.bridgingHoleDiameterMm > 0.0) w["bridging_hole_diameter_mm"] = leak.bridgingHoleDiameterMm;
+    return w;
+}
+
+double advisedHoleDiameterForWidth(double boneWidthMm, double voxelSizeMm) {
+    return std::floor(std::max(2.0 * voxelSizeMm, boneWidthMm / 3.0) * 10.0 + 1e-9) / 10.0;
+}
+
+nlohmann::json boneErodedWarning(const engine::BoneErosion& erosion, const engine::ResolvedFrontParams& p) {
+    std::ostringstream msg;
+    msg.precision(3);
+    msg << "the level set cut into the bone between the planes: " << 100.0 * erosion.fraction()
+        << " % of the bone's surface points there (M) ended outside the front, so R covers only part of the bone "
+           "(or none of its outer wall). ";
+    const double advised = advisedHoleDiameterForWidth(erosion.boneWidthMm, p.voxelSizeMm);
+    if (advised < p.holeDiameterMm)
+        msg << "--hole-diameter " << p.holeDiameterMm << " mm is large for a bone about " << erosion.boneWidthMm
+            << " mm wide here (the support box spans its curvature): lower it to " << advised
+            << " mm or less (a third of the bone's width)";
+    else
+        msg << "--hole-diameter " << p.holeDiameterMm << " mm is already small for a bone about " << erosion.boneWidthMm
+            << " mm wide; look at `front` and `chi` in stages.vdb (a cortex too faint at --threshold gives way)";
+    nlohmann::json w = {{"code", "bone_eroded"},
+                        {"message", msg.str()},
+                        {"eroded_fraction", erosion.fraction()},
+                        {"bone_width_mm", erosion.boneWidthMm}};
+    if (advised < p.holeDiameterMm) w["advised_hole_diameter_mm"] = advised;
+    return w;
 }
 
 void putTimings(nlohmann::json& report, const engine::StageLog& log) {

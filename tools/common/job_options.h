@@ -47,13 +47,14 @@ struct CutOptions {
     engine::CuttingParams params() const;
 };
 
-/// --normal-alignment, --speed, --tau-max, --support-threshold, --max-iterations,
+/// --normal-alignment, --speed, --tau-max, --support-threshold, --normal-radius, --max-iterations,
 /// --snapshot-every, --engine (δ comes from --hole-diameter).
 struct FrontOptions {
     double normalAlignment = 0.5;
     double speed = 0.0;
     int tauMax = -1;
     double supportThreshold = 0.25;
+    double normalRadius = 0.0;  ///< mm; 0: the default (δ/2)
     int maxIterations = 0;
     int snapshotEvery = 0;
     std::string engine = "sparse";
@@ -65,7 +66,12 @@ struct FrontOptions {
 nlohmann::json toJson(const engine::OuterFrontResult& front);
 
 /// The report's warning for a leak: code "front_leak", where, and the δ that would bridge it.
-nlohmann::json frontLeakWarning(const engine::FrontLeak& leak);
+nlohmann::json frontLeakWarning(const engine::FrontLeak& leak, double holeDiameterMm);
+/// The --hole-diameter advised for a bone this wide: a third of its width (at least 2 voxels),
+/// rounded down to 0.1 mm.
+double advisedHoleDiameterForWidth(double boneWidthMm, double voxelSizeMm);
+/// The `bone_eroded` warning: the level set cut away more than kErodedRegionWarning of M.
+nlohmann::json boneErodedWarning(const engine::BoneErosion& erosion, const engine::ResolvedFrontParams& p);
 
 nlohmann::json toJson(const engine::CutResult& cut, const engine::CuttingParams& params,
                       const openvdb::math::Transform& xform);

@@ -167,8 +167,8 @@ inline double settledSquaredDistance(const InteriorPhi& interior, float gamma, d
     return asDouble(hi);
 }
 
-/// The ball the support normal sums over: the offsets d with |d|² ≤ r² (r in voxels, at least
-/// √3, so that it holds the 3×3×3 block), listed as z-runs [−hz, hz] per (dx, dy).
+/// The ball the support normal sums over: the offsets d with |d|² ≤ r² (r in voxels; r ≥ √3
+/// holds the 3×3×3 block), listed as z-runs [−hz, hz] per (dx, dy).
 struct NormalBall {
     struct Row {
         int dx, dy, hz;

@@ -1,0 +1,174 @@
+// SPDX-License-Identifier: Apache-2.0
+// The level set over families of bones (tests/support/level_set_case.h): a spread subset of the
+// sweep (scripts/level_set_sweep.py runs all of it), the sparse engine against the dense
+// reference on coarse cases, and the warnings (front_leak, bone_eroded) with their advice
+// followed. Label "sweep".
+#include "engine/evolution/outer_front.h"
+#include "engine/pipeline/pipeline.h"
+#include "tests/support/level_set_case.h"
+#include "tests/support/test_support.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+using namespace engine;
+using testing_support::LevelSetCase;
+using testing_support::LevelSetScene;
+using testing_support::LevelSetVerdict;
+using testing_support::runLevelSetCase;
+
+namespace {
+
+/// Every voxel size of the sweep, each with another cortex, sampling and seed, so that the
+/// subset spans every axis of the sweep; and the long-bone preset at four voxel sizes.
+std::vector<LevelSetCase> spreadSubset() {
+    std::vector<LevelSetCase> cases;
+    const double cortices[] = {1.5, 2.0, 2.6, 3.2, 4.2};
+    for (int i = 0; i <= 15; ++i) {
+        LevelSetCase c;
+        c.voxelMm = 0.25 + 0.05 * i;
+        c.cortexMm = cortices[(i * 3) % 5];
+        c.sampling = i % 2 ? PhantomSampling::Box : PhantomSampling::Point;
+        c.seed = std::uint64_t(1 + i % 3);
+        cases.push_back(c);
+    }
+    for (const double h : {0.35, 0.5, 0.7, 1.0}) {
+        LevelSetCase c;
+        c.family = "long-bone";
+        c.voxelMm = h;
+        c.seed = h == 0.5 ? 2 : 1;
+        cases.push_back(c);
+    }
+    return cases;
+}
+
+class LevelSetSweep : public ::testing::TestWithParam<LevelSetCase> {};
+
+TEST_P(LevelSetSweep, MeetsEveryPropertyOfTheSweep) {
+    const LevelSetVerdict v = runLevelSetCase(GetParam());
+    EXPECT_EQ(v.failures(), "") << LevelSetVerdict::header() << "\n" << v.row();
+    EXPECT_GT(v.canalVoxels, 1000u) << "the check of the canal needs a canal";
+}
+
+INSTANTIATE_TEST_SUITE_P(Subset, LevelSetSweep, ::testing::ValuesIn(spreadSubset()),
+                         [](const ::testing::TestParamInfo<LevelSetCase>& i) {
+                             std::string n = i.param.name();
+                             std::replace(n.begin(), n.end(), '.', 'p');
+                             std::replace(n.begin(), n.end(), '-', '_');
+                             return n;
+                         });
+
+/// The same evolution: iterations, per-step history, inside, front, and φ and τ on the front.
+void expectSameEvolution(const OuterFrontResult& a, const OuterFrontResult& b) {
+    EXPECT_EQ(a.iterations, b.iterations);
+    EXPECT_EQ(a.converged, b.converged);
+    ASSERT_EQ(a.history.size(), b.history.size());
+    for (std::size_t i = 0; i < a.history.size(); ++i) {
+        ASSERT_EQ(a.history[i].front, b.history[i].front) << "step " << i;
+        ASSERT_EQ(a.history[i].flipped, b.history[i].flipped) << "step " << i;
+        ASSERT_EQ(a.history[i].waiting, b.history[i].waiting) << "step " << i;
+        ASSERT_EQ(a.history[i].frontWatched, b.history[i].frontWatched) << "step " << i;
+    }
+    auto bInside = b.inside->getConstAccessor();
+    for (auto it = a.inside->cbeginValueOn(); it; ++it) ASSERT_TRUE(bInside.isValueOn(it.getCoord())) << it.getCoord();
+    EXPECT_EQ(a.inside->activeVoxelCount(), b.inside->activeVoxelCount());
+    EXPECT_EQ(a.front->activeVoxelCount(), b.front->activeVoxelCount());
+    auto tauB = b.tau->getConstAccessor();
+    auto phiB = b.phi->getConstAccessor();
+    auto phiA = a.phi->getConstAccessor();
+    for (auto it = a.front->cbeginValueOn(); it; ++it) {
+        ASSERT_TRUE(b.front->tree().isValueOn(it.getCoord())) << it.getCoord();
+        ASSERT_EQ(a.tau->tree().getValue(it.getCoord()), tauB.getValue(it.getCoord())) << it.getCoord();
+        ASSERT_EQ(phiA.getValue(it.getCoord()), phiB.getValue(it.getCoord())) << it.getCoord();
+    }
+}
+
+TEST(LevelSetSweepEngines, SparseEqualsTheDenseReferenceOnCoarseCasesWithOneAndTwoThreads) {
+    for (const double h : {0.8, 1.0})
+        for (const double cortex : {1.5, 3.2}) {
+            LevelSetCase c;
+            c.voxelMm = h;
+            c.cortexMm = cortex;
+            c.sampling = cortex < 2.0 ? PhantomSampling::Box : PhantomSampling::Point;
+            c.seed = h == 1.0 ? 2 : 3;
+            SCOPED_TRACE(c.name());
+            const LevelSetScene scene(c);
+            StageLog log;
+            const FrontStageResult dense =
+                runOuterFront(scene.volume, scene.cut, scene.frontParams(), FrontEngine::DenseReference, log, Progress::none());
+            for (const std::size_t threads : {1u, 2u}) {
+                testing_support::ThreadLimit limit(threads);
+                const FrontStageResult sparse =
+                    runOuterFront(scene.volume, scene.cut, scene.frontParams(), FrontEngine::Sparse, log, Progress::none());
+                expectSameEvolution(sparse.front, dense.front);
+            }
+        }
+}
+
+TEST(LevelSetSweepWarnings, ADefectWiderThanDeltaGivesOneLeakWhoseAdviceBridgesIt) {
+    for (const double h : {0.35, 0.6}) {
+        LevelSetCase c;
+        c.voxelMm = h;
+        c.cortexMm = 3.2;
+        c.defectsMm = {8.0};
+        SCOPED_TRACE(c.name());
+        const LevelSetVerdict v = runLevelSetCase(c);
+        ASSERT_EQ(v.leaks.size(), 1u) << v.row();
+        const FrontLeak& leak = v.leaks[0];
+        EXPECT_TRUE(leak.openingFound);
+        EXPECT_GT(leak.openingDiameterMm, 6.0);
+        EXPECT_LT(leak.openingDiameterMm, 10.0);
+        EXPECT_GT(leak.bridgingHoleDiameterMm, 8.0) << "the advice must exceed the opening";
+        EXPECT_GT(leak.chamberDiameterMm, leak.openingDiameterMm);
+        // Followed, the advice bridges the defect: no leak, the canal intact.
+        LevelSetCase followed = c;
+        followed.deltaMm = leak.bridgingHoleDiameterMm;
+        const LevelSetVerdict w = runLevelSetCase(followed);
+        EXPECT_TRUE(w.leaks.empty()) << w.row();
+        EXPECT_EQ(w.canalLost, 0u) << w.row();
+        EXPECT_EQ(w.frontOnInner, 0u) << w.row();
+        EXPECT_LE(w.erodedFraction, kErodedRegionWarning) << w.row();
+    }
+}
+
+TEST(LevelSetSweepWarnings, APitTheFrontEntersIsNotALeak) {
+    // Blind pits 3 mm wide, 1.5 mm deep: wider than δ = 2.5 mm, so the front lines them.
+    for (const double h : {0.3, 0.5, 0.8}) {
+        LevelSetCase c;
+        c.voxelMm = h;
+        c.cortexMm = 3.2;
+        c.pitsMm = {3.0, 3.0};
+        SCOPED_TRACE(c.name());
+        const LevelSetVerdict v = runLevelSetCase(c);
+        EXPECT_TRUE(v.leaks.empty()) << v.row();
+        EXPECT_EQ(v.canalLost, 0u) << v.row();
+        EXPECT_TRUE(v.converged) << v.row();
+    }
+}
+
+TEST(LevelSetSweepWarnings, TooLargeADeltaForAThinBoneIsReportedAndTheAdviceWorks) {
+    // A bone 6 mm wide with a 1.5 mm cortex and δ = 5 mm: the support box spans the bone.
+    LevelSetCase c;
+    c.voxelMm = 0.5;
+    c.cortexMm = 1.5;
+    c.tubeRadiusMm = 3.0;
+    c.foraminaMm = {1.0};
+    c.deltaMm = 5.0;
+    const LevelSetVerdict v = runLevelSetCase(c);
+    const bool rightAnyway = v.failures().empty();
+    if (!rightAnyway) {
+        ASSERT_GT(v.erodedFraction, kErodedRegionWarning) << "R is wrong and no bone_eroded warning says so: " << v.row();
+        const double advised = std::floor(std::max(2.0 * c.voxelMm, v.boneWidthMm / 3.0) * 10.0 + 1e-9) / 10.0;
+        EXPECT_NEAR(v.boneWidthMm, 6.0, 1.0);
+        ASSERT_LT(advised, c.deltaMm);
+        LevelSetCase followed = c;
+        followed.deltaMm = advised;
+        const LevelSetVerdict w = runLevelSetCase(followed);
+        EXPECT_EQ(w.failures(), "") << "δ = " << advised << ": " << w.row();
+    }
+}
+
+}  // namespace
