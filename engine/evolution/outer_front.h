@@ -127,6 +127,10 @@ struct FrontLeak {
     /// always above the δ in use; 0 if the opening is narrower than δ (the bone around it gave
     /// way: a larger δ is not the remedy) or was not found.
     double bridgingHoleDiameterMm = 0.0;
+    /// That δ is small enough for the bone (largestUsefulHoleDiameterMm()): a larger one makes the
+    /// support box span the bone's curvature and the level set cut into it. Set by
+    /// runOuterFront(), which knows the bone's width.
+    bool bridgeable = false;
 };
 
 /// @brief Find where the final front lies on an inner surface of the bone between the planes:

@@ -153,6 +153,10 @@ CutResult runCut(const VolumeStages& volume, const Vec3d& startLps, const Vec3d&
     return r;
 }
 
+double largestUsefulHoleDiameterMm(double boneWidthMm, double voxelSizeMm) {
+    return std::floor(std::max(2.0 * voxelSizeMm, boneWidthMm / 3.0) * 10.0 + 1e-9) / 10.0;
+}
+
 FrontStageResult runOuterFront(const VolumeStages& volume, const CutResult& cut, const OuterFrontParams& params,
                                FrontEngine engine, StageLog& log, Progress& progress) {
     FrontStageResult r;
@@ -224,7 +228,11 @@ FrontStageResult runOuterFront(const VolumeStages& volume, const CutResult& cut,
             ++planes;
         }
         r.erosion.boneWidthMm = planes ? 2.0 * radii / planes * h : 0.0;
-        return detectFrontLeaks(in, r.front);
+        auto leaks = detectFrontLeaks(in, r.front);
+        for (FrontLeak& leak : leaks)
+            leak.bridgeable = leak.bridgingHoleDiameterMm > 0.0 &&
+                              leak.bridgingHoleDiameterMm <= largestUsefulHoleDiameterMm(r.erosion.boneWidthMm, h);
+        return leaks;
     });
     return r;
 }

@@ -73,6 +73,11 @@ struct BoneErosion {
     double fraction() const { return regionPoints ? double(eroded) / double(regionPoints) : 0.0; }
 };
 
+/// The largest δ the level set can use on a bone this wide without cutting into it: a third of
+/// its width (at least 2 voxels), rounded down to 0.1 mm. Measured on the sweep's tubes: δ up to
+/// about 0.3 of the width bridges an opening of δ − Δg; above about 0.4 the bone erodes.
+double largestUsefulHoleDiameterMm(double boneWidthMm, double voxelSizeMm);
+
 /// More than this fraction of M eroded is reported (`bone_eroded`).
 inline constexpr double kErodedRegionWarning = 0.05;
 

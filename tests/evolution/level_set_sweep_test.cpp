@@ -108,7 +108,9 @@ TEST(LevelSetSweepEngines, SparseEqualsTheDenseReferenceOnCoarseCasesWithOneAndT
         }
 }
 
-TEST(LevelSetSweepWarnings, ADefectWiderThanDeltaGivesOneLeakWhoseAdviceBridgesIt) {
+TEST(LevelSetSweepWarnings, AnEightMillimetreDefectGivesOneLeakWithItsOpening) {
+    // δ = 2.5 mm; bridging 8 mm would take more than a third of this 22 mm bone's width, so the
+    // leak says that it cannot be bridged here rather than advise a δ that would cut the bone.
     for (const double h : {0.35, 0.6}) {
         LevelSetCase c;
         c.voxelMm = h;
@@ -121,16 +123,40 @@ TEST(LevelSetSweepWarnings, ADefectWiderThanDeltaGivesOneLeakWhoseAdviceBridgesI
         EXPECT_TRUE(leak.openingFound);
         EXPECT_GT(leak.openingDiameterMm, 6.0);
         EXPECT_LT(leak.openingDiameterMm, 10.0);
-        EXPECT_GT(leak.bridgingHoleDiameterMm, 8.0) << "the advice must exceed the opening";
-        EXPECT_GT(leak.chamberDiameterMm, leak.openingDiameterMm);
-        // Followed, the advice bridges the defect: no leak, the canal intact.
+        EXPECT_GT(leak.bridgingHoleDiameterMm, 8.0) << "the δ that bridges it exceeds the opening";
+        EXPECT_GT(leak.chamberDiameterMm, leak.openingDiameterMm + 2.0);
+        EXPECT_FALSE(leak.bridgeable) << "bone width " << v.boneWidthMm;
+        EXPECT_NEAR(v.boneWidthMm, 22.0, 2.5);
+    }
+}
+
+TEST(LevelSetSweepWarnings, AFiveMillimetreDefectGivesALeakWhoseAdviceBridgesIt) {
+    for (const double h : {0.35, 0.6}) {
+        LevelSetCase c;
+        c.voxelMm = h;
+        c.cortexMm = 3.2;
+        c.defectsMm = {5.0};
+        SCOPED_TRACE(c.name());
+        const LevelSetVerdict v = runLevelSetCase(c);
+        // Once inside, the front may break through the cortex elsewhere too (both faces exposed):
+        // the largest leak is the defect's.
+        ASSERT_GE(v.leaks.size(), 1u) << v.row();
+        const FrontLeak& leak = v.leaks[0];
+        ASSERT_TRUE(leak.bridgeable) << v.row();
+        EXPECT_GT(leak.bridgingHoleDiameterMm, c.deltaMm);
+        EXPECT_GT(leak.openingDiameterMm, 3.5);
+        EXPECT_LT(leak.openingDiameterMm, 6.5);
+        // Followed, the advice bridges the defect: no leak, the canal intact, no erosion.
         LevelSetCase followed = c;
         followed.deltaMm = leak.bridgingHoleDiameterMm;
         const LevelSetVerdict w = runLevelSetCase(followed);
         EXPECT_TRUE(w.leaks.empty()) << w.row();
         EXPECT_EQ(w.canalLost, 0u) << w.row();
         EXPECT_EQ(w.frontOnInner, 0u) << w.row();
+        EXPECT_TRUE(w.converged) << w.row();
         EXPECT_LE(w.erodedFraction, kErodedRegionWarning) << w.row();
+        EXPECT_EQ(w.components, 1u) << w.row();
+        EXPECT_EQ(w.boundaryLoops, 2u) << "the defect is sealed: " << w.row();
     }
 }
 
@@ -161,7 +187,7 @@ TEST(LevelSetSweepWarnings, TooLargeADeltaForAThinBoneIsReportedAndTheAdviceWork
     const bool rightAnyway = v.failures().empty();
     if (!rightAnyway) {
         ASSERT_GT(v.erodedFraction, kErodedRegionWarning) << "R is wrong and no bone_eroded warning says so: " << v.row();
-        const double advised = std::floor(std::max(2.0 * c.voxelMm, v.boneWidthMm / 3.0) * 10.0 + 1e-9) / 10.0;
+        const double advised = largestUsefulHoleDiameterMm(v.boneWidthMm, c.voxelMm);
         EXPECT_NEAR(v.boneWidthMm, 6.0, 1.0);
         ASSERT_LT(advised, c.deltaMm);
         LevelSetCase followed = c;

@@ -80,9 +80,11 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
         warnings.push_back({{"code", "iteration_cap"},
                             {"message", "the level set hit the iteration cap (" + std::to_string(f.params.maxIterations) +
                                             " steps) before it stopped moving; R may be incomplete"}});
-    for (const auto& leak : r.front.leaks) warnings.push_back(frontLeakWarning(leak, f.params.holeDiameterMm));
     const engine::BoneErosion& erosion = r.front.erosion;
-    if (erosion.fraction() > engine::kErodedRegionWarning) warnings.push_back(boneErodedWarning(erosion, f.params));
+    for (const auto& leak : r.front.leaks)
+        warnings.push_back(frontLeakWarning(leak, f.params.holeDiameterMm, erosion.boneWidthMm));
+    if (erosion.fraction() > engine::kErodedRegionWarning)
+        warnings.push_back(boneErodedWarning(erosion, f.params, !r.front.leaks.empty()));
     const auto& q = r.surface.quality;
     if (q.components != 1 || q.boundaryLoops != 2 || !q.isManifold())
         warnings.push_back({{"code", "surface_topology"},

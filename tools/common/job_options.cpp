@@ -189,7 +189,7 @@ nlohmann::json toJson(const engine::OuterFrontResult& f) {
             {"phase_seconds", phases}};
 }
 
-nlohmann::json frontLeakWarning(const engine::FrontLeak& leak, double holeDiameterMm) {
+nlohmann::json frontLeakWarning(const engine::FrontLeak& leak, double holeDiameterMm, double boneWidthMm) {
     std::ostringstream msg;
     msg.precision(4);
     const auto at = [&](const engine::Vec3d& p) {
@@ -202,10 +202,16 @@ nlohmann::json frontLeakWarning(const engine::FrontLeak& leak, double holeDiamet
         << ", a chamber about " << leak.chamberDiameterMm << " mm wide); R includes that inner wall. ";
     if (!leak.openingFound)
         msg << "The passage it came through was not found near it; look at `front` and `chi` in stages.vdb there";
-    else if (leak.bridgingHoleDiameterMm > 0.0)
+    else if (leak.bridgeable)
         msg << "It came through an opening of about " << leak.openingDiameterMm << " mm at " << at(leak.openingLps)
             << ", wider than --hole-diameter " << holeDiameterMm << "; --hole-diameter " << leak.bridgingHoleDiameterMm
             << " would bridge it";
+    else if (leak.bridgingHoleDiameterMm > 0.0)
+        msg << "It came through an opening of about " << leak.openingDiameterMm << " mm at " << at(leak.openingLps)
+            << ", wider than --hole-diameter " << holeDiameterMm << "; bridging it would take --hole-diameter "
+            << leak.bridgingHoleDiameterMm << " or more, too large for a bone about " << boneWidthMm
+            << " mm wide (the level set would cut into the bone): keep the opening out of the region between the "
+               "picks, or use R knowing that it follows the inner wall there";
     else
         msg << "It came through an opening of about " << leak.openingDiameterMm << " mm at " << at(leak.openingLps)
             << ", narrower than --hole-diameter " << holeDiameterMm
@@ -218,7 +224,8 @@ nlohmann::json frontLeakWarning(const engine::FrontLeak& leak, double holeDiamet
                         {"points", leak.points},
                         {"area_mm2", leak.areaMm2},
                         {"chamber_diameter_mm", leak.chamberDiameterMm},
-                        {"opening_found", leak.openingFound}};
+                        {"opening_found", leak.openingFound},
+                        {"bridgeable", leak.bridgeable}};
     if (leak.openingFound) {
         w["position_lps_mm"] = toJson(leak.openingLps);
         w["opening_diameter_mm"] = leak.openingDiameterMm;
@@ -227,18 +234,18 @@ nlohmann::json frontLeakWarning(const engine::FrontLeak& leak, double holeDiamet
     return w;
 }
 
-double advisedHoleDiameterForWidth(double boneWidthMm, double voxelSizeMm) {
-    return std::floor(std::max(2.0 * voxelSizeMm, boneWidthMm / 3.0) * 10.0 + 1e-9) / 10.0;
-}
-
-nlohmann::json boneErodedWarning(const engine::BoneErosion& erosion, const engine::ResolvedFrontParams& p) {
+nlohmann::json boneErodedWarning(const engine::BoneErosion& erosion, const engine::ResolvedFrontParams& p,
+                                 bool leaked) {
     std::ostringstream msg;
     msg.precision(3);
     msg << "the level set cut into the bone between the planes: " << 100.0 * erosion.fraction()
         << " % of the bone's surface points there (M) ended outside the front, so R covers only part of the bone "
            "(or none of its outer wall). ";
-    const double advised = advisedHoleDiameterForWidth(erosion.boneWidthMm, p.voxelSizeMm);
-    if (advised < p.holeDiameterMm)
+    const double advised = engine::largestUsefulHoleDiameterMm(erosion.boneWidthMm, p.voxelSizeMm);
+    if (leaked)
+        msg << "The front entered the bone (see front_leak), and the cortex, exposed on both faces, gave way; "
+               "the remedy is that of the leak";
+    else if (advised < p.holeDiameterMm)
         msg << "--hole-diameter " << p.holeDiameterMm << " mm is large for a bone about " << erosion.boneWidthMm
             << " mm wide here (the support box spans its curvature): lower it to " << advised
             << " mm or less (a third of the bone's width)";
@@ -249,7 +256,7 @@ nlohmann::json boneErodedWarning(const engine::BoneErosion& erosion, const engin
                         {"message", msg.str()},
                         {"eroded_fraction", erosion.fraction()},
                         {"bone_width_mm", erosion.boneWidthMm}};
-    if (advised < p.holeDiameterMm) w["advised_hole_diameter_mm"] = advised;
+    if (!leaked && advised < p.holeDiameterMm) w["advised_hole_diameter_mm"] = advised;
     return w;
 }
 

@@ -66,12 +66,11 @@ struct FrontOptions {
 nlohmann::json toJson(const engine::OuterFrontResult& front);
 
 /// The report's warning for a leak: code "front_leak", where, and the δ that would bridge it.
-nlohmann::json frontLeakWarning(const engine::FrontLeak& leak, double holeDiameterMm);
-/// The --hole-diameter advised for a bone this wide: a third of its width (at least 2 voxels),
-/// rounded down to 0.1 mm.
-double advisedHoleDiameterForWidth(double boneWidthMm, double voxelSizeMm);
-/// The `bone_eroded` warning: the level set cut away more than kErodedRegionWarning of M.
-nlohmann::json boneErodedWarning(const engine::BoneErosion& erosion, const engine::ResolvedFrontParams& p);
+nlohmann::json frontLeakWarning(const engine::FrontLeak& leak, double holeDiameterMm, double boneWidthMm);
+/// The `bone_eroded` warning: the level set cut away more than kErodedRegionWarning of M;
+/// `leaked`: after the front entered the bone (front_leak), whose remedy then applies.
+nlohmann::json boneErodedWarning(const engine::BoneErosion& erosion, const engine::ResolvedFrontParams& p,
+                                 bool leaked);
 
 nlohmann::json toJson(const engine::CutResult& cut, const engine::CuttingParams& params,
                       const openvdb::math::Transform& xform);
