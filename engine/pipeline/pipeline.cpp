@@ -129,7 +129,7 @@ CutResult runCut(const VolumeStages& volume, const Vec3d& startLps, const Vec3d&
             r.warnings.push_back("the bone at the " + which + " pick is wider than the search box; N(π) was cut off at its edge");
         if (p->refinementFellBack)
             r.warnings.push_back("the refined plane search at the " + which +
-                                 " pick did not settle near the best 30° sample; that sample was kept (--plane-search paper)");
+                                 " pick did not settle near the best 30° sample; that sample was kept, as --plane-search paper would");
     }
     // The barrier must separate the two sides: the planes' slabs may not overlap on the bone.
     if (r.planeStart.plane.signedDistance(r.end.voxel) < params.holeDiameterMm / h ||

@@ -117,6 +117,72 @@ TEST(CliExtract, NoStagesAndNoPreviewWriteTheSameSurfaceAndNothingElse) {
     EXPECT_FALSE(exists(p.dir.file("y")));
 }
 
+/// The warnings of a report with this code.
+std::vector<nlohmann::json> warningsOf(const nlohmann::json& report, const std::string& code) {
+    std::vector<nlohmann::json> out;
+    for (const auto& w : report["warnings"])
+        if (w["code"] == code) out.push_back(w);
+    return out;
+}
+
+TEST(CliExtract, ALeakIsReportedWithItsOpeningAndWhetherTheBoneAllowsBridgingIt) {
+    // defect-bone: an 8 mm defect in a bone about 18 mm wide; δ = 2.5 mm.
+    TempDir dir;
+    ASSERT_EQ(runCtfix("phantom --preset defect-bone --size 80,80,96 --spacing 0.7 --out " + dir.file("d.nii.gz") + " -q"), 0);
+    std::string err;
+    ASSERT_EQ(runCtfix("extract" + suggestedPipelineArgs(dir.file("d.nii.gz")) + " --no-preview --out " + dir.file("x"),
+                       nullptr, &err),
+              0)
+        << err;
+    const auto rep = readJson(dir.file("x/report.json"));
+    const auto leaks = warningsOf(rep, "front_leak");
+    ASSERT_GE(leaks.size(), 1u) << rep["warnings"].dump(1);
+    const auto& w = leaks[0];
+    ASSERT_TRUE(w["opening_found"].get<bool>());
+    EXPECT_GT(w["opening_diameter_mm"].get<double>(), 6.0);
+    EXPECT_LT(w["opening_diameter_mm"].get<double>(), 10.0);
+    EXPECT_GT(w["bridging_hole_diameter_mm"].get<double>(), 8.0);
+    EXPECT_FALSE(w["bridgeable"].get<bool>()) << "a δ over 8 mm would cut a bone 18 mm wide";
+    const std::string msg = w["message"];
+    EXPECT_NE(msg.find("too large for a bone about"), std::string::npos) << msg;
+    EXPECT_NE(err.find("ctfix: warning: the front reached an inner surface"), std::string::npos) << err;
+    EXPECT_GT(rep["level_set"]["bone_width_mm"].get<double>(), 14.0);
+}
+
+TEST(CliExtract, TooLargeAHoleDiameterForAThinBoneIsReportedAndTheAdviceWorks) {
+    // The long-bone preset in a small volume: a bone about 6 mm wide, cortex 1.5 mm, δ = 5 mm.
+    TempDir dir;
+    ASSERT_EQ(runCtfix("phantom --size 40,40,60 --spacing 0.5 --cortex 1.5 --foramina 1.0,1.0,1.0 --out " +
+                       dir.file("t.nii.gz") + " -q"),
+              0);
+    const auto truth = readJson(dir.file("t.nii.gz.json"));
+    const auto s = truth["suggested"];
+    const std::string base = " --ct " + dir.file("t.nii.gz") + " --threshold " +
+                             std::to_string(s["threshold_hu"].get<double>()) + " --start=" +
+                             commaTriple(s["start_lps_mm"]) + " --end=" + commaTriple(s["end_lps_mm"]) +
+                             " --no-preview --no-stages";
+    std::string err;
+    ASSERT_EQ(runCtfix("extract" + base + " --hole-diameter 5 --out " + dir.file("big"), nullptr, &err), 0) << err;
+    const auto rep = readJson(dir.file("big/report.json"));
+    const auto eroded = warningsOf(rep, "bone_eroded");
+    ASSERT_EQ(eroded.size(), 1u) << rep["warnings"].dump(1);
+    ASSERT_TRUE(eroded[0].contains("advised_hole_diameter_mm")) << eroded[0].dump(1);
+    const double advised = eroded[0]["advised_hole_diameter_mm"];
+    EXPECT_LT(advised, 5.0);
+    EXPECT_NE(eroded[0]["message"].get<std::string>().find("lower it to"), std::string::npos);
+    // Followed: no erosion, no leak, and R is one tube with two boundary loops.
+    ASSERT_EQ(runCtfix("extract" + base + " --hole-diameter " + std::to_string(advised) + " --out " + dir.file("ok"),
+                       nullptr, &err),
+              0)
+        << err;
+    const auto good = readJson(dir.file("ok/report.json"));
+    EXPECT_TRUE(warningsOf(good, "bone_eroded").empty()) << good["warnings"].dump(1);
+    EXPECT_TRUE(warningsOf(good, "front_leak").empty()) << good["warnings"].dump(1);
+    EXPECT_LE(good["level_set"]["eroded_region_fraction"].get<double>(), 0.05);
+    EXPECT_EQ(good["outer_surface"]["components"], 1);
+    EXPECT_EQ(good["outer_surface"]["boundary_loops"], 2);
+}
+
 // `ctfix` is a launcher: it starts ctfix-core with glibc's malloc tunables (huge pages), unless
 // the user has malloc settings of their own. The report says which; the outputs are the same.
 TEST(CliLauncher, StartsTheCoreWithItsTunablesUnlessTheUserHasOwnSettings) {

@@ -265,10 +265,9 @@ LevelSetVerdict runLevelSetCase(const LevelSetCase& c, FrontEngine engine, bool 
                              int(surface.holes.surfaceLayer->tree().isValueOn(q)), volume.ct->tree().getValue(q));
             }
         }
-        const double cortex = p.longBones[0].cortexMm;
         for (const auto& pt : surface.surface.mesh.points) {
             const Vec3d x(pt);
-            if (phantom.canalDistance(x) < std::min(h, 0.5 * cortex))
+            if (phantom.canalDistance(x) < std::min(h, std::abs(phantom.outerWallDistance(x))))
                 std::fprintf(stderr, "  R vertex near the canal: (%.2f, %.2f, %.2f) canal %.2f, outer wall %.2f mm\n", x[0],
                              x[1], x[2], phantom.canalDistance(x), phantom.outerWallDistance(x));
         }

@@ -100,13 +100,12 @@ double wallCoverage(const Mesh& m, const Phantom& phantom, const openvdb::math::
 
 StrayVertices strayVertices(const Mesh& m, const Phantom& phantom, double h) {
     StrayVertices s;
-    // Nearer the canal wall than one voxel, and than half the cortex (a vertex of the outer
-    // wall lies within a voxel of the canal where the cortex is thinner than two).
-    const double cortex = phantom.params().longBones.empty() ? h : phantom.params().longBones[0].cortexMm;
-    const double near = std::min(h, 0.5 * cortex);
+    // On the inner surface: within a voxel of the canal wall and nearer it than the outer wall
+    // (on a cortex thinner than two voxels the outer wall's vertices lie within a voxel of both).
     for (const auto& p : m.points) {
         const Vec3d x(p);
-        if (phantom.canalDistance(x) < near) ++s.onCanal;
+        const double canal = phantom.canalDistance(x);
+        if (canal < h && canal < std::abs(phantom.outerWallDistance(x))) ++s.onCanal;
         if (std::abs(phantom.otherBonesDistance(x)) < 2.0 * h) ++s.onOtherBone;
     }
     return s;

@@ -24,8 +24,8 @@ WallStats wallStats(const engine::Mesh& r, const engine::Phantom& phantom, doubl
 double wallCoverage(const engine::Mesh& r, const engine::Phantom& phantom, const openvdb::math::Transform& xform,
                     double voxelMm, double deltaMm);
 
-/// R's vertices within one voxel (and half the cortex) outside the canal wall of bone 0, and
-/// within two voxels of another bone's surface.
+/// R's vertices on the inner surface of bone 0 (within one voxel of the canal wall and nearer it
+/// than the outer wall), and within two voxels of another bone's surface.
 struct StrayVertices {
     std::size_t onCanal = 0, onOtherBone = 0;
 };
