@@ -60,7 +60,7 @@ rows = [
      s["p1"]["hole_diameter_mm"], s["p1"]["threshold_hu"], "../plate.stl", "", "", "", ""],
     ["good2", "../p2.nii.gz", "", "", "../picks 2.mrk.json",
      s["p2"]["hole_diameter_mm"], s["p2"]["threshold_hu"], "../plate.stl", "", xyz(mid),
-     "--max-iterations 40", "--thickness 2.5"],
+     "--max-iterations 25", "--thickness 2.5"],
     ["broken", "../missing.nii.gz", xyz(s["p1"]["start_lps_mm"]), xyz(s["p1"]["end_lps_mm"]), "",
      s["p1"]["hole_diameter_mm"], s["p1"]["threshold_hu"], "../plate.stl", "", "", "", ""],
     ["badrow", "../p1.nii.gz", "1,2", "3,4,5", "", 2.5, 775, "", "", "", "", ""],
