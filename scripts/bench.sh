@@ -3,9 +3,12 @@
 # Benchmarks in one run: engine_bench (Google Benchmark) and the peer tools on the same
 # volumes and machine. Writes JSON into bench-results/ (tagged with commit, machine, date).
 # Usage: scripts/bench.sh [--threads N] [--sizes "256 512"] [--no-full-body] [--peers-only] [--peer-runs N]
+#                         [--spacing MM]
 #   --no-full-body  skip the peers on the 512 x 512 x 2000 full-body phantom (~8 min)
 #   --peers-only    only the ctfix-vs-peers comparisons (no engine_bench, threads, scaling)
 #   --peer-runs N   run each side of those comparisons N times, interleaved, and take medians (1)
+#   --spacing MM    voxel size of the long-bone phantoms the peers are compared on (0.5; the bone
+#                   keeps its millimetre size, so finer voxels give a larger front)
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$here"
@@ -14,12 +17,14 @@ sizes="256 512"
 full_body=1
 peers_only=0
 peer_runs=1
+spacing=0.5
 while [ $# -gt 0 ]; do
     case "$1" in
         --threads) threads="$2"; shift 2 ;;
         --sizes) sizes="$2"; shift 2 ;;
         --no-full-body) full_body=0; shift ;;
         --peers-only) peers_only=1; shift ;;
+        --spacing) spacing="$2"; shift 2 ;;
         --peer-runs) peer_runs="$2"; shift 2
             [[ "$peer_runs" =~ ^[1-9][0-9]*$ ]] || { echo "--peer-runs needs a positive whole number, got '$peer_runs'" >&2; exit 2; } ;;
         *) echo "unknown option $1" >&2; exit 2 ;;
@@ -105,9 +110,9 @@ PY
 }
 echo "== ctfix extract vs the scipy + VTK and ITK recipes (same volume, threshold and hole diameter)"
 for n in $sizes; do
-    vol="$cache/extract-$n.nii"
-    [ -f "$vol" ] || build/bin/ctfix phantom --preset long-bone --size "$n,$n,$n" --spacing 0.5 --out "$vol" -q
-    compare_peers "$vol" "$n^3"
+    if [ "$spacing" = 0.5 ]; then vol="$cache/extract-$n.nii"; label="$n^3"; else vol="$cache/extract-$n-$spacing.nii"; label="$n^3 at $spacing mm"; fi
+    [ -f "$vol" ] || build/bin/ctfix phantom --preset long-bone --size "$n,$n,$n" --spacing "$spacing" --out "$vol" -q
+    compare_peers "$vol" "$label"
 done
 if [ "$full_body" = 1 ]; then
     # 512 x 512 x 2000 (1 GiB dense int16); raw .nii, which the peers read (~2 min to generate,

@@ -34,7 +34,7 @@ struct OuterFrontParams {
     std::optional<int> tauMax;      ///< τ_max [steps]; default ⌈δ/γ⌉ (Eq. 4.3)
     double supportThreshold = 0.25; ///< λ ≥ this counts as enough support (§4.3: 1/4)
     /// Radius of the ball over which a front point's normal is taken from the inside set [mm];
-    /// default δ/2 (at least 2 voxels, at most 8).
+    /// default 0.75 δ (at least 2 voxels, at most 4); a radius given may be 2 … 8 voxels.
     std::optional<double> normalRadiusMm;
     std::optional<int> maxIterations;  ///< default: 2r/γ + 20(τ_max+1) + 100
     int snapshotEvery = 0;          ///< keep φ and τ every N steps (0: none)

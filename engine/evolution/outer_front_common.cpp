@@ -56,8 +56,10 @@ ResolvedFrontParams resolve(const OuterFrontParams& p, double h, double sphereRa
     r.supportThreshold = p.supportThreshold;
     // At least 2 voxels (the 3×3×3 block and the six points two voxels away): a smaller ball
     // makes the normal of a few voxels' staircase, which tells an edge of the bone (the paper's
-    // Fig. 10) from a face too coarsely. At most 8: the leaf and its neighbours.
-    constexpr double kMinNormalRadius = 2.0, kMaxNormalRadius = 8.0;
+    // Fig. 10) from a face too coarsely. The default at most 4: the sweep is as clean with 4 as
+    // with 8 voxels (docs/level-set-sweep.md), and the ball's cost grows with its area; a radius
+    // given may be up to 8 (the leaf and its neighbours).
+    constexpr double kMinNormalRadius = 2.0, kMaxDefaultNormalRadius = 4.0, kMaxNormalRadius = 8.0;
     if (p.normalRadiusMm) {
         const double v = *p.normalRadiusMm / h;
         if (!(v >= kMinNormalRadius - 1e-9 && v <= kMaxNormalRadius + 1e-9)) {
@@ -68,7 +70,7 @@ ResolvedFrontParams resolve(const OuterFrontParams& p, double h, double sphereRa
         }
         r.normalRadiusVoxels = std::clamp(v, kMinNormalRadius, kMaxNormalRadius);
     } else {
-        r.normalRadiusVoxels = std::clamp(0.75 * p.holeDiameterMm / h, kMinNormalRadius, kMaxNormalRadius);
+        r.normalRadiusVoxels = std::clamp(0.75 * p.holeDiameterMm / h, kMinNormalRadius, kMaxDefaultNormalRadius);
     }
     const int defaultCap = int(std::ceil(2.0 * sphereRadiusMm / r.speedMm)) + 20 * (r.tauMax + 1) + 100;
     r.maxIterations = p.maxIterations.value_or(defaultCap);

@@ -137,7 +137,7 @@ void FrontOptions::add(CLI::App& sub) {
     sub.add_option("--support-threshold", supportThreshold, "λ needed to hold (§4.3: 1/4)")->capture_default_str();
     sub.add_option("--normal-radius", normalRadius,
                    "Radius of the ball over which each front point's normal is taken from the front's inside, mm "
-                   "(default δ/2, at least 2 and at most 8 voxels)");
+                   "(default 0.75 δ, at least 2 and at most 4 voxels; 2 … 8 voxels may be given)");
     sub.add_option("--max-iterations", maxIterations, "Iteration cap (default 2r/γ + 20(τ_max+1) + 100)");
     sub.add_option("--snapshot-every", snapshotEvery, "Also keep phi_NNNN and tau_NNNN every N steps");
     sub.add_option("--engine", engine, "sparse (default) or dense (the reference implementation)")
