@@ -455,15 +455,26 @@ struct DecisionScratch {
 /// its bit planes: the same integers as testing the ball's offsets one by one.
 struct InsideRows {
     std::uint32_t row[24][24];
-    /// The rows within `reach` of the leaf (the others are not read).
-    void load(const BitNeighbourhood& nb, int reach) {
-        for (int lx = -reach; lx < kLeaf + reach; ++lx)
-            for (int ly = -reach; ly < kLeaf + reach; ++ly) {
+    /// The rows (lx, ly) for lx in [x0, x1], ly in [y0, y1] (local coordinates, within 8 voxels
+    /// of the leaf), from `insideAt(origin)`, the inside leaf at a leaf origin (null: none).
+    /// Only the rows the points to compute read: a leaf often has a few such points.
+    template <typename InsideAt>
+    void load(const InsideAt& insideAt, const Coord& o, int x0, int x1, int y0, int y1) {
+        const MaskLeaf* leaves[3][3][3];
+        bool fetched[3][3] = {};
+        for (int lx = x0; lx <= x1; ++lx)
+            for (int ly = y0; ly <= y1; ++ly) {
                 const int a = (lx + 8) >> 3, b = (ly + 8) >> 3, wx = lx & 7, sy = (ly & 7) * 8;
-                const std::uint32_t below = std::uint32_t(nb.nb[a][b][0].w[wx] >> sy) & 0xffu;
-                const std::uint32_t mid = std::uint32_t(nb.nb[a][b][1].w[wx] >> sy) & 0xffu;
-                const std::uint32_t above = std::uint32_t(nb.nb[a][b][2].w[wx] >> sy) & 0xffu;
-                row[lx + 8][ly + 8] = below | (mid << 8) | (above << 16);
+                if (!fetched[a][b]) {
+                    for (int c = 0; c < 3; ++c) leaves[a][b][c] = insideAt(o + Coord((a - 1) * 8, (b - 1) * 8, (c - 1) * 8));
+                    fetched[a][b] = true;
+                }
+                std::uint32_t r = 0;
+                for (int c = 0; c < 3; ++c)
+                    if (const MaskLeaf* leaf = leaves[a][b][c])
+                        r |= (std::uint32_t(leaf->getValueMask().template getWord<std::uint64_t>(openvdb::Index(wx)) >> sy) & 0xffu)
+                             << (8 * c);
+                row[lx + 8][ly + 8] = r;
             }
     }
     /// g = Σ over the offsets d of the ball with p + d inside of d, p = (x, y, z) in the leaf.
@@ -830,9 +841,21 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 const Coord o = s.origin;
                 InsideRows insideRows;
                 {
-                    BitNeighbourhood insideNb;
-                    insideNb.loadWith([&](const Coord& q) { return insideBits(index, q); }, o);
-                    insideRows.load(insideNb, m);
+                    int x0 = 8, x1 = -1;
+                    std::uint64_t any = 0;
+                    for (int x = 0; x < 8; ++x)
+                        if (todo.w[x]) {
+                            x0 = std::min(x0, x);
+                            x1 = x;
+                            any |= todo.w[x];
+                        }
+                    int y0 = 8, y1 = -1;
+                    for (int y = 0; y < 8; ++y)
+                        if ((any >> (8 * y)) & 0xffu) {
+                            y0 = std::min(y0, y);
+                            y1 = y;
+                        }
+                    insideRows.load([&](const Coord& q) { return index.insideAt(q); }, o, x0 - m, x1 + m, y0 - m, y1 + m);
                 }
                 s.hat.normals.clear();
                 s.hat.normalStamp = stamp;

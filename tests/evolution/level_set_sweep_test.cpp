@@ -5,6 +5,7 @@
 // followed. Label "sweep".
 #include "engine/evolution/outer_front.h"
 #include "engine/pipeline/pipeline.h"
+#include "tests/support/front_checks.h"
 #include "tests/support/level_set_case.h"
 #include "tests/support/test_support.h"
 
@@ -65,30 +66,7 @@ INSTANTIATE_TEST_SUITE_P(Subset, LevelSetSweep, ::testing::ValuesIn(spreadSubset
                              return n;
                          });
 
-/// The same evolution: iterations, per-step history, inside, front, and φ and τ on the front.
-void expectSameEvolution(const OuterFrontResult& a, const OuterFrontResult& b) {
-    EXPECT_EQ(a.iterations, b.iterations);
-    EXPECT_EQ(a.converged, b.converged);
-    ASSERT_EQ(a.history.size(), b.history.size());
-    for (std::size_t i = 0; i < a.history.size(); ++i) {
-        ASSERT_EQ(a.history[i].front, b.history[i].front) << "step " << i;
-        ASSERT_EQ(a.history[i].flipped, b.history[i].flipped) << "step " << i;
-        ASSERT_EQ(a.history[i].waiting, b.history[i].waiting) << "step " << i;
-        ASSERT_EQ(a.history[i].frontWatched, b.history[i].frontWatched) << "step " << i;
-    }
-    auto bInside = b.inside->getConstAccessor();
-    for (auto it = a.inside->cbeginValueOn(); it; ++it) ASSERT_TRUE(bInside.isValueOn(it.getCoord())) << it.getCoord();
-    EXPECT_EQ(a.inside->activeVoxelCount(), b.inside->activeVoxelCount());
-    EXPECT_EQ(a.front->activeVoxelCount(), b.front->activeVoxelCount());
-    auto tauB = b.tau->getConstAccessor();
-    auto phiB = b.phi->getConstAccessor();
-    auto phiA = a.phi->getConstAccessor();
-    for (auto it = a.front->cbeginValueOn(); it; ++it) {
-        ASSERT_TRUE(b.front->tree().isValueOn(it.getCoord())) << it.getCoord();
-        ASSERT_EQ(a.tau->tree().getValue(it.getCoord()), tauB.getValue(it.getCoord())) << it.getCoord();
-        ASSERT_EQ(phiA.getValue(it.getCoord()), phiB.getValue(it.getCoord())) << it.getCoord();
-    }
-}
+using testing_support::expectSameEvolution;
 
 TEST(LevelSetSweepEngines, SparseEqualsTheDenseReferenceOnCoarseCasesWithOneAndTwoThreads) {
     for (const double h : {0.8, 1.0})
@@ -112,14 +90,20 @@ TEST(LevelSetSweepEngines, SparseEqualsTheDenseReferenceOnCoarseCasesWithOneAndT
         }
 }
 
+/// The sweep's tube (cortex 3.2 mm) with one defect of `diameterMm`, at voxel size h.
+LevelSetCase defectCase(double h, double diameterMm) {
+    LevelSetCase c;
+    c.voxelMm = h;
+    c.cortexMm = 3.2;
+    c.defectsMm = {diameterMm};
+    return c;
+}
+
 TEST(LevelSetSweepWarnings, AnEightMillimetreDefectGivesOneLeakWithItsOpening) {
     // δ = 2.5 mm; bridging 8 mm would take more than a third of this 22 mm bone's width, so the
     // leak says that it cannot be bridged here rather than advise a δ that would cut the bone.
     for (const double h : {0.35, 0.6}) {
-        LevelSetCase c;
-        c.voxelMm = h;
-        c.cortexMm = 3.2;
-        c.defectsMm = {8.0};
+        const LevelSetCase c = defectCase(h, 8.0);
         SCOPED_TRACE(c.name());
         const LevelSetVerdict v = runLevelSetCase(c);
         ASSERT_EQ(v.leaks.size(), 1u) << v.row();
@@ -136,10 +120,7 @@ TEST(LevelSetSweepWarnings, AnEightMillimetreDefectGivesOneLeakWithItsOpening) {
 
 TEST(LevelSetSweepWarnings, AFiveMillimetreDefectGivesALeakWhoseAdviceBridgesIt) {
     for (const double h : {0.35, 0.6}) {
-        LevelSetCase c;
-        c.voxelMm = h;
-        c.cortexMm = 3.2;
-        c.defectsMm = {5.0};
+        const LevelSetCase c = defectCase(h, 5.0);
         SCOPED_TRACE(c.name());
         const LevelSetVerdict v = runLevelSetCase(c);
         // Once inside, the front may break through the cortex elsewhere too (both faces exposed):

@@ -8,6 +8,7 @@
 #include "engine/evolution/detail/rays.h"
 #include "engine/evolution/outer_front.h"
 #include "engine/pipeline/pipeline.h"
+#include "tests/support/front_checks.h"
 #include "tests/support/test_support.h"
 
 #include <gtest/gtest.h>
@@ -61,43 +62,8 @@ OuterFrontParams defaults(const Scene& s) {
     return p;
 }
 
-/// Voxels that differ between two masks.
-std::size_t maskDifferences(const MaskGrid& a, const MaskGrid& b) {
-    std::size_t n = 0;
-    auto bAcc = b.getConstAccessor();
-    for (auto it = a.cbeginValueOn(); it; ++it) n += !bAcc.isValueOn(it.getCoord());
-    auto aAcc = a.getConstAccessor();
-    for (auto it = b.cbeginValueOn(); it; ++it) n += !aAcc.isValueOn(it.getCoord());
-    return n;
-}
-
-void expectSameEvolution(const OuterFrontResult& a, const OuterFrontResult& b) {
-    EXPECT_EQ(a.iterations, b.iterations);
-    EXPECT_EQ(a.converged, b.converged);
-    ASSERT_EQ(a.history.size(), b.history.size());
-    for (std::size_t i = 0; i < a.history.size(); ++i) {
-        ASSERT_EQ(a.history[i].front, b.history[i].front) << "step " << i;
-        ASSERT_EQ(a.history[i].flipped, b.history[i].flipped) << "step " << i;
-        ASSERT_EQ(a.history[i].waiting, b.history[i].waiting) << "step " << i;
-    }
-    // φ(0), an output: the same narrow band and values.
-    ASSERT_TRUE(a.phiInitial && b.phiInitial);
-    EXPECT_EQ(a.phiInitial->activeVoxelCount(), b.phiInitial->activeVoxelCount());
-    auto phi0B = b.phiInitial->getConstAccessor();
-    for (auto it = a.phiInitial->cbeginValueOn(); it; ++it) {
-        ASSERT_TRUE(phi0B.isValueOn(it.getCoord())) << it.getCoord();
-        ASSERT_EQ(*it, phi0B.getValue(it.getCoord())) << it.getCoord();
-    }
-    EXPECT_EQ(maskDifferences(*a.inside, *b.inside), 0u) << "sign of φ differs";
-    EXPECT_EQ(maskDifferences(*a.front, *b.front), 0u);
-    auto tauB = b.tau->getConstAccessor();
-    auto phiB = b.phi->getConstAccessor();
-    auto phiA = a.phi->getConstAccessor();
-    for (auto it = a.front->cbeginValueOn(); it; ++it) {
-        ASSERT_EQ(a.tau->tree().getValue(it.getCoord()), tauB.getValue(it.getCoord())) << it.getCoord();
-        ASSERT_EQ(phiA.getValue(it.getCoord()), phiB.getValue(it.getCoord())) << it.getCoord();
-    }
-}
+using testing_support::expectSameEvolution;
+using testing_support::maskDifferences;
 
 /// Front points strictly between the planes (δ away from both) on the picked bone.
 template <typename Fn>
