@@ -449,6 +449,37 @@ struct DecisionScratch {
     std::vector<std::uint32_t> col, slide, sumF, sumB;
 };
 
+/// The ball of detail::NormalBall laid out for InsideRows: per row, its place relative to the
+/// point's row, the shift and mask of its window, and for windows of up to 9 bits a table of
+/// (count, Σ (j − hz)) by window value, packed as (sum << 8) | count.
+struct BallRows {
+    struct Row {
+        int offset;  ///< dx·24 + dy in InsideRows::row
+        int shift;   ///< 8 − hz
+        std::uint32_t mask;
+        int dx, dy, hz;
+        const std::int32_t* table;  ///< null for windows wider than kTableBits
+    };
+    static constexpr int kTableHz = 4;  ///< windows of 2·4 + 1 = 9 bits
+    std::vector<Row> rows;
+    std::vector<std::int32_t> tables[kTableHz + 1];
+    explicit BallRows(const detail::NormalBall& ball) {
+        for (int hz = 0; hz <= kTableHz; ++hz) {
+            const int width = 2 * hz + 1;
+            tables[hz].resize(std::size_t(1) << width);
+            for (std::uint32_t w = 0; w < (1u << width); ++w) {
+                int count = 0, centred = 0;
+                for (int j = 0; j < width; ++j)
+                    if ((w >> j) & 1u) ++count, centred += j - hz;
+                tables[hz][w] = std::int32_t(centred * 256 + count);
+            }
+        }
+        for (const auto& r : ball.rows)
+            rows.push_back({r.dx * 24 + r.dy, 8 - r.hz, (2u << (2 * r.hz)) - 1u, r.dx, r.dy, r.hz,
+                            r.hz <= kTableHz ? tables[r.hz].data() : nullptr});
+    }
+};
+
 /// The inside bits of a leaf and a rim of up to 8 voxels as rows along z: `row[x + 8][y + 8]`
 /// holds, at bit z + 8, the voxel (x, y, z) for x, y, z in [−8, 16). The ball gradient of a point
 /// (detail::NormalBall) is then one window of each of its rows, its popcount and the popcounts of
@@ -478,20 +509,29 @@ struct InsideRows {
             }
     }
     /// g = Σ over the offsets d of the ball with p + d inside of d, p = (x, y, z) in the leaf.
-    void gradient(const detail::NormalBall& ball, int x, int y, int z, int g[3]) const {
+    void gradient(const BallRows& ball, int x, int y, int z, int g[3]) const {
+        const std::uint32_t* base = &row[x + 8][y + 8];
         int gx = 0, gy = 0, gz = 0;
-        for (const detail::NormalBall::Row& r : ball.rows) {
+        for (const BallRows::Row& r : ball.rows) {
             // Bit j of w is z − hz + j, j in [0, 2hz].
-            const std::uint32_t w = (row[x + r.dx + 8][y + r.dy + 8] >> (z + 8 - r.hz)) & ((2u << (2 * r.hz)) - 1u);
+            const std::uint32_t w = (base[r.offset] >> (z + r.shift)) & r.mask;
             if (!w) continue;
-            const int count = __builtin_popcount(w);
+            int count, centred;  // the set bits, and Σ (j − hz) over them
+            if (r.table) {
+                const std::int32_t v = r.table[w];
+                count = v & 0xff;
+                centred = v >> 8;
+            } else {
+                count = __builtin_popcount(w);
+                // Σ j over the set bits, from the bit planes of j (j < 17 < 32).
+                const int sumJ = __builtin_popcount(w & 0xaaaaaaaau) + 2 * __builtin_popcount(w & 0xccccccccu) +
+                                 4 * __builtin_popcount(w & 0xf0f0f0f0u) + 8 * __builtin_popcount(w & 0xff00ff00u) +
+                                 16 * __builtin_popcount(w & 0xffff0000u);
+                centred = sumJ - r.hz * count;
+            }
             gx += r.dx * count;
             gy += r.dy * count;
-            // Σ j over the set bits, from the bit planes of j (j < 17 < 32).
-            const int sumJ = __builtin_popcount(w & 0xaaaaaaaau) + 2 * __builtin_popcount(w & 0xccccccccu) +
-                             4 * __builtin_popcount(w & 0xf0f0f0f0u) + 8 * __builtin_popcount(w & 0xff00ff00u) +
-                             16 * __builtin_popcount(w & 0xffff0000u);
-            gz += sumJ - r.hz * count;
+            gz += centred;
         }
         g[0] = gx;
         g[1] = gy;
@@ -533,6 +573,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
     // n(p) reads the inside within the ball's reach m of p; front membership within 1 ≤ m. So
     // λ(p) (front, χ and n of the points of its box) depends on the inside within k + m of p.
     const detail::NormalBall ball(rp.normalRadiusVoxels);
+    const BallRows ballRows(ball);
     const int m = ball.reach;
     const int R = (k + m + kLeaf - 1) / kLeaf;  // leaves within which a flip matters
     const InitialSphere& sphere = result.sphere;
@@ -870,7 +911,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                         const int y = bit >> 3, z = bit & 7;
                         const Coord c = o + Coord(x, y, z);
                         int g[3];
-                        insideRows.gradient(ball, x, y, z, g);
+                        insideRows.gradient(ballRows, x, y, z, g);
                         const Vec3f n = detail::normalFromGradient(g[0], g[1], g[2]);
                         // A bone normal that changes is an event for the bounds around (for a
                         // point that joins, the entry is an old one or zero: an event too many,
