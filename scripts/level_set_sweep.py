@@ -10,6 +10,7 @@ time against voxel size. Exit code 1 if any case fails a property.
 Usage: level_set_sweep.py [--bin build/bin/level_set_sweep] [--jobs 2] [--filter TEXT]
                           [--tsv docs/level-set-sweep.tsv] [--markdown docs/level-set-sweep.md]
                           [--plot docs/images/level-set-sweep.png] [--budget-minutes 45]
+                          [--from-tsv FILE]   (re-render the Markdown and plot from a TSV)
 """
 import argparse
 import csv
@@ -29,44 +30,51 @@ ap.add_argument("--markdown", default="docs/level-set-sweep.md")
 ap.add_argument("--plot", default="docs/images/level-set-sweep.png")
 ap.add_argument("--budget-minutes", type=float, default=45.0,
                 help="stop the shards after this long (the rows so far are kept)")
+ap.add_argument("--from-tsv", help="re-render the Markdown and the plot from this TSV instead of running")
 args = ap.parse_args()
 
 start = time.time()
-procs = []
-for i in range(args.jobs):
-    cmd = [args.bin, "--shard", f"{i}/{args.jobs}", "--threads", "1"]
-    if args.filter:
-        cmd += ["--filter", args.filter]
-    procs.append(subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True))
-outputs = []
-timed_out = False
-for p in procs:
-    try:
-        remaining = max(1.0, args.budget_minutes * 60 - (time.time() - start))
-        out, _ = p.communicate(timeout=remaining)
-    except subprocess.TimeoutExpired:
-        timed_out = True
-        p.kill()
-        out, _ = p.communicate()
-    outputs.append(out)
-minutes = (time.time() - start) / 60
-
 header = None
 rows = []
-for out in outputs:
-    lines = out.splitlines()
-    if not lines:
-        continue
-    header = lines[0].split("\t")
-    for line in lines[1:]:
-        f = line.split("\t")
-        if len(f) == len(header):
-            rows.append(dict(zip(header, f)))
-        else:
-            rows.append({"case": f[0], "failures": " ".join(f[1:])})
+timed_out = False
+if args.from_tsv:
+    with open(args.from_tsv) as f:
+        reader = csv.DictReader(f, delimiter="\t")
+        header = reader.fieldnames
+        rows = [dict(r) for r in reader]
+    minutes = float("nan")
+else:
+    procs = []
+    for i in range(args.jobs):
+        cmd = [args.bin, "--shard", f"{i}/{args.jobs}", "--threads", "1"]
+        if args.filter:
+            cmd += ["--filter", args.filter]
+        procs.append(subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True))
+    outputs = []
+    for p in procs:
+        try:
+            remaining = max(1.0, args.budget_minutes * 60 - (time.time() - start))
+            out, _ = p.communicate(timeout=remaining)
+        except subprocess.TimeoutExpired:
+            timed_out = True
+            p.kill()
+            out, _ = p.communicate()
+        outputs.append(out)
+    minutes = (time.time() - start) / 60
+    for out in outputs:
+        lines = out.splitlines()
+        if not lines:
+            continue
+        header = lines[0].split("\t")
+        for line in lines[1:]:
+            f = line.split("\t")
+            if len(f) == len(header):
+                rows.append(dict(zip(header, f)))
+            else:
+                rows.append({"case": f[0], "failures": " ".join(f[1:])})
 rows.sort(key=lambda r: (r.get("family", ""), float(r.get("voxel_mm", 0) or 0), r["case"]))
 os.makedirs(os.path.dirname(args.tsv) or ".", exist_ok=True)
-with open(args.tsv, "w", newline="") as f:
+with open(args.tsv if not args.from_tsv else os.devnull, "w", newline="") as f:
     w = csv.DictWriter(f, fieldnames=header or ["case", "failures"], delimiter="\t", extrasaction="ignore")
     w.writeheader()
     for r in rows:
@@ -84,9 +92,13 @@ with open(args.markdown, "w") as md:
              "canal wall, no `front_leak`, converged within 1.5 × (landing distance/γ + τ_max) steps, and R one "
              "tube on the outer wall (mean ≤ 0.25 voxel, p99 ≤ 0.6 voxel, ≥ 99 % of the wall covered, no vertex "
              "on the canal).\n\n")
-    md.write(f"Command: `/usr/bin/python3 scripts/level_set_sweep.py --jobs {args.jobs}` "
-             f"({datetime.date.today().isoformat()}, {machine}, {minutes:.1f} min"
-             f"{', stopped at the budget' if timed_out else ''}).\n\n")
+    if args.from_tsv:
+        md.write(f"Rendered from `{args.from_tsv}` (`scripts/level_set_sweep.py --from-tsv`); its rows come from "
+                 f"`/usr/bin/python3 scripts/level_set_sweep.py --jobs {args.jobs}`.\n\n")
+    else:
+        md.write(f"Command: `/usr/bin/python3 scripts/level_set_sweep.py --jobs {args.jobs}` "
+                 f"({datetime.date.today().isoformat()}, {machine}, {minutes:.1f} min"
+                 f"{', stopped at the budget' if timed_out else ''}).\n\n")
     md.write(f"**{len(rows)} cases, {len(failed)} failed.**\n\n")
     # Per family and voxel size: cases, failures, steps over the expected count, level-set time.
     groups = {}
@@ -100,10 +112,22 @@ with open(args.markdown, "w") as md:
         t = sorted(float(r["level_set_s"]) for r in rs)
         md.write(f"| {fam} | {h} | {len(rs)} | {sum(1 for r in rs if r['failures'])} | {steps[len(steps) // 2]}, "
                  f"{steps[-1]} | {exp:.2f} | {t[len(t) // 2]:.3f} |\n")
+    md.write(f"\n![steps and level-set time against voxel size]({os.path.relpath(args.plot, os.path.dirname(args.markdown) or '.')})\n")
     if failed:
         md.write("\n## Failed cases\n\n")
+        thin = [float(r["cortex_mm"]) / float(r["voxel_mm"]) for r in failed
+                if r.get("cortex_mm", "-") not in ("-", "") and r.get("voxel_mm")]
+        passed_thin = [float(r["cortex_mm"]) / float(r["voxel_mm"]) for r in complete
+                       if not r.get("failures") and r.get("cortex_mm", "-") not in ("-", "")]
+        if thin and len(thin) == len(failed):
+            md.write(f"Every failed case has a cortex at most {max(thin):.2f} voxels thick (its thickness over the voxel "
+                     f"size); every tube with a thicker cortex passed "
+                     f"({sum(1 for t in passed_thin if t > max(thin))} cases).\n\n")
         for r in failed:
-            md.write(f"- `{r['case']}`: {r['failures']}\n")
+            ratio = ""
+            if r.get("cortex_mm", "-") not in ("-", "") and r.get("voxel_mm"):
+                ratio = f" (cortex {float(r['cortex_mm']) / float(r['voxel_mm']):.2f} voxels)"
+            md.write(f"- `{r['case']}`{ratio}: {r['failures']}\n")
     md.write(f"\nAll rows: `{args.tsv}`.\n")
 
 try:
