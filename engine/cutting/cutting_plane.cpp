@@ -362,9 +362,17 @@ CuttingPlane optimalCuttingPlane(const ChiGrid& chi, const MaskGrid& boundary, c
         }
     }
     // The plane chosen, evaluated once more: its objective and N(π), which the region and caps
-    // use (for a paper sample the same values as its evaluation above).
+    // use (for a paper sample the same values as its evaluation above). A fixed point near its
+    // sample whose N(π) runs into the search box where the sample's did not is not kept either.
     result.plane = Plane{q, v};
-    const Evaluation current = evaluate(v, result.neighbourhood);
+    Evaluation current = evaluate(v, result.neighbourhood);
+    if (v != candidates[best] && current.touched && !evals[best].touched) {
+        v = candidates[best];
+        result.refinementFellBack = true;
+        result.plane = Plane{q, v};
+        current = evaluate(v, result.neighbourhood);
+        ++result.evaluations;
+    }
     result.objective = current.objective;
     result.neighbourhoodSize = current.size;
     result.reachedSearchBox = current.touched;

@@ -190,7 +190,7 @@ OuterFrontResult evolveOuterFrontDense(const FrontInputs& in, const OuterFrontPa
         stats.supportComputed = stats.front;
         result.history.push_back(stats);
         reached = reached || stats.frontWatched > 0;
-        if (stats.flippedWatched == 0 && reached) {
+        if (stats.flippedWatched == 0 && (reached || stats.flipped == 0)) {
             if (++stall >= rp.tauMax + 1) {
                 result.converged = true;
                 ++step;

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: Apache-2.0
-// Diagnostics: did the front enter the bone through an opening wider than δ?
+// Diagnostics: did the front enter a chamber of the bone (the canal) and line its inner wall?
 #include "engine/core/dense_mask.h"
 #include "engine/core/errors.h"
 #include "engine/core/volume_info.h"
@@ -322,8 +322,10 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
             leak.openingDiameterMm = 2.0 * bottleneck * h;
             // A chamber behind a neck, or a pit as wide as its mouth (a foramen entered part-way)?
             if (leak.chamberDiameterMm < leak.openingDiameterMm + 2.0 * std::max(h, 0.25 * delta)) continue;
-            const double bridging = std::ceil((leak.openingDiameterMm + h) * 10.0 - 1e-9) / 10.0;
-            leak.bridgingHoleDiameterMm = bridging > delta ? bridging : 0.0;
+            // Only an opening wider than δ calls for a larger δ (opening + Δg, rounded up to 0.1 mm,
+            // so always above δ); through a narrower one the bone around it gave way.
+            if (leak.openingDiameterMm > delta)
+                leak.bridgingHoleDiameterMm = std::ceil((leak.openingDiameterMm + h) * 10.0 - 1e-9) / 10.0;
         }
         leaks.push_back(leak);
     }

@@ -79,7 +79,8 @@ Bits maskBits(const MaskLeaf* leaf) {
 
 
 /// λ ≥ s as last computed, per front point: valid while the inside set does not change within
-/// ⌈δ/Δg⌉ + 1 voxels (W, χ and the normals in the box depend on nothing else).
+/// ⌈δ/Δg⌉ + m voxels, m the normal ball's reach (W, χ and the normals in the box depend on
+/// nothing else).
 struct SupportCache {
     Bits known{};
     Bits supported{};
@@ -148,7 +149,7 @@ struct LeafState {
     bool boneLeaf = false;
     bool tauZero = false;      ///< τ = 0 on every front point (free leaves skip the reset)
     Vec3f* normals = nullptr;  ///< n of the front points (512 entries), where needed
-    Bits normalKnown{};  ///< the entries of `normals` still valid (the inside within 1 unchanged)
+    Bits normalKnown{};  ///< the entries of `normals` still valid (the inside within the ball's reach unchanged)
     /// Cones of the normals of the air [0] and bone [1] front points, made when a normal was
     /// last computed here: points joining the front always get a new normal, so the cones
     /// bound every front point of the leaf (some that have left it too).
@@ -458,7 +459,7 @@ struct BallRows {
         int shift;   ///< 8 − hz
         std::uint32_t mask;
         int dx, dy, hz;
-        const std::int32_t* table;  ///< null for windows wider than kTableBits
+        const std::int32_t* table;  ///< null for windows wider than 2·kTableHz + 1 bits
     };
     static constexpr int kTableHz = 4;  ///< windows of 2·4 + 1 = 9 bits
     std::vector<Row> rows;
@@ -1296,11 +1297,11 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         result.history.push_back(stats);
 
         // ---- topology: flipped points leave inside and the front; their inside neighbours join
-        // The inside changes where points flipped: forget λ within k + 1 voxels of them, and
-        // the normals within 1. λ(p) reads the front, χ and the normals of the points q of its
-        // box (|q − p|∞ ≤ k); q's front membership and normal read the inside within 1 of q,
-        // p's own normal within 1 of p. So a flip at f can change λ(p) only if |f − p|∞ ≤ k + 1,
-        // and n(p) only if |f − p|∞ ≤ 1. What is forgotten is the box of a leaf's flips grown by
+        // The inside changes where points flipped: forget λ within k + m voxels of them, and
+        // the normals within m (the normal ball's reach). λ(p) reads the front, χ and the normals
+        // of the points q of its box (|q − p|∞ ≤ k); q's front membership reads the inside within
+        // 1 ≤ m of q, q's normal within m, p's own normal within m of p. So a flip at f can
+        // change λ(p) only if |f − p|∞ ≤ k + m, and n(p) only if |f − p|∞ ≤ m. What is forgotten is the box of a leaf's flips grown by
         // that much: a superset of those p. Each leaf that holds cached values clears its own
         // bits from the flip boxes of the leaves around it (only active leaves flip, and a leaf
         // that leaves the front drops its caches), so no two tasks write the same word.
@@ -1396,7 +1397,9 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         clock.lap(kJoin);
         scope.setFraction(std::min(1.0, double(step + 1) / double(rp.maxIterations)));
         reached = reached || stats.frontWatched > 0;
-        if (stats.flippedWatched == 0 && reached) {
+        // A quiet step: nothing watched flipped, once the front is there (or nothing flipped at
+        // all: a front that stopped before it got there has stopped too).
+        if (stats.flippedWatched == 0 && (reached || stats.flipped == 0)) {
             if (++stall >= rp.tauMax + 1) {
                 result.converged = true;
                 ++step;

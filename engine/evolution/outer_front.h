@@ -123,13 +123,13 @@ struct FrontLeak {
     bool openingFound = false;     ///< the passage to open space was found within the search box
     Vec3d openingLps{0.0};         ///< the narrowest point of that passage (if found)
     double openingDiameterMm = 0.0;    ///< its width (if found)
-    /// A --hole-diameter that would bridge the opening (opening + Δg, rounded up to 0.1 mm),
-    /// always above the δ in use; 0 if the opening is narrower than δ (the bone around it gave
-    /// way: a larger δ is not the remedy) or was not found.
+    /// A --hole-diameter that would bridge the opening (opening + Δg, rounded up to 0.1 mm) if
+    /// the opening is wider than the δ in use; 0 if it is not (the bone around it gave way: a
+    /// larger δ is not the remedy) or was not found.
     double bridgingHoleDiameterMm = 0.0;
-    /// That δ is small enough for the bone (largestUsefulHoleDiameterMm()): a larger one makes the
-    /// support box span the bone's curvature and the level set cut into it. Set by
-    /// runOuterFront(), which knows the bone's width.
+    /// That δ is small enough for the bone (largestUsefulHoleDiameterMm(); or the bone's width is
+    /// unknown): a larger one makes the support box span the bone's curvature and the level set
+    /// cut into it. Set by runOuterFront(), which knows the bone's width.
     bool bridgeable = false;
 };
 

@@ -154,7 +154,9 @@ CutResult runCut(const VolumeStages& volume, const Vec3d& startLps, const Vec3d&
 }
 
 double largestUsefulHoleDiameterMm(double boneWidthMm, double voxelSizeMm) {
-    return std::floor(std::max(2.0 * voxelSizeMm, boneWidthMm / 3.0) * 10.0 + 1e-9) / 10.0;
+    // Rounded down to 0.1 mm, but never below the 2 voxels cutting needs (rounded up).
+    const double third = std::floor(boneWidthMm / 3.0 * 10.0 + 1e-9) / 10.0;
+    return std::max(third, std::ceil(2.0 * voxelSizeMm * 10.0 - 1e-9) / 10.0);
 }
 
 FrontStageResult runOuterFront(const VolumeStages& volume, const CutResult& cut, const OuterFrontParams& params,
@@ -231,7 +233,8 @@ FrontStageResult runOuterFront(const VolumeStages& volume, const CutResult& cut,
         auto leaks = detectFrontLeaks(in, r.front);
         for (FrontLeak& leak : leaks)
             leak.bridgeable = leak.bridgingHoleDiameterMm > 0.0 &&
-                              leak.bridgingHoleDiameterMm <= largestUsefulHoleDiameterMm(r.erosion.boneWidthMm, h);
+                              (r.erosion.boneWidthMm <= 0.0 ||
+                               leak.bridgingHoleDiameterMm <= largestUsefulHoleDiameterMm(r.erosion.boneWidthMm, h));
         return leaks;
     });
     return r;

@@ -74,7 +74,7 @@ struct BoneErosion {
 };
 
 /// The largest δ the level set can use on a bone this wide without cutting into it: a third of
-/// its width (at least 2 voxels), rounded down to 0.1 mm. Measured on the sweep's tubes: δ up to
+/// its width rounded down to 0.1 mm, at least 2 voxels (rounded up to 0.1 mm). Measured on the sweep's tubes: δ up to
 /// about 0.3 of the width bridges an opening of δ − Δg; above about 0.4 the bone erodes.
 double largestUsefulHoleDiameterMm(double boneWidthMm, double voxelSizeMm);
 

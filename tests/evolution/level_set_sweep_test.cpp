@@ -69,14 +69,17 @@ INSTANTIATE_TEST_SUITE_P(Subset, LevelSetSweep, ::testing::ValuesIn(spreadSubset
 using testing_support::expectSameEvolution;
 
 TEST(LevelSetSweepEngines, SparseEqualsTheDenseReferenceOnCoarseCasesWithOneAndTwoThreads) {
+    // The default normal ball (2–4 voxels: its windows by table) and two given radii of 6 and 8
+    // voxels (windows up to 17 bits: by bit planes).
     for (const double h : {0.8, 1.0})
-        for (const double cortex : {1.5, 3.2}) {
+        for (const double cortex : {1.5, 3.2, 4.2}) {
             LevelSetCase c;
             c.voxelMm = h;
             c.cortexMm = cortex;
             c.sampling = cortex < 2.0 ? PhantomSampling::Box : PhantomSampling::Point;
             c.seed = h == 1.0 ? 2 : 3;
-            SCOPED_TRACE(c.name());
+            if (cortex > 4.0) c.normalRadiusMm = (h == 1.0 ? 8.0 : 6.0) * h;
+            SCOPED_TRACE(c.name() + (c.normalRadiusMm ? " normal radius " + std::to_string(*c.normalRadiusMm) : ""));
             const LevelSetScene scene(c);
             StageLog log;
             const FrontStageResult dense =

@@ -34,7 +34,7 @@ struct LevelSetCase {
     double deltaMm = 2.5;                         ///< δ (tube; long-bone uses its suggestion)
     double tubeRadiusMm = 11.0;
     bool integerHu = false;
-    std::optional<double> normalRadiusMm;         ///< the level set's --normal-radius (default δ/2)
+    std::optional<double> normalRadiusMm;         ///< the level set's --normal-radius (default 0.75 δ, 2–4 voxels)
 
     std::string name() const;
 };

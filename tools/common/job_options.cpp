@@ -201,7 +201,8 @@ nlohmann::json frontLeakWarning(const engine::FrontLeak& leak, double holeDiamet
     msg << "the front reached an inner surface of the bone (" << leak.areaMm2 << " mm² around " << at(leak.positionLps)
         << ", a chamber about " << leak.chamberDiameterMm << " mm wide); R includes that inner wall. ";
     if (!leak.openingFound)
-        msg << "The passage it came through was not found near it; look at `front` and `chi` in stages.vdb there";
+        msg << "The passage it came through was not found near it; look at `front` and `chi` in stages.vdb there "
+               "(written unless --no-stages)";
     else if (leak.bridgeable)
         msg << "It came through an opening of about " << leak.openingDiameterMm << " mm at " << at(leak.openingLps)
             << ", wider than --hole-diameter " << holeDiameterMm << "; --hole-diameter " << leak.bridgingHoleDiameterMm
@@ -214,10 +215,10 @@ nlohmann::json frontLeakWarning(const engine::FrontLeak& leak, double holeDiamet
                "picks, or use R knowing that it follows the inner wall there";
     else
         msg << "It came through an opening of about " << leak.openingDiameterMm << " mm at " << at(leak.openingLps)
-            << ", narrower than --hole-diameter " << holeDiameterMm
+            << ", no wider than --hole-diameter " << holeDiameterMm
             << ", so the bone around the opening gave way (its support stayed below --support-threshold for "
                "--tau-max steps); a larger --hole-diameter is not the remedy: check that --threshold keeps the "
-               "cortex there (stages.vdb: chi)";
+               "cortex there (`chi` in stages.vdb, written unless --no-stages)";
     nlohmann::json w = {{"code", "front_leak"},
                         {"message", msg.str()},
                         {"inner_surface_centre_lps_mm", toJson(leak.positionLps)},
@@ -251,7 +252,8 @@ nlohmann::json boneErodedWarning(const engine::BoneErosion& erosion, const engin
             << " mm or less (a third of the bone's width)";
     else
         msg << "--hole-diameter " << p.holeDiameterMm << " mm is already small for a bone about " << erosion.boneWidthMm
-            << " mm wide; look at `front` and `chi` in stages.vdb (a cortex too faint at --threshold gives way)";
+            << " mm wide; look at `front` and `chi` in stages.vdb (written unless --no-stages): a cortex too faint at "
+               "--threshold gives way";
     nlohmann::json w = {{"code", "bone_eroded"},
                         {"message", msg.str()},
                         {"eroded_fraction", erosion.fraction()},

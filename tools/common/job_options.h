@@ -54,7 +54,7 @@ struct FrontOptions {
     double speed = 0.0;
     int tauMax = -1;
     double supportThreshold = 0.25;
-    double normalRadius = 0.0;  ///< mm; 0: the default (δ/2)
+    double normalRadius = 0.0;  ///< mm; 0: the default (0.75 δ, 2–4 voxels)
     int maxIterations = 0;
     int snapshotEvery = 0;
     std::string engine = "sparse";
