@@ -179,11 +179,19 @@ struct ValueNeighbourhood {
     }
 };
 
-/// Crossing of ρ0 on the edge from bone voxel p (value rp) to its neighbour q (value rq), as a
-/// fraction of the way from p to q.
+/// How close to a voxel a crossing may come, as a fraction of its edge.
+constexpr double kCrossingMargin = 1.0 / 64.0;
+
+/// Crossing of ρ0 on the edge from bone voxel p (value rp ≥ ρ0) to its neighbour q (rq < ρ0), as
+/// a fraction of the way from p to q, kept strictly inside the edge: [1/64, 1 − 1/64]. Where
+/// ρ(p) = ρ0 exactly (integer HU puts many voxels there) the interpolated crossing is p itself,
+/// and the crossings of all of p's edges would be one point, up to six vertices at one
+/// position, which every STL reader joins into non-manifold edges and zero-area triangles. Kept
+/// inside, they are distinct (1/64 voxel is far above single precision at any LPS position),
+/// and a cell's vertex, the mean of its crossings, lies strictly inside its cell.
 double crossingFraction(float rp, float rq, float iso) {
     const double t = (rp == rq) ? 0.5 : double(iso - rp) / double(rq - rp);
-    return std::min(1.0, std::max(0.0, t));
+    return std::min(1.0 - kCrossingMargin, std::max(kCrossingMargin, t));
 }
 
 /// Per cell block: its mixed cells (corners not all alike), and for each of them, in bit order,

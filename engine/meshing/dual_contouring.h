@@ -51,10 +51,12 @@ struct DualContouringParams {
 SurfaceMesh keepLargestComponent(const SurfaceMesh& surface, std::size_t* dropped = nullptr);
 
 /// @brief Dual contouring of χ with vertices placed on ρ = ρ0: each sign-changing grid edge
-/// gets a vertex at its linearly interpolated crossing and four triangles fanned to the
-/// vertices of the four cells around it (Fig. 3); each cell gets one vertex per surface patch
-/// (a cycle of crossed edges, with bone corners kept apart on ambiguous faces, i.e. χ is
-/// 6-connected), placed by the QEF of the crossings and their ∇ρ normals (Ju et al. 2002).
+/// gets a vertex at its linearly interpolated crossing (kept at least 1/64 of the edge from
+/// either voxel, so that no two vertices share a position where ρ = ρ0 exactly) and four
+/// triangles fanned to the vertices of the four cells around it (Fig. 3); each cell gets one
+/// vertex per surface patch (a cycle of crossed edges, with bone corners kept apart on
+/// ambiguous faces, i.e. χ is 6-connected), the mass point of the patch's crossings
+/// (docs/design.md).
 /// The surface is closed where bone meets the edge of the volume (outside counts as air).
 /// @param restrictTo if given, only grid edges whose inside voxel p_i lies in this mask are
 ///   meshed (e.g. R = the triangles with g⁻¹ in Ẑ, §5), with the same vertices as the full mesh.

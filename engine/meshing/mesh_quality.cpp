@@ -4,6 +4,7 @@
 #include "engine/core/detail/union_find.h"
 
 #include <algorithm>
+#include <array>
 #include <numeric>
 #include <vector>
 
@@ -19,8 +20,50 @@ struct HalfEdge {
 using detail::UnionFind;
 }  // namespace
 
-MeshQuality analyzeMesh(const Mesh& mesh) {
+Mesh weldedByPosition(const Mesh& in, std::size_t* coincident) {
+    // Referenced points ordered by position (−0 as +0, as a float comparison sees them).
+    std::vector<char> used(in.points.size(), 0);
+    for (const auto& t : in.triangles)
+        for (int k = 0; k < 3; ++k) used[t[k]] = 1;
+    std::vector<std::uint32_t> order;
+    order.reserve(in.points.size());
+    for (std::uint32_t i = 0; i < in.points.size(); ++i)
+        if (used[i]) order.push_back(i);
+    const auto key = [&](std::uint32_t i) {
+        const openvdb::Vec3f& p = in.points[i];
+        return std::array<float, 3>{p[0] + 0.0f, p[1] + 0.0f, p[2] + 0.0f};
+    };
+    std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
+        const auto ka = key(a), kb = key(b);
+        return ka != kb ? ka < kb : a < b;
+    });
+    // Each position's smallest index stands for all of its vertices.
+    std::vector<std::uint32_t> rep(in.points.size(), 0);
+    std::size_t joined = 0;
+    for (std::size_t i = 0; i < order.size();) {
+        std::size_t j = i + 1;
+        while (j < order.size() && key(order[j]) == key(order[i])) ++j;
+        for (std::size_t k = i; k < j; ++k) rep[order[k]] = order[i];
+        joined += j - i - 1;
+        i = j;
+    }
+    Mesh out;
+    std::vector<std::uint32_t> index(in.points.size(), 0xffffffffu);
+    for (std::uint32_t i = 0; i < in.points.size(); ++i)
+        if (used[i] && rep[i] == i) {
+            index[i] = std::uint32_t(out.points.size());
+            out.points.push_back(in.points[i]);
+        }
+    out.triangles.resize(in.triangles.size());
+    for (std::size_t t = 0; t < in.triangles.size(); ++t)
+        for (int k = 0; k < 3; ++k) out.triangles[t][k] = index[rep[in.triangles[t][k]]];
+    if (coincident) *coincident = joined;
+    return out;
+}
+
+MeshQuality analyzeMesh(const Mesh& written) {
     MeshQuality q;
+    const Mesh mesh = weldedByPosition(written, &q.coincidentVertices);
     const auto& T = mesh.triangles;
     const auto& P = mesh.points;
     q.triangles = T.size();

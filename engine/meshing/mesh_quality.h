@@ -8,9 +8,12 @@
 
 namespace engine {
 
-/// Topology and geometry facts about a triangle mesh (for tests and reports).
+/// Topology and geometry facts about a triangle mesh (for tests and reports), as every reader
+/// of the written file sees it: STL has no vertex indices, so readers (3D Slicer, MeshLab,
+/// slicers, admesh) join vertices at equal positions. The analysis does the same first.
 struct MeshQuality {
-    std::size_t vertices = 0;    ///< referenced by at least one triangle
+    std::size_t vertices = 0;    ///< distinct positions referenced by at least one triangle
+    std::size_t coincidentVertices = 0;  ///< referenced vertices at a position another one already has
     std::size_t triangles = 0;
     std::size_t edges = 0;
     std::size_t boundaryEdges = 0;      ///< in exactly one triangle
@@ -31,6 +34,14 @@ struct MeshQuality {
     long long genus() const { return (2 * (long long)components - eulerCharacteristic) / 2; }
 };
 
+/// @brief The facts of `mesh` after joining its vertices with equal (single-precision)
+/// coordinates, as written: a mesh with coincident vertices is judged by the triangles they
+/// make together.
 MeshQuality analyzeMesh(const Mesh& mesh);
+
+/// The mesh with vertices at equal positions joined (the first index of each position kept,
+/// unreferenced points dropped, triangles in their order); `coincident` receives how many
+/// referenced vertices were joined into another.
+Mesh weldedByPosition(const Mesh& mesh, std::size_t* coincident = nullptr);
 
 }  // namespace engine

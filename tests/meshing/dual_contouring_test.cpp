@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <functional>
 #include <set>
 
 using namespace engine;
@@ -199,4 +200,120 @@ TEST_P(NoisyManifold, AmbiguousFacesKeepTheMeshManifold) {
     testing_support::expectClosedOrientedManifold(m.surface.mesh);
 }
 INSTANTIATE_TEST_SUITE_P(Seeds, NoisyManifold, ::testing::Values(1, 2, 3, 4));
+}  // namespace
+
+namespace {
+
+/// A CT grid of 0.5 mm voxels (origin 100 mm away, so single precision matters) whose voxel
+/// (i, j, k) in [0, n)³ holds value(i, j, k); soft tissue elsewhere.
+template <typename Value>
+CtGrid::Ptr hostileVolume(int n, const Value& value) {
+    auto ct = CtGrid::create(-1000.0f);
+    ct->setTransform(openvdb::math::Transform::createLinearTransform(0.5));
+    ct->transform().postTranslate(Vec3d(100.0, -80.0, 120.0));
+    ct->setName("ct");
+    setVolumeIndexBox(*ct, CoordBBox(Coord(0), Coord(n - 1)));
+    auto acc = ct->getAccessor();
+    for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j)
+            for (int k = 0; k < n; ++k) acc.setValue(Coord(i, j, k), value(i, j, k));
+    return ct;
+}
+
+/// Every crossed (bone, not bone) 6-neighbour pair of χ, for g: four triangles each.
+std::size_t crossedEdges(const ChiGrid& chi) {
+    std::size_t n = 0;
+    auto acc = chi.getConstAccessor();
+    for (auto it = chi.cbeginValueOn(); it; ++it)
+        for (const auto& d : kFaceNeighbours)
+            n += !acc.isValueOn(it.getCoord() + Coord(d[0], d[1], d[2]));
+    return n;
+}
+
+struct Hostile {
+    const char* name;
+    int n;
+    std::function<float(int, int, int)> value;
+};
+
+void PrintTo(const Hostile& h, std::ostream* os) { *os << h.name; }
+
+class HostileVolumes : public ::testing::TestWithParam<Hostile> {};
+
+TEST_P(HostileVolumes, MeshAsWrittenIsAClosedManifoldWithoutCoincidentVerticesOrZeroAreaTriangles) {
+    const float rho0 = 300.0f;
+    const CtGrid::Ptr ct = hostileVolume(GetParam().n, GetParam().value);
+    ThresholdParams t;
+    t.boneThreshold = rho0;
+    const ChiGrid::Ptr chi = threshold(*ct, t);
+    ASSERT_FALSE(chi->empty());
+    DualContouringParams dc;
+    dc.isoValue = rho0;
+    const SurfaceMesh s = dualContour(*ct, *chi, dc);
+    // g: four triangles per crossed edge, each owned by its bone voxel.
+    EXPECT_EQ(s.relation.numTriangles(), 4 * crossedEdges(*chi));
+    EXPECT_EQ(s.mesh.triangles.size(), s.relation.numTriangles());
+    auto chiAcc = chi->getConstAccessor();
+    for (std::size_t i = 0; i < s.relation.numTriangles(); i += 97) EXPECT_TRUE(chiAcc.isValueOn(s.relation.insideVoxel(i)));
+    // As every STL reader sees it: vertices at equal single-precision positions joined.
+    const MeshQuality q = analyzeMesh(s.mesh);
+    EXPECT_EQ(q.coincidentVertices, 0u) << "vertices at one position";
+    EXPECT_EQ(q.degenerateTriangles, 0u) << "zero-area triangles";
+    EXPECT_EQ(q.nonManifoldEdges, 0u);
+    EXPECT_EQ(q.nonManifoldVertices, 0u);
+    EXPECT_EQ(q.misorientedEdges, 0u);
+    EXPECT_EQ(q.boundaryEdges, 0u) << "the volume's edge counts as air: every surface closes";
+    EXPECT_GT(q.signedVolume, 0.0);
+}
+
+std::uint64_t hashOf(int i, int j, int k) {
+    std::uint64_t x = std::uint64_t(i) * 0x9e3779b97f4a7c15ULL ^ std::uint64_t(j) * 0xbf58476d1ce4e5b9ULL ^
+                      std::uint64_t(k) * 0x94d049bb133111ebULL;
+    x ^= x >> 31;
+    x *= 0xd6e8feb86659fd93ULL;
+    return x ^ (x >> 32);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    DualContouring, HostileVolumes,
+    ::testing::Values(
+        // Integer HU around ρ0: a third of the voxels exactly at the threshold.
+        Hostile{"integer_values_at_the_threshold", 14, [](int i, int j, int k) { return float(299 + int(hashOf(i, j, k) % 3)); }},
+        // A plateau exactly at ρ0 in soft tissue.
+        Hostile{"plateau_at_the_threshold", 12,
+                [](int i, int j, int k) { return (i > 2 && i < 9 && j > 2 && j < 10 && k > 1 && k < 8) ? 300.0f : 40.0f; }},
+        // A checkerboard of ρ0 and below: bone voxels meeting at edges and corners only.
+        Hostile{"checkerboard", 10, [](int i, int j, int k) { return (i + j + k) % 2 ? 300.0f : 299.0f; }},
+        // Single voxels at ρ0.
+        Hostile{"single_voxels", 12,
+                [](int i, int j, int k) { return (i % 4 == 1 && j % 4 == 1 && k % 4 == 1) ? 300.0f : 0.0f; }},
+        // A plate one voxel thick at ρ0, and a rod.
+        Hostile{"thin_plate_and_rod", 12,
+                [](int i, int j, int k) { return (k == 5 || (i == 2 && j == 9)) ? 300.0f : -100.0f; }},
+        // Random int16 blocks of 2×2×2 voxels.
+        Hostile{"random_int16_blocks", 16,
+                [](int i, int j, int k) { return float(int(hashOf(i / 2, j / 2, k / 2) % 65536) - 32768) / 64.0f + 300.0f; }}),
+    [](const ::testing::TestParamInfo<Hostile>& i) { return std::string(i.param.name); });
+
+TEST(MeshQuality, VerticesAtOnePositionAreJoinedAsAReaderWouldJoinThem) {
+    // Two triangles sharing an edge, written with the shared vertices duplicated: as written
+    // (STL) one manifold strip with four vertices; and a fan whose centre is written three times.
+    Mesh m;
+    m.points = {Vec3f(0, 0, 0), Vec3f(1, 0, 0), Vec3f(0, 1, 0), Vec3f(1, 0, 0), Vec3f(1, 1, 0), Vec3f(0, 1, 0)};
+    m.triangles = {openvdb::Vec3I(0, 1, 2), openvdb::Vec3I(3, 4, 5)};
+    const MeshQuality q = analyzeMesh(m);
+    EXPECT_EQ(q.coincidentVertices, 2u);
+    EXPECT_EQ(q.vertices, 4u);
+    EXPECT_EQ(q.edges, 5u);
+    EXPECT_EQ(q.boundaryLoops, 1u);
+    EXPECT_EQ(q.nonManifoldEdges, 0u);
+    // Six vertices of one point around a crossing (what ρ = ρ0 gave): as written, degenerate.
+    Mesh d;
+    d.points = {Vec3f(0, 0, 0), Vec3f(0, 0, 0), Vec3f(1, 0, 0)};
+    d.triangles = {openvdb::Vec3I(0, 1, 2)};
+    const MeshQuality qd = analyzeMesh(d);
+    EXPECT_EQ(qd.coincidentVertices, 1u);
+    EXPECT_EQ(qd.degenerateTriangles, 1u);
+}
+
 }  // namespace

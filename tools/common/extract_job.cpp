@@ -86,11 +86,12 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
     if (erosion.fraction() > engine::kErodedRegionWarning)
         warnings.push_back(boneErodedWarning(erosion, f.params, !r.front.leaks.empty()));
     const auto& q = r.surface.quality;
-    if (q.components != 1 || q.boundaryLoops != 2 || !q.isManifold())
+    if (q.components != 1 || q.boundaryLoops != 2 || !q.isManifold() || q.degenerateTriangles > 0)
         warnings.push_back({{"code", "surface_topology"},
                             {"message", "R is not one manifold tube with two boundary loops (" + std::to_string(q.components) +
                                             " components, " + std::to_string(q.boundaryLoops) + " loops, " +
-                                            std::to_string(q.nonManifoldEdges) + " non-manifold edges)"}});
+                                            std::to_string(q.nonManifoldEdges) + " non-manifold edges, " +
+                                            std::to_string(q.degenerateTriangles) + " zero-area triangles, as written)"}});
 
     nlohmann::json& rep = r.report;
     rep["command"] = "extract";
@@ -120,6 +121,8 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
                             {"boundary_loops", q.boundaryLoops},
                             {"non_manifold_edges", q.nonManifoldEdges},
                             {"non_manifold_vertices", q.nonManifoldVertices},
+                            {"coincident_vertices", q.coincidentVertices},
+                            {"degenerate_triangles", q.degenerateTriangles},
                             {"misoriented_edges", q.misorientedEdges},
                             {"dropped_island_triangles", r.surface.droppedTriangles},
                             {"area_mm2", q.area}};
@@ -135,7 +138,8 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
 void printOuterSurfaceSummary(const ExtractJobResult& r) {
     const auto& q = r.surface.quality;
     std::cout << "outer surface R: " << q.triangles << " triangles, " << q.components << " component(s), "
-              << q.boundaryLoops << " boundary loop(s), " << (q.isManifold() ? "manifold" : "NOT manifold")
+              << q.boundaryLoops << " boundary loop(s), "
+              << (q.isManifold() && q.degenerateTriangles == 0 ? "manifold" : "NOT manifold")
               << ", area " << q.area << " mm²\n"
               << "level set: " << r.front.front.iterations << " steps"
               << (r.front.front.converged ? "" : " (iteration cap)") << "\n";

@@ -62,6 +62,9 @@ int runMeshCommand(const MeshOptions& o, const GlobalOptions& g) {
         j["boundary_edges"] = q.boundaryEdges;
         j["non_manifold_edges"] = q.nonManifoldEdges;
         j["non_manifold_vertices"] = q.nonManifoldVertices;
+        j["coincident_vertices"] = q.coincidentVertices;
+        j["degenerate_triangles"] = q.degenerateTriangles;
+        j["measured_as"] = "written: vertices at equal single-precision positions joined, as STL readers join them";
         j["euler_characteristic"] = q.eulerCharacteristic;
         j["area_mm2"] = q.area;
         j["volume_mm3"] = q.signedVolume;
@@ -74,8 +77,9 @@ int runMeshCommand(const MeshOptions& o, const GlobalOptions& g) {
     outputs.commitAll();
     std::cout << "mesh: " << q.triangles << " triangles, " << q.vertices << " vertices, "
               << q.components << " components, " << (q.isClosed() ? "closed" : "open")
-              << (q.isManifold() ? ", manifold" : ", NOT manifold") << ", area " << q.area
-              << " mm², volume " << q.signedVolume << " mm³\n"
+              << (q.isManifold() ? ", manifold" : ", NOT manifold")
+              << (q.degenerateTriangles ? ", " + std::to_string(q.degenerateTriangles) + " zero-area triangles" : "")
+              << ", area " << q.area << " mm², volume " << q.signedVolume << " mm³\n"
               << "written: " << o.out << (o.stages.empty() ? "" : ", " + o.stages)
               << (o.report.empty() ? "" : ", " + o.report) << (o.preview.empty() ? "" : ", " + o.preview)
               << "\n";
