@@ -47,9 +47,14 @@ void put(std::ofstream& out, T v) {
     out.write(reinterpret_cast<const char*>(&v), sizeof v);  // x86-64: little endian
 }
 
-void writeStl(std::ofstream& out, const Mesh& mesh) {
+/// The files' statement of their coordinates (SPACE=LPS is the token 3D Slicer reads).
+const char* spaceText(MeshSpace space) {
+    return space == MeshSpace::PatientLps ? "SPACE=LPS millimetres" : "plate model frame (not patient space), millimetres";
+}
+
+void writeStl(std::ofstream& out, const Mesh& mesh, MeshSpace space) {
     char header[80] = {};
-    std::snprintf(header, sizeof header, "ctfix binary STL, LPS millimetres");
+    std::snprintf(header, sizeof header, "ctfix binary STL %s", spaceText(space));
     out.write(header, sizeof header);
     put<std::uint32_t>(out, std::uint32_t(mesh.triangles.size()));
     for (const auto& t : mesh.triangles) {
@@ -64,21 +69,35 @@ void writeStl(std::ofstream& out, const Mesh& mesh) {
     }
 }
 
-void writePly(std::ofstream& out, const Mesh& mesh) {
-    out << "ply\nformat binary_little_endian 1.0\ncomment ctfix, LPS millimetres\n"
+void writePly(std::ofstream& out, const Mesh& mesh, MeshSpace space) {
+    out << "ply\nformat binary_little_endian 1.0\ncomment " << (space == MeshSpace::PatientLps ? "SPACE=LPS" : "ctfix")
+        << "\ncomment ctfix, " << spaceText(space) << "\n"
         << "element vertex " << mesh.points.size() << "\nproperty float x\nproperty float y\n"
-        << "property float z\nelement face " << mesh.triangles.size()
-        << "\nproperty list uchar int vertex_indices\nend_header\n";
-    for (const auto& p : mesh.points)
-        for (int k = 0; k < 3; ++k) put<float>(out, float(p[k]));
+        << "property float z\nproperty float nx\nproperty float ny\nproperty float nz\nelement face "
+        << mesh.triangles.size() << "\nproperty list uchar int vertex_indices\nend_header\n";
+    // Vertex normals: the area-weighted sum of the triangles' normals around each vertex.
+    std::vector<openvdb::Vec3d> normal(mesh.points.size(), openvdb::Vec3d(0.0));
+    for (const auto& t : mesh.triangles) {
+        const openvdb::Vec3d a(mesh.points[t[0]]), b(mesh.points[t[1]]), c(mesh.points[t[2]]);
+        const openvdb::Vec3d n = (b - a).cross(c - a);  // length: twice the area
+        for (int k = 0; k < 3; ++k) normal[t[k]] += n;
+    }
+    for (std::size_t i = 0; i < mesh.points.size(); ++i) {
+        openvdb::Vec3d n = normal[i];
+        const double len = n.length();
+        if (len > 0) n /= len;
+        for (int k = 0; k < 3; ++k) put<float>(out, float(mesh.points[i][k]));
+        for (int k = 0; k < 3; ++k) put<float>(out, float(n[k]));
+    }
     for (const auto& t : mesh.triangles) {
         put<std::uint8_t>(out, 3);
         for (int k = 0; k < 3; ++k) put<std::int32_t>(out, std::int32_t(t[k]));
     }
 }
 
-void writeObj(std::ofstream& out, const Mesh& mesh) {
-    out << "# ctfix, LPS millimetres\n" << std::setprecision(9);
+void writeObj(std::ofstream& out, const Mesh& mesh, MeshSpace space) {
+    if (space == MeshSpace::PatientLps) out << "# SPACE=LPS\n";
+    out << "# ctfix, " << spaceText(space) << "\n" << std::setprecision(9);
     for (const auto& p : mesh.points) out << "v " << p[0] << ' ' << p[1] << ' ' << p[2] << '\n';
     for (const auto& t : mesh.triangles)
         out << "f " << t[0] + 1 << ' ' << t[1] + 1 << ' ' << t[2] + 1 << '\n';
@@ -429,11 +448,11 @@ Mesh readMesh(const std::string& path) {
     return welded;
 }
 
-void writeMesh(const std::string& path, const Mesh& mesh, bool overwrite) {
-    writeMesh(path, meshFormatFromPath(path), mesh, overwrite);
+void writeMesh(const std::string& path, const Mesh& mesh, bool overwrite, MeshSpace space) {
+    writeMesh(path, meshFormatFromPath(path), mesh, overwrite, space);
 }
 
-void writeMesh(const std::string& path, MeshFormat format, const Mesh& mesh, bool overwrite) {
+void writeMesh(const std::string& path, MeshFormat format, const Mesh& mesh, bool overwrite, MeshSpace space) {
     StagedOutput staged(path, StagedOutput::Kind::File, overwrite);
     if (format == MeshFormat::ThreeMf) {
         write3mf(staged.tempPath(), path, mesh);
@@ -444,9 +463,9 @@ void writeMesh(const std::string& path, MeshFormat format, const Mesh& mesh, boo
         std::ofstream out(staged.tempPath(), std::ios::binary);
         if (!out) throw IoError(path, "cannot open for writing");
         switch (format) {
-            case MeshFormat::Stl: writeStl(out, mesh); break;
-            case MeshFormat::Ply: writePly(out, mesh); break;
-            case MeshFormat::Obj: writeObj(out, mesh); break;
+            case MeshFormat::Stl: writeStl(out, mesh, space); break;
+            case MeshFormat::Ply: writePly(out, mesh, space); break;
+            case MeshFormat::Obj: writeObj(out, mesh, space); break;
             case MeshFormat::ThreeMf: break;  // above
         }
         out.flush();

@@ -12,12 +12,19 @@ enum class MeshFormat { Stl, Ply, Obj, ThreeMf };
 /// Format from the extension (.stl, .ply, .obj, .3mf); throws InvalidInput for anything else.
 MeshFormat meshFormatFromPath(const std::string& path);
 
-/// @brief Write `mesh` (LPS mm) as binary STL, binary little-endian PLY, OBJ or 3MF (lib3mf,
-/// millimetres), atomically.
+/// What a mesh's coordinates are: patient space (LPS mm; STL, PLY and OBJ say `SPACE=LPS`, the
+/// token 3D Slicer reads to place a model), or a model's own frame (a plate as designed, not yet
+/// posed on a patient), which the files say instead.
+enum class MeshSpace { PatientLps, Model };
+
+/// @brief Write `mesh` (mm) as binary STL, binary little-endian PLY (with area-weighted vertex
+/// normals), OBJ or 3MF (lib3mf, millimetres), atomically.
 /// Output bytes depend only on the mesh (no dates), so equal meshes give equal files.
 /// @throw IoError if the file exists (unless overwrite) or cannot be written.
-void writeMesh(const std::string& path, const Mesh& mesh, bool overwrite = false);
-void writeMesh(const std::string& path, MeshFormat format, const Mesh& mesh, bool overwrite = false);
+void writeMesh(const std::string& path, const Mesh& mesh, bool overwrite = false,
+               MeshSpace space = MeshSpace::PatientLps);
+void writeMesh(const std::string& path, MeshFormat format, const Mesh& mesh, bool overwrite = false,
+               MeshSpace space = MeshSpace::PatientLps);
 
 /// @brief Read a triangle mesh (STL ASCII or binary, OBJ, PLY through assimp; 3MF through
 /// lib3mf), in the file's units taken as mm. Vertices at the same position are welded, so a

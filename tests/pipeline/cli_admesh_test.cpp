@@ -91,6 +91,16 @@ TEST(CliAdmesh, EverySTLCtfixWritesIsCleanAsAReaderJoinsIt) {
         EXPECT_EQ(s.added, 0) << f;
         EXPECT_EQ(s.parts, 1) << f;
     }
+    // The files say what their coordinates are: patient space (SPACE=LPS, read by 3D Slicer), or
+    // the plate model's own frame, which must not claim LPS.
+    for (const char* f : {"t.stl", "run/outer_surface.stl", "run/fixture.stl", "run/plate_posed.stl"})
+        EXPECT_NE(readBytes(dir.file(f)).substr(0, 80).find("SPACE=LPS"), std::string::npos) << f;
+    EXPECT_EQ(readBytes(dir.file("plate.stl")).substr(0, 80).find("LPS"), std::string::npos);
+    EXPECT_NE(readBytes(dir.file("plate.stl")).substr(0, 80).find("not patient space"), std::string::npos);
+    const std::string ply = readBytes(dir.file("run/outer_surface.ply"));
+    const std::string plyHeader = ply.substr(0, ply.find("end_header"));
+    EXPECT_NE(plyHeader.find("comment SPACE=LPS\n"), std::string::npos) << plyHeader;
+    EXPECT_NE(plyHeader.find("property float nx"), std::string::npos) << plyHeader;
 }
 
 }  // namespace

@@ -29,7 +29,7 @@ int runPlate(const PlateOptions& o) {
     engine::meshFormatFromPath(o.out);
     OutputSet outputs(o.force);
     const std::string path = outputs.add(o.out);
-    engine::writeMesh(path, engine::meshFormatFromPath(o.out), mesh, true);
+    engine::writeMesh(path, engine::meshFormatFromPath(o.out), mesh, true, engine::MeshSpace::Model);
     outputs.commitAll();
     const engine::MeshQuality q = engine::analyzeMesh(mesh);
     std::cout << "plate: " << o.params.lengthMm << " × " << o.params.widthMm << " × " << o.params.thicknessMm << " mm, "
