@@ -32,6 +32,7 @@ add_library(engine STATIC
     io/vdb_io.cpp
     meshing/dual_contouring.cpp
     meshing/mesh_quality.cpp
+    meshing/plane_clip.cpp
     phantom/phantom.cpp
     pipeline/pipeline.cpp
     preview/render.cpp

@@ -147,6 +147,108 @@ FlushedPatches flushPatches(const HoleFillingInputs& in, const DenseMask& region
     return f;
 }
 
+/// How far on either side of a plane the surface layer reaches when R is cut by the planes:
+/// a triangle lies within one voxel (Chebyshev) of its inside voxel, so every triangle that
+/// crosses a plane has its inside voxel within √3 voxels of it.
+constexpr int kPlaneBandVoxels = 2;
+
+/// Trimming by the planes, step 3 of the edit: the caps' air reached from the exterior air
+/// (6-neighbours through cap air, seeded next to outside points, φ ≥ 0, that are not beyond the
+/// cap) takes its CT values back in `filled` (within `around`). Returns the restored voxels.
+MaskGrid::Ptr restoreExteriorCapAir(const HoleFillingInputs& in, double delta, float rho0, const CoordBBox& around,
+                                    CtGrid& filled) {
+    auto restored = emptyMaskLike(*in.ct, "cap_air_restored");
+    auto restoredAcc = restored->getAccessor();
+    auto ctAcc = in.ct->getConstAccessor();
+    auto insideAcc = in.inside->getConstAccessor();
+    auto startAcc = in.capStart->getConstAccessor();
+    auto endAcc = in.capEnd->getConstAccessor();
+    const auto inCap = [&](const Coord& c) { return startAcc.isValueOn(c) || endAcc.isValueOn(c); };
+    const std::pair<const MaskGrid*, bool> caps[] = {{in.capStart, true}, {in.capEnd, false}};
+    for (const auto& [cap, isStart] : caps) {
+        const auto beyond = [&, isStart = isStart](const Coord& u) {
+            return isStart ? in.planeStart->signedDistance(u) <= -delta : in.planeEnd->signedDistance(u) >= delta;
+        };
+        auto capAcc = cap->getConstAccessor();
+        std::deque<Coord> queue;
+        for (auto it = cap->cbeginValueOn(); it; ++it) {
+            const Coord c = it.getCoord();
+            if (ctAcc.getValue(c) >= rho0 || restoredAcc.isValueOn(c)) continue;
+            for (const Coord& d : neighbours6()) {
+                const Coord u = c + d;
+                if (inCap(u) || insideAcc.isValueOn(u) || ctAcc.getValue(u) >= rho0 || beyond(u)) continue;
+                restoredAcc.setValueOn(c);
+                queue.push_back(c);
+                break;
+            }
+        }
+        while (!queue.empty()) {
+            const Coord x = queue.front();
+            queue.pop_front();
+            for (const Coord& d : neighbours6()) {
+                const Coord y = x + d;
+                if (!capAcc.isValueOn(y) || restoredAcc.isValueOn(y) || ctAcc.getValue(y) >= rho0) continue;
+                restoredAcc.setValueOn(y);
+                queue.push_back(y);
+            }
+        }
+    }
+    auto filledAcc = filled.getAccessor();
+    for (auto it = restored->cbeginValueOn(); it; ++it) {
+        const Coord c = it.getCoord();
+        if (!around.isInside(c)) continue;
+        float value = 0.0f;
+        if (ctAcc.probeValue(c, value))
+            filledAcc.setValueOn(c, value);
+        else
+            filledAcc.setValueOff(c, value);
+    }
+    return restored;
+}
+
+/// Trimming by the planes: the surface layer gains the bone voxels (of the edited CT) within
+/// kPlaneBandVoxels of a plane, on either side, that have a 6-neighbour in the exterior air
+/// (outside, φ ≥ 0, or restored cap air) and lie within kPlaneBandVoxels (Chebyshev) of a layer
+/// voxel near that plane: the outer wall continued across the plane, which the cut then trims.
+void extendLayerAcrossPlanes(const HoleFillingInputs& in, float rho0, const MaskGrid& restored, const CtGrid& filled,
+                             MaskGrid& layer) {
+    constexpr int b = kPlaneBandVoxels;
+    const auto nearPlane = [&](const Coord& c, double within) {
+        return std::abs(in.planeStart->signedDistance(c)) < within || std::abs(in.planeEnd->signedDistance(c)) < within;
+    };
+    auto filledAcc = filled.getConstAccessor();
+    auto insideAcc = in.inside->getConstAccessor();
+    auto restoredAcc = restored.getConstAccessor();
+    auto layerAcc = layer.getConstAccessor();
+    const auto exteriorAir = [&](const Coord& u) {
+        return filledAcc.getValue(u) < rho0 && (!insideAcc.isValueOn(u) || restoredAcc.isValueOn(u));
+    };
+    // Layer voxels whose Chebyshev b-ball can reach the band: within b(1 + √3) voxels of a plane.
+    const double reach = double(b) * (1.0 + std::sqrt(3.0)) + 1e-9;
+    auto checked = emptyMaskLike(layer, "checked");
+    auto checkedAcc = checked->getAccessor();
+    std::vector<Coord> added;
+    for (auto it = layer.cbeginValueOn(); it; ++it) {
+        const Coord s = it.getCoord();
+        if (!nearPlane(s, reach)) continue;
+        for (int x = -b; x <= b; ++x)
+            for (int y = -b; y <= b; ++y)
+                for (int z = -b; z <= b; ++z) {
+                    const Coord c = s.offsetBy(x, y, z);
+                    if (checkedAcc.isValueOn(c)) continue;
+                    checkedAcc.setValueOn(c);
+                    if (layerAcc.isValueOn(c) || !nearPlane(c, double(b)) || filledAcc.getValue(c) < rho0) continue;
+                    for (const Coord& d : neighbours6())
+                        if (exteriorAir(c + d)) {
+                            added.push_back(c);
+                            break;
+                        }
+                }
+    }
+    auto acc = layer.getAccessor();
+    for (const Coord& c : added) acc.setValueOn(c);
+}
+
 }  // namespace
 
 float resolveFillValue(const HoleFillingParams& params) {
@@ -268,11 +370,15 @@ HoleFillingResult fillHoles(const HoleFillingInputs& in, const HoleFillingParams
     // ct_filled is the CT around R only: the leaves of ct within 3 voxels of the box of the
     // surface layer (dual contouring reads the cells of the layer and their gradients there).
     // A copy of the whole CT doubled the peak memory and the write time of a full-body scan.
+    // Trimming by the planes adds a band of up to 2 voxels to the layer.
+    const bool byPlanes = params.trim == HoleFillingParams::Trim::Planes;
+    const int margin = byPlanes ? 3 + kPlaneBandVoxels : 3;
     CoordBBox around = r.surfaceLayer->evalActiveVoxelBoundingBox();
-    around.expand(3);
+    around.expand(margin);
     r.ctFilled = leavesOverlapping(*in.ct, around);
     r.ctFilled->setName("ct_filled");
-    r.ctFilled->insertMeta("extent", openvdb::StringMetadata("the CT around R: 3 voxels beyond the box of the surface layer"));
+    r.ctFilled->insertMeta("extent", openvdb::StringMetadata("the CT around R: " + std::to_string(margin) +
+                                                             " voxels beyond the box of the surface layer"));
     {
         DenseMask k2(box);
         k2.load(*r.frontOnBone);
@@ -323,6 +429,10 @@ HoleFillingResult fillHoles(const HoleFillingInputs& in, const HoleFillingParams
         });
     }
     scope.throwIfCancelled();
+    if (byPlanes) {
+        r.capAirRestored = restoreExteriorCapAir(in, delta, rho0, around, *r.ctFilled);
+        extendLayerAcrossPlanes(in, rho0, *r.capAirRestored, *r.ctFilled, *r.surfaceLayer);
+    }
     return r;
 }
 

@@ -18,6 +18,12 @@ struct HoleFillingParams {
     /// Beyond the paper: make the patches over the holes flush with the wall around them
     /// (docs/algorithm.md, "flush patches"). Off: H exactly as §5 defines it.
     bool flushPatches = true;
+    /// How R ends at the cutting planes.
+    enum class Trim {
+        Planes,  ///< cut exactly by π_s and π_e (beyond the paper; docs/algorithm.md, "trimming")
+        Caps,    ///< where Ẑ ends next to the caps: §5's R, a voxel staircase around each plane
+    };
+    Trim trim = Trim::Planes;
 };
 inline constexpr float kDefaultFillMarginHu = 100.0f;
 
@@ -47,8 +53,13 @@ struct HoleFillingResult {
     MaskGrid::Ptr patchRemoved;      ///< flush patches: front voxels standing above the wall
     MaskGrid::Ptr patchAdded;        ///< flush patches: the dimples of the front over holes
     /// The outermost layer of the final solid between the caps: Ẑ, corrected by the flush
-    /// patches. R is the part of the iso-surface whose inside voxel lies in this layer.
+    /// patches; when trimming by the planes, with the bone voxels within 2 voxels of a plane
+    /// (either side) that face the exterior air, near the rest of the layer. R is the part of
+    /// the iso-surface whose inside voxel lies in this layer (then cut by the planes).
     MaskGrid::Ptr surfaceLayer;
+    /// Trimming by the planes: the caps' air voxels reached from the exterior air, which the
+    /// edit gave back their CT values (a cap holds every point of its box, bone and air).
+    MaskGrid::Ptr capAirRestored;
     CtGrid::Ptr ctFilled;            ///< the edited CT, "ct_filled"
     float fillValue = 0.0f;          ///< ρ1 used
 };
@@ -60,6 +71,9 @@ struct HoleFillingResult {
 /// wherever ρ < ρ0 and φ < 0 (slip 11). With `flushPatches`, before the edit: front voxels
 /// outside M that a closing of M by a ball of diameter δ does not reach, and that connect to
 /// the air within ⌈δ/2Δg⌉ steps, leave the solid; voxels of that closing next to H join it.
+/// With `Trim::Planes`, after the edit: the caps' air connected to the exterior air (through
+/// cap air, 6-neighbours, not from beyond the cap) gets its CT values back, and the surface
+/// layer gains the band across each plane that R's cut needs.
 /// @throw InvalidInput if ρ1 < ρ0 or Ẑ comes out empty; Cancelled on a stop.
 HoleFillingResult fillHoles(const HoleFillingInputs& inputs, const HoleFillingParams& params,
                             Progress& progress = Progress::none());

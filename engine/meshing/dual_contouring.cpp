@@ -12,6 +12,7 @@
 #include "engine/core/errors.h"
 #include "engine/core/detail/leaf_bits.h"
 #include "engine/core/volume_info.h"
+#include "engine/meshing/mesh_quality.h"
 
 #include <tbb/parallel_for.h>
 
@@ -505,21 +506,27 @@ SurfaceMesh dualContour(const CtGrid& ct, const ChiGrid& chi, const DualContouri
 
 SurfaceMesh keepLargestComponent(const SurfaceMesh& in, std::size_t* dropped) {
     const Mesh& m = in.mesh;
-    std::vector<std::uint32_t> parent(m.points.size());
-    std::iota(parent.begin(), parent.end(), 0u);
-    const auto find = [&](std::uint32_t x) {
-        while (parent[x] != x) x = parent[x] = parent[parent[x]];
-        return x;
-    };
-    for (const auto& t : m.triangles) {
-        parent[find(t[0])] = find(t[1]);
-        parent[find(t[1])] = find(t[2]);
+    const std::vector<char> keep = largestVertexConnectedPiece(m);
+    if (!in.sourceTriangle.empty()) {  // a cut mesh: triangle by triangle, the relation as it is
+        SurfaceMesh out;
+        out.relation = in.relation;
+        std::vector<std::int64_t> remap(m.points.size(), -1);
+        for (std::size_t t = 0; t < m.triangles.size(); ++t) {
+            if (!keep[t]) continue;
+            openvdb::Vec3I tri = m.triangles[t];
+            for (int c = 0; c < 3; ++c) {
+                if (remap[tri[c]] < 0) {
+                    remap[tri[c]] = std::int64_t(out.mesh.points.size());
+                    out.mesh.points.push_back(m.points[tri[c]]);
+                }
+                tri[c] = std::uint32_t(remap[tri[c]]);
+            }
+            out.mesh.triangles.push_back(tri);
+            out.sourceTriangle.push_back(in.sourceTriangle[t]);
+        }
+        if (dropped) *dropped = m.triangles.size() - out.mesh.triangles.size();
+        return out;
     }
-    std::vector<std::size_t> size(m.points.size(), 0);
-    for (const auto& t : m.triangles) ++size[find(t[0])];
-    std::uint32_t best = 0;
-    for (std::uint32_t v = 0; v < size.size(); ++v)
-        if (size[v] > size[best]) best = v;
     SurfaceMesh out;
     std::vector<std::int64_t> remap(m.points.size(), -1);
     const std::size_t edges = in.relation.edgeVoxel.size();
@@ -529,7 +536,7 @@ SurfaceMesh keepLargestComponent(const SurfaceMesh& in, std::size_t* dropped) {
     std::size_t kept = 0;
     for (std::size_t e = 0; e < edges; ++e) {
         const std::size_t t0 = e * GridTriangleRelation::kTrianglesPerEdge;
-        if (m.triangles.empty() || find(m.triangles[t0][0]) != find(best)) continue;
+        if (!keep[t0]) continue;
         const Coord p = in.relation.edgeVoxel[e];
         const std::size_t newEdge = out.relation.edgeVoxel.size();
         if (newEdge == 0 || out.relation.edgeVoxel.back() != p)

@@ -39,6 +39,14 @@ struct GridTriangleRelation {
 struct SurfaceMesh {
     Mesh mesh;  ///< LPS mm, outward oriented (normals point from bone to air)
     GridTriangleRelation relation;
+    /// For a mesh cut from a dual-contoured one (R trimmed by the planes): per triangle, the
+    /// triangle of `relation` it is part of. Empty: triangle t is the relation's triangle t.
+    std::vector<std::uint32_t> sourceTriangle;
+
+    /// g(t), the inside voxel of triangle t (of the triangle it was cut from).
+    const Coord& insideVoxel(std::size_t t) const {
+        return relation.insideVoxel(sourceTriangle.empty() ? t : sourceTriangle[t]);
+    }
 };
 
 struct DualContouringParams {
@@ -46,7 +54,8 @@ struct DualContouringParams {
 };
 
 /// @brief The largest connected component of a mesh (by triangles), with its relation: whole
-/// edges are kept or dropped (an edge's four triangles share its crossing vertex).
+/// edges are kept or dropped (an edge's four triangles share its crossing vertex). A cut mesh
+/// (non-empty `sourceTriangle`) is kept triangle by triangle and its relation left whole.
 /// @param dropped if given, receives the number of triangles dropped.
 SurfaceMesh keepLargestComponent(const SurfaceMesh& surface, std::size_t* dropped = nullptr);
 

@@ -61,6 +61,43 @@ Mesh weldedByPosition(const Mesh& in, std::size_t* coincident) {
     return out;
 }
 
+std::vector<char> largestVertexConnectedPiece(const Mesh& m) {
+    UnionFind pieces(m.points.size());
+    for (const auto& t : m.triangles) {
+        pieces.unite(t[0], t[1]);
+        pieces.unite(t[1], t[2]);
+    }
+    std::vector<std::size_t> size(m.points.size(), 0);
+    for (const auto& t : m.triangles) ++size[pieces.find(t[0])];
+    std::uint32_t best = 0;
+    for (std::uint32_t v = 0; v < size.size(); ++v)
+        if (size[v] > size[best]) best = v;
+    std::vector<char> keep(m.triangles.size(), 0);
+    for (std::size_t t = 0; t < m.triangles.size(); ++t) keep[t] = pieces.find(m.triangles[t][0]) == best;
+    return keep;
+}
+
+std::vector<std::uint32_t> boundaryVertices(const Mesh& m) {
+    std::vector<std::pair<std::uint32_t, std::uint32_t>> edges;
+    edges.reserve(3 * m.triangles.size());
+    for (const auto& t : m.triangles)
+        for (int k = 0; k < 3; ++k) edges.emplace_back(std::min(t[k], t[(k + 1) % 3]), std::max(t[k], t[(k + 1) % 3]));
+    std::sort(edges.begin(), edges.end());
+    std::vector<std::uint32_t> out;
+    for (std::size_t i = 0; i < edges.size();) {
+        std::size_t j = i + 1;
+        while (j < edges.size() && edges[j] == edges[i]) ++j;
+        if (j - i == 1) {
+            out.push_back(edges[i].first);
+            out.push_back(edges[i].second);
+        }
+        i = j;
+    }
+    std::sort(out.begin(), out.end());
+    out.erase(std::unique(out.begin(), out.end()), out.end());
+    return out;
+}
+
 MeshQuality analyzeMesh(const Mesh& written) {
     MeshQuality q;
     const Mesh mesh = weldedByPosition(written, &q.coincidentVertices);

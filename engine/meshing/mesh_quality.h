@@ -5,6 +5,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <vector>
 
 namespace engine {
 
@@ -43,5 +44,12 @@ MeshQuality analyzeMesh(const Mesh& mesh);
 /// unreferenced points dropped, triangles in their order); `coincident` receives how many
 /// referenced vertices were joined into another.
 Mesh weldedByPosition(const Mesh& mesh, std::size_t* coincident = nullptr);
+
+/// Per triangle, 1 if it belongs to the largest piece of `mesh` connected through shared
+/// vertex indices (by triangle count; of pieces as large, the one with the smallest vertex).
+std::vector<char> largestVertexConnectedPiece(const Mesh& mesh);
+
+/// The vertices of `mesh` on an edge that only one triangle uses (by vertex index), ascending.
+std::vector<std::uint32_t> boundaryVertices(const Mesh& mesh);
 
 }  // namespace engine

@@ -4,6 +4,7 @@
 #include "engine/core/errors.h"
 #include "engine/core/mask_ops.h"
 #include "engine/core/volume_info.h"
+#include "engine/meshing/plane_clip.h"
 
 #include <tbb/parallel_invoke.h>
 #include <openvdb/tools/Count.h>
@@ -240,10 +241,23 @@ FrontStageResult runOuterFront(const VolumeStages& volume, const CutResult& cut,
     return r;
 }
 
+double boundaryDistanceToPlanes(const Mesh& mesh, const openvdb::math::Transform& xform, const Plane& start,
+                                const Plane& end) {
+    const auto world = [&](const Plane& p) { return HalfSpace{xform.indexToWorld(p.point), normalToWorld(xform, p.normal)}; };
+    const HalfSpace s = world(start), e = world(end);
+    double worst = 0.0;
+    for (std::uint32_t v : boundaryVertices(mesh)) {
+        const Vec3d x(mesh.points[v]);
+        worst = std::max(worst, std::min(std::abs(s.signedDistance(x)), std::abs(e.signedDistance(x))));
+    }
+    return worst;
+}
+
 OuterSurfaceResult runOuterSurface(const VolumeStages& volume, const CutResult& cut, const FrontStageResult& front,
                                    const HoleFillingParams& params, const std::optional<SmoothingParams>& smoothing,
                                    StageLog& log, Progress& progress) {
     OuterSurfaceResult r;
+    const double h = uniformVoxelSize(*volume.ct, "outer surface");
     HoleFillingInputs in;
     in.ct = volume.ct.get();
     in.region = cut.region.get();
@@ -262,12 +276,24 @@ OuterSurfaceResult runOuterSurface(const VolumeStages& volume, const CutResult& 
         r.chiFilled->setName("chi_filled");
         DualContouringParams dc;
         dc.isoValue = params.boneThreshold;
+        SurfaceMesh layer = dualContour(*r.holes.ctFilled, *r.chiFilled, dc, r.holes.surfaceLayer.get(), progress);
+        if (params.trim == HoleFillingParams::Trim::Planes) {
+            const auto& xform = volume.ct->transform();
+            const auto halfSpace = [&](const Plane& p, double sign) {
+                return HalfSpace{xform.indexToWorld(p.point), normalToWorld(xform, p.normal) * sign};
+            };
+            // π_s's normal points into the section, π_e's out of it.
+            ClippedMesh cut = clipToHalfSpaces(layer.mesh, {halfSpace(*in.planeStart, 1.0), halfSpace(*in.planeEnd, -1.0)},
+                                               kPlaneSnapVoxels * h);
+            layer.mesh = std::move(cut.mesh);
+            layer.sourceTriangle = std::move(cut.sourceTriangle);
+        }
         // R is one surface: smaller pieces are islands of a voxel or two that the front left
         // in the air next to the bone, edited into bone by step 1 of §5.
-        return keepLargestComponent(
-            dualContour(*r.holes.ctFilled, *r.chiFilled, dc, r.holes.surfaceLayer.get(), progress),
-            &r.droppedTriangles);
+        return keepLargestComponent(layer, &r.droppedTriangles);
     });
+    if (params.trim == HoleFillingParams::Trim::Planes)
+        r.boundaryOffPlaneMm = boundaryDistanceToPlanes(r.surface.mesh, volume.ct->transform(), *in.planeStart, *in.planeEnd);
     if (smoothing)
         r.smoothing = log.run("smoothing", [&] {
             return smoothBounded(r.surface.mesh, uniformVoxelSize(*volume.ct, "smoothing"), *smoothing);

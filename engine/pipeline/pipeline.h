@@ -12,6 +12,7 @@
 #include "engine/pipeline/stage_log.h"
 #include "engine/volume/bone_mask.h"
 
+#include <limits>
 #include <optional>
 #include <string>
 
@@ -100,7 +101,16 @@ struct OuterSurfaceResult {
     std::size_t droppedTriangles = 0;  ///< in smaller pieces (dust: single air voxels the front left)
     MeshQuality quality;
     std::optional<SmoothingReport> smoothing;
+    /// Trimming by the planes: the largest distance of a boundary vertex of R to the nearer
+    /// plane, mm (single-precision rounding; NaN when trimmed by the caps).
+    double boundaryOffPlaneMm = std::numeric_limits<double>::quiet_NaN();
 };
+/// R's cut: vertices nearer than this (in voxels) to a plane are moved onto it first.
+inline constexpr double kPlaneSnapVoxels = 1e-3;
+/// The largest distance of a boundary vertex of `mesh` (LPS mm) to the nearer of two
+/// index-space planes, mm; 0 for a closed mesh.
+double boundaryDistanceToPlanes(const Mesh& mesh, const openvdb::math::Transform& xform, const Plane& start,
+                                const Plane& end);
 OuterSurfaceResult runOuterSurface(const VolumeStages& volume, const CutResult& cut, const FrontStageResult& front,
                                    const HoleFillingParams& params, const std::optional<SmoothingParams>& smoothing,
                                    StageLog& log, Progress& progress);

@@ -28,6 +28,10 @@ void ExtractJobOptions::add(CLI::App& sub) {
     sub.add_option("--patches", patches,
                    "Patches over the holes: 'flush' with the wall around them (default), or 'paper' (H exactly as §5)")
         ->check(CLI::IsMember({"flush", "paper"}));
+    sub.add_option("--trim", trim,
+                   "Where R ends: cut exactly by the two cutting planes ('planes', default), or where the caps begin "
+                   "('caps': §5's R, a voxel staircase around each plane)")
+        ->check(CLI::IsMember({"planes", "caps"}));
     sub.add_option("--smooth", smooth,
                    "Smooth R, moving no vertex farther than this many voxels, in (0, 1]; 0.25 when given without "
                    "a value; off when not given")
@@ -57,6 +61,7 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
     holeParams.holeDiameterMm = o.cut.holeDiameter;
     if (std::isfinite(o.fillValue)) holeParams.fillValue = float(o.fillValue);
     holeParams.flushPatches = o.patches == "flush";
+    holeParams.trim = o.trim == "caps" ? engine::HoleFillingParams::Trim::Caps : engine::HoleFillingParams::Trim::Planes;
     engine::resolveFillValue(holeParams);  // refuse a bad ρ1 before hours of work
     std::optional<engine::SmoothingParams> smoothing;
     if (!std::isnan(o.smooth)) {
@@ -105,7 +110,7 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
     rep["level_set"]["engine"] = o.front.engine;
     rep["level_set"]["eroded_region_fraction"] = erosion.fraction();
     rep["level_set"]["bone_width_mm"] = erosion.boneWidthMm;
-    rep["hole_filling"] = {{"fill_value_hu", r.surface.holes.fillValue}, {"patches", o.patches}};
+    rep["hole_filling"] = {{"fill_value_hu", r.surface.holes.fillValue}, {"patches", o.patches}, {"trim", o.trim}};
     rep["counts"] = {{"boundary", engine::countVoxels(*r.volume.boundary)},
                      {"region", engine::countVoxels(*r.cut.region)},
                      {"front_between_caps", engine::countVoxels(*r.surface.holes.frontBetweenCaps)},
@@ -126,6 +131,7 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
                             {"misoriented_edges", q.misorientedEdges},
                             {"dropped_island_triangles", r.surface.droppedTriangles},
                             {"area_mm2", q.area}};
+    if (o.trim == "planes") rep["outer_surface"]["boundary_off_plane_mm"] = r.surface.boundaryOffPlaneMm;
     if (r.surface.smoothing)
         rep["outer_surface"]["smoothing"] = {{"max_displacement_bound_voxels", o.smooth},
                                              {"max_displacement_mm", r.surface.smoothing->maxDisplacementMm},
@@ -164,6 +170,7 @@ openvdb::GridCPtrVec stageGrids(const ExtractJobOptions& o, const ExtractJobResu
                                holes.patch,      holes.surfaceLayer,    holes.ctFilled};
     if (holes.patchRemoved) grids.push_back(holes.patchRemoved);
     if (holes.patchAdded) grids.push_back(holes.patchAdded);
+    if (holes.capAirRestored) grids.push_back(holes.capAirRestored);
     for (const auto& s : f.snapshots) {
         grids.push_back(s.phi);
         grids.push_back(s.tau);

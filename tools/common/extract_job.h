@@ -21,6 +21,7 @@ struct ExtractJobOptions {
     FrontOptions front;
     double fillValue = std::numeric_limits<double>::quiet_NaN();
     std::string patches = "flush";  ///< flush | paper
+    std::string trim = "planes";    ///< planes | caps
     double smooth = std::numeric_limits<double>::quiet_NaN();  ///< NaN: off; else the maximum displacement, voxels
     bool noStages = false;   ///< --no-stages: no stages.vdb (and no φ(0) grid, which only it holds)
     bool noPreview = false;  ///< --no-preview: no preview/ folder
