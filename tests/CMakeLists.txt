@@ -23,6 +23,7 @@ add_executable(engine_tests
     io/ct_reader_test.cpp
     io/streaming_load_test.cpp
     meshing/dual_contouring_test.cpp
+    meshing/plane_clip_test.cpp
     preview/render_test.cpp
     pipeline/cli_admesh_test.cpp
     pipeline/cli_bad_input_test.cpp

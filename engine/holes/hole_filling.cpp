@@ -152,42 +152,91 @@ FlushedPatches flushPatches(const HoleFillingInputs& in, const DenseMask& region
 /// crosses a plane has its inside voxel within √3 voxels of it.
 constexpr int kPlaneBandVoxels = 2;
 
-/// Trimming by the planes, step 3 of the edit: the caps' air reached from the exterior air
-/// (6-neighbours through cap air, seeded next to outside points, φ ≥ 0, that are not beyond the
-/// cap) takes its CT values back in `filled` (within `around`). Returns the restored voxels.
-MaskGrid::Ptr restoreExteriorCapAir(const HoleFillingInputs& in, double delta, float rho0, const CoordBBox& around,
-                                    CtGrid& filled) {
-    auto restored = emptyMaskLike(*in.ct, "cap_air_restored");
-    auto restoredAcc = restored->getAccessor();
-    auto ctAcc = in.ct->getConstAccessor();
-    auto insideAcc = in.inside->getConstAccessor();
-    auto startAcc = in.capStart->getConstAccessor();
-    auto endAcc = in.capEnd->getConstAccessor();
-    const auto inCap = [&](const Coord& c) { return startAcc.isValueOn(c) || endAcc.isValueOn(c); };
-    const std::pair<const MaskGrid*, bool> caps[] = {{in.capStart, true}, {in.capEnd, false}};
-    for (const auto& [cap, isStart] : caps) {
-        const auto beyond = [&, isStart = isStart](const Coord& u) {
-            return isStart ? in.planeStart->signedDistance(u) <= -delta : in.planeEnd->signedDistance(u) >= delta;
-        };
-        auto capAcc = cap->getConstAccessor();
-        std::deque<Coord> queue;
-        for (auto it = cap->cbeginValueOn(); it; ++it) {
-            const Coord c = it.getCoord();
-            if (ctAcc.getValue(c) >= rho0 || restoredAcc.isValueOn(c)) continue;
-            for (const Coord& d : neighbours6()) {
-                const Coord u = c + d;
-                if (inCap(u) || insideAcc.isValueOn(u) || ctAcc.getValue(u) >= rho0 || beyond(u)) continue;
-                restoredAcc.setValueOn(c);
-                queue.push_back(c);
-                break;
+/// Outside the corrected solid: φ ≥ 0, or a voxel the flush patches removed.
+class OutsideTest {
+public:
+    OutsideTest(const MaskGrid& inside, const MaskGrid* removed)
+        : inside_(inside.getConstAccessor()), removed_(removed ? removed->getConstAccessor() : inside.getConstAccessor()),
+          hasRemoved_(removed != nullptr) {}
+    bool operator()(const Coord& c) const { return !inside_.isValueOn(c) || (hasRemoved_ && removed_.isValueOn(c)); }
+
+private:
+    MaskGrid::ConstAccessor inside_, removed_;
+    bool hasRemoved_;
+};
+
+/// Calls f(c) for every voxel c of `box` with lo < dis(c, plane) < hi (voxels), scanning along
+/// the normal's dominant axis.
+template <typename F>
+void forEachInSlab(const CoordBBox& box, const Plane& plane, double lo, double hi, F&& f) {
+    const Vec3d& n = plane.normal;
+    int a = 0;
+    for (int k = 1; k < 3; ++k)
+        if (std::abs(n[k]) > std::abs(n[a])) a = k;
+    const int u = (a + 1) % 3, v = (a + 2) % 3;
+    for (int i = box.min()[u]; i <= box.max()[u]; ++i)
+        for (int j = box.min()[v]; j <= box.max()[v]; ++j) {
+            Coord c;
+            c[a] = 0;
+            c[u] = i;
+            c[v] = j;
+            const double d0 = plane.signedDistance(c);
+            double t0 = (lo - d0) / n[a], t1 = (hi - d0) / n[a];
+            if (t0 > t1) std::swap(t0, t1);
+            const int first = std::max(box.min()[a], int(std::floor(t0))), last = std::min(box.max()[a], int(std::ceil(t1)));
+            for (int k = first; k <= last; ++k) {
+                c[a] = k;
+                const double d = plane.signedDistance(c);
+                if (d > lo && d < hi) f(c);
             }
         }
+}
+
+/// Trimming by the planes, step 3 of the edit. Behind each plane (the caps' side) the edit
+/// made a solid block: a cap holds every point of its box, bone and air, and the front stops a
+/// voxel or so around it. In a slab of kPlaneBandVoxels + 2 voxels behind each plane (what the
+/// cut's triangles read), the air reached from the exterior air takes its CT values back in
+/// `filled` (within `around`): a flood through the CT's air, 6-neighbours, seeded next to
+/// outside points (φ ≥ 0, or removed by the flush patches) in the slab or between the planes.
+/// The canal stays filled: it is reached only through the filled canal or from beyond the slab.
+/// Returns the restored voxels.
+MaskGrid::Ptr restoreExteriorAirAcrossPlanes(const HoleFillingInputs& in, float rho0, const MaskGrid* removed,
+                                             const CoordBBox& around, CtGrid& filled) {
+    const double w = double(kPlaneBandVoxels + 2);
+    auto restored = emptyMaskLike(*in.ct, "air_restored");
+    auto restoredAcc = restored->getAccessor();
+    auto ctAcc = in.ct->getConstAccessor();
+    const OutsideTest outside(*in.inside, removed);
+    const auto air = [&](const Coord& c) { return ctAcc.getValue(c) < rho0; };
+    for (const bool isStart : {true, false}) {
+        // Signed distance growing away from the section: the slab is 0 < s < w (π_e: s = 0 is
+        // beyond it, as the barrier of §3 has it), the section s ≤ 0 (resp. s < 0).
+        const auto beyond = [&, isStart](const Coord& c) {
+            return isStart ? -in.planeStart->signedDistance(c) : in.planeEnd->signedDistance(c);
+        };
+        const auto inSlab = [&](const Coord& c) {
+            const double s = beyond(c);
+            return (isStart ? s > 0.0 : s >= 0.0) && s < w && around.isInside(c);
+        };
+        std::deque<Coord> queue;
+        const Plane& plane = isStart ? *in.planeStart : *in.planeEnd;
+        const double lo = isStart ? -w : -1e-9, hi = isStart ? 0.0 : w;
+        forEachInSlab(around, plane, lo, hi, [&](const Coord& c) {
+            if (!air(c) || restoredAcc.isValueOn(c)) return;
+            for (const Coord& d : neighbours6()) {
+                const Coord u = c + d;
+                if (!outside(u) || !air(u) || beyond(u) >= w) continue;
+                restoredAcc.setValueOn(c);
+                queue.push_back(c);
+                return;
+            }
+        });
         while (!queue.empty()) {
             const Coord x = queue.front();
             queue.pop_front();
             for (const Coord& d : neighbours6()) {
                 const Coord y = x + d;
-                if (!capAcc.isValueOn(y) || restoredAcc.isValueOn(y) || ctAcc.getValue(y) >= rho0) continue;
+                if (!inSlab(y) || restoredAcc.isValueOn(y) || !air(y)) continue;
                 restoredAcc.setValueOn(y);
                 queue.push_back(y);
             }
@@ -196,7 +245,6 @@ MaskGrid::Ptr restoreExteriorCapAir(const HoleFillingInputs& in, double delta, f
     auto filledAcc = filled.getAccessor();
     for (auto it = restored->cbeginValueOn(); it; ++it) {
         const Coord c = it.getCoord();
-        if (!around.isInside(c)) continue;
         float value = 0.0f;
         if (ctAcc.probeValue(c, value))
             filledAcc.setValueOn(c, value);
@@ -208,20 +256,20 @@ MaskGrid::Ptr restoreExteriorCapAir(const HoleFillingInputs& in, double delta, f
 
 /// Trimming by the planes: the surface layer gains the bone voxels (of the edited CT) within
 /// kPlaneBandVoxels of a plane, on either side, that have a 6-neighbour in the exterior air
-/// (outside, φ ≥ 0, or restored cap air) and lie within kPlaneBandVoxels (Chebyshev) of a layer
+/// (outside, φ ≥ 0, removed by the flush patches, or restored) and lie within kPlaneBandVoxels (Chebyshev) of a layer
 /// voxel near that plane: the outer wall continued across the plane, which the cut then trims.
-void extendLayerAcrossPlanes(const HoleFillingInputs& in, float rho0, const MaskGrid& restored, const CtGrid& filled,
-                             MaskGrid& layer) {
+void extendLayerAcrossPlanes(const HoleFillingInputs& in, float rho0, const MaskGrid& restored, const MaskGrid* removed,
+                             const CtGrid& filled, MaskGrid& layer) {
     constexpr int b = kPlaneBandVoxels;
     const auto nearPlane = [&](const Coord& c, double within) {
         return std::abs(in.planeStart->signedDistance(c)) < within || std::abs(in.planeEnd->signedDistance(c)) < within;
     };
     auto filledAcc = filled.getConstAccessor();
-    auto insideAcc = in.inside->getConstAccessor();
+    const OutsideTest outside(*in.inside, removed);
     auto restoredAcc = restored.getConstAccessor();
     auto layerAcc = layer.getConstAccessor();
     const auto exteriorAir = [&](const Coord& u) {
-        return filledAcc.getValue(u) < rho0 && (!insideAcc.isValueOn(u) || restoredAcc.isValueOn(u));
+        return filledAcc.getValue(u) < rho0 && (outside(u) || restoredAcc.isValueOn(u));
     };
     // Layer voxels whose Chebyshev b-ball can reach the band: within b(1 + √3) voxels of a plane.
     const double reach = double(b) * (1.0 + std::sqrt(3.0)) + 1e-9;
@@ -430,8 +478,8 @@ HoleFillingResult fillHoles(const HoleFillingInputs& in, const HoleFillingParams
     }
     scope.throwIfCancelled();
     if (byPlanes) {
-        r.capAirRestored = restoreExteriorCapAir(in, delta, rho0, around, *r.ctFilled);
-        extendLayerAcrossPlanes(in, rho0, *r.capAirRestored, *r.ctFilled, *r.surfaceLayer);
+        r.airRestored = restoreExteriorAirAcrossPlanes(in, rho0, r.patchRemoved.get(), around, *r.ctFilled);
+        extendLayerAcrossPlanes(in, rho0, *r.airRestored, r.patchRemoved.get(), *r.ctFilled, *r.surfaceLayer);
     }
     return r;
 }

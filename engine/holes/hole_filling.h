@@ -57,9 +57,10 @@ struct HoleFillingResult {
     /// (either side) that face the exterior air, near the rest of the layer. R is the part of
     /// the iso-surface whose inside voxel lies in this layer (then cut by the planes).
     MaskGrid::Ptr surfaceLayer;
-    /// Trimming by the planes: the caps' air voxels reached from the exterior air, which the
-    /// edit gave back their CT values (a cap holds every point of its box, bone and air).
-    MaskGrid::Ptr capAirRestored;
+    /// Trimming by the planes: the air voxels behind the planes (within 4 voxels)
+    /// reached from the exterior air, which the edit gave back their CT values (a cap holds
+    /// every point of its box, bone and air, and the front stops around it).
+    MaskGrid::Ptr airRestored;
     CtGrid::Ptr ctFilled;            ///< the edited CT, "ct_filled"
     float fillValue = 0.0f;          ///< ρ1 used
 };
@@ -71,9 +72,9 @@ struct HoleFillingResult {
 /// wherever ρ < ρ0 and φ < 0 (slip 11). With `flushPatches`, before the edit: front voxels
 /// outside M that a closing of M by a ball of diameter δ does not reach, and that connect to
 /// the air within ⌈δ/2Δg⌉ steps, leave the solid; voxels of that closing next to H join it.
-/// With `Trim::Planes`, after the edit: the caps' air connected to the exterior air (through
-/// cap air, 6-neighbours, not from beyond the cap) gets its CT values back, and the surface
-/// layer gains the band across each plane that R's cut needs.
+/// With `Trim::Planes`, after the edit: the air just behind each plane connected to the
+/// exterior air (6-neighbours, not from farther behind) gets its CT values back, and the
+/// surface layer gains the band across each plane that R's cut needs.
 /// @throw InvalidInput if ρ1 < ρ0 or Ẑ comes out empty; Cancelled on a stop.
 HoleFillingResult fillHoles(const HoleFillingInputs& inputs, const HoleFillingParams& params,
                             Progress& progress = Progress::none());

@@ -4,6 +4,7 @@
 #include "engine/core/errors.h"
 
 #include <array>
+#include <map>
 #include <cmath>
 #include <sstream>
 #include <unordered_map>
@@ -115,6 +116,122 @@ ClippedMesh clipToHalfSpaces(const Mesh& mesh, const std::vector<HalfSpace>& hal
         }
     r.mesh.points = std::move(points);
     return r;
+}
+
+std::size_t closeSmallPlanarHoles(ClippedMesh& io, const std::vector<HalfSpace>& planes, double maxDiameterMm,
+                                  double onPlaneMm) {
+    Mesh& m = io.mesh;
+    // Directed boundary edges a → b (as their one triangle has them), and the triangle.
+    std::map<std::pair<std::uint32_t, std::uint32_t>, std::uint32_t> directed;
+    std::map<std::pair<std::uint32_t, std::uint32_t>, int> uses;
+    for (std::uint32_t t = 0; t < m.triangles.size(); ++t)
+        for (int k = 0; k < 3; ++k) {
+            const std::uint32_t a = m.triangles[t][k], b = m.triangles[t][(k + 1) % 3];
+            ++uses[{std::min(a, b), std::max(a, b)}];
+            directed[{a, b}] = t;
+        }
+    std::map<std::uint32_t, std::pair<std::uint32_t, std::uint32_t>> next;  // a → (b, triangle)
+    for (const auto& [e, t] : directed)
+        if (uses[{std::min(e.first, e.second), std::max(e.first, e.second)}] == 1) {
+            if (next.count(e.first)) return 0;  // a vertex on two boundary loops: not ours to mend
+            next[e.first] = {e.second, t};
+        }
+    struct Loop {
+        std::vector<std::uint32_t> vertices;
+        std::uint32_t triangle;  ///< across the first edge
+        int plane = -1;
+        double diameter = 0.0;
+    };
+    std::vector<Loop> loops;
+    std::map<std::uint32_t, char> seen;
+    for (const auto& [start, _] : next) {
+        if (seen[start]) continue;
+        Loop loop;
+        loop.triangle = next[start].second;
+        std::uint32_t v = start;
+        bool closed = true;
+        while (!seen[v]) {
+            seen[v] = 1;
+            loop.vertices.push_back(v);
+            const auto it = next.find(v);
+            if (it == next.end()) {
+                closed = false;
+                break;
+            }
+            v = it->second.first;
+        }
+        if (!closed || v != start) continue;
+        for (int p = 0; p < int(planes.size()); ++p) {
+            bool on = true;
+            for (std::uint32_t x : loop.vertices) on = on && std::abs(planes[p].signedDistance(Vec3d(m.points[x]))) <= onPlaneMm;
+            if (on) loop.plane = p;
+        }
+        for (std::uint32_t x : loop.vertices)
+            for (std::uint32_t y : loop.vertices)
+                loop.diameter = std::max(loop.diameter, (Vec3d(m.points[x]) - Vec3d(m.points[y])).length());
+        if (loop.plane >= 0) loops.push_back(std::move(loop));
+    }
+    std::size_t closed = 0;
+    for (int p = 0; p < int(planes.size()); ++p) {
+        const Loop* largest = nullptr;
+        for (const Loop& l : loops)
+            if (l.plane == p && (!largest || l.vertices.size() > largest->vertices.size())) largest = &l;
+        for (const Loop& l : loops) {
+            if (l.plane != p || &l == largest || l.diameter > maxDiameterMm || l.vertices.size() < 3) continue;
+            // The hole's polygon runs against the loop (the new triangles use each loop edge
+            // b → a), in 2D coordinates of the plane.
+            std::vector<std::uint32_t> poly(l.vertices.rbegin(), l.vertices.rend());
+            const Vec3d n = planes[p].normal;
+            Vec3d e1 = std::abs(n[0]) < 0.9 ? Vec3d(1, 0, 0).cross(n) : Vec3d(0, 1, 0).cross(n);
+            e1.normalize();
+            const Vec3d e2 = n.cross(e1);
+            const auto uv = [&](std::uint32_t x) {
+                const Vec3d q(m.points[x]);
+                return std::array<double, 2>{q.dot(e1), q.dot(e2)};
+            };
+            const auto cross2 = [&](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
+                const auto pa = uv(a), pb = uv(b), pc = uv(c);
+                return (pb[0] - pa[0]) * (pc[1] - pa[1]) - (pb[1] - pa[1]) * (pc[0] - pa[0]);
+            };
+            double area2 = 0.0;
+            for (std::size_t i = 0; i < poly.size(); ++i) {
+                const auto a = uv(poly[i]), b = uv(poly[(i + 1) % poly.size()]);
+                area2 += a[0] * b[1] - a[1] * b[0];
+            }
+            const double sign = area2 >= 0.0 ? 1.0 : -1.0;
+            std::vector<openvdb::Vec3I> added;
+            bool ok = true;
+            while (poly.size() > 3 && ok) {
+                ok = false;
+                for (std::size_t i = 0; i < poly.size(); ++i) {
+                    const std::uint32_t a = poly[(i + poly.size() - 1) % poly.size()], b = poly[i],
+                                        c = poly[(i + 1) % poly.size()];
+                    if (sign * cross2(a, b, c) <= 0.0) continue;  // reflex or flat
+                    bool empty = true;
+                    for (std::uint32_t x : poly) {
+                        if (x == a || x == b || x == c) continue;
+                        if (sign * cross2(a, b, x) >= 0.0 && sign * cross2(b, c, x) >= 0.0 && sign * cross2(c, a, x) >= 0.0) {
+                            empty = false;
+                            break;
+                        }
+                    }
+                    if (!empty) continue;
+                    added.emplace_back(a, b, c);
+                    poly.erase(poly.begin() + std::ptrdiff_t(i));
+                    ok = true;
+                    break;
+                }
+            }
+            if (!ok || sign * cross2(poly[0], poly[1], poly[2]) <= 0.0) continue;  // not a simple polygon
+            added.emplace_back(poly[0], poly[1], poly[2]);
+            for (const auto& t : added) {
+                m.triangles.push_back(t);
+                io.sourceTriangle.push_back(io.sourceTriangle[l.triangle]);
+            }
+            ++closed;
+        }
+    }
+    return closed;
 }
 
 }  // namespace engine

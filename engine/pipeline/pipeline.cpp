@@ -283,8 +283,11 @@ OuterSurfaceResult runOuterSurface(const VolumeStages& volume, const CutResult& 
                 return HalfSpace{xform.indexToWorld(p.point), normalToWorld(xform, p.normal) * sign};
             };
             // π_s's normal points into the section, π_e's out of it.
-            ClippedMesh cut = clipToHalfSpaces(layer.mesh, {halfSpace(*in.planeStart, 1.0), halfSpace(*in.planeEnd, -1.0)},
-                                               kPlaneSnapVoxels * h);
+            const std::vector<HalfSpace> section = {halfSpace(*in.planeStart, 1.0), halfSpace(*in.planeEnd, -1.0)};
+            ClippedMesh cut = clipToHalfSpaces(layer.mesh, section, kPlaneSnapVoxels * h);
+            // A wall that folds across a plane within a voxel or two leaves a small hole on it;
+            // holes up to δ wide are what the level set bridges too.
+            r.planeHolesClosed = closeSmallPlanarHoles(cut, section, params.holeDiameterMm, kPlaneSnapVoxels * h);
             layer.mesh = std::move(cut.mesh);
             layer.sourceTriangle = std::move(cut.sourceTriangle);
         }

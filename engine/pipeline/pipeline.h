@@ -104,6 +104,8 @@ struct OuterSurfaceResult {
     /// Trimming by the planes: the largest distance of a boundary vertex of R to the nearer
     /// plane, mm (single-precision rounding; NaN when trimmed by the caps).
     double boundaryOffPlaneMm = std::numeric_limits<double>::quiet_NaN();
+    /// Trimming by the planes: small holes the cut left in a plane, closed in it.
+    std::size_t planeHolesClosed = 0;
 };
 /// R's cut: vertices nearer than this (in voxels) to a plane are moved onto it first.
 inline constexpr double kPlaneSnapVoxels = 1e-3;

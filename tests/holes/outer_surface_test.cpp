@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 
 using namespace engine;
 
@@ -27,7 +28,7 @@ struct Extracted {
 };
 
 Extracted extract(PhantomParams p, const std::string& viaFile = "", std::optional<SmoothingParams> smooth = {},
-                  bool flushPatches = true) {
+                  bool flushPatches = true, HoleFillingParams::Trim trim = HoleFillingParams::Trim::Planes) {
     Extracted e;
     e.params = p;
     e.phantom = std::make_unique<Phantom>(p);
@@ -58,6 +59,7 @@ Extracted extract(PhantomParams p, const std::string& viaFile = "", std::optiona
     hp.boneThreshold = rho0;
     hp.holeDiameterMm = c.holeDiameterMm;
     hp.flushPatches = flushPatches;
+    hp.trim = trim;
     e.surface = runOuterSurface(e.volume, e.cut, e.front, hp, smooth, log, Progress::none());
     return e;
 }
@@ -99,6 +101,41 @@ void expectOneTube(const Extracted& e) {
     EXPECT_EQ(q.eulerCharacteristic, 0) << "a tube (annulus) has χ = 0: every foramen is sealed";
 }
 
+/// R's boundary as measured here: its vertices' largest distance to the nearer cutting plane (mm)
+/// and to the true outer wall (voxels), and the loops' length (mm).
+struct BoundaryFit {
+    double offPlaneMm = 0.0, offWallVoxels = 0.0, lengthMm = 0.0;
+    std::size_t vertices = 0;
+};
+BoundaryFit boundaryFit(const Extracted& e) {
+    BoundaryFit b;
+    const Mesh& m = e.surface.surface.mesh;
+    const auto& xform = e.volume.ct->transform();
+    for (std::uint32_t v : boundaryVertices(m)) {
+        const Vec3d x(m.points[v]);
+        const Vec3d i = xform.worldToIndex(x);  // planes are in index space
+        const double d = std::min(std::abs(e.cut.planeStart.plane.signedDistance(i)),
+                                  std::abs(e.cut.planeEnd.plane.signedDistance(i))) * e.h;
+        b.offPlaneMm = std::max(b.offPlaneMm, d);
+        b.offWallVoxels = std::max(b.offWallVoxels, std::abs(e.phantom->outerWallDistance(x)) / e.h);
+        ++b.vertices;
+    }
+    std::map<std::pair<std::uint32_t, std::uint32_t>, int> uses;
+    for (const auto& t : m.triangles)
+        for (int k = 0; k < 3; ++k) ++uses[{std::min(t[k], t[(k + 1) % 3]), std::max(t[k], t[(k + 1) % 3])}];
+    for (const auto& [edge, n] : uses)
+        if (n == 1) b.lengthMm += (Vec3d(m.points[edge.first]) - Vec3d(m.points[edge.second])).length();
+    return b;
+}
+
+void expectCutByThePlanes(const Extracted& e) {
+    const BoundaryFit b = boundaryFit(e);
+    ASSERT_GT(b.vertices, 0u);
+    EXPECT_LE(b.offPlaneMm, 0.01) << "R's boundary must lie on the cutting planes";
+    EXPECT_NEAR(e.surface.boundaryOffPlaneMm, b.offPlaneMm, 1e-9) << "the report's number";
+    EXPECT_LE(b.offWallVoxels, 0.5) << "R's boundary must lie on the true outer wall";
+}
+
 TEST(OuterSurface, IsOneTubeOnTheOuterWallWithForaminaSealed) {
     const Extracted e = extract(bone());
     expectOuterSurfaceOnly(e);
@@ -116,6 +153,44 @@ TEST(OuterSurface, SameFromAnAnisotropicDicomSeries) {
     expectOneTube(e);
     expectCloseToTheOuterWall(e);
     EXPECT_GE(coverage(e), 0.99);
+}
+
+TEST(OuterSurface, EndsExactlyOnTheCuttingPlanesAtEveryVoxelSize) {
+    // The same bone in millimetres (56 mm across) at three voxel sizes.
+    for (double spacing : {0.5, 0.7, 1.0}) {
+        SCOPED_TRACE("voxel " + std::to_string(spacing) + " mm");
+        const int n = int(std::lround(55.3 / spacing)) + 1;
+        const Extracted e = extract(bone(spacing, n));
+        expectOuterSurfaceOnly(e);
+        expectOneTube(e);
+        expectCloseToTheOuterWall(e);
+        expectCutByThePlanes(e);
+        EXPECT_GE(coverage(e), 0.99);
+    }
+}
+
+TEST(OuterSurface, EndsExactlyOnTheCuttingPlanesOfAnObliqueAnisotropicDicomSeries) {
+    PhantomParams p = testing_support::presetParams("long-bone", 80, 80, 48, Vec3d(0.7, 0.7, 1.4));
+    p.obliqueDeg = 20.0;
+    const Extracted e = extract(p, "series");
+    expectOuterSurfaceOnly(e);
+    expectOneTube(e);
+    expectCloseToTheOuterWall(e);
+    expectCutByThePlanes(e);
+}
+
+TEST(OuterSurface, CapTrimmingIsThePapersStaircaseAroundThePlanes) {
+    const Extracted planes = extract(bone());
+    const Extracted caps = extract(bone(), "", {}, true, HoleFillingParams::Trim::Caps);
+    expectOneTube(caps);
+    EXPECT_TRUE(std::isnan(caps.surface.boundaryOffPlaneMm)) << "no plane distance is claimed for the caps' edge";
+    const BoundaryFit p = boundaryFit(planes), c = boundaryFit(caps);
+    EXPECT_GE(c.offPlaneMm, 0.3 * caps.h) << "the caps' edge is a voxel staircase";
+    EXPECT_LT(p.lengthMm * 1.05, c.lengthMm) << "a clean cut is shorter than the staircase";
+    // Away from the planes both are the same surface: the plane cut only adds what lies in the
+    // last voxels before each plane.
+    EXPECT_GT(planes.surface.quality.area, caps.surface.quality.area);
+    EXPECT_LT(planes.surface.quality.area, 1.05 * caps.surface.quality.area);
 }
 
 TEST(OuterSurface, BoundedSmoothingNeverMovesAVertexFartherThanTheBound) {

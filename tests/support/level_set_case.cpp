@@ -11,6 +11,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <functional>
+#include <map>
 #include <sstream>
 
 using namespace engine;
@@ -272,6 +274,55 @@ LevelSetVerdict runLevelSetCase(const LevelSetCase& c, FrontEngine engine, bool 
                              x[1], x[2], phantom.canalDistance(x), phantom.outerWallDistance(x));
         }
     }
+    if (diagnose) {
+        // R's boundary vertices off the planes (a hole in R, or an edge of the band).
+        int shown = 0;
+        const Mesh& m = surface.surface.mesh;
+        for (std::uint32_t b : boundaryVertices(m)) {
+            const Vec3d x(m.points[b]);
+            const Vec3d i = xf.worldToIndex(x);
+            const double ds = cut.planeStart.plane.signedDistance(i) * h, de = cut.planeEnd.plane.signedDistance(i) * h;
+            if (std::min(std::abs(ds), std::abs(de)) <= 0.01 || ++shown > 40) continue;
+            const Coord q = Coord::round(i);
+            std::fprintf(stderr, "  R boundary off the planes: (%.2f, %.2f, %.2f) dis to pi_s %.2f, pi_e %.2f mm, outer wall %.2f, canal %.2f mm, voxel (%d, %d, %d) layer %d cap %d%d restored %d\n",
+                         x[0], x[1], x[2], ds, de, phantom.outerWallDistance(x), phantom.canalDistance(x), q.x(), q.y(), q.z(),
+                         int(surface.holes.surfaceLayer->tree().isValueOn(q)), int(cut.capStart->tree().isValueOn(q)),
+                         int(cut.capEnd->tree().isValueOn(q)),
+                         surface.holes.airRestored ? int(surface.holes.airRestored->tree().isValueOn(q)) : -1);
+        }
+    }
+    if (diagnose) {
+        // R's boundary loops: size, centre and distance to the planes.
+        const Mesh& m = surface.surface.mesh;
+        std::map<std::pair<std::uint32_t, std::uint32_t>, int> uses;
+        for (const auto& t : m.triangles)
+            for (int k = 0; k < 3; ++k) ++uses[{std::min(t[k], t[(k + 1) % 3]), std::max(t[k], t[(k + 1) % 3])}];
+        std::map<std::uint32_t, std::uint32_t> parent;
+        const std::function<std::uint32_t(std::uint32_t)> find = [&](std::uint32_t x) {
+            return parent[x] == x ? x : parent[x] = find(parent[x]);
+        };
+        for (const auto& [e, n] : uses)
+            if (n == 1) {
+                parent.emplace(e.first, e.first);
+                parent.emplace(e.second, e.second);
+                parent[find(e.first)] = find(e.second);
+            }
+        std::map<std::uint32_t, std::vector<std::uint32_t>> loops;
+        for (const auto& [x, _] : parent) loops[find(x)].push_back(x);
+        for (const auto& [root, vs] : loops) {
+            Vec3d c(0.0);
+            double ds = 0, de = 0;
+            for (std::uint32_t x : vs) {
+                c += Vec3d(m.points[x]);
+                const Vec3d i = xf.worldToIndex(Vec3d(m.points[x]));
+                ds += cut.planeStart.plane.signedDistance(i) * h / double(vs.size());
+                de += cut.planeEnd.plane.signedDistance(i) * h / double(vs.size());
+            }
+            c /= double(vs.size());
+            std::fprintf(stderr, "  R boundary loop: %zu vertices around (%.2f, %.2f, %.2f), mean dis to pi_s %.3f, pi_e %.3f mm\n",
+                         vs.size(), c[0], c[1], c[2], ds, de);
+        }
+    }
     const MeshQuality& q = surface.quality;
     v.components = q.components;
     v.boundaryLoops = q.boundaryLoops;
@@ -282,6 +333,7 @@ LevelSetVerdict runLevelSetCase(const LevelSetCase& c, FrontEngine engine, bool 
     v.wallMean = w.mean;
     v.wallP99 = w.p99;
     v.coverage = wallCoverage(surface.surface.mesh, phantom, xf, h, delta);
+    v.boundaryOffPlaneMm = surface.boundaryOffPlaneMm;
     const StrayVertices s = strayVertices(surface.surface.mesh, phantom, h);
     v.onCanal = s.onCanal;
     v.onOtherBone = s.onOtherBone;
@@ -304,6 +356,7 @@ std::string LevelSetVerdict::failures() const {
             std::to_string(eulerCharacteristic) + ", " + std::to_string(nonManifold) + " non-manifold");
     if (wallMean > 0.25 || wallP99 > 0.6) add("R off the wall: mean " + format(wallMean, 2) + ", p99 " + format(wallP99, 2) + " voxels");
     if (coverage < 0.99) add("R covers " + format(100.0 * coverage, 1) + " % of the wall");
+    if (!(boundaryOffPlaneMm <= 0.01)) add("R's boundary " + format(boundaryOffPlaneMm, 3) + " mm off the planes");
     if (onCanal > 0 || onOtherBone > 0)
         add("R vertices on the canal " + std::to_string(onCanal) + ", on another bone " + std::to_string(onOtherBone));
     return f.str();
@@ -311,7 +364,7 @@ std::string LevelSetVerdict::failures() const {
 
 std::string LevelSetVerdict::header() {
     return "case\tfamily\tvoxel_mm\tcortex_mm\tsampling\tseed\tsteps\texpected_steps\tlanding_mm\tconverged\tcanal_lost\t"
-           "front_on_inner\tleaks\teroded_pct\tcomponents\tloops\teuler\twall_mean_vox\twall_p99_vox\tcoverage\tlevel_set_s\tcase_s\t"
+           "front_on_inner\tleaks\teroded_pct\tcomponents\tloops\teuler\twall_mean_vox\twall_p99_vox\tcoverage\tboundary_off_plane_mm\tlevel_set_s\tcase_s\t"
            "failures";
 }
 
@@ -323,7 +376,7 @@ std::string LevelSetVerdict::row() const {
       << expectedSteps << '\t' << format(landingMm, 2) << '\t' << (converged ? 1 : 0) << '\t' << canalLost << '\t'
       << frontOnInner << '\t' << leaks.size() << '\t' << format(100.0 * erodedFraction, 2) << '\t' << components << '\t' << boundaryLoops << '\t'
       << eulerCharacteristic << '\t' << format(wallMean, 3) << '\t' << format(wallP99, 3) << '\t' << format(coverage, 4)
-      << '\t' << format(levelSetSeconds, 3) << '\t' << format(caseSeconds, 2) << '\t' << failures();
+      << '\t' << format(boundaryOffPlaneMm, 6) << '\t' << format(levelSetSeconds, 3) << '\t' << format(caseSeconds, 2) << '\t' << failures();
     return r.str();
 }
 

@@ -76,6 +76,7 @@ struct LevelSetVerdict {
     long eulerCharacteristic = 0;
     double wallMean = 0.0, wallP99 = 0.0;        ///< voxels
     double coverage = 0.0;
+    double boundaryOffPlaneMm = 0.0;             ///< R's boundary vertices: farthest from the nearer plane
     std::size_t onCanal = 0, onOtherBone = 0;
     double levelSetSeconds = 0.0, caseSeconds = 0.0;
 

@@ -131,7 +131,10 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
                             {"misoriented_edges", q.misorientedEdges},
                             {"dropped_island_triangles", r.surface.droppedTriangles},
                             {"area_mm2", q.area}};
-    if (o.trim == "planes") rep["outer_surface"]["boundary_off_plane_mm"] = r.surface.boundaryOffPlaneMm;
+    if (o.trim == "planes") {
+        rep["outer_surface"]["boundary_off_plane_mm"] = r.surface.boundaryOffPlaneMm;
+        rep["outer_surface"]["plane_holes_closed"] = r.surface.planeHolesClosed;
+    }
     if (r.surface.smoothing)
         rep["outer_surface"]["smoothing"] = {{"max_displacement_bound_voxels", o.smooth},
                                              {"max_displacement_mm", r.surface.smoothing->maxDisplacementMm},
@@ -170,7 +173,7 @@ openvdb::GridCPtrVec stageGrids(const ExtractJobOptions& o, const ExtractJobResu
                                holes.patch,      holes.surfaceLayer,    holes.ctFilled};
     if (holes.patchRemoved) grids.push_back(holes.patchRemoved);
     if (holes.patchAdded) grids.push_back(holes.patchAdded);
-    if (holes.capAirRestored) grids.push_back(holes.capAirRestored);
+    if (holes.airRestored) grids.push_back(holes.airRestored);
     for (const auto& s : f.snapshots) {
         grids.push_back(s.phi);
         grids.push_back(s.tau);
