@@ -3,6 +3,7 @@
 
 #include "engine/core/errors.h"
 
+#include <algorithm>
 #include <array>
 #include <map>
 #include <cmath>
@@ -121,21 +122,34 @@ ClippedMesh clipToHalfSpaces(const Mesh& mesh, const std::vector<HalfSpace>& hal
 std::size_t closeSmallPlanarHoles(ClippedMesh& io, const std::vector<HalfSpace>& planes, double maxDiameterMm,
                                   double onPlaneMm) {
     Mesh& m = io.mesh;
-    // Directed boundary edges a → b (as their one triangle has them), and the triangle.
-    std::map<std::pair<std::uint32_t, std::uint32_t>, std::uint32_t> directed;
-    std::map<std::pair<std::uint32_t, std::uint32_t>, int> uses;
+    // A loop in a plane is made of edges with both ends in it: only those are counted. Per such
+    // edge, its triangles; an edge of one triangle is a boundary edge, directed a → b as that
+    // triangle has it.
+    std::vector<signed char> onPlane(m.points.size(), -1);
+    for (std::size_t v = 0; v < m.points.size(); ++v)
+        for (int p = 0; p < int(planes.size()); ++p)
+            if (std::abs(planes[p].signedDistance(Vec3d(m.points[v]))) <= onPlaneMm) onPlane[v] = static_cast<signed char>(p);
+    struct Half {
+        std::uint32_t lo, hi, from, to, triangle;
+    };
+    std::vector<Half> halves;
     for (std::uint32_t t = 0; t < m.triangles.size(); ++t)
         for (int k = 0; k < 3; ++k) {
             const std::uint32_t a = m.triangles[t][k], b = m.triangles[t][(k + 1) % 3];
-            ++uses[{std::min(a, b), std::max(a, b)}];
-            directed[{a, b}] = t;
+            if (onPlane[a] >= 0 && onPlane[a] == onPlane[b]) halves.push_back({std::min(a, b), std::max(a, b), a, b, t});
         }
+    std::sort(halves.begin(), halves.end(),
+              [](const Half& x, const Half& y) { return x.lo != y.lo ? x.lo < y.lo : x.hi < y.hi; });
     std::map<std::uint32_t, std::pair<std::uint32_t, std::uint32_t>> next;  // a → (b, triangle)
-    for (const auto& [e, t] : directed)
-        if (uses[{std::min(e.first, e.second), std::max(e.first, e.second)}] == 1) {
-            if (next.count(e.first)) return 0;  // a vertex on two boundary loops: not ours to mend
-            next[e.first] = {e.second, t};
+    for (std::size_t i = 0; i < halves.size();) {
+        std::size_t j = i + 1;
+        while (j < halves.size() && halves[j].lo == halves[i].lo && halves[j].hi == halves[i].hi) ++j;
+        if (j - i == 1) {
+            if (next.count(halves[i].from)) return 0;  // a vertex on two boundary loops: not ours to mend
+            next[halves[i].from] = {halves[i].to, halves[i].triangle};
         }
+        i = j;
+    }
     struct Loop {
         std::vector<std::uint32_t> vertices;
         std::uint32_t triangle;  ///< across the first edge
