@@ -33,6 +33,7 @@ add_library(engine STATIC
     meshing/dual_contouring.cpp
     meshing/mesh_quality.cpp
     meshing/plane_clip.cpp
+    meshing/self_intersections.cpp
     phantom/phantom.cpp
     pipeline/pipeline.cpp
     preview/render.cpp

@@ -24,6 +24,7 @@ add_executable(engine_tests
     io/streaming_load_test.cpp
     meshing/dual_contouring_test.cpp
     meshing/plane_clip_test.cpp
+    meshing/self_intersections_test.cpp
     preview/render_test.cpp
     pipeline/cli_admesh_test.cpp
     pipeline/cli_bad_input_test.cpp

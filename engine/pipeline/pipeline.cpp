@@ -5,6 +5,7 @@
 #include "engine/core/mask_ops.h"
 #include "engine/core/volume_info.h"
 #include "engine/meshing/plane_clip.h"
+#include "engine/meshing/self_intersections.h"
 
 #include <tbb/parallel_invoke.h>
 #include <openvdb/tools/Count.h>
@@ -56,6 +57,7 @@ MeshResult runMesh(const VolumeJob& job, StageLog& log, Progress& progress) {
     dc.isoValue = job.threshold.boneThreshold;
     r.surface = log.run("mesh", [&] { return dualContour(*r.volume.ct, *r.volume.chi, dc, nullptr, progress); });
     r.quality = analyzeMesh(r.surface.mesh);
+    r.selfIntersections = log.run("self-intersections", [&] { return countMeshSelfIntersections(r.surface.mesh); });
     return r;
 }
 
@@ -302,6 +304,7 @@ OuterSurfaceResult runOuterSurface(const VolumeStages& volume, const CutResult& 
             return smoothBounded(r.surface.mesh, uniformVoxelSize(*volume.ct, "smoothing"), *smoothing);
         });
     r.quality = analyzeMesh(r.surface.mesh);
+    r.selfIntersections = log.run("self-intersections", [&] { return countMeshSelfIntersections(r.surface.mesh); });
     return r;
 }
 

@@ -40,6 +40,7 @@ struct MeshResult {
     VolumeStages volume;
     SurfaceMesh surface;
     MeshQuality quality;
+    std::size_t selfIntersections = 0;  ///< countMeshSelfIntersections
 };
 MeshResult runMesh(const VolumeJob& job, StageLog& log, Progress& progress);
 
@@ -106,6 +107,7 @@ struct OuterSurfaceResult {
     double boundaryOffPlaneMm = std::numeric_limits<double>::quiet_NaN();
     /// Trimming by the planes: small holes the cut left in a plane, closed in it.
     std::size_t planeHolesClosed = 0;
+    std::size_t selfIntersections = 0;  ///< of R (countMeshSelfIntersections)
 };
 /// R's cut: vertices nearer than this (in voxels) to a plane are moved onto it first.
 inline constexpr double kPlaneSnapVoxels = 1e-3;

@@ -91,12 +91,14 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
     if (erosion.fraction() > engine::kErodedRegionWarning)
         warnings.push_back(boneErodedWarning(erosion, f.params, !r.front.leaks.empty()));
     const auto& q = r.surface.quality;
-    if (q.components != 1 || q.boundaryLoops != 2 || !q.isManifold() || q.degenerateTriangles > 0)
+    const std::size_t crossings = r.surface.selfIntersections;
+    if (q.components != 1 || q.boundaryLoops != 2 || !q.isManifold() || q.degenerateTriangles > 0 || crossings > 0)
         warnings.push_back({{"code", "surface_topology"},
                             {"message", "R is not one manifold tube with two boundary loops (" + std::to_string(q.components) +
                                             " components, " + std::to_string(q.boundaryLoops) + " loops, " +
                                             std::to_string(q.nonManifoldEdges) + " non-manifold edges, " +
-                                            std::to_string(q.degenerateTriangles) + " zero-area triangles, as written)"}});
+                                            std::to_string(q.degenerateTriangles) + " zero-area triangles, " +
+                                            std::to_string(crossings) + " self-intersecting triangle pairs, as written)"}});
 
     nlohmann::json& rep = r.report;
     rep["command"] = "extract";
@@ -128,6 +130,7 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
                             {"non_manifold_vertices", q.nonManifoldVertices},
                             {"coincident_vertices", q.coincidentVertices},
                             {"degenerate_triangles", q.degenerateTriangles},
+                            {"self_intersections", r.surface.selfIntersections},
                             {"misoriented_edges", q.misorientedEdges},
                             {"dropped_island_triangles", r.surface.droppedTriangles},
                             {"area_mm2", q.area}};
@@ -149,6 +152,8 @@ void printOuterSurfaceSummary(const ExtractJobResult& r) {
     std::cout << "outer surface R: " << q.triangles << " triangles, " << q.components << " component(s), "
               << q.boundaryLoops << " boundary loop(s), "
               << (q.isManifold() && q.degenerateTriangles == 0 ? "manifold" : "NOT manifold")
+              << (r.surface.selfIntersections ? ", " + std::to_string(r.surface.selfIntersections) + " self-intersecting triangle pairs"
+                                              : "")
               << ", area " << q.area << " mm²\n"
               << "level set: " << r.front.front.iterations << " steps"
               << (r.front.front.converged ? "" : " (iteration cap)") << "\n";

@@ -64,6 +64,7 @@ int runMeshCommand(const MeshOptions& o, const GlobalOptions& g) {
         j["non_manifold_vertices"] = q.nonManifoldVertices;
         j["coincident_vertices"] = q.coincidentVertices;
         j["degenerate_triangles"] = q.degenerateTriangles;
+        j["self_intersections"] = r.selfIntersections;
         j["measured_as"] = "written: vertices at equal single-precision positions joined, as STL readers join them";
         j["euler_characteristic"] = q.eulerCharacteristic;
         j["area_mm2"] = q.area;
@@ -79,6 +80,7 @@ int runMeshCommand(const MeshOptions& o, const GlobalOptions& g) {
               << q.components << " components, " << (q.isClosed() ? "closed" : "open")
               << (q.isManifold() ? ", manifold" : ", NOT manifold")
               << (q.degenerateTriangles ? ", " + std::to_string(q.degenerateTriangles) + " zero-area triangles" : "")
+              << (r.selfIntersections ? ", " + std::to_string(r.selfIntersections) + " self-intersecting triangle pairs" : "")
               << ", area " << q.area << " mm², volume " << q.signedVolume << " mm³\n"
               << "written: " << o.out << (o.stages.empty() ? "" : ", " + o.stages)
               << (o.report.empty() ? "" : ", " + o.report) << (o.preview.empty() ? "" : ", " + o.preview)
