@@ -6,6 +6,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
+#include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <array>
@@ -28,32 +29,30 @@ struct Box {
     }
 };
 
-/// The side of triangle t's plane that point x is on, if clearly on one: +1 or −1, else 0 (then
-/// only the exact predicates decide). The margin is far above double rounding of these sums.
-int clearSide(const std::vector<openvdb::Vec3d>& q, const openvdb::Vec3I& t, const openvdb::Vec3d& x) {
-    const openvdb::Vec3d n = (q[t[1]] - q[t[0]]).cross(q[t[2]] - q[t[0]]);
-    const double d = n.dot(x - q[t[0]]);
-    const double margin = 1e-9 * n.length() * (1.0 + x.length() + q[t[0]].length());
-    return d > margin ? 1 : (d < -margin ? -1 : 0);
-}
+/// Triangle t's plane, for a quick side test: n·x − offset, clear beyond
+/// margin·(1 + |x|) (far above the rounding of these sums; nearer, the exact predicates decide).
+struct PlaneOf {
+    openvdb::Vec3d n;
+    double offset = 0.0, margin = 0.0;
+};
 
-/// Whether the corners of u other than those shared with t all lie clearly on one side of t's plane.
-bool clearlyOffPlane(const std::vector<openvdb::Vec3d>& q, const openvdb::Vec3I& t, const openvdb::Vec3I& u) {
+/// Whether the corners of triangle u other than those it shares with t all lie clearly on one
+/// side of t's plane.
+bool clearlyOffPlane(const std::vector<openvdb::Vec3d>& q, const std::vector<double>& norm, const PlaneOf& plane,
+                     const openvdb::Vec3I& t, const openvdb::Vec3I& u) {
     int side = 0;
     for (int j = 0; j < 3; ++j) {
         if (u[j] == t[0] || u[j] == t[1] || u[j] == t[2]) continue;
-        const int s = clearSide(q, t, q[u[j]]);
-        if (s == 0 || (side != 0 && s != side)) return false;
-        side = s;
+        const double d = plane.n.dot(q[u[j]]) - plane.offset, m = plane.margin * (1.0 + norm[u[j]]);
+        const int sd = d > m ? 1 : (d < -m ? -1 : 0);
+        if (sd == 0 || (side != 0 && sd != side)) return false;
+        side = sd;
     }
     return true;
 }
 
 /// Whether triangles t and u (vertex indices) meet other than in what they share.
-bool meet(const std::vector<Point>& p, const std::vector<openvdb::Vec3d>& q, const openvdb::Vec3I& t,
-          const openvdb::Vec3I& u) {
-    // Separated by either plane: they meet at most in what they share.
-    if (clearlyOffPlane(q, t, u) || clearlyOffPlane(q, u, t)) return false;
+bool meet(const std::vector<Point>& p, const openvdb::Vec3I& t, const openvdb::Vec3I& u) {
     int shared = 0;
     std::array<int, 3> inU{-1, -1, -1};  // per corner of t: its corner in u, or −1
     for (int i = 0; i < 3; ++i)
@@ -97,20 +96,36 @@ std::size_t countMeshSelfIntersections(const Mesh& mesh) {
     }
     std::vector<Box> box(T.size());
     std::vector<char> degenerate(T.size(), 0);
+    std::vector<double> norm(q.size());
+    for (std::size_t v = 0; v < q.size(); ++v) norm[v] = q[v].length();
+    std::vector<PlaneOf> plane(T.size());
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, T.size(), 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t t = r.begin(); t != r.end(); ++t) {
+            const openvdb::Vec3d &a = q[T[t][0]], &b = q[T[t][1]], &c = q[T[t][2]];
+            for (std::size_t k = 0; k < 3; ++k) {
+                box[t].lo[k] = std::min({a[int(k)], b[int(k)], c[int(k)]});
+                box[t].hi[k] = std::max({a[int(k)], b[int(k)], c[int(k)]});
+            }
+            degenerate[t] = T[t][0] == T[t][1] || T[t][1] == T[t][2] || T[t][0] == T[t][2] ||
+                            CGAL::collinear(p[T[t][0]], p[T[t][1]], p[T[t][2]]);
+            plane[t].n = (b - a).cross(c - a);
+            plane[t].offset = plane[t].n.dot(a);
+            plane[t].margin = 1e-9 * plane[t].n.length() * (1.0 + norm[T[t][0]]);
+        }
+    });
     double size = 0.0;
     std::array<double, 3> origin{1e300, 1e300, 1e300};
-    for (std::size_t t = 0; t < T.size(); ++t) {
-        const auto &a = mesh.points[T[t][0]], &b = mesh.points[T[t][1]], &c = mesh.points[T[t][2]];
-        for (int k = 0; k < 3; ++k) {
-            box[t].lo[std::size_t(k)] = std::min({double(a[k]), double(b[k]), double(c[k])});
-            box[t].hi[std::size_t(k)] = std::max({double(a[k]), double(b[k]), double(c[k])});
-            size = std::max(size, box[t].hi[std::size_t(k)] - box[t].lo[std::size_t(k)]);
-            origin[std::size_t(k)] = std::min(origin[std::size_t(k)], box[t].lo[std::size_t(k)]);
+    for (const Box& b : box)
+        for (std::size_t k = 0; k < 3; ++k) {
+            size = std::max(size, b.hi[k] - b.lo[k]);
+            origin[k] = std::min(origin[k], b.lo[k]);
         }
-        degenerate[t] = T[t][0] == T[t][1] || T[t][1] == T[t][2] || T[t][0] == T[t][2] ||
-                        CGAL::collinear(p[T[t][0]], p[T[t][1]], p[T[t][2]]);
-    }
     if (!(size > 0.0)) return 0;
+    // Separated by either plane, two triangles meet at most in what they share.
+    const auto test = [&](std::size_t t, std::size_t u) {
+        if (clearlyOffPlane(q, norm, plane[t], T[t], T[u]) || clearlyOffPlane(q, norm, plane[u], T[u], T[t])) return false;
+        return meet(p, T[t], T[u]);
+    };
     // Cells as large as the largest triangle's box: boxes that overlap have their low corners
     // in the same or neighbouring cells.
     const auto cellOf = [&](std::size_t t) {
@@ -122,27 +137,33 @@ std::size_t countMeshSelfIntersections(const Mesh& mesh) {
         return (std::uint64_t(c[0]) << 42) | (std::uint64_t(c[1]) << 21) | std::uint64_t(c[2]);
     };
     std::vector<std::pair<std::uint64_t, std::uint32_t>> order(T.size());
-    for (std::uint32_t t = 0; t < T.size(); ++t) order[t] = {key(cellOf(t)), t};
-    std::sort(order.begin(), order.end());
+    tbb::parallel_for(std::size_t(0), T.size(), [&](std::size_t t) { order[t] = {key(cellOf(t)), std::uint32_t(t)}; });
+    tbb::parallel_sort(order.begin(), order.end());
+    // Visited in cell order, so that neighbouring work is near in memory.
     return tbb::parallel_reduce(
-        tbb::blocked_range<std::size_t>(0, T.size(), 1024), std::size_t(0),
+        tbb::blocked_range<std::size_t>(0, order.size(), 1024), std::size_t(0),
         [&](const tbb::blocked_range<std::size_t>& range, std::size_t count) {
-            for (std::size_t t = range.begin(); t != range.end(); ++t) {
+            for (std::size_t i = range.begin(); i != range.end(); ++i) {
+                const std::size_t t = order[i].second;
                 if (degenerate[t]) continue;
                 const auto c = cellOf(t);
-                // The three cells along z of each (x, y) neighbour are one run of keys.
-                for (int dx = -1; dx <= 1; ++dx)
-                    for (int dy = -1; dy <= 1; ++dy) {
-                        if (c[0] + dx < 0 || c[1] + dy < 0) continue;
-                        const std::uint64_t first = key({c[0] + dx, c[1] + dy, std::max<std::int64_t>(0, c[2] - 1)});
-                        const std::uint64_t last = key({c[0] + dx, c[1] + dy, c[2] + 1});
-                        auto it = std::lower_bound(order.begin(), order.end(), std::make_pair(first, std::uint32_t(0)));
-                        for (; it != order.end() && it->first <= last; ++it) {
-                            const std::size_t u = it->second;
-                            if (u <= t || degenerate[u] || !box[t].overlaps(box[u])) continue;
-                            count += meet(p, q, T[t], T[u]);
-                        }
+                // Each pair once: the other triangle's cell is this one (and then it comes
+                // later in the order) or one of the 13 neighbours ahead of it, (1, *, *),
+                // (0, 1, *), (0, 0, 1); the cells along z of one (x, y) are one run of keys.
+                constexpr int kRuns[5][3] = {{1, -1, -1}, {1, 0, -1}, {1, 1, -1}, {0, 1, -1}, {0, 0, 0}};
+                for (const auto& run : kRuns) {
+                    if (c[1] + run[1] < 0) continue;
+                    const std::uint64_t first = key({c[0] + run[0], c[1] + run[1], std::max<std::int64_t>(0, c[2] + run[2])});
+                    const std::uint64_t last = key({c[0] + run[0], c[1] + run[1], c[2] + 1});
+                    auto it = run[0] == 0 && run[1] == 0
+                                  ? order.begin() + std::ptrdiff_t(i) + 1
+                                  : std::lower_bound(order.begin(), order.end(), std::make_pair(first, std::uint32_t(0)));
+                    for (; it != order.end() && it->first <= last; ++it) {
+                        const std::size_t u = it->second;
+                        if (degenerate[u] || !box[t].overlaps(box[u])) continue;
+                        count += test(t, u);
                     }
+                }
             }
             return count;
         },
