@@ -89,6 +89,30 @@ TEST(CliExtract, AFillValueBelowTheThresholdIsRefusedBeforeAnythingIsWritten) {
     EXPECT_FALSE(exists(p.dir.file("y")));
 }
 
+// R ends on the cutting planes by default; --trim caps gives §5's edge; a bad value writes nothing.
+TEST(CliExtract, RIsCutByThePlanesOrEndsWhereTheCapsBegin) {
+    Phantom p;
+    std::string err;
+    ASSERT_EQ(runCtfix("extract" + p.args + " --no-preview --out " + p.dir.file("planes"), nullptr, &err), 0) << err;
+    ASSERT_EQ(runCtfix("extract" + p.args + " --no-preview --trim caps --out " + p.dir.file("caps"), nullptr, &err), 0) << err;
+    const auto planes = readJson(p.dir.file("planes/report.json")), caps = readJson(p.dir.file("caps/report.json"));
+    EXPECT_EQ(planes["hole_filling"]["trim"], "planes");
+    EXPECT_EQ(caps["hole_filling"]["trim"], "caps");
+    for (const auto* rep : {&planes, &caps}) {
+        const auto& q = (*rep)["outer_surface"];
+        EXPECT_EQ(q["components"], 1);
+        EXPECT_EQ(q["boundary_loops"], 2);
+        EXPECT_EQ(q["self_intersections"], 0);
+        EXPECT_TRUE((*rep)["warnings"].empty()) << (*rep)["warnings"].dump();
+    }
+    EXPECT_LE(planes["outer_surface"]["boundary_off_plane_mm"].get<double>(), 0.01);
+    EXPECT_TRUE(planes["outer_surface"].contains("plane_holes_closed"));
+    EXPECT_FALSE(caps["outer_surface"].contains("boundary_off_plane_mm")) << "no plane distance is claimed for the caps";
+    EXPECT_EQ(runCtfix("extract" + p.args + " --trim staircase --out " + p.dir.file("y"), nullptr, &err), 2);
+    EXPECT_NE(err.find("--trim"), std::string::npos) << err;
+    EXPECT_FALSE(exists(p.dir.file("y")));
+}
+
 // Batch runs that need R only: the same surface, and only the surface files and the report.
 TEST(CliExtract, NoStagesAndNoPreviewWriteTheSameSurfaceAndNothingElse) {
     Phantom p;
