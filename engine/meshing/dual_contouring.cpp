@@ -507,28 +507,30 @@ SurfaceMesh dualContour(const CtGrid& ct, const ChiGrid& chi, const DualContouri
 SurfaceMesh keepLargestComponent(const SurfaceMesh& in, std::size_t* dropped) {
     const Mesh& m = in.mesh;
     const std::vector<char> keep = largestVertexConnectedPiece(m);
+    SurfaceMesh out;
+    std::vector<std::int64_t> remap(m.points.size(), -1);
+    // Triangle t into `out`, with its vertices (each copied once, in first-use order).
+    const auto copyTriangle = [&](std::size_t t) {
+        openvdb::Vec3I tri = m.triangles[t];
+        for (int c = 0; c < 3; ++c) {
+            if (remap[tri[c]] < 0) {
+                remap[tri[c]] = std::int64_t(out.mesh.points.size());
+                out.mesh.points.push_back(m.points[tri[c]]);
+            }
+            tri[c] = std::uint32_t(remap[tri[c]]);
+        }
+        out.mesh.triangles.push_back(tri);
+    };
     if (!in.sourceTriangle.empty()) {  // a cut mesh: triangle by triangle, the relation as it is
-        SurfaceMesh out;
         out.relation = in.relation;
-        std::vector<std::int64_t> remap(m.points.size(), -1);
         for (std::size_t t = 0; t < m.triangles.size(); ++t) {
             if (!keep[t]) continue;
-            openvdb::Vec3I tri = m.triangles[t];
-            for (int c = 0; c < 3; ++c) {
-                if (remap[tri[c]] < 0) {
-                    remap[tri[c]] = std::int64_t(out.mesh.points.size());
-                    out.mesh.points.push_back(m.points[tri[c]]);
-                }
-                tri[c] = std::uint32_t(remap[tri[c]]);
-            }
-            out.mesh.triangles.push_back(tri);
+            copyTriangle(t);
             out.sourceTriangle.push_back(in.sourceTriangle[t]);
         }
         if (dropped) *dropped = m.triangles.size() - out.mesh.triangles.size();
         return out;
     }
-    SurfaceMesh out;
-    std::vector<std::int64_t> remap(m.points.size(), -1);
     const std::size_t edges = in.relation.edgeVoxel.size();
     auto first = IndexGrid::create(-1);
     if (in.relation.firstTriangle) first->setTransform(in.relation.firstTriangle->transform().copy());
@@ -544,15 +546,7 @@ SurfaceMesh keepLargestComponent(const SurfaceMesh& in, std::size_t* dropped) {
         out.relation.edgeVoxel.push_back(p);
         out.relation.edgeDirection.push_back(in.relation.edgeDirection[e]);
         for (std::size_t k = 0; k < GridTriangleRelation::kTrianglesPerEdge; ++k) {
-            openvdb::Vec3I t = m.triangles[t0 + k];
-            for (int c = 0; c < 3; ++c) {
-                if (remap[t[c]] < 0) {
-                    remap[t[c]] = std::int64_t(out.mesh.points.size());
-                    out.mesh.points.push_back(m.points[t[c]]);
-                }
-                t[c] = std::uint32_t(remap[t[c]]);
-            }
-            out.mesh.triangles.push_back(t);
+            copyTriangle(t0 + k);
             ++kept;
         }
     }

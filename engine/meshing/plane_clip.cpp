@@ -5,8 +5,8 @@
 
 #include <algorithm>
 #include <array>
-#include <map>
 #include <cmath>
+#include <map>
 #include <sstream>
 #include <unordered_map>
 
@@ -89,13 +89,15 @@ void clipOnce(ClippedMesh& io, const HalfSpace& h, double snap) {
 }
 }  // namespace
 
-ClippedMesh clipToHalfSpaces(const Mesh& mesh, const std::vector<HalfSpace>& halfSpaces, double snapMm) {
+ClippedMesh clipToHalfSpaces(const Mesh& mesh, const std::vector<HalfSpace>& halfSpaces,
+                             double snapMm) {
     if (!(snapMm > 0.0) || !std::isfinite(snapMm))
         throw InvalidInput("plane clipping: the snapping distance must be positive");
     for (const HalfSpace& h : halfSpaces)
         if (!(std::abs(h.normal.length() - 1.0) < 1e-9)) {
             std::ostringstream msg;
-            msg << "plane clipping: a normal of length " << h.normal.length() << " (a unit normal is needed)";
+            msg << "plane clipping: a normal of length " << h.normal.length()
+                << " (a unit normal is needed)";
             throw InvalidInput(msg.str());
         }
     ClippedMesh r;
@@ -119,8 +121,8 @@ ClippedMesh clipToHalfSpaces(const Mesh& mesh, const std::vector<HalfSpace>& hal
     return r;
 }
 
-std::size_t closeSmallPlanarHoles(ClippedMesh& io, const std::vector<HalfSpace>& planes, double maxDiameterMm,
-                                  double onPlaneMm) {
+std::size_t closeSmallPlanarHoles(ClippedMesh& io, const std::vector<HalfSpace>& planes,
+                                  double maxDiameterMm, double onPlaneMm) {
     Mesh& m = io.mesh;
     // A loop in a plane is made of edges with both ends in it: only those are counted. Per such
     // edge, its triangles; an edge of one triangle is a boundary edge, directed a → b as that
@@ -128,7 +130,8 @@ std::size_t closeSmallPlanarHoles(ClippedMesh& io, const std::vector<HalfSpace>&
     std::vector<signed char> onPlane(m.points.size(), -1);
     for (std::size_t v = 0; v < m.points.size(); ++v)
         for (int p = 0; p < int(planes.size()); ++p)
-            if (std::abs(planes[p].signedDistance(Vec3d(m.points[v]))) <= onPlaneMm) onPlane[v] = static_cast<signed char>(p);
+            if (std::abs(planes[p].signedDistance(Vec3d(m.points[v]))) <= onPlaneMm)
+                onPlane[v] = static_cast<signed char>(p);
     struct Half {
         std::uint32_t lo, hi, from, to, triangle;
     };
@@ -136,16 +139,20 @@ std::size_t closeSmallPlanarHoles(ClippedMesh& io, const std::vector<HalfSpace>&
     for (std::uint32_t t = 0; t < m.triangles.size(); ++t)
         for (int k = 0; k < 3; ++k) {
             const std::uint32_t a = m.triangles[t][k], b = m.triangles[t][(k + 1) % 3];
-            if (onPlane[a] >= 0 && onPlane[a] == onPlane[b]) halves.push_back({std::min(a, b), std::max(a, b), a, b, t});
+            if (onPlane[a] >= 0 && onPlane[a] == onPlane[b])
+                halves.push_back({std::min(a, b), std::max(a, b), a, b, t});
         }
-    std::sort(halves.begin(), halves.end(),
-              [](const Half& x, const Half& y) { return x.lo != y.lo ? x.lo < y.lo : x.hi < y.hi; });
+    std::sort(halves.begin(), halves.end(), [](const Half& x, const Half& y) {
+        return x.lo != y.lo ? x.lo < y.lo : x.hi < y.hi;
+    });
     std::map<std::uint32_t, std::pair<std::uint32_t, std::uint32_t>> next;  // a → (b, triangle)
     for (std::size_t i = 0; i < halves.size();) {
         std::size_t j = i + 1;
-        while (j < halves.size() && halves[j].lo == halves[i].lo && halves[j].hi == halves[i].hi) ++j;
+        while (j < halves.size() && halves[j].lo == halves[i].lo && halves[j].hi == halves[i].hi)
+            ++j;
         if (j - i == 1) {
-            if (next.count(halves[i].from)) return 0;  // a vertex on two boundary loops: not ours to mend
+            if (next.count(halves[i].from))
+                return 0;  // a vertex on two boundary loops: not ours to mend
             next[halves[i].from] = {halves[i].to, halves[i].triangle};
         }
         i = j;
@@ -177,21 +184,26 @@ std::size_t closeSmallPlanarHoles(ClippedMesh& io, const std::vector<HalfSpace>&
         if (!closed || v != start) continue;
         for (int p = 0; p < int(planes.size()); ++p) {
             bool on = true;
-            for (std::uint32_t x : loop.vertices) on = on && std::abs(planes[p].signedDistance(Vec3d(m.points[x]))) <= onPlaneMm;
+            for (std::uint32_t x : loop.vertices)
+                on = on && std::abs(planes[p].signedDistance(Vec3d(m.points[x]))) <= onPlaneMm;
             if (on) loop.plane = p;
         }
         for (std::uint32_t x : loop.vertices)
             for (std::uint32_t y : loop.vertices)
-                loop.diameter = std::max(loop.diameter, (Vec3d(m.points[x]) - Vec3d(m.points[y])).length());
+                loop.diameter =
+                    std::max(loop.diameter, (Vec3d(m.points[x]) - Vec3d(m.points[y])).length());
         if (loop.plane >= 0) loops.push_back(std::move(loop));
     }
     std::size_t closed = 0;
     for (int p = 0; p < int(planes.size()); ++p) {
         const Loop* largest = nullptr;
         for (const Loop& l : loops)
-            if (l.plane == p && (!largest || l.vertices.size() > largest->vertices.size())) largest = &l;
+            if (l.plane == p && (!largest || l.vertices.size() > largest->vertices.size()))
+                largest = &l;
         for (const Loop& l : loops) {
-            if (l.plane != p || &l == largest || l.diameter > maxDiameterMm || l.vertices.size() < 3) continue;
+            if (l.plane != p || &l == largest || l.diameter > maxDiameterMm ||
+                l.vertices.size() < 3)
+                continue;
             // The hole's polygon runs against the loop (the new triangles use each loop edge
             // b → a), in 2D coordinates of the plane.
             std::vector<std::uint32_t> poly(l.vertices.rbegin(), l.vertices.rend());
@@ -224,7 +236,8 @@ std::size_t closeSmallPlanarHoles(ClippedMesh& io, const std::vector<HalfSpace>&
                     bool empty = true;
                     for (std::uint32_t x : poly) {
                         if (x == a || x == b || x == c) continue;
-                        if (sign * cross2(a, b, x) >= 0.0 && sign * cross2(b, c, x) >= 0.0 && sign * cross2(c, a, x) >= 0.0) {
+                        if (sign * cross2(a, b, x) >= 0.0 && sign * cross2(b, c, x) >= 0.0 &&
+                            sign * cross2(c, a, x) >= 0.0) {
                             empty = false;
                             break;
                         }
@@ -236,7 +249,8 @@ std::size_t closeSmallPlanarHoles(ClippedMesh& io, const std::vector<HalfSpace>&
                     break;
                 }
             }
-            if (!ok || sign * cross2(poly[0], poly[1], poly[2]) <= 0.0) continue;  // not a simple polygon
+            if (!ok || sign * cross2(poly[0], poly[1], poly[2]) <= 0.0)
+                continue;  // not a simple polygon
             added.emplace_back(poly[0], poly[1], poly[2]);
             for (const auto& t : added) {
                 m.triangles.push_back(t);

@@ -35,7 +35,8 @@ struct ClippedMesh {
 /// three vertices on it) are dropped. Boundary vertices the cut makes lie on their plane to
 /// within the rounding of single precision.
 /// @throw InvalidInput if `snapMm` is not positive or a normal is not of unit length.
-ClippedMesh clipToHalfSpaces(const Mesh& mesh, const std::vector<HalfSpace>& halfSpaces, double snapMm);
+ClippedMesh clipToHalfSpaces(const Mesh& mesh, const std::vector<HalfSpace>& halfSpaces,
+                             double snapMm);
 
 /// @brief Closes the small holes a cut leaves: boundary loops that lie wholly in one of the
 /// planes (every vertex within `onPlaneMm`), are not the largest loop in that plane, and are no
@@ -43,7 +44,7 @@ ClippedMesh clipToHalfSpaces(const Mesh& mesh, const std::vector<HalfSpace>& hal
 /// leaves such a loop. Each is triangulated in its plane (ear clipping), oriented with the
 /// triangles around it; a new triangle's source is that of the triangle across its loop edge.
 /// @return the number of holes closed.
-std::size_t closeSmallPlanarHoles(ClippedMesh& mesh, const std::vector<HalfSpace>& planes, double maxDiameterMm,
-                                  double onPlaneMm);
+std::size_t closeSmallPlanarHoles(ClippedMesh& mesh, const std::vector<HalfSpace>& planes,
+                                  double maxDiameterMm, double onPlaneMm);
 
 }  // namespace engine

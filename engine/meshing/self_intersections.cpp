@@ -1,13 +1,13 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "engine/meshing/self_intersections.h"
 
-#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
-#include <CGAL/intersections.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 #include <tbb/parallel_sort.h>
 
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/intersections.h>
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -38,8 +38,8 @@ struct PlaneOf {
 
 /// Whether the corners of triangle u other than those it shares with t all lie clearly on one
 /// side of t's plane.
-bool clearlyOffPlane(const std::vector<openvdb::Vec3d>& q, const std::vector<double>& norm, const PlaneOf& plane,
-                     const openvdb::Vec3I& t, const openvdb::Vec3I& u) {
+bool clearlyOffPlane(const std::vector<openvdb::Vec3d>& q, const std::vector<double>& norm,
+                     const PlaneOf& plane, const openvdb::Vec3I& t, const openvdb::Vec3I& u) {
     int side = 0;
     for (int j = 0; j < 3; ++j) {
         if (u[j] == t[0] || u[j] == t[1] || u[j] == t[2]) continue;
@@ -78,7 +78,8 @@ bool meet(const std::vector<Point>& p, const openvdb::Vec3I& t, const openvdb::V
     int i = 0;
     while (inU[std::size_t(i)] < 0) ++i;
     const int j = inU[std::size_t(i)];
-    const K::Segment_3 st(p[t[(i + 1) % 3]], p[t[(i + 2) % 3]]), su(p[u[(j + 1) % 3]], p[u[(j + 2) % 3]]);
+    const K::Segment_3 st(p[t[(i + 1) % 3]], p[t[(i + 2) % 3]]),
+        su(p[u[(j + 1) % 3]], p[u[(j + 2) % 3]]);
     return CGAL::do_intersect(st, tu) || CGAL::do_intersect(su, tt);
 }
 }  // namespace
@@ -99,20 +100,22 @@ std::size_t countMeshSelfIntersections(const Mesh& mesh) {
     std::vector<double> norm(q.size());
     for (std::size_t v = 0; v < q.size(); ++v) norm[v] = q[v].length();
     std::vector<PlaneOf> plane(T.size());
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, T.size(), 4096), [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t t = r.begin(); t != r.end(); ++t) {
-            const openvdb::Vec3d &a = q[T[t][0]], &b = q[T[t][1]], &c = q[T[t][2]];
-            for (std::size_t k = 0; k < 3; ++k) {
-                box[t].lo[k] = std::min({a[int(k)], b[int(k)], c[int(k)]});
-                box[t].hi[k] = std::max({a[int(k)], b[int(k)], c[int(k)]});
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, T.size(), 4096),
+        [&](const tbb::blocked_range<std::size_t>& r) {
+            for (std::size_t t = r.begin(); t != r.end(); ++t) {
+                const openvdb::Vec3d &a = q[T[t][0]], &b = q[T[t][1]], &c = q[T[t][2]];
+                for (std::size_t k = 0; k < 3; ++k) {
+                    box[t].lo[k] = std::min({a[int(k)], b[int(k)], c[int(k)]});
+                    box[t].hi[k] = std::max({a[int(k)], b[int(k)], c[int(k)]});
+                }
+                degenerate[t] = T[t][0] == T[t][1] || T[t][1] == T[t][2] || T[t][0] == T[t][2] ||
+                                CGAL::collinear(p[T[t][0]], p[T[t][1]], p[T[t][2]]);
+                plane[t].n = (b - a).cross(c - a);
+                plane[t].offset = plane[t].n.dot(a);
+                plane[t].margin = 1e-9 * plane[t].n.length() * (1.0 + norm[T[t][0]]);
             }
-            degenerate[t] = T[t][0] == T[t][1] || T[t][1] == T[t][2] || T[t][0] == T[t][2] ||
-                            CGAL::collinear(p[T[t][0]], p[T[t][1]], p[T[t][2]]);
-            plane[t].n = (b - a).cross(c - a);
-            plane[t].offset = plane[t].n.dot(a);
-            plane[t].margin = 1e-9 * plane[t].n.length() * (1.0 + norm[T[t][0]]);
-        }
-    });
+        });
     double size = 0.0;
     std::array<double, 3> origin{1e300, 1e300, 1e300};
     for (const Box& b : box)
@@ -123,21 +126,26 @@ std::size_t countMeshSelfIntersections(const Mesh& mesh) {
     if (!(size > 0.0)) return 0;
     // Separated by either plane, two triangles meet at most in what they share.
     const auto test = [&](std::size_t t, std::size_t u) {
-        if (clearlyOffPlane(q, norm, plane[t], T[t], T[u]) || clearlyOffPlane(q, norm, plane[u], T[u], T[t])) return false;
+        if (clearlyOffPlane(q, norm, plane[t], T[t], T[u]) ||
+            clearlyOffPlane(q, norm, plane[u], T[u], T[t]))
+            return false;
         return meet(p, T[t], T[u]);
     };
     // Cells as large as the largest triangle's box: boxes that overlap have their low corners
     // in the same or neighbouring cells.
     const auto cellOf = [&](std::size_t t) {
         std::array<std::int64_t, 3> c{};
-        for (std::size_t k = 0; k < 3; ++k) c[k] = std::int64_t(std::floor((box[t].lo[k] - origin[k]) / size));
+        for (std::size_t k = 0; k < 3; ++k)
+            c[k] = std::int64_t(std::floor((box[t].lo[k] - origin[k]) / size));
         return c;
     };
     const auto key = [](const std::array<std::int64_t, 3>& c) {
         return (std::uint64_t(c[0]) << 42) | (std::uint64_t(c[1]) << 21) | std::uint64_t(c[2]);
     };
     std::vector<std::pair<std::uint64_t, std::uint32_t>> order(T.size());
-    tbb::parallel_for(std::size_t(0), T.size(), [&](std::size_t t) { order[t] = {key(cellOf(t)), std::uint32_t(t)}; });
+    tbb::parallel_for(std::size_t(0), T.size(), [&](std::size_t t) {
+        order[t] = {key(cellOf(t)), std::uint32_t(t)};
+    });
     tbb::parallel_sort(order.begin(), order.end());
     // Visited in cell order, so that neighbouring work is near in memory.
     return tbb::parallel_reduce(
@@ -150,14 +158,17 @@ std::size_t countMeshSelfIntersections(const Mesh& mesh) {
                 // Each pair once: the other triangle's cell is this one (and then it comes
                 // later in the order) or one of the 13 neighbours ahead of it, (1, *, *),
                 // (0, 1, *), (0, 0, 1); the cells along z of one (x, y) are one run of keys.
-                constexpr int kRuns[5][3] = {{1, -1, -1}, {1, 0, -1}, {1, 1, -1}, {0, 1, -1}, {0, 0, 0}};
+                constexpr int kRuns[5][3] = {
+                    {1, -1, -1}, {1, 0, -1}, {1, 1, -1}, {0, 1, -1}, {0, 0, 0}};
                 for (const auto& run : kRuns) {
                     if (c[1] + run[1] < 0) continue;
-                    const std::uint64_t first = key({c[0] + run[0], c[1] + run[1], std::max<std::int64_t>(0, c[2] + run[2])});
+                    const std::uint64_t first = key(
+                        {c[0] + run[0], c[1] + run[1], std::max<std::int64_t>(0, c[2] + run[2])});
                     const std::uint64_t last = key({c[0] + run[0], c[1] + run[1], c[2] + 1});
                     auto it = run[0] == 0 && run[1] == 0
                                   ? order.begin() + std::ptrdiff_t(i) + 1
-                                  : std::lower_bound(order.begin(), order.end(), std::make_pair(first, std::uint32_t(0)));
+                                  : std::lower_bound(order.begin(), order.end(),
+                                                     std::make_pair(first, std::uint32_t(0)));
                     for (; it != order.end() && it->first <= last; ++it) {
                         const std::size_t u = it->second;
                         if (degenerate[u] || !box[t].overlaps(box[u])) continue;
