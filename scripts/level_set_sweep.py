@@ -91,7 +91,7 @@ with open(args.markdown, "w") as md:
              "phantom's ground truth: the canal between the planes stays inside φ < 0, no final front point on the "
              "canal wall, no `front_leak`, converged within 1.5 × (landing distance/γ + τ_max) steps, and R one "
              "tube on the outer wall (mean ≤ 0.25 voxel, p99 ≤ 0.6 voxel, ≥ 99 % of the wall covered, no vertex "
-             "on the canal) whose boundary lies on the cutting planes (within 0.01 mm).\n\n")
+             "on the canal) whose boundary lies on the cutting planes (within 0.01 mm) and whose triangles meet only in what they share.\n\n")
     if args.from_tsv:
         md.write(f"Rendered from `{args.from_tsv}` (`scripts/level_set_sweep.py --from-tsv`); its rows come from "
                  f"`/usr/bin/python3 scripts/level_set_sweep.py --jobs {args.jobs}`.\n\n")

@@ -2,6 +2,7 @@
 #include "engine/core/volume_info.h"
 #include "engine/meshing/dual_contouring.h"
 #include "engine/meshing/mesh_quality.h"
+#include "engine/meshing/self_intersections.h"
 #include "engine/volume/bone_mask.h"
 #include "tests/support/mesh_checks.h"
 #include "tests/support/test_support.h"
@@ -263,6 +264,7 @@ TEST_P(HostileVolumes, MeshAsWrittenIsAClosedManifoldWithoutCoincidentVerticesOr
     EXPECT_EQ(q.nonManifoldVertices, 0u);
     EXPECT_EQ(q.misorientedEdges, 0u);
     EXPECT_EQ(q.boundaryEdges, 0u) << "the volume's edge counts as air: every surface closes";
+    EXPECT_EQ(countMeshSelfIntersections(s.mesh), 0u) << "triangles meeting other than in a shared vertex or edge";
     EXPECT_GT(q.signedVolume, 0.0);
 }
 

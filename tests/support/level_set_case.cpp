@@ -334,6 +334,7 @@ LevelSetVerdict runLevelSetCase(const LevelSetCase& c, FrontEngine engine, bool 
     v.wallP99 = w.p99;
     v.coverage = wallCoverage(surface.surface.mesh, phantom, xf, h, delta);
     v.boundaryOffPlaneMm = surface.boundaryOffPlaneMm;
+    v.selfIntersections = surface.selfIntersections;
     const StrayVertices s = strayVertices(surface.surface.mesh, phantom, h);
     v.onCanal = s.onCanal;
     v.onOtherBone = s.onOtherBone;
@@ -357,6 +358,7 @@ std::string LevelSetVerdict::failures() const {
     if (wallMean > 0.25 || wallP99 > 0.6) add("R off the wall: mean " + format(wallMean, 2) + ", p99 " + format(wallP99, 2) + " voxels");
     if (coverage < 0.99) add("R covers " + format(100.0 * coverage, 1) + " % of the wall");
     if (!(boundaryOffPlaneMm <= 0.01)) add("R's boundary " + format(boundaryOffPlaneMm, 3) + " mm off the planes");
+    if (selfIntersections > 0) add("R has " + std::to_string(selfIntersections) + " self-intersecting triangle pairs");
     if (onCanal > 0 || onOtherBone > 0)
         add("R vertices on the canal " + std::to_string(onCanal) + ", on another bone " + std::to_string(onOtherBone));
     return f.str();
@@ -364,7 +366,7 @@ std::string LevelSetVerdict::failures() const {
 
 std::string LevelSetVerdict::header() {
     return "case\tfamily\tvoxel_mm\tcortex_mm\tsampling\tseed\tsteps\texpected_steps\tlanding_mm\tconverged\tcanal_lost\t"
-           "front_on_inner\tleaks\teroded_pct\tcomponents\tloops\teuler\twall_mean_vox\twall_p99_vox\tcoverage\tboundary_off_plane_mm\tlevel_set_s\tcase_s\t"
+           "front_on_inner\tleaks\teroded_pct\tcomponents\tloops\teuler\twall_mean_vox\twall_p99_vox\tcoverage\tboundary_off_plane_mm\tself_intersections\tlevel_set_s\tcase_s\t"
            "failures";
 }
 
@@ -376,7 +378,7 @@ std::string LevelSetVerdict::row() const {
       << expectedSteps << '\t' << format(landingMm, 2) << '\t' << (converged ? 1 : 0) << '\t' << canalLost << '\t'
       << frontOnInner << '\t' << leaks.size() << '\t' << format(100.0 * erodedFraction, 2) << '\t' << components << '\t' << boundaryLoops << '\t'
       << eulerCharacteristic << '\t' << format(wallMean, 3) << '\t' << format(wallP99, 3) << '\t' << format(coverage, 4)
-      << '\t' << format(boundaryOffPlaneMm, 6) << '\t' << format(levelSetSeconds, 3) << '\t' << format(caseSeconds, 2) << '\t' << failures();
+      << '\t' << format(boundaryOffPlaneMm, 6) << '\t' << selfIntersections << '\t' << format(levelSetSeconds, 3) << '\t' << format(caseSeconds, 2) << '\t' << failures();
     return r.str();
 }
 

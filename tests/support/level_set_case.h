@@ -77,6 +77,7 @@ struct LevelSetVerdict {
     double wallMean = 0.0, wallP99 = 0.0;        ///< voxels
     double coverage = 0.0;
     double boundaryOffPlaneMm = 0.0;             ///< R's boundary vertices: farthest from the nearer plane
+    std::size_t selfIntersections = 0;           ///< R's triangle pairs meeting other than in what they share
     std::size_t onCanal = 0, onOtherBone = 0;
     double levelSetSeconds = 0.0, caseSeconds = 0.0;
 
