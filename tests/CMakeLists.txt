@@ -66,3 +66,12 @@ endif()
 add_test(NAME workflow.snakemake
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/workflow/test_workflow.sh $<TARGET_FILE:ctfix>)
 set_tests_properties(workflow.snakemake PROPERTIES LABELS "slow;workflow" TIMEOUT 600 SKIP_RETURN_CODE 77)
+
+# The same workflow through its Slurm profile on a one-node Slurm that the test starts on
+# 127.0.0.1 (issue 33): installs Debian's munge and Slurm if missing; needs root (skipped, 77,
+# otherwise). Not under the sanitizers: its memory-limit case is sized for the release binary.
+if(NOT ENGINE_SANITIZE)
+    add_test(NAME workflow.slurm COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/workflow/slurm_cluster.sh $<TARGET_FILE:ctfix>)
+    set_tests_properties(workflow.slurm PROPERTIES LABELS "slow;workflow;slurm" TIMEOUT 900 RUN_SERIAL TRUE
+                         SKIP_RETURN_CODE 77)
+endif()
