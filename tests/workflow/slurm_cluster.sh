@@ -34,8 +34,9 @@ fail() { echo "FAIL: $*"; keep=1; exit 1; }
 
 # Debian's Slurm and munge, installed when missing (no daemon is started by the packages here:
 # there is no init system to start them; the test starts its own).
+# Also ss (iproute2) and pgrep (procps), which minimal images can lack.
 missing=()
-for p in munge slurmctld slurmd slurm-client; do
+for p in munge slurmctld slurmd slurm-client iproute2 procps; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
 if [ ${#missing[@]} -gt 0 ]; then
