@@ -97,6 +97,7 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
                             {"message", "R is not one manifold tube with two boundary loops (" + std::to_string(q.components) +
                                             " components, " + std::to_string(q.boundaryLoops) + " loops, " +
                                             std::to_string(q.nonManifoldEdges) + " non-manifold edges, " +
+                                            std::to_string(q.nonManifoldVertices) + " non-manifold vertices, " +
                                             std::to_string(q.degenerateTriangles) + " zero-area triangles, " +
                                             std::to_string(crossings) + " self-intersecting triangle pairs, as written)"}});
 
