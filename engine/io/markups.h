@@ -14,10 +14,14 @@ struct MarkupPoint {
     Vec3d lps{0.0};
 };
 
-/// @brief The control points of the first markup with at least `minPoints` of them in a 3D
-/// Slicer `.mrk.json` file, converted to LPS according to its `coordinateSystem` ("LPS" or
-/// "RAS"; older files without it are RAS, as Slicer wrote them).
-/// @throw IoError if unreadable, InvalidInput if it is not a markups file or has too few points.
+/// @brief The placed control points of the first markup with at least `minPoints` of them, read
+/// as 3D Slicer 5 reads them. `.mrk.json`: points whose `positionStatus` is "defined" or absent
+/// (Slicer's unplaced "undefined" and "preview" points are left out); `coordinateSystem` "LPS"
+/// (the schema's default when absent) or "RAS"; `coordinateUnits` "mm" (default) or "um".
+/// `.fcsv` (Slicer 4's fiducial lists): `# CoordinateSystem` LPS/1 or RAS/0, RAS when absent;
+/// the `# columns` header, else id,x,y,z,…,label. Returned in LPS mm.
+/// @throw IoError if unreadable, InvalidInput naming the file and the point if it is not a
+/// markups file, a point is malformed, or there are too few placed points.
 std::vector<MarkupPoint> readSlicerMarkups(const std::string& path, std::size_t minPoints = 2);
 
 /// Write points as a Slicer markups file (fiducials, LPS).

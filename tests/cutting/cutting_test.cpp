@@ -278,4 +278,78 @@ TEST(Markups, RasAndLpsFilesGiveTheSamePoints) {
     EXPECT_THROW(readSlicerMarkups(dir.file("bad.mrk.json")), InvalidInput);
 }
 
+/// The message of the InvalidInput that reading `path` throws ("" if it reads).
+std::string markupsError(const std::string& path) {
+    try {
+        readSlicerMarkups(path);
+    } catch (const InvalidInput& e) {
+        return e.what();
+    }
+    return "";
+}
+
+TEST(Markups, ReadAsSlicer5ReadsThem) {
+    testing_support::TempDir dir;
+    // Slicer 5 writes an unplaced point as "undefined" with an empty position; a point being
+    // placed is "preview"; neither is a pick, even with numbers in its position.
+    std::ofstream(dir.file("unplaced.mrk.json")) << R"({"markups":[{"type":"Fiducial","coordinateSystem":"LPS",
+        "controlPoints":[{"label":"s","position":[1,2,3],"positionStatus":"defined"},
+                         {"label":"u","position":"","positionStatus":"undefined"},
+                         {"label":"z","position":[0,0,0],"positionStatus":"undefined"},
+                         {"label":"p","position":[9,9,9],"positionStatus":"preview"},
+                         {"label":"e","position":[4,5,6]}]}]})";
+    const auto a = readSlicerMarkups(dir.file("unplaced.mrk.json"));
+    ASSERT_EQ(a.size(), 2u);
+    EXPECT_EQ(a[0].label, "s");
+    EXPECT_EQ(a[1].label, "e");
+    EXPECT_EQ(a[1].lps, Vec3d(4, 5, 6));
+    // No coordinateSystem: LPS, the schema's default and what Slicer's reader assumes.
+    std::ofstream(dir.file("nocs.mrk.json")) << R"({"markups":[{"controlPoints":[{"position":[1,2,3]},{"position":[4,5,6]}]}]})";
+    EXPECT_EQ(readSlicerMarkups(dir.file("nocs.mrk.json"))[0].lps, Vec3d(1, 2, 3));
+    // Micrometres.
+    std::ofstream(dir.file("um.mrk.json")) << R"({"markups":[{"coordinateSystem":"RAS","coordinateUnits":"um",
+        "controlPoints":[{"position":[1000,-2000,3500]},{"position":[0,0,-500]}]}]})";
+    const auto um = readSlicerMarkups(dir.file("um.mrk.json"));
+    EXPECT_NEAR((um[0].lps - Vec3d(-1.0, 2.0, 3.5)).length(), 0.0, 1e-12);
+    EXPECT_NEAR((um[1].lps - Vec3d(0.0, 0.0, -0.5)).length(), 0.0, 1e-12);
+    std::ofstream(dir.file("inch.mrk.json")) << R"({"markups":[{"coordinateUnits":"inch","controlPoints":[{"position":[1,2,3]},{"position":[4,5,6]}]}]})";
+    EXPECT_NE(markupsError(dir.file("inch.mrk.json")).find("coordinateUnits 'inch'"), std::string::npos);
+    // Too few placed points: the unplaced ones do not count, and the message says so.
+    std::ofstream(dir.file("one.mrk.json")) << R"({"markups":[{"controlPoints":[{"position":[1,2,3]},
+        {"position":"","positionStatus":"undefined"}]}]})";
+    EXPECT_NE(markupsError(dir.file("one.mrk.json")).find("with a defined position, the largest has 1"), std::string::npos)
+        << markupsError(dir.file("one.mrk.json"));
+    // A placed point without a position is named.
+    std::ofstream(dir.file("broken.mrk.json")) << R"({"markups":[{"controlPoints":[{"position":[1,2,3]},
+        {"label":"end","position":"","positionStatus":"defined"}]}]})";
+    const std::string broken = markupsError(dir.file("broken.mrk.json"));
+    EXPECT_NE(broken.find("control point 2 ('end')"), std::string::npos) << broken;
+    EXPECT_NE(broken.find(dir.file("broken.mrk.json")), std::string::npos) << broken;
+}
+
+TEST(Markups, SlicerFourFiducialListsAreRead) {
+    testing_support::TempDir dir;
+    const std::string header = "# Markups fiducial file version = 4.11\n";
+    const std::string columns = "# columns = id,x,y,z,ow,ox,oy,oz,vis,sel,lock,label,desc,associatedNodeID\n";
+    const std::string rows = "vtkMRMLMarkupsFiducialNode_0,-1,-2,3,0,0,0,1,1,1,0,start,,\n"
+                             "vtkMRMLMarkupsFiducialNode_1,4,-5,6,0,0,0,1,1,1,0,end,,\n";
+    // RAS when the file does not say (Slicer 4), as numbers (0 = RAS, 1 = LPS) or as words.
+    for (const auto& [system, lps] : std::vector<std::pair<std::string, bool>>{
+             {"", false}, {"# CoordinateSystem = 0\n", false}, {"# CoordinateSystem = RAS\n", false},
+             {"# CoordinateSystem = 1\n", true}, {"# CoordinateSystem = LPS\n", true}}) {
+        const std::string path = dir.file("f.fcsv");
+        std::ofstream(path) << header << system << columns << rows;
+        const auto p = readSlicerMarkups(path);
+        ASSERT_EQ(p.size(), 2u) << system;
+        EXPECT_EQ(p[0].label, "start");
+        EXPECT_EQ(p[0].lps, lps ? Vec3d(-1, -2, 3) : Vec3d(1, 2, 3)) << system;
+        EXPECT_EQ(p[1].lps, lps ? Vec3d(4, -5, 6) : Vec3d(-4, 5, 6)) << system;
+    }
+    // Columns in another order, from the header.
+    std::ofstream(dir.file("o.fcsv")) << "# CoordinateSystem = LPS\n# columns = label,z,y,x\nA,3,2,1\nB,6,5,4\n";
+    EXPECT_EQ(readSlicerMarkups(dir.file("o.fcsv"))[1].lps, Vec3d(4, 5, 6));
+    std::ofstream(dir.file("bad.fcsv")) << "# CoordinateSystem = LPS\n" << columns << "id0,1,2,3\nid1,4,x,6\n";
+    EXPECT_THROW(readSlicerMarkups(dir.file("bad.fcsv")), InvalidInput);
+}
+
 }  // namespace

@@ -33,7 +33,7 @@ void PickOptions::add(CLI::App& sub) {
     sub.add_option("--start", start, "Start pick X,Y,Z in LPS mm (RAS with --ras)")->delimiter(',')->expected(3);
     sub.add_option("--end", end, "End pick X,Y,Z in LPS mm (RAS with --ras)")->delimiter(',')->expected(3);
     sub.add_flag("--ras", ras, "--start/--end are RAS (as 3D Slicer shows them), not LPS");
-    sub.add_option("--picks", picksFile, "3D Slicer markups (.mrk.json): the first two control points");
+    sub.add_option("--picks", picksFile, "3D Slicer markups (.mrk.json, or .fcsv): the first two placed control points");
     sub.add_option("--start-triangle", startTriangle, "Start pick as a triangle index of the `ctfix mesh` output");
     sub.add_option("--end-triangle", endTriangle, "End pick as a triangle index of the `ctfix mesh` output");
 }
