@@ -69,6 +69,11 @@ Pick snapPick(const MaskGrid& boundary, const Vec3d& lps, const CuttingParams& p
         msg << name << " pick (" << lps[0] << ", " << lps[1] << ", " << lps[2]
             << ") LPS mm is outside the CT volume (index " << ijk[0] << ", " << ijk[1] << ", " << ijk[2]
             << "; the volume spans " << volume.min() << " to " << volume.max() << ")";
+        // The same numbers read as RAS (3D Slicer's display) are (−x, −y, z) in LPS.
+        const Vec3d mirrored(-lps[0], -lps[1], lps[2]);
+        if (volume.isInside(Coord::round(boundary.transform().worldToIndex(mirrored))))
+            msg << "; read as RAS coordinates, as 3D Slicer shows them, it lies inside the volume: "
+                   "give --ras with --start/--end";
         throw InvalidInput(msg.str());
     }
     // Search growing shells for the nearest boundary point; far enough to say by how much.

@@ -208,6 +208,32 @@ TEST(Caps, CloseTheCanalAndStayOffTheSecondBone) {
     }
 }
 
+TEST(Cutting, APickGivenInRasOutsideTheVolumeIsToldSo) {
+    // A scan whose LPS box is (100..163, 100..163, 0..63) mm, as scanners and ITK-SNAP exports
+    // often place it: RAS coordinates typed as LPS land outside it.
+    auto boundary = MaskGrid::create(false);
+    auto xform = openvdb::math::Transform::createLinearTransform(1.0);
+    xform->postTranslate(Vec3d(100.0, 100.0, 0.0));
+    boundary->setTransform(xform);
+    setVolumeIndexBox(*boundary, CoordBBox(Coord(0), Coord(63)));
+    boundary->tree().setValueOn(Coord(20, 10, 20));
+    const auto message = [&](const Vec3d& lps) {
+        try {
+            snapPick(*boundary, lps, CuttingParams{}, "start");
+        } catch (const InvalidInput& e) {
+            return std::string(e.what());
+        }
+        return std::string("no error");
+    };
+    const std::string ras = message(Vec3d(-120.0, -110.0, 20.0));  // the point (120, 110, 20) LPS, in RAS
+    EXPECT_NE(ras.find("outside the CT volume"), std::string::npos) << ras;
+    EXPECT_NE(ras.find("--ras"), std::string::npos) << ras;
+    EXPECT_EQ(message(Vec3d(120.0, 110.0, 20.0)), "no error") << "the advice works: the same numbers as LPS";
+    const std::string far = message(Vec3d(500.0, 0.0, 0.0));  // outside either way: no RAS hint
+    EXPECT_NE(far.find("outside the CT volume"), std::string::npos) << far;
+    EXPECT_EQ(far.find("--ras"), std::string::npos) << far;
+}
+
 TEST(Cutting, RefusesBadPicksWithTheirDistances) {
     const Scene s = straightShaft();
     const auto message = [&](const Vec3d& a, const Vec3d& b) {

@@ -76,6 +76,7 @@ TEST(CliExtract, WritesTheSurfaceTheStagesTheReportAndPreviews) {
     // Existing outputs are never overwritten without --force.
     EXPECT_EQ(runCtfix("extract" + p.args + " --out " + p.dir.file("x"), nullptr, &err), 3);
     EXPECT_NE(err.find("exists"), std::string::npos) << err;
+    EXPECT_NE(err.find("--force"), std::string::npos) << "the message says how to replace it: " << err;
 }
 
 TEST(CliExtract, AFillValueBelowTheThresholdIsRefusedBeforeAnythingIsWritten) {

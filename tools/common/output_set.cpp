@@ -29,6 +29,9 @@ std::string OutputSet::add(const std::string& finalPath, engine::StagedOutput::K
     for (const auto& out : mOutputs)
         if (canonical(out->finalPath()) == c)
             throw engine::IoError(finalPath, "named twice as an output");
+    std::error_code ec;
+    if (!mForce && fs::exists(fs::path(finalPath), ec))
+        throw engine::IoError(finalPath, "already exists; refusing to overwrite it (--force replaces it)");
     mOutputs.push_back(std::make_unique<engine::StagedOutput>(finalPath, kind, mForce));
     return mOutputs.back()->tempPath();
 }
