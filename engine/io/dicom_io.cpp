@@ -40,6 +40,10 @@ const gdcm::Tag kRows(0x0028, 0x0010);
 const gdcm::Tag kColumns(0x0028, 0x0011);
 const gdcm::Tag kPixelSpacing(0x0028, 0x0030);
 const gdcm::Tag kNumberOfFrames(0x0028, 0x0008);
+const gdcm::Tag kFrameOfReferenceUid(0x0020, 0x0052);
+const gdcm::Tag kSeriesNumber(0x0020, 0x0011);
+const gdcm::Tag kBitsAllocated(0x0028, 0x0100);
+const gdcm::Tag kPixelRepresentation(0x0028, 0x0103);
 
 std::string trimmed(const char* s) {
     if (!s) return {};
@@ -112,7 +116,8 @@ public:
 
         gdcm::Scanner scanner;
         for (const auto& t : {kSopClassUid, kModality, kSeriesDescription, kSeriesUid, kImagePosition,
-                              kImageOrientation, kRows, kColumns, kPixelSpacing, kNumberOfFrames})
+                              kImageOrientation, kRows, kColumns, kPixelSpacing, kNumberOfFrames,
+                              kFrameOfReferenceUid, kSeriesNumber, kBitsAllocated, kPixelRepresentation})
             scanner.AddTag(t);
         bool scanned = false;
         {
@@ -121,13 +126,25 @@ public:
         }
         if (!scanned) throw IoError(folder, "cannot scan the folder for DICOM files");
 
+        // Series by SeriesInstanceUID. Anonymisers and research exports can leave it empty (ITK
+        // and 3D Slicer still load such series): files without one are grouped by what a series
+        // shares instead, its frame of reference, series number, orientation, pixel spacing and
+        // size, under a key that names them.
+        const auto seriesKey = [&](const std::string& f) {
+            const std::string uid = trimmed(scanner.GetValue(f.c_str(), kSeriesUid));
+            if (!uid.empty()) return uid;
+            const auto get = [&](const gdcm::Tag& t) { return trimmed(scanner.GetValue(f.c_str(), t)); };
+            return "(no SeriesInstanceUID: FrameOfReferenceUID '" + get(kFrameOfReferenceUid) + "', SeriesNumber '" +
+                   get(kSeriesNumber) + "', orientation '" + get(kImageOrientation) + "', spacing '" + get(kPixelSpacing) +
+                   "', " + get(kColumns) + " x " + get(kRows) + ")";
+        };
         std::map<std::string, std::vector<std::string>> bySeries;
         std::map<std::string, std::string> modalityOf;
         std::size_t dicomFiles = 0;
         for (const auto& f : files) {
             if (!scanner.IsKey(f.c_str())) continue;
             ++dicomFiles;
-            const std::string uid = trimmed(scanner.GetValue(f.c_str(), kSeriesUid));
+            const std::string uid = seriesKey(f);
             bySeries[uid].push_back(f);
             modalityOf[uid] = trimmed(scanner.GetValue(f.c_str(), kModality));
         }
@@ -139,7 +156,7 @@ public:
         if (!onlySeriesOf.empty()) {
             if (!scanner.IsKey(onlySeriesOf.c_str()))
                 throw InvalidInput(onlySeriesOf + ": not a DICOM file");
-            chosen = trimmed(scanner.GetValue(onlySeriesOf.c_str(), kSeriesUid));
+            chosen = seriesKey(onlySeriesOf);
         } else if (!wantedSeries.empty()) {
             if (!bySeries.count(wantedSeries)) {
                 std::string list;
@@ -161,7 +178,7 @@ public:
                     chosen = uid;
                 }
             }
-            if (chosen.empty())
+            if (best == 0)
                 throw InvalidInput(folder + ": no CT series (modality CT) found; series found:" +
                                    found);
             for (const auto& [uid, f] : bySeries)
@@ -172,6 +189,9 @@ public:
         if (modalityOf[chosen] != "CT")
             mHeader.notes.push_back("series modality is '" + modalityOf[chosen] + "', not CT");
         mHeader.seriesUid = chosen;
+        if (!chosen.empty() && chosen.front() == '(')
+            mHeader.notes.push_back("the series has no SeriesInstanceUID: its files were grouped by frame of reference, "
+                                    "series number, orientation, pixel spacing and size");
 
         // Geometry: all slices must agree on size, spacing and orientation.
         const auto& members = bySeries[chosen];
@@ -274,6 +294,14 @@ public:
             g.direction(r, 2) = normal[r];
         }
         mHeader.orientationSource = "ImageOrientationPatient/ImagePositionPatient";
+        {
+            // What the pixels are stored as, from the first slice's tags (readSlice checks each).
+            const std::string bits = trimmed(scanner.GetValue(first.c_str(), kBitsAllocated));
+            const bool isSigned = trimmed(scanner.GetValue(first.c_str(), kPixelRepresentation)) == "1";
+            if (bits == "8") mHeader.storedType = isSigned ? "int8" : "uint8";
+            if (bits == "16") mHeader.storedType = isSigned ? "int16" : "uint16";
+            if (bits == "32") mHeader.storedType = isSigned ? "int32" : "uint32";
+        }
         mHeader.fileCount = std::int64_t(mSlices.size());
         g.validate(folder);
     }

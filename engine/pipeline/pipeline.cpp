@@ -132,7 +132,8 @@ CutResult runCut(const VolumeStages& volume, const Vec3d& startLps, const Vec3d&
             r.warnings.push_back("the bone at the " + which + " pick is wider than the search box; N(π) was cut off at its edge");
         if (p->refinementFellBack)
             r.warnings.push_back("the refined plane search at the " + which +
-                                 " pick did not settle near the best 30° sample; that sample was kept, as --plane-search paper would");
+                                 " pick did not converge near the best of the paper's 30° samples, so the plane is that "
+                                 "sample: the plane the paper's method gives (the same as with --plane-search paper)");
     }
     // The barrier must separate the two sides: the planes' slabs may not overlap on the bone.
     if (r.planeStart.plane.signedDistance(r.end.voxel) < params.holeDiameterMm / h ||

@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 // End-to-end: the ctfix binary on malformed inputs: message naming the file or parameter,
 // exit code 3 (2 for usage), and no output left behind.
+#include "engine/io/ct_volume.h"
 #include "engine/io/ct_writer.h"
 #include "engine/phantom/phantom.h"
 #include "tests/support/test_support.h"
@@ -155,6 +156,51 @@ TEST(CliBadInput, NonCtDicomSeries) {
     writeTiny(d, CtFormat::Dicom);
     for (const auto& e : fs::directory_iterator(d)) setDicomString(e.path().string(), 0x0008, 0x0060, "MR");
     expectRefused(d, "", 3, "no CT series");
+}
+
+/// Empties the Series and Study Instance UIDs of every file in `folder`, as anonymisers and
+/// research exports can leave them.
+void emptyUids(const std::string& folder) {
+    for (const auto& e : fs::directory_iterator(folder)) {
+        gdcm::Reader r;
+        r.SetFileName(e.path().c_str());
+        ASSERT_TRUE(r.Read());
+        for (const gdcm::Tag& t : {gdcm::Tag(0x0020, 0x000e), gdcm::Tag(0x0020, 0x000d)}) {
+            gdcm::DataElement de(t);
+            de.SetVR(gdcm::VR::UI);
+            de.SetByteValue("", 0);
+            r.GetFile().GetDataSet().Replace(de);
+        }
+        gdcm::Writer w;
+        w.SetFile(r.GetFile());
+        w.SetFileName(e.path().c_str());
+        ASSERT_TRUE(w.Write());
+    }
+}
+
+TEST(CliDicom, ASeriesWithEmptyUidsLoadsAsTheSameGrid) {
+    TempDir dir;
+    const std::string plain = dir.file("plain"), anonymous = dir.file("anonymous");
+    writeTiny(plain, CtFormat::Dicom);
+    writeTiny(anonymous, CtFormat::Dicom);
+    emptyUids(anonymous);
+    const CtGrid::Ptr a = loadCt(plain), b = loadCt(anonymous);
+    EXPECT_EQ(testing_support::countDifferences(*a, *b), 0u);
+    EXPECT_EQ(a->transform(), b->transform());
+    // Another series in the same folder, also without UIDs but of another size and spacing:
+    // told apart, the larger CT series loaded, the other named in the notes.
+    Phantom other(testing_support::presetParams("long-bone", 30, 30, 12, Vec3d(1.5)));
+    const std::string second = dir.file("second");
+    writeCtVolume(second, CtFormat::Dicom, other);
+    emptyUids(second);
+    for (const auto& e : fs::directory_iterator(second))
+        fs::copy_file(e.path(), anonymous + "/other_" + e.path().filename().string());
+    EXPECT_EQ(testing_support::countDifferences(*a, *loadCt(anonymous)), 0u);
+    std::string out, err;
+    ASSERT_EQ(runCtfix("info '" + anonymous + "'", &out, &err), 0) << err;
+    EXPECT_NE(out.find("no SeriesInstanceUID"), std::string::npos) << out;
+    EXPECT_NE(out.find("ignored series"), std::string::npos) << out;
+    EXPECT_NE(out.find("stored as:    uint16"), std::string::npos) << out;  // the writer stores uint16 with a rescale
 }
 
 TEST(CliBadInput, MixedDicomSeries) {

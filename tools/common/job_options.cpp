@@ -82,7 +82,7 @@ nlohmann::json PickOptions::describe() const {
 
 void CutOptions::add(CLI::App& sub) {
     sub.add_option("--hole-diameter", holeDiameter, "δ: diameter of the holes to bridge, mm")->required();
-    sub.add_option("--plane-search", planeSearch, "paper (30° samples, as the paper) or refined (≤ 0.5°)")
+    sub.add_option("--plane-search", planeSearch, "paper (the 30° samples, as the paper) or refined (then the least-squares fixed point, to 0.125°)")
         ->capture_default_str();
     sub.add_option("--search-radius", searchRadius, "Half-size of the box N(π) is searched in, mm")
         ->capture_default_str();
