@@ -40,4 +40,21 @@ with tempfile.TemporaryDirectory() as d:
     assert np.all(chi[bnd]), "boundary outside chi"
     # Transform: voxel size as the phantom's spacing.
     assert abs(by["chi"].transform.voxelSize()[0] - 0.8) < 1e-6
+    # ctfix extract's stages.vdb: every grid readable at once (τ is stored as whole numbers in
+    # a float grid: this python3-openvdb has no int32 grids).
+    s = truth["suggested"]
+    xyz = lambda v: ",".join(repr(float(c)) for c in v)
+    subprocess.run([ctfix, "extract", "--ct", d + "/p.nii", "--threshold", str(rho0), "--hole-diameter",
+                    str(s["hole_diameter_mm"]), "--start=" + xyz(s["start_lps_mm"]), "--end=" + xyz(s["end_lps_mm"]),
+                    "--snapshot-every", "10", "--no-preview", "--out", d + "/x", "-q"], check=True)
+    grids, meta = vdb.readAll(d + "/x/stages.vdb")
+    by = {g.name: g for g in grids}
+    for name in ("ct", "chi", "region", "cap_start", "phi", "front", "tau", "front_between_caps", "ct_filled"):
+        assert name in by, (name, sorted(by))
+    taus = [g for n, g in by.items() if n == "tau" or n.startswith("tau_")]
+    assert len(taus) >= 2, sorted(by)
+    for g in taus:
+        assert g.valueTypeName == "float", (g.name, g.valueTypeName)
+        values = [v for v, _, _ in [(x.value, 0, 0) for x in g.citerOnValues()]]
+        assert values and all(float(v).is_integer() and v >= 0 for v in values), g.name
 print("stages OK")

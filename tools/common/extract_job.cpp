@@ -169,27 +169,43 @@ std::string extractOutputList(const ExtractJobOptions& o) {
 }
 
 namespace {
+/// τ as written to stages.vdb: a float grid of the same whole numbers of steps (exact in
+/// float up to 2²⁴), so that every OpenVDB reader opens it; Debian's python3-openvdb has no
+/// int32 grids, and its readAll() fails on a file holding one.
+openvdb::FloatGrid::Ptr tauForFile(const engine::TauGrid& tau) {
+    auto out = openvdb::FloatGrid::create(float(tau.background()));
+    out->setTransform(tau.transform().copy());
+    for (auto it = tau.beginMeta(); it != tau.endMeta(); ++it) out->insertMeta(it->first, *it->second);
+    out->setName(tau.getName());
+    out->setGridClass(openvdb::GRID_UNKNOWN);
+    auto acc = out->getAccessor();
+    for (auto it = tau.cbeginValueOn(); it; ++it) acc.setValue(it.getCoord(), float(*it));
+    out->insertMeta("units", openvdb::StringMetadata("steps (waiting time τ, whole numbers)"));
+    return out;
+}
+
 /// Every stage's grids for stages.vdb, each with the parameters as metadata.
 openvdb::GridCPtrVec stageGrids(const ExtractJobOptions& o, const ExtractJobResult& r) {
     const auto& f = r.front.front;
     const auto& holes = r.surface.holes;
+    const openvdb::FloatGrid::Ptr tau = tauForFile(*f.tau);
     openvdb::GridCPtrVec grids{r.volume.ct,      r.volume.chi,          r.volume.boundary,     r.cut.region,
                                r.cut.capStart,   r.cut.capEnd,          f.phiInitial,          f.phi,
-                               f.front,          f.tau,                 holes.frontBetweenCaps, holes.holePatch,
+                               f.front,          tau,                   holes.frontBetweenCaps, holes.holePatch,
                                holes.patch,      holes.surfaceLayer,    holes.ctFilled};
     if (holes.patchRemoved) grids.push_back(holes.patchRemoved);
     if (holes.patchAdded) grids.push_back(holes.patchAdded);
     if (holes.airRestored) grids.push_back(holes.airRestored);
     for (const auto& s : f.snapshots) {
         grids.push_back(s.phi);
-        grids.push_back(s.tau);
+        grids.push_back(tauForFile(*s.tau));
     }
     for (const auto& g : grids) {
         auto* m = const_cast<openvdb::GridBase*>(g.get());
         m->insertMeta("ctfix_hole_diameter_mm", openvdb::DoubleMetadata(f.params.holeDiameterMm));
         m->insertMeta("ctfix_threshold_hu", openvdb::DoubleMetadata(o.ct.threshold));
     }
-    for (openvdb::GridBase* g : std::initializer_list<openvdb::GridBase*>{f.phi.get(), f.tau.get(), f.front.get()}) {
+    for (openvdb::GridBase* g : std::initializer_list<openvdb::GridBase*>{f.phi.get(), tau.get(), f.front.get()}) {
         g->insertMeta("normal_alignment", openvdb::DoubleMetadata(f.params.normalAlignment));
         g->insertMeta("speed_mm_per_step", openvdb::DoubleMetadata(f.params.speedMm));
         g->insertMeta("tau_max_steps", openvdb::Int32Metadata(f.params.tauMax));
