@@ -91,7 +91,8 @@ void makeUuidDeterministic(const std::string& path) {
 }
 }  // namespace
 
-void writeVdb(const std::string& path, const openvdb::GridCPtrVec& grids, bool overwrite) {
+void writeVdb(const std::string& path, const openvdb::GridCPtrVec& grids, bool overwrite,
+              const openvdb::MetaMap& fileMeta) {
     StagedOutput staged(path, StagedOutput::Kind::File, overwrite);
     try {
         openvdb::io::File file(staged.tempPath());
@@ -101,7 +102,7 @@ void writeVdb(const std::string& path, const openvdb::GridCPtrVec& grids, bool o
         else
             compression |= openvdb::io::COMPRESS_ZIP;
         file.setCompression(compression);
-        file.write(grids);
+        file.write(grids, fileMeta);
         file.close();
         makeUuidDeterministic(staged.tempPath());
     } catch (const openvdb::Exception& e) {

@@ -10,7 +10,9 @@ namespace engine {
 
 /// @brief Write grids to a Blosc-compressed .vdb file, atomically (temp name, then rename).
 /// @throw IoError if the file exists (unless `overwrite`) or cannot be written.
-void writeVdb(const std::string& path, const openvdb::GridCPtrVec& grids, bool overwrite = false);
+/// Writes `grids` (Blosc-compressed, deterministic UUID), with `fileMeta` as the file's metadata.
+void writeVdb(const std::string& path, const openvdb::GridCPtrVec& grids, bool overwrite = false,
+              const openvdb::MetaMap& fileMeta = openvdb::MetaMap());
 
 /// @brief Read every grid of a .vdb file.
 /// @throw IoError if the file cannot be read.

@@ -51,6 +51,12 @@ with tempfile.TemporaryDirectory() as d:
     by = {g.name: g for g in grids}
     for name in ("ct", "chi", "region", "cap_start", "phi", "front", "tau", "front_between_caps", "ct_filled"):
         assert name in by, (name, sorted(by))
+    # Every grid says what it is; the file says what made it.
+    for n, g in by.items():
+        assert g.metadata.get("description"), n
+    assert by["phi"].metadata.get("units") == "mm" and by["ct"].metadata.get("units") == "HU"
+    assert str(meta.get("creator", "")).startswith("ctfix "), meta
+    assert meta.get("ctfix_input_ct") == d + "/p.nii", meta
     taus = [g for n, g in by.items() if n == "tau" or n.startswith("tau_")]
     assert len(taus) >= 2, sorted(by)
     for g in taus:

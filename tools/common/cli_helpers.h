@@ -11,6 +11,9 @@
 
 namespace tools {
 
+/// The version `ctfix --version` prints and output files record.
+inline constexpr const char* kCtfixVersion = "0.1.0";
+
 /// "x,y,z" (or three values given to a CLI11 option) → vector; throws UsageError naming the
 /// option if there are not exactly three finite numbers.
 engine::Vec3d toVec3(const std::vector<double>& values, const char* option);

@@ -14,6 +14,7 @@
 #include <tbb/task_group.h>
 
 #include <filesystem>
+#include <map>
 #include <optional>
 #include <iostream>
 
@@ -200,10 +201,39 @@ openvdb::GridCPtrVec stageGrids(const ExtractJobOptions& o, const ExtractJobResu
         grids.push_back(s.phi);
         grids.push_back(tauForFile(*s.tau));
     }
+    // What each grid is, for whoever opens the file (docs/cli.md; docs/algorithm.md for the symbols).
+    static const std::map<std::string, std::pair<const char*, const char*>> kDescribed = {
+        {"ct", {"the CT, HU, on the cubic grid (LPS mm)", "HU"}},
+        {"chi", {"χ: bone, ρ ≥ ρ0", ""}},
+        {"boundary", {"B: bone voxels with a 6-neighbour outside the bone", ""}},
+        {"region", {"M: the boundary points between the cutting planes connected to the picks", ""}},
+        {"cap_start", {"C_s: the end cap behind π_s", ""}},
+        {"cap_end", {"C_e: the end cap beyond π_e", ""}},
+        {"phi_initial", {"φ(0): the initial sphere's level set, narrow band", "mm"}},
+        {"phi", {"φ: the final level set (< 0 inside)", "mm"}},
+        {"front", {"Z: the final front", ""}},
+        {"tau", {"τ: each front point's waiting time", "steps"}},
+        {"front_between_caps", {"Ẑ: the final front between the caps", ""}},
+        {"hole_patch", {"H = Ẑ \\ M: the front over holes", ""}},
+        {"patch", {"the voxels given the CT value of their nearest point of K", ""}},
+        {"surface_layer", {"the voxels whose triangles form R", ""}},
+        {"ct_filled", {"the edited CT around R (holes patched, inside filled)", "HU"}},
+        {"patch_removed", {"flush patches: front voxels standing above the wall, removed", ""}},
+        {"patch_added", {"flush patches: the dimples over holes, added", ""}},
+        {"air_restored", {"trimming by the planes: air behind the planes given back its CT values", ""}},
+    };
     for (const auto& g : grids) {
         auto* m = const_cast<openvdb::GridBase*>(g.get());
         m->insertMeta("ctfix_hole_diameter_mm", openvdb::DoubleMetadata(f.params.holeDiameterMm));
         m->insertMeta("ctfix_threshold_hu", openvdb::DoubleMetadata(o.ct.threshold));
+        const std::string name = m->getName();
+        const auto d = kDescribed.find(name.rfind("phi_", 0) == 0 && name != "phi_initial" ? "phi"
+                                       : name.rfind("tau_", 0) == 0                         ? "tau"
+                                                                                             : name);
+        if (d != kDescribed.end()) {
+            m->insertMeta("description", openvdb::StringMetadata(d->second.first));
+            if (*d->second.second && !(*m)["units"]) m->insertMeta("units", openvdb::StringMetadata(d->second.second));
+        }
     }
     for (openvdb::GridBase* g : std::initializer_list<openvdb::GridBase*>{f.phi.get(), tau.get(), f.front.get()}) {
         g->insertMeta("normal_alignment", openvdb::DoubleMetadata(f.params.normalAlignment));
@@ -282,7 +312,12 @@ void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, Ext
         // the renders mostly so). Every task only reads the results and `grids`, which outlive
         // the group (its destructor waits, also when an exception unwinds).
         tbb::task_group tasks;
-        if (!o.noStages) tasks.run([&] { engine::writeVdb(dir + "/stages.vdb", grids); });
+        openvdb::MetaMap fileMeta;
+        fileMeta.insertMeta("creator", openvdb::StringMetadata(std::string("ctfix ") + kCtfixVersion));
+        fileMeta.insertMeta("ctfix_command", openvdb::StringMetadata("extract"));
+        fileMeta.insertMeta("ctfix_input_ct", openvdb::StringMetadata(o.ct.ct));
+        fileMeta.insertMeta("ctfix_report", openvdb::StringMetadata("report.json beside this file holds every parameter"));
+        if (!o.noStages) tasks.run([&] { engine::writeVdb(dir + "/stages.vdb", grids, false, fileMeta); });
         tasks.run([&] {
             engine::writeMesh(dir + "/outer_surface.stl", r.surface.surface.mesh);
             engine::writeMesh(dir + "/outer_surface.ply", r.surface.surface.mesh);

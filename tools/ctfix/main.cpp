@@ -2,6 +2,7 @@
 // ctfix: patient-specific bone fixtures from CT (Liu, Suzuki, Ohtake 2011).
 #include "engine/core/abort_guard.h"
 #include "engine/io/library_setup.h"
+#include "tools/common/cli_helpers.h"
 #include "tools/common/console_progress.h"
 #include "tools/common/exit_codes.h"
 #include "tools/ctfix/commands.h"
@@ -40,7 +41,7 @@ int run(int argc, char** argv) {
                  "on sparse OpenVDB grids. Coordinates are LPS millimetres (DICOM patient system).",
                  "ctfix"};
     app.require_subcommand(1);
-    app.set_version_flag("--version", "ctfix 0.1.0");
+    app.set_version_flag("--version", std::string("ctfix ") + tools::kCtfixVersion);
     GlobalOptions globals;
     Runner runner;
     addInfoCommand(app, globals, runner);
