@@ -52,7 +52,8 @@ bool clearlyOffPlane(const std::vector<openvdb::Vec3d>& q, const std::vector<dou
 }
 
 /// Whether triangles t and u (vertex indices) meet other than in what they share.
-bool meet(const std::vector<Point>& p, const openvdb::Vec3I& t, const openvdb::Vec3I& u) {
+bool meet(const std::vector<openvdb::Vec3d>& q, const openvdb::Vec3I& t, const openvdb::Vec3I& u) {
+    const auto p = [&](std::uint32_t v) { return Point(q[v][0], q[v][1], q[v][2]); };
     int shared = 0;
     std::array<int, 3> inU{-1, -1, -1};  // per corner of t: its corner in u, or −1
     for (int i = 0; i < 3; ++i)
@@ -61,7 +62,7 @@ bool meet(const std::vector<Point>& p, const openvdb::Vec3I& t, const openvdb::V
                 inU[std::size_t(i)] = j;
                 ++shared;
             }
-    const K::Triangle_3 tt(p[t[0]], p[t[1]], p[t[2]]), tu(p[u[0]], p[u[1]], p[u[2]]);
+    const K::Triangle_3 tt(p(t[0]), p(t[1]), p(t[2])), tu(p(u[0]), p(u[1]), p(u[2]));
     if (shared == 0) return CGAL::do_intersect(tt, tu);
     if (shared == 3) return true;  // the same triangle twice
     if (shared == 2) {
@@ -70,7 +71,7 @@ bool meet(const std::vector<Point>& p, const openvdb::Vec3I& t, const openvdb::V
         for (int i = 0; i < 3; ++i) (inU[std::size_t(i)] >= 0 ? (a < 0 ? a : b) : c) = i;
         int d = 0;
         while (u[d] == t[a] || u[d] == t[b]) ++d;
-        const Point &pa = p[t[a]], &pb = p[t[b]], &pc = p[t[c]], &pd = p[u[d]];
+        const Point pa = p(t[a]), pb = p(t[b]), pc = p(t[c]), pd = p(u[d]);
         return CGAL::orientation(pa, pb, pc, pd) == CGAL::COPLANAR &&
                CGAL::coplanar_orientation(pa, pb, pc, pd) == CGAL::POSITIVE;
     }
@@ -78,8 +79,7 @@ bool meet(const std::vector<Point>& p, const openvdb::Vec3I& t, const openvdb::V
     int i = 0;
     while (inU[std::size_t(i)] < 0) ++i;
     const int j = inU[std::size_t(i)];
-    const K::Segment_3 st(p[t[(i + 1) % 3]], p[t[(i + 2) % 3]]),
-        su(p[u[(j + 1) % 3]], p[u[(j + 2) % 3]]);
+    const K::Segment_3 st(p(t[(i + 1) % 3]), p(t[(i + 2) % 3])), su(p(u[(j + 1) % 3]), p(u[(j + 2) % 3]));
     return CGAL::do_intersect(st, tu) || CGAL::do_intersect(su, tt);
 }
 }  // namespace
@@ -87,14 +87,8 @@ bool meet(const std::vector<Point>& p, const openvdb::Vec3I& t, const openvdb::V
 std::size_t countMeshSelfIntersections(const Mesh& mesh) {
     const auto& T = mesh.triangles;
     if (T.size() < 2) return 0;
-    std::vector<Point> p;
-    std::vector<openvdb::Vec3d> q;
-    p.reserve(mesh.points.size());
-    q.reserve(mesh.points.size());
-    for (const auto& x : mesh.points) {
-        p.emplace_back(x[0], x[1], x[2]);
-        q.emplace_back(x);
-    }
+    std::vector<openvdb::Vec3d> q(mesh.points.begin(), mesh.points.end());
+    const auto p = [&](std::uint32_t v) { return Point(q[v][0], q[v][1], q[v][2]); };
     std::vector<Box> box(T.size());
     std::vector<char> degenerate(T.size(), 0);
     std::vector<double> norm(q.size());
@@ -110,7 +104,7 @@ std::size_t countMeshSelfIntersections(const Mesh& mesh) {
                     box[t].hi[k] = std::max({a[int(k)], b[int(k)], c[int(k)]});
                 }
                 degenerate[t] = T[t][0] == T[t][1] || T[t][1] == T[t][2] || T[t][0] == T[t][2] ||
-                                CGAL::collinear(p[T[t][0]], p[T[t][1]], p[T[t][2]]);
+                                CGAL::collinear(p(T[t][0]), p(T[t][1]), p(T[t][2]));
                 plane[t].n = (b - a).cross(c - a);
                 plane[t].offset = plane[t].n.dot(a);
                 plane[t].margin = 1e-9 * plane[t].n.length() * (1.0 + norm[T[t][0]]);
@@ -129,7 +123,7 @@ std::size_t countMeshSelfIntersections(const Mesh& mesh) {
         if (clearlyOffPlane(q, norm, plane[t], T[t], T[u]) ||
             clearlyOffPlane(q, norm, plane[u], T[u], T[t]))
             return false;
-        return meet(p, T[t], T[u]);
+        return meet(q, T[t], T[u]);
     };
     // Cells as large as the largest triangle's box: boxes that overlap have their low corners
     // in the same or neighbouring cells.

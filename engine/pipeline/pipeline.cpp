@@ -244,10 +244,16 @@ FrontStageResult runOuterFront(const VolumeStages& volume, const CutResult& cut,
     return r;
 }
 
+namespace {
+/// The half-space in front of an index-space plane (behind it with sign −1), in LPS mm.
+HalfSpace worldHalfSpace(const openvdb::math::Transform& xform, const Plane& p, double sign = 1.0) {
+    return HalfSpace{xform.indexToWorld(p.point), normalToWorld(xform, p.normal) * sign};
+}
+}  // namespace
+
 double boundaryDistanceToPlanes(const Mesh& mesh, const openvdb::math::Transform& xform, const Plane& start,
                                 const Plane& end) {
-    const auto world = [&](const Plane& p) { return HalfSpace{xform.indexToWorld(p.point), normalToWorld(xform, p.normal)}; };
-    const HalfSpace s = world(start), e = world(end);
+    const HalfSpace s = worldHalfSpace(xform, start), e = worldHalfSpace(xform, end);
     double worst = 0.0;
     for (std::uint32_t v : boundaryVertices(mesh)) {
         const Vec3d x(mesh.points[v]);
@@ -282,17 +288,15 @@ OuterSurfaceResult runOuterSurface(const VolumeStages& volume, const CutResult& 
         SurfaceMesh layer = dualContour(*r.holes.ctFilled, *r.chiFilled, dc, r.holes.surfaceLayer.get(), progress);
         if (params.trim == HoleFillingParams::Trim::Planes) {
             const auto& xform = volume.ct->transform();
-            const auto halfSpace = [&](const Plane& p, double sign) {
-                return HalfSpace{xform.indexToWorld(p.point), normalToWorld(xform, p.normal) * sign};
-            };
             // π_s's normal points into the section, π_e's out of it.
-            const std::vector<HalfSpace> section = {halfSpace(*in.planeStart, 1.0), halfSpace(*in.planeEnd, -1.0)};
-            ClippedMesh cut = clipToHalfSpaces(layer.mesh, section, kPlaneSnapVoxels * h);
+            const std::vector<HalfSpace> section = {worldHalfSpace(xform, *in.planeStart),
+                                                    worldHalfSpace(xform, *in.planeEnd, -1.0)};
+            ClippedMesh clipped = clipToHalfSpaces(layer.mesh, section, kPlaneSnapVoxels * h);
             // A wall that folds across a plane within a voxel or two leaves a small hole on it;
             // holes up to δ wide are what the level set bridges too.
-            r.planeHolesClosed = closeSmallPlanarHoles(cut, section, params.holeDiameterMm, kPlaneSnapVoxels * h);
-            layer.mesh = std::move(cut.mesh);
-            layer.sourceTriangle = std::move(cut.sourceTriangle);
+            r.planeHolesClosed = closeSmallPlanarHoles(clipped, section, params.holeDiameterMm, kPlaneSnapVoxels * h);
+            layer.mesh = std::move(clipped.mesh);
+            layer.sourceTriangle = std::move(clipped.sourceTriangle);
         }
         // R is one surface: smaller pieces are islands of a voxel or two that the front left
         // in the air next to the bone, edited into bone by step 1 of §5.
@@ -302,7 +306,7 @@ OuterSurfaceResult runOuterSurface(const VolumeStages& volume, const CutResult& 
         r.boundaryOffPlaneMm = boundaryDistanceToPlanes(r.surface.mesh, volume.ct->transform(), *in.planeStart, *in.planeEnd);
     if (smoothing)
         r.smoothing = log.run("smoothing", [&] {
-            return smoothBounded(r.surface.mesh, uniformVoxelSize(*volume.ct, "smoothing"), *smoothing);
+            return smoothBounded(r.surface.mesh, h, *smoothing);
         });
     r.quality = analyzeMesh(r.surface.mesh);
     r.selfIntersections = log.run("self-intersections", [&] { return countMeshSelfIntersections(r.surface.mesh); });

@@ -259,10 +259,7 @@ TEST_P(HostileVolumes, MeshAsWrittenIsAClosedManifoldWithoutCoincidentVerticesOr
     // As every STL reader sees it: vertices at equal single-precision positions joined.
     const MeshQuality q = analyzeMesh(s.mesh);
     EXPECT_EQ(q.coincidentVertices, 0u) << "vertices at one position";
-    EXPECT_EQ(q.degenerateTriangles, 0u) << "zero-area triangles";
-    EXPECT_EQ(q.nonManifoldEdges, 0u);
-    EXPECT_EQ(q.nonManifoldVertices, 0u);
-    EXPECT_EQ(q.misorientedEdges, 0u);
+    testing_support::expectManifoldAsWritten(q);
     EXPECT_EQ(q.boundaryEdges, 0u) << "the volume's edge counts as air: every surface closes";
     EXPECT_EQ(countMeshSelfIntersections(s.mesh), 0u) << "triangles meeting other than in a shared vertex or edge";
     EXPECT_GT(q.signedVolume, 0.0);

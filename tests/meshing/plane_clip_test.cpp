@@ -2,6 +2,7 @@
 // clipToHalfSpaces over a family of closed surfaces and planes: the cut is exact (areas add up,
 // boundary on the planes), as connected as the input, and never degenerate.
 #include "engine/meshing/plane_clip.h"
+#include "tests/support/mesh_checks.h"
 
 #include "engine/core/errors.h"
 #include "engine/meshing/mesh_quality.h"
@@ -79,10 +80,7 @@ void expectCleanCut(const Mesh& in, const ClippedMesh& out, const std::vector<Ha
     SCOPED_TRACE(what);
     const MeshQuality q = analyzeMesh(out.mesh);
     EXPECT_EQ(q.coincidentVertices, 0u);
-    EXPECT_EQ(q.degenerateTriangles, 0u);
-    EXPECT_EQ(q.nonManifoldEdges, 0u);
-    EXPECT_EQ(q.nonManifoldVertices, 0u);
-    EXPECT_EQ(q.misorientedEdges, 0u);
+    testing_support::expectManifoldAsWritten(q);
     ASSERT_EQ(out.sourceTriangle.size(), out.mesh.triangles.size());
     for (const auto& p : out.mesh.points)
         for (const HalfSpace& h : hs)
@@ -211,10 +209,7 @@ TEST(PlaneClip, SmallHolesInAPlaneAreClosedAndLargerOnesKept) {
     EXPECT_EQ(closeSmallPlanarHoles(c, planes, 3.0, 1e-6), 2u);
     const MeshQuality q = analyzeMesh(c.mesh);
     EXPECT_EQ(q.boundaryLoops, 2u) << "the sheet's edge and the wide hole stay";
-    EXPECT_EQ(q.misorientedEdges, 0u) << "the new triangles follow the winding around them";
-    EXPECT_EQ(q.nonManifoldEdges, 0u);
-    EXPECT_EQ(q.nonManifoldVertices, 0u);
-    EXPECT_EQ(q.degenerateTriangles, 0u);
+    testing_support::expectManifoldAsWritten(q);  // the new triangles follow the winding around them
     EXPECT_NEAR(q.area, 400.0 - 16.0, 1e-9) << "the closed holes' area exactly";
     ASSERT_EQ(c.sourceTriangle.size(), c.mesh.triangles.size());
     for (std::uint32_t s : c.sourceTriangle) EXPECT_LT(s, sheet.triangles.size());

@@ -6,7 +6,6 @@
 #include <gtest/gtest.h>
 
 #include <cstdlib>
-#include <regex>
 #include <string>
 
 using testing_support::readBytes;
@@ -28,12 +27,7 @@ AdmeshStats admesh(const TempDir& dir, const std::string& stl, bool closed) {
     const std::string cmd = std::string("admesh ") + (closed ? "" : "-e -d -v ") + stl + " > " + log + " 2>&1";
     EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd;
     const std::string out = readBytes(log);
-    const auto stat = [&](const std::string& label) {
-        std::smatch m;
-        const std::regex re(label + R"(\s*:\s*([-0-9.]+))");
-        EXPECT_TRUE(std::regex_search(out, m, re)) << label << "\n" << out;
-        return m.size() > 1 ? std::stod(m[1]) : -1.0;
-    };
+    const auto stat = [&](const std::string& label) { return testing_support::reportNumber(out, label); };
     AdmeshStats s;
     s.degenerate = stat("Degenerate facets");
     s.edgesFixed = stat("Edges fixed");

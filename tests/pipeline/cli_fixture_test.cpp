@@ -10,7 +10,6 @@
 
 #include <cstdlib>
 #include <fstream>
-#include <regex>
 
 using testing_support::entriesIn;
 using testing_support::exists;
@@ -88,12 +87,7 @@ TEST(CliFixture, RunWritesAPrintableFixtureThatAdmeshAccepts) {
     const std::string log = s.dir.file("admesh.txt");
     ASSERT_EQ(std::system(("admesh " + s.dir.file("run/fixture.stl") + " > " + log + " 2>&1").c_str()), 0);
     const std::string out = readBytes(log);
-    const auto stat = [&](const std::string& label) {
-        std::smatch m;
-        const std::regex re(label + R"(\s*:\s*([-0-9.]+))");
-        EXPECT_TRUE(std::regex_search(out, m, re)) << label << "\n" << out;
-        return m.size() > 1 ? std::stod(m[1]) : -1.0;
-    };
+    const auto stat = [&](const std::string& label) { return testing_support::reportNumber(out, label); };
     EXPECT_EQ(stat("Total disconnected facets"), 0);
     EXPECT_EQ(stat("Number of parts"), 1);
     EXPECT_EQ(stat("Degenerate facets"), 0);

@@ -19,4 +19,13 @@ inline void expectClosedOrientedManifold(const engine::Mesh& mesh) {
     EXPECT_GT(q.signedVolume, 0.0) << "normals point inwards";
 }
 
+/// A 2-manifold as written: every edge in one or two triangles, every vertex a single fan,
+/// consistently oriented, no zero-area triangle.
+inline void expectManifoldAsWritten(const engine::MeshQuality& q) {
+    EXPECT_EQ(q.nonManifoldEdges, 0u);
+    EXPECT_EQ(q.nonManifoldVertices, 0u);
+    EXPECT_EQ(q.misorientedEdges, 0u);
+    EXPECT_EQ(q.degenerateTriangles, 0u) << "zero-area triangles";
+}
+
 }  // namespace testing_support

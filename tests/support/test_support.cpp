@@ -1,12 +1,15 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "tests/support/test_support.h"
 
+#include <gtest/gtest.h>
+
 #include <unistd.h>
 
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 #include <sstream>
 
 namespace fs = std::filesystem;
@@ -102,6 +105,13 @@ std::string suggestedPipelineArgs(const std::string& ct) {
     return " --ct " + ct + " --threshold " + std::to_string(s["threshold_hu"].get<double>()) + " --hole-diameter " +
            std::to_string(s["hole_diameter_mm"].get<double>()) + " --start=" + commaTriple(s["start_lps_mm"]) +
            " --end=" + commaTriple(s["end_lps_mm"]);
+}
+
+double reportNumber(const std::string& report, const std::string& label) {
+    std::smatch m;
+    const std::regex re(label + R"(\s*:\s*([-0-9.]+))");
+    EXPECT_TRUE(std::regex_search(report, m, re)) << label << "\n" << report;
+    return m.size() > 1 ? std::stod(m[1]) : -1.0;
 }
 
 }  // namespace testing_support

@@ -56,6 +56,9 @@ int runCtfix(const std::string& args, std::string* out = nullptr, std::string* e
 nlohmann::json readJson(const std::string& path);
 /// A file's bytes ("" if unreadable).
 std::string readBytes(const std::string& path);
+/// The number after "`label` :" in a tool's text report (admesh's statistics); a failed
+/// expectation and −1 if the report has none.
+double reportNumber(const std::string& report, const std::string& label);
 /// A JSON array of three numbers as "x,y,z".
 std::string commaTriple(const nlohmann::json& v);
 /// The pipeline arguments for a phantom `ctfix phantom` wrote to `ct` (with `ct`.json):
