@@ -14,6 +14,7 @@ add_library(engine STATIC
     fixture/cgal_backend.cpp
     fixture/fixture.cpp
     fixture/plate.cpp
+    fixture/seat.cpp
     evolution/front_leaks.cpp
     evolution/outer_front.cpp
     evolution/outer_front_common.cpp

@@ -49,7 +49,12 @@ void put(std::ofstream& out, T v) {
 
 /// The files' statement of their coordinates (SPACE=LPS is the token 3D Slicer reads).
 const char* spaceText(MeshSpace space) {
-    return space == MeshSpace::PatientLps ? "SPACE=LPS millimetres" : "plate model frame (not patient space), millimetres";
+    switch (space) {
+        case MeshSpace::PatientLps: return "SPACE=LPS millimetres";
+        case MeshSpace::Model: return "plate model frame (not patient space), millimetres";
+        case MeshSpace::PrintBed: return "print bed frame (not patient space), millimetres";
+    }
+    return "";
 }
 
 void writeStl(std::ofstream& out, const Mesh& mesh, MeshSpace space) {
@@ -69,9 +74,19 @@ void writeStl(std::ofstream& out, const Mesh& mesh, MeshSpace space) {
     }
 }
 
-void writePly(std::ofstream& out, const Mesh& mesh, MeshSpace space) {
+/// One line of text (a comment must not break the header).
+std::string oneLine(std::string s) {
+    for (char& c : s)
+        if (c == '\n' || c == '\r') c = ' ';
+    return s;
+}
+
+void writePly(std::ofstream& out, const Mesh& mesh, MeshSpace space, const MeshMetadata& meta) {
     out << "ply\nformat binary_little_endian 1.0\ncomment " << (space == MeshSpace::PatientLps ? "SPACE=LPS" : "ctfix")
-        << "\ncomment ctfix, " << spaceText(space) << "\n"
+        << "\ncomment ctfix, " << spaceText(space) << "\n";
+    if (!meta.name.empty()) out << "comment name: " << oneLine(meta.name) << "\n";
+    for (const auto& [k, v] : meta.entries) out << "comment " << oneLine(k) << ": " << oneLine(v) << "\n";
+    out
         << "element vertex " << mesh.points.size() << "\nproperty float x\nproperty float y\n"
         << "property float z\nproperty float nx\nproperty float ny\nproperty float nz\nelement face "
         << mesh.triangles.size() << "\nproperty list uchar int vertex_indices\nend_header\n";
@@ -95,9 +110,11 @@ void writePly(std::ofstream& out, const Mesh& mesh, MeshSpace space) {
     }
 }
 
-void writeObj(std::ofstream& out, const Mesh& mesh, MeshSpace space) {
+void writeObj(std::ofstream& out, const Mesh& mesh, MeshSpace space, const MeshMetadata& meta) {
     if (space == MeshSpace::PatientLps) out << "# SPACE=LPS\n";
     out << "# ctfix, " << spaceText(space) << "\n" << std::setprecision(9);
+    for (const auto& [k, v] : meta.entries) out << "# " << oneLine(k) << ": " << oneLine(v) << "\n";
+    if (!meta.name.empty()) out << "o " << oneLine(meta.name) << "\n";
     for (const auto& p : mesh.points) out << "v " << p[0] << ' ' << p[1] << ' ' << p[2] << '\n';
     for (const auto& t : mesh.triangles)
         out << "f " << t[0] + 1 << ' ' << t[1] + 1 << ' ' << t[2] + 1 << '\n';
@@ -137,7 +154,7 @@ std::string contentUuid(const Mesh& mesh, std::uint64_t salt) {
     return buf;
 }
 
-void write3mf(const std::string& tempPath, const std::string& path, const Mesh& mesh) {
+void write3mf(const std::string& tempPath, const std::string& path, const Mesh& mesh, const MeshMetadata& meta) {
     Lib3mf model, object, item, writer;
     check3mf(NMR::lib3mf_createmodel(&model.p), path, "creating the model");
     check3mf(NMR::lib3mf_model_setunit(model.p, NMR::MODELUNIT_MILLIMETER), path, "setting the unit");
@@ -157,6 +174,9 @@ void write3mf(const std::string& tempPath, const std::string& path, const Mesh& 
     check3mf(NMR::lib3mf_object_setuuidutf8(object.p, contentUuid(mesh, 1).c_str()), path, "setting the object UUID");
     check3mf(NMR::lib3mf_builditem_setuuidutf8(item.p, contentUuid(mesh, 2).c_str()), path, "setting the item UUID");
     check3mf(NMR::lib3mf_model_setbuilduuidutf8(model.p, contentUuid(mesh, 3).c_str()), path, "setting the build UUID");
+    if (!meta.name.empty()) check3mf(NMR::lib3mf_object_setnameutf8(object.p, meta.name.c_str()), path, "naming the object");
+    for (const auto& [k, v] : meta.entries)
+        check3mf(NMR::lib3mf_model_addmetadatautf8(model.p, k.c_str(), v.c_str()), path, "adding metadata");
     check3mf(NMR::lib3mf_model_querywriter(model.p, "3mf", &writer.p),
              path, "creating the writer");
     check3mf(NMR::lib3mf_writer_writetofileutf8(writer.p, tempPath.c_str()), path, "writing");
@@ -452,10 +472,11 @@ void writeMesh(const std::string& path, const Mesh& mesh, bool overwrite, MeshSp
     writeMesh(path, meshFormatFromPath(path), mesh, overwrite, space);
 }
 
-void writeMesh(const std::string& path, MeshFormat format, const Mesh& mesh, bool overwrite, MeshSpace space) {
+void writeMesh(const std::string& path, MeshFormat format, const Mesh& mesh, bool overwrite, MeshSpace space,
+               const MeshMetadata& meta) {
     StagedOutput staged(path, StagedOutput::Kind::File, overwrite);
     if (format == MeshFormat::ThreeMf) {
-        write3mf(staged.tempPath(), path, mesh);
+        write3mf(staged.tempPath(), path, mesh, meta);
         staged.commit();
         return;
     }
@@ -464,8 +485,8 @@ void writeMesh(const std::string& path, MeshFormat format, const Mesh& mesh, boo
         if (!out) throw IoError(path, "cannot open for writing");
         switch (format) {
             case MeshFormat::Stl: writeStl(out, mesh, space); break;
-            case MeshFormat::Ply: writePly(out, mesh, space); break;
-            case MeshFormat::Obj: writeObj(out, mesh, space); break;
+            case MeshFormat::Ply: writePly(out, mesh, space, meta); break;
+            case MeshFormat::Obj: writeObj(out, mesh, space, meta); break;
             case MeshFormat::ThreeMf: break;  // above
         }
         out.flush();

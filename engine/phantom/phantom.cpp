@@ -79,7 +79,16 @@ struct Tube {
         return p.outerRadiusMm * (1.0 + p.radiusVariation * std::sin(2.0 * kPi * s / p.wavelengthMm)) +
                p.taperPerMm * s;
     }
-    double innerRadius(double s) const { return outerRadius(s) - p.cortexMm; }
+    /// The elliptic section's radius factor 1 + e·cos 2φ, φ measured from the bend direction.
+    double sectionScale(double s, const Vec3d& offset) const {
+        if (p.ellipticity == 0.0) return 1.0;
+        Vec3d t = derivative(s);
+        t.normalize();
+        Vec3d ww = w - t * w.dot(t);
+        ww.normalize();
+        const Vec3d vv = t.cross(ww);
+        return 1.0 + p.ellipticity * std::cos(2.0 * std::atan2(offset.dot(vv), offset.dot(ww)));
+    }
     /// Closest axis station by Newton's method on (C(s) − x)·C'(s) = 0.
     double station(const Vec3d& x) const {
         double s = (x - p.centreMm).dot(u);
@@ -101,12 +110,15 @@ struct Tube {
         return (d - u * d.dot(u)).length();
     }
     struct Local {
-        double s, radial;
+        double s, radial, scale;
     };
     Local local(const Vec3d& x) const {
         const double s = station(x);
-        return {s, (x - centre(s)).length()};
+        const Vec3d d = x - centre(s);
+        return {s, d.length(), sectionScale(s, d)};
     }
+    double outerAt(const Local& l) const { return outerRadius(l.s) * l.scale; }
+    double innerAt(const Local& l) const { return outerAt(l) - p.cortexMm; }
     Vec3d radialDirection(double s, double angleDeg) const {
         const double a = radians(angleDeg);
         Vec3d t = derivative(s);
@@ -135,14 +147,71 @@ struct Tube {
         if (chordDistance(x) > reach + margin) return kFar;
         const Local l = local(x);
         if (std::abs(l.s) > p.halfLengthMm) return kFar;
-        double d = l.radial - outerRadius(l.s);
-        if (p.hasCanal) d = std::max(d, innerRadius(l.s) - l.radial);
+        double d = l.radial - outerAt(l);
+        if (p.hasCanal) d = std::max(d, innerAt(l) - l.radial);
         if (!p.holes.empty()) d = std::max(d, -holeDistance(x));
         return d;
     }
 };
 
 }  // namespace
+
+void reshapePickedBone(PhantomParams& params, const BoneShape& shape) {
+    if (shape.empty()) return;
+    if (params.longBones.empty() ||
+        (params.preset != "long-bone" && params.preset != "curved-bone" && params.preset != "defect-bone"))
+        throw InvalidInput("--radius, --radius-variation, --wavelength, --taper, --half-length, --bend, --ellipticity "
+                           "and --pick-distance apply to the long-bone, curved-bone and defect-bone presets, not to '" +
+                           params.preset + "'");
+    LongBoneParams& bone = params.longBones[0];
+    const auto reach = [](const LongBoneParams& b) {
+        return b.outerRadiusMm * (1.0 + std::abs(b.radiusVariation)) * (1.0 + std::abs(b.ellipticity)) +
+               std::abs(b.bendMm);
+    };
+    const double before = reach(bone);
+    const auto set = [](const std::optional<double>& v, bool ok, const char* what, double& field) {
+        if (!v) return;
+        if (!ok) throw InvalidInput(what);
+        field = *v;
+    };
+    set(shape.radiusMm, shape.radiusMm && *shape.radiusMm > 0.0, "--radius must be a positive length in mm",
+        bone.outerRadiusMm);
+    set(shape.radiusVariation, shape.radiusVariation && *shape.radiusVariation >= 0.0 && *shape.radiusVariation <= 0.5,
+        "--radius-variation must be 0..0.5 (a fraction of the radius)", bone.radiusVariation);
+    set(shape.wavelengthMm, shape.wavelengthMm && *shape.wavelengthMm > 0.0, "--wavelength must be a positive length in mm",
+        bone.wavelengthMm);
+    set(shape.taperPerMm, shape.taperPerMm && std::abs(*shape.taperPerMm) <= 0.2,
+        "--taper must be within ±0.2 mm of radius per mm", bone.taperPerMm);
+    set(shape.halfLengthMm, shape.halfLengthMm && *shape.halfLengthMm > 0.0, "--half-length must be a positive length in mm",
+        bone.halfLengthMm);
+    set(shape.bendMm, shape.bendMm && std::abs(*shape.bendMm) <= bone.halfLengthMm,
+        "--bend must be within ± the bone's half length", bone.bendMm);
+    set(shape.ellipticity, shape.ellipticity && std::abs(*shape.ellipticity) <= 0.5, "--ellipticity must be within ±0.5",
+        bone.ellipticity);
+    double station = params.pickStationMm;
+    if (shape.pickDistanceMm) {
+        if (!(*shape.pickDistanceMm > 0.0)) throw InvalidInput("--pick-distance must be a positive length in mm");
+        station = 0.5 * *shape.pickDistanceMm;
+    }
+    if (!(station < bone.halfLengthMm))
+        throw InvalidInput("the picks (±" + formatNumber(station) + " mm) must lie within the bone's half length (" +
+                           formatNumber(bone.halfLengthMm) + " mm): give a larger --half-length or --pick-distance below it");
+    const double minRadius = bone.outerRadiusMm * (1.0 - bone.radiusVariation) * (1.0 - std::abs(bone.ellipticity)) -
+                             std::abs(bone.taperPerMm) * bone.halfLengthMm;
+    if (bone.hasCanal && !(bone.cortexMm < minRadius))
+        throw InvalidInput("the bone's smallest outer radius (" + formatNumber(minRadius) + " mm) must exceed its cortex (" +
+                           formatNumber(bone.cortexMm) + " mm): give a larger --radius, a smaller --taper or a shorter "
+                           "--half-length, or a thinner --cortex");
+    if (params.longBones.size() > 1) {  // keep the neighbour's gap
+        LongBoneParams& other = params.longBones[1];
+        Vec3d away = other.centreMm - bone.centreMm;
+        away.normalize();
+        other.centreMm += away * std::max(0.0, reach(bone) - before);
+    }
+    params.pickStationMm = station;
+    params.pickStartMm = pointOnOuterWall(bone, -station);
+    params.pickEndMm = pointOnOuterWall(bone, station);
+}
 
 Vec3d pointOnOuterWall(const LongBoneParams& bone, double station, double angleDeg) {
     Tube t;
@@ -155,7 +224,8 @@ Vec3d pointOnOuterWall(const LongBoneParams& bone, double station, double angleD
         t.v = t.u.cross(w);
         t.w = w;
     }
-    return t.centre(station) + t.radialDirection(station, angleDeg) * t.outerRadius(station);
+    const Vec3d e = t.radialDirection(station, angleDeg);
+    return t.centre(station) + e * (t.outerRadius(station) * t.sectionScale(station, e));
 }
 
 namespace {
@@ -209,7 +279,7 @@ struct Phantom::Impl {
             if (t->p.hasCanal) {
                 const Tube::Local l = t->local(x);
                 if (std::abs(l.s) <= t->p.halfLengthMm) {
-                    const double d = l.radial - t->innerRadius(l.s);
+                    const double d = l.radial - t->innerAt(l);
                     base += (P.marrowHu - base) * coverage(d, P.blurMm);
                     nearest = std::min(nearest, std::abs(d));
                 }
@@ -474,6 +544,7 @@ PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3
         bone.holes.push_back({0.1 * pickStation, 270.0, std::max(8.0, 2.6 * p.suggestedHoleDiameterMm)});
     p.longBones = {bone, second};
 
+    p.pickStationMm = pickStation;
     p.pickStartMm = pointOnOuterWall(bone, -pickStation);
     p.pickEndMm = pointOnOuterWall(bone, pickStation);
     return p;
@@ -503,7 +574,8 @@ Phantom::Phantom(PhantomParams params) : mImpl(std::make_unique<Impl>()), mParam
             t.v = t.u.cross(w);
             t.w = w;
         }
-        t.reach = b.outerRadiusMm * (1.0 + std::abs(b.radiusVariation)) +
+        if (!(std::abs(b.ellipticity) <= 0.5)) throw InvalidInput("phantom: the ellipticity must be within ±0.5");
+        t.reach = b.outerRadiusMm * (1.0 + std::abs(b.radiusVariation)) * (1.0 + std::abs(b.ellipticity)) +
                   std::abs(b.taperPerMm) * b.halfLengthMm + std::abs(b.bendMm);
         mImpl->tubes.push_back(t);
     }
@@ -606,14 +678,14 @@ void Phantom::readSlice(std::int64_t k, float* out) {
 double Phantom::outerWallDistance(const Vec3d& x, std::size_t b) const {
     const Tube& t = mImpl->tubes.at(b);
     const Tube::Local l = t.local(x);
-    return l.radial - t.outerRadius(l.s);
+    return l.radial - t.outerAt(l);
 }
 
 double Phantom::canalDistance(const Vec3d& x, std::size_t b) const {
     const Tube& t = mImpl->tubes.at(b);
     if (!t.p.hasCanal) return kFar;
     const Tube::Local l = t.local(x);
-    return l.radial - t.innerRadius(l.s);
+    return l.radial - t.innerAt(l);
 }
 
 Vec3d Phantom::axisTangentAt(const Vec3d& x, std::size_t b) const {
@@ -633,8 +705,8 @@ double Phantom::stationOf(const Vec3d& x, std::size_t b) const {
 Vec3d Phantom::holeCentreOnWall(std::size_t h, std::size_t b) const {
     const Tube& t = mImpl->tubes.at(b);
     const auto& hole = t.p.holes.at(h);
-    return t.centre(hole.stationMm) +
-           t.radialDirection(hole.stationMm, hole.angleDeg) * t.outerRadius(hole.stationMm);
+    const Vec3d e = t.radialDirection(hole.stationMm, hole.angleDeg);
+    return t.centre(hole.stationMm) + e * (t.outerRadius(hole.stationMm) * t.sectionScale(hole.stationMm, e));
 }
 
 Vec3d Phantom::holeDirection(std::size_t h, std::size_t b) const {
@@ -687,6 +759,7 @@ std::string Phantom::describeJson() const {
                          {"radius_variation", t.p.radiusVariation},
                          {"wavelength_mm", t.p.wavelengthMm},
                          {"taper_per_mm", t.p.taperPerMm},
+                         {"ellipticity", t.p.ellipticity},
                          {"has_canal", t.p.hasCanal},
                          {"holes", holes}});
     }

@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -33,6 +34,7 @@ struct LongBoneParams {
     double taperPerMm = 0.0;        ///< radius change per mm along the axis
     double bendMm = 0.0;            ///< sagitta of the axis curve over ±halfLength
     double bendAngleDeg = 0.0;      ///< turns the plane of the bend about the axis (0: towards S's side)
+    double ellipticity = 0.0;       ///< elliptic section: radius × (1 + e·cos 2φ), φ from the bend direction
     bool hasCanal = true;
     std::vector<PhantomHole> holes;
 };
@@ -98,6 +100,7 @@ struct PhantomParams {
     /// Suggested picks (LPS mm, on the outer wall of the first long bone) and parameters.
     Vec3d pickStartMm{0.0, 0.0, 0.0};
     Vec3d pickEndMm{0.0, 0.0, 0.0};
+    double pickStationMm = 0.0;  ///< long-bone presets: the picks lie on the first bone's outer wall at ∓ this station
     double suggestedHoleDiameterMm = 2.5;
 };
 
@@ -109,6 +112,21 @@ struct PhantomParams {
 /// @throw InvalidInput for an unknown preset.
 PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3],
                             const Vec3d& spacingMm);
+
+/// The picked (first) long bone's shape, where it departs from a preset's: unset fields keep the
+/// preset's value.
+struct BoneShape {
+    std::optional<double> radiusMm, radiusVariation, wavelengthMm, taperPerMm, halfLengthMm, bendMm, ellipticity;
+    std::optional<double> pickDistanceMm;  ///< along the axis between the suggested picks
+    bool empty() const {
+        return !radiusMm && !radiusVariation && !wavelengthMm && !taperPerMm && !halfLengthMm && !bendMm &&
+               !ellipticity && !pickDistanceMm;
+    }
+};
+/// @brief Reshape the picked long bone of a long-bone preset; the neighbouring bone moves away by
+/// as much as the bone grows, the suggested picks follow the bone.
+/// @throw InvalidInput naming the option (--radius, --taper …) that is out of range.
+void reshapePickedBone(PhantomParams& params, const BoneShape& shape);
 
 /// The LPS point at `station` (mm along the axis from its centre) on a long bone's outer wall,
 /// at `angleDeg` around the axis in its cross-section frame (the suggested picks use 90°).

@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "tools/common/extract_job.h"
+#include "tools/common/fixture_job.h"
 
 #include "engine/core/errors.h"
 #include "engine/core/mask_ops.h"
@@ -144,6 +145,12 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
         rep["outer_surface"]["smoothing"] = {{"max_displacement_bound_voxels", o.smooth},
                                              {"max_displacement_mm", r.surface.smoothing->maxDisplacementMm},
                                              {"mean_displacement_mm", r.surface.smoothing->meanDisplacementMm}};
+    {
+        const auto& planes = rep["cut"]["planes"];
+        const auto v3 = [](const nlohmann::json& a) { return engine::Vec3d(a[0].get<double>(), a[1].get<double>(), a[2].get<double>()); };
+        const engine::Vec3d axis = v3(planes["start"]["normal_lps"]) + v3(planes["end"]["normal_lps"]);
+        if (axis.length() > 0.0) rep["outer_surface"]["size"] = surfaceSizeJson(r.surface.surface.mesh, axis.unit());
+    }
     rep["outputs"] = {{"stages_vdb", !o.noStages}, {"preview", !o.noPreview}};
     rep["warnings"] = warnings;
     return r;
@@ -156,7 +163,14 @@ void printOuterSurfaceSummary(const ExtractJobResult& r) {
               << (q.isManifold() && q.degenerateTriangles == 0 ? "manifold" : "NOT manifold")
               << (r.surface.selfIntersections ? ", " + std::to_string(r.surface.selfIntersections) + " self-intersecting triangle pairs"
                                               : "")
-              << ", area " << q.area << " mm²\n"
+              << ", area " << q.area << " mm²\n";
+    if (r.report["outer_surface"].contains("size")) {
+        const auto& z = r.report["outer_surface"]["size"];
+        std::cout << "R spans " << engine::formatNumber(z["length_along_axis_mm"].get<double>())
+                  << " mm along the bone axis, section diameter " << engine::formatNumber(z["min_diameter_mm"].get<double>())
+                  << "–" << engine::formatNumber(z["max_diameter_mm"].get<double>()) << " mm\n";
+    }
+    std::cout
               << "level set: " << r.front.front.iterations << " steps"
               << (r.front.front.converged ? "" : " (iteration cap)") << "\n";
 }

@@ -2,6 +2,7 @@
 #include "tools/common/fixture_job.h"
 
 #include "engine/core/errors.h"
+#include "engine/fixture/seat.h"
 #include "engine/io/mesh_io.h"
 #include "engine/meshing/mesh_quality.h"
 #include "engine/preview/render.h"
@@ -12,6 +13,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -24,14 +27,20 @@ using engine::Vec3d;
 void FixtureJobOptions::add(CLI::App& sub) {
     sub.add_option("--plate", plate,
                    "Preliminary plate model (STL, OBJ, PLY or 3MF, mm) with two flat main faces; "
-                   "default: the plate 'ctfix plate' makes with its defaults");
+                   "default: a plate sized from the bone (length from the distance between the cuts, width from the "
+                   "bone's width; see report.json fixture.plate)");
     sub.add_option("--pose", pose,
                    "Pose JSON: the plate model's rigid motion into patient space (see docs/cli.md)");
     sub.add_option("--place-at", placeAt,
                    "Place the plate automatically, centred at this LPS point on the bone, along the bone axis")
         ->delimiter(',')
         ->expected(3);
-    sub.add_option("--lift", lift, "With --place-at: lift the plate's bottom this far off the bone, mm (default 0)");
+    sub.add_option("--lift", lift,
+                   "Automatic placement: lift the plate's bottom this far above its seat on the bone, mm (default 0)");
+    sub.add_option("--placement", placement,
+                   "Automatic placement: seated (default: the plate rests on the bone's high points under it, its "
+                   "normal through the bone's axis) or tangent (§6: tangent to R at one point, along its mean normal)")
+        ->check(CLI::IsMember({"seated", "tangent"}));
     sub.add_option("--thickness-mode", mode,
                    "flat-top: keep the plate's flat top, thickness varies (default); "
                    "uniform: a constant thickness along the bone's normal")
@@ -174,19 +183,18 @@ PreparedFixture prepareFixture(const FixtureJobOptions& o) {
     p.params.maxGapMm = o.maxGap;
     engine::validate(p.params);
     if (!std::isfinite(o.lift)) throw InvalidInput("--lift must be finite");
-    if (o.plate.empty()) {
-        const engine::PlateParams gp;
-        p.plate = engine::analyzePlate(engine::generatePlate(gp), "generated plate");
-        p.plateSource = {{"generated", {{"length_mm", gp.lengthMm}, {"width_mm", gp.widthMm},
-                                        {"thickness_mm", gp.thicknessMm}, {"holes", gp.holes},
-                                        {"hole_diameter_mm", gp.holeDiameterMm}, {"waist", gp.waist}}}};
-    } else {
+    if (o.placement != "seated" && !o.pose.empty()) throw UsageError("--placement applies to automatic placement, not to --pose");
+    if (!o.plate.empty()) {
         p.plate = engine::analyzePlate(engine::readMesh(o.plate), o.plate);
         p.plateSource = {{"file", o.plate}};
+    } else if (!o.pose.empty()) {
+        throw UsageError("--pose needs --plate: a pose places a given plate model (the default plate is sized and "
+                         "placed from the bone)");
     }
     if (!o.pose.empty()) p.pose = readPoseFile(o.pose);
     if (!o.placeAt.empty()) p.placeAt = toVec3(o.placeAt, "--place-at");
     p.lift = o.lift;
+    p.tangent = o.placement == "tangent";
     return p;
 }
 
@@ -201,8 +209,12 @@ SurfaceSource surfaceFromReport(engine::Mesh mesh, const nlohmann::json& rep, co
         const auto v3 = [](const nlohmann::json& a) { return Vec3d(a[0].get<double>(), a[1].get<double>(), a[2].get<double>()); };
         const Vec3d ns = v3(planes.at("start").at("normal_lps")), ne = v3(planes.at("end").at("normal_lps"));
         s.boneAxis = (ns + ne).unit();  // v_s points toward p_e, v_e away from p_s: both along start → end
+        for (const char* which : {"start", "end"})
+            s.planes.push_back({v3(planes.at(which).at("point_lps_mm")), v3(planes.at(which).at("normal_lps"))});
         const auto& picks = rep.at("cut").at("picks");
         s.defaultPlace = (v3(picks.at("start").at("snapped_lps_mm")) + v3(picks.at("end").at("snapped_lps_mm"))) * 0.5;
+        if (rep.contains("inputs") && rep["inputs"].contains("ct") && rep["inputs"]["ct"].is_string())
+            s.sourceCt = rep["inputs"]["ct"].get<std::string>();
     } catch (const nlohmann::json::exception& e) {
         throw InvalidInput(where + ": not a ctfix extract report (" + std::string(e.what()) + ")");
     }
@@ -281,6 +293,47 @@ SurfaceSource surfaceFromFile(const std::string& path, double voxelSizeMm, const
 
 // ---------------------------------------------------------------------------------------------
 
+namespace {
+
+nlohmann::json plateParamsJson(const engine::PlateParams& gp) {
+    return {{"length_mm", gp.lengthMm}, {"width_mm", gp.widthMm}, {"thickness_mm", gp.thicknessMm},
+            {"holes", gp.holes}, {"hole_diameter_mm", gp.holeDiameterMm}, {"waist", gp.waist}};
+}
+
+/// How much bone there is along the axis, centred on `point`: twice the distance to the nearer
+/// cutting plane (or to R's nearer end when the planes are unknown).
+double availableLength(const SurfaceSource& surface, const engine::BoneFrame& f, const Vec3d& point) {
+    double nearer = std::numeric_limits<double>::max();
+    if (surface.planes.size() == 2) {
+        for (const auto& pl : surface.planes) {
+            const double along = f.axis.dot(pl.normal);
+            if (std::abs(along) < 1e-6) continue;
+            nearer = std::min(nearer, std::abs((pl.point - point).dot(pl.normal) / along));
+        }
+    } else {
+        double lo = 0.0, hi = 0.0;
+        for (const auto& p : surface.mesh.points) {
+            const double s = (Vec3d(p) - point).dot(f.axis);
+            lo = std::min(lo, s);
+            hi = std::max(hi, s);
+        }
+        nearer = std::min(-lo, hi);
+    }
+    return 2.0 * nearer;
+}
+
+}  // namespace
+
+nlohmann::json surfaceSizeJson(const engine::Mesh& r, const Vec3d& axis) {
+    const engine::SectionSize s = engine::measureSection(r, axis);
+    return {{"length_along_axis_mm", s.lengthMm},
+            {"min_diameter_mm", s.minDiameterMm},
+            {"max_diameter_mm", s.maxDiameterMm},
+            {"mean_diameter_mm", s.meanDiameterMm},
+            {"sections", s.sections},
+            {"measured", "calipers of R's 1 mm slices across the bone axis (36 directions), ragged ends left out"}};
+}
+
 FixtureJobResult runFixtureJob(const PreparedFixture& p, const SurfaceSource& surface, engine::StageLog& log) {
     FixtureJobResult r;
     engine::FixtureParams params = p.params;
@@ -290,6 +343,8 @@ FixtureJobResult runFixtureJob(const PreparedFixture& p, const SurfaceSource& su
         engine::RigidPose pose;
         std::string how;
         if (p.pose) {
+            r.plate = *p.plate;
+            r.report["plate"] = p.plateSource;
             pose = *p.pose;
             how = "pose file";
         } else {
@@ -304,25 +359,70 @@ FixtureJobResult runFixtureJob(const PreparedFixture& p, const SurfaceSource& su
             if (!surface.boneAxis) throw UsageError("--place-at needs the bone axis: give --axis X,Y,Z");
             where.boneAxisLps = *surface.boneAxis;
             where.liftMm = p.lift;
-            pose = engine::placePlate(query, p.plate, where);
+            if (p.plate) {
+                r.plate = *p.plate;
+                r.report["plate"] = p.plateSource;
+            } else {
+                // A plate that fits: as long as the bone between the cuts allows, half as wide as the bone.
+                const engine::BoneFrame f0 = engine::boneFrameAt(surface.mesh, where.pointLps, where.boneAxisLps, 15.0);
+                const double available = availableLength(surface, f0, where.pointLps);
+                const double reach = 0.5 * std::min(60.0, std::max(4.0, available - 4.0));
+                const engine::BoneFrame f = engine::boneFrameAt(surface.mesh, where.pointLps, where.boneAxisLps, reach);
+                const engine::PlateSizing sized =
+                    engine::sizeDefaultPlate(available, engine::boneWidthAcross(surface.mesh, f, reach));
+                r.plate = engine::analyzePlate(engine::generatePlate(sized.params), "default plate");
+                r.report["plate"] = {{"generated", plateParamsJson(sized.params)},
+                                     {"sized_from", {{"available_length_mm", sized.availableLengthMm},
+                                                     {"bone_width_mm", sized.boneWidthMm},
+                                                     {"rule", sized.rule}}}};
+            }
+            const engine::RigidPose tangent = engine::placePlate(query, r.plate, where);
+            nlohmann::json placement = {{"point_lps_mm", toJson(where.pointLps)},
+                                        {"bone_axis_lps", toJson(where.boneAxisLps)},
+                                        {"lift_mm", where.liftMm},
+                                        {"method", p.tangent ? "tangent" : "seated"}};
+            if (p.tangent) {
+                pose = tangent;
+            } else {
+                engine::SeatRequest req;
+                req.pointLps = where.pointLps;
+                req.boneAxisLps = where.boneAxisLps;
+                req.liftMm = where.liftMm;
+                req.clearanceMm = params.clearanceMm;
+                const engine::Seat seat = engine::seatPlate(surface.mesh, r.plate, req);
+                pose = seat.pose;
+                placement["seat"] = {
+                    {"axis_point_lps_mm", toJson(seat.frame.axisPoint)},
+                    {"local_axis_lps", toJson(seat.frame.axis)},
+                    {"radial_lps", toJson(seat.frame.radial)},
+                    {"bone_radius_mm", seat.frame.radiusMm},
+                    {"pitch_deg", seat.pitchDeg},
+                    {"contacts", seat.contacts},
+                    {"contact_groups", seat.contactGroups},
+                    {"contact_span_mm", seat.contactSpanMm},
+                    {"highest_point_lps_mm", toJson(seat.highestLps)},
+                    {"vertices_under_plate", seat.verticesUnder},
+                    {"rotation_from_tangent_pose_deg", engine::rotationBetweenDeg(tangent, seat.pose)},
+                    {"rule", "the plate's bottom plane rests on R's highest points under its outline (no vertex of R "
+                             "above it), its normal through the local axis; it may pitch along the bone (least "
+                             "potential energy within ±15°), not roll"}};
+            }
             how = p.placeAt ? "placed at --place-at" : "placed between the picks";
-            r.report["placement"] = {{"point_lps_mm", toJson(where.pointLps)},
-                                     {"bone_axis_lps", toJson(where.boneAxisLps)},
-                                     {"lift_mm", where.liftMm}};
+            r.report["placement"] = placement;
         }
-        r.fixture = engine::designFixture(query, p.plate, pose, params);
+        r.fixture = engine::designFixture(query, r.plate, pose, params);
         r.report["pose_source"] = how;
+        if (surface.boneAxis) r.report["surface_size"] = surfaceSizeJson(surface.mesh, *surface.boneAxis);
     });
     const engine::FixtureResult& f = r.fixture;
-    r.posedPlate = p.plate.mesh;
+    r.posedPlate = r.plate.mesh;
     for (auto& pt : r.posedPlate.points) pt = openvdb::Vec3f(f.pose.apply(Vec3d(pt)));
     const engine::MeshQuality& q = f.quality;
     nlohmann::json warnings = nlohmann::json::array();
     for (const auto& w : f.warnings) warnings.push_back({{"code", "fixture"}, {"message", w}});
     nlohmann::json& rep = r.report;
-    rep["plate"] = p.plateSource;
-    rep["plate"]["thickness_mm"] = p.plate.thicknessMm;
-    rep["plate"]["main_face_area_mm2"] = p.plate.faces[f.bottomFace].areaMm2;
+    rep["plate"]["thickness_mm"] = r.plate.thicknessMm;
+    rep["plate"]["main_face_area_mm2"] = r.plate.faces[f.bottomFace].areaMm2;
     rep["plate"]["bottom_face"] = f.bottomFace;
     rep["pose"] = poseJson(f.pose);
     rep["frame_lps"] = {{"origin", toJson(f.frameOrigin)}, {"long_axis", toJson(f.frameU)},
@@ -334,6 +434,9 @@ FixtureJobResult runFixtureJob(const PreparedFixture& p, const SurfaceSource& su
                          {"max_gap_mm", params.maxGapMm},
                          {"voxel_size_mm", params.voxelSizeMm}};
     rep["surface"] = surface.description;
+    rep["gap_to_r_mm"] = {{"min", f.gapMinMm}, {"max", f.gapMaxMm},
+                          {"measured", "height of the posed plate's bottom face above R along its normal, over the "
+                                       "outline (< 0: R rises above it)"}};
     rep["volume_mm3"] = q.signedVolume;
     rep["contact_area_mm2"] = f.contactAreaMm2;
     rep["thickness"] = {{"min_mm", f.minThicknessMm}, {"max_mm", f.maxThicknessMm},
@@ -348,9 +451,41 @@ FixtureJobResult runFixtureJob(const PreparedFixture& p, const SurfaceSource& su
                       {"consistently_oriented", q.isConsistentlyOriented()}, {"components", q.components},
                       {"genus", q.genus()}, {"self_intersections", f.selfIntersections},
                       {"degenerate_triangles", q.degenerateTriangles}};
+    r.print = engine::layOnBed(f);
+    const engine::PrintLayout& bed = r.print;
+    nlohmann::json rows = nlohmann::json::array();
+    for (int i = 0; i < 3; ++i)
+        rows.push_back({bed.pose.rotation(i, 0), bed.pose.rotation(i, 1), bed.pose.rotation(i, 2), bed.pose.translation[i]});
+    rows.push_back({0.0, 0.0, 0.0, 1.0});
+    rep["print"] = {{"files", {"fixture_print.3mf", "fixture_print.stl"}},
+                         {"lps_to_bed_matrix", rows},
+                         {"extent_mm", toJson(bed.extentMm)},
+                         {"bed_mm", {200, 200}},
+                         {"fits_bed", bed.fitsBed},
+                         {"orientation", "the plate's outer side (its flat top in flat-top mode) on the bed, its "
+                                         "long axis along x"}};
+    if (!bed.fitsBed)
+        warnings.push_back({{"code", "print_bed"},
+                                        {"message", "the fixture (" + engine::formatNumber(bed.extentMm[0]) + " × " +
+                                                        engine::formatNumber(bed.extentMm[1]) +
+                                                        " mm) is larger than a 200 × 200 mm bed; fixture_print is "
+                                                        "placed at the bed's corner"}});
     rep["warnings"] = warnings;
     return r;
 }
+
+namespace {
+
+/// The date for file metadata: SOURCE_DATE_EPOCH when set (reproducible outputs), else today (UTC).
+std::string creationDate() {
+    std::time_t t = std::time(nullptr);
+    if (const char* e = std::getenv("SOURCE_DATE_EPOCH")) t = std::time_t(std::strtoll(e, nullptr, 10));
+    char buf[16];
+    std::strftime(buf, sizeof buf, "%Y-%m-%d", std::gmtime(&t));
+    return buf;
+}
+
+}  // namespace
 
 void writeFixtureOutputs(const std::string& dir, const SurfaceSource& surface, const FixtureJobResult& r,
                          engine::StageLog& log, bool previews) {
@@ -358,6 +493,23 @@ void writeFixtureOutputs(const std::string& dir, const SurfaceSource& surface, c
         engine::writeMesh(dir + "/fixture.stl", r.fixture.mesh);
         engine::writeMesh(dir + "/fixture.3mf", r.fixture.mesh);
         engine::writeMesh(dir + "/plate_posed.stl", r.posedPlate);
+        // The print-ready copy: outer side down on a 200 mm bed.
+        const engine::PrintLayout& bed = r.print;
+        engine::MeshMetadata meta;
+        meta.name = "ctfix fixture";
+        meta.entries = {{"Title", "ctfix fixture"},
+                        {"Application", std::string("ctfix ") + kCtfixVersion},
+                        {"CreationDate", creationDate()},
+                        {"Description", "patient-specific fixture from " +
+                                            (surface.sourceCt.empty() ? std::string("an outer bone surface")
+                                                                      : "the CT " + surface.sourceCt) +
+                                            "; laid outer side down on a 200 x 200 mm bed (print frame, not patient "
+                                            "space; fixture.3mf holds it in LPS)"}};
+        engine::writeMesh(dir + "/fixture_print.3mf", engine::MeshFormat::ThreeMf, bed.mesh, false,
+                          engine::MeshSpace::PrintBed, meta);
+        engine::writeMesh(dir + "/fixture_print.stl", engine::MeshFormat::Stl, bed.mesh, false,
+                          engine::MeshSpace::PrintBed);
+
         if (!previews) return;
         const std::string preview = dir + "/preview";
         std::filesystem::create_directories(preview);
@@ -380,8 +532,26 @@ void writeFixtureOutputs(const std::string& dir, const SurfaceSource& surface, c
     });
 }
 
-void printFixtureSummary(const FixtureJobResult& r) {
+void printFixtureSummary(const FixtureJobResult& r, bool withSurfaceSize) {
     const auto& rep = r.report;
+    const auto num = [](const nlohmann::json& j) { return engine::formatNumber(j.get<double>()); };
+    if (withSurfaceSize && rep.contains("surface_size")) {
+        const auto& z = rep["surface_size"];
+        std::cout << "R: " << num(z["length_along_axis_mm"]) << " mm along the bone axis, section diameter "
+                  << num(z["min_diameter_mm"]) << "–" << num(z["max_diameter_mm"]) << " mm\n";
+    }
+    if (rep["plate"].contains("generated")) {
+        const auto& g = rep["plate"]["generated"];
+        std::cout << "plate (sized from the bone): " << num(g["length_mm"]) << " × " << num(g["width_mm"]) << " × "
+                  << num(g["thickness_mm"]) << " mm, " << g["holes"] << " hole(s) of " << num(g["hole_diameter_mm"])
+                  << " mm\n";
+    }
+    if (rep.contains("placement") && rep["placement"].contains("seat")) {
+        const auto& st = rep["placement"]["seat"];
+        std::cout << "seat: resting on " << st["contact_groups"] << " contact region(s) (" << st["contacts"]
+                  << " points), pitch " << num(st["pitch_deg"]) << "°, gap to R " << num(rep["gap_to_r_mm"]["min"])
+                  << "–" << num(rep["gap_to_r_mm"]["max"]) << " mm\n";
+    }
     std::cout << "fixture: " << rep["quality"]["triangles"] << " triangles, volume " << rep["volume_mm3"].get<double>()
               << " mm³, genus " << rep["quality"]["genus"] << ", thickness " << rep["thickness"]["min_mm"].get<double>()
               << "–" << rep["thickness"]["max_mm"].get<double>() << " mm, contact area "

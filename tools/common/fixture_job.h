@@ -22,6 +22,7 @@ struct FixtureJobOptions {
     std::string pose;             ///< pose JSON; or
     std::vector<double> placeAt;  ///< automatic placement at this LPS point
     double lift = 0.0;
+    std::string placement = "seated";
     std::string mode = "flat-top";
     double thickness = std::numeric_limits<double>::quiet_NaN();  ///< NaN: the plate model's
     double clearance = 0.0;
@@ -33,11 +34,12 @@ struct FixtureJobOptions {
 
 /// The plate, pose and parameters, read and checked before any heavy work.
 struct PreparedFixture {
-    engine::PlateModel plate;
-    nlohmann::json plateSource;              ///< file or generated parameters
+    std::optional<engine::PlateModel> plate; ///< from --plate; none: a default plate sized from R
+    nlohmann::json plateSource;              ///< the file (a sized default plate is described by the job)
     std::optional<engine::RigidPose> pose;   ///< from --pose
     std::optional<engine::Vec3d> placeAt;    ///< from --place-at
     double lift = 0.0;
+    bool tangent = false;                    ///< --placement tangent: §6's pose, tangent at one point
     engine::FixtureParams params;            ///< voxel size filled in later
 };
 
@@ -56,6 +58,11 @@ struct SurfaceSource {
     double voxelSizeMm = 0.5;
     std::optional<engine::Vec3d> boneAxis;      ///< LPS, start → end
     std::optional<engine::Vec3d> defaultPlace;  ///< LPS, between the picks
+    struct PlaneLps {
+        engine::Vec3d point, normal;
+    };
+    std::vector<PlaneLps> planes;               ///< the cutting planes, when known
+    std::string sourceCt;                       ///< the CT R came from, when known
     nlohmann::json description;
 };
 
@@ -69,18 +76,24 @@ SurfaceSource surfaceFromExtract(const std::string& dir);
 SurfaceSource surfaceFromFile(const std::string& path, double voxelSizeMm, const std::vector<double>& axis);
 
 struct FixtureJobResult {
+    engine::PlateModel plate;  ///< the plate used (the file's, or the default sized from R)
     engine::FixtureResult fixture;
     engine::Mesh posedPlate;
+    engine::PrintLayout print;  ///< the print-ready copy
     nlohmann::json report;  ///< the "fixture" section of report.json
 };
 
 FixtureJobResult runFixtureJob(const PreparedFixture& prepared, const SurfaceSource& surface, engine::StageLog& log);
 
-/// fixture.stl, fixture.3mf, plate_posed.stl and (with `previews`) preview/fixture-*.png into `dir`.
+/// fixture.stl, fixture.3mf, plate_posed.stl, the print-ready fixture_print.3mf/.stl and (with
+/// `previews`) preview/fixture-*.png into `dir`.
 void writeFixtureOutputs(const std::string& dir, const SurfaceSource& surface, const FixtureJobResult& result,
                          engine::StageLog& log, bool previews = true);
 
-/// One line per fact for the terminal.
-void printFixtureSummary(const FixtureJobResult& result);
+/// R's size along the bone axis (length, section calipers) for report.json.
+nlohmann::json surfaceSizeJson(const engine::Mesh& r, const engine::Vec3d& axis);
+
+/// One line per fact for the terminal (R's size too unless the extract summary said it).
+void printFixtureSummary(const FixtureJobResult& result, bool withSurfaceSize = true);
 
 }  // namespace tools

@@ -74,7 +74,8 @@ int runFixtureCommand(const FixtureCommandOptions& o, const GlobalOptions& g) {
     writeJsonFile(dir + "/report.json", report);
     outputs.commitAll();
     printFixtureSummary(r);
-    std::cout << "written: " << o.out << "/fixture.stl, fixture.3mf, plate_posed.stl, report.json, preview/\n";
+    std::cout << "written: " << o.out
+              << "/fixture.stl, fixture.3mf, fixture_print.3mf, fixture_print.stl, plate_posed.stl, report.json, preview/\n";
     return kExitOk;
 }
 

@@ -28,6 +28,7 @@ struct PhantomOptions {
     double cortexMm = -1.0;
     std::vector<double> foramina;  ///< empty: the preset's
     bool noSecondBone = false;
+    engine::BoneShape shape;  ///< the picked long bone's shape (unset: the preset's)
     std::string out;
     std::string format;
     std::string compression = "none";
@@ -93,6 +94,11 @@ int runPhantom(const PhantomOptions& o, const GlobalOptions& g) {
             }
         }
     }
+    try {
+        engine::reshapePickedBone(params, o.shape);
+    } catch (const engine::InvalidInput& e) {
+        throw UsageError(e.what());
+    }
     if (o.noSecondBone && params.longBones.size() > 1) params.longBones.resize(1);
     engine::Phantom phantom(params);
 
@@ -153,6 +159,18 @@ void addPhantomCommand(CLI::App& app, GlobalOptions& globals, Runner& runner) {
     sub->add_option("--foramina", o->foramina, "Diameters of the picked bone's foramina, mm (D1,D2,…)")
         ->delimiter(',');
     sub->add_flag("--no-second-bone", o->noSecondBone, "Leave out the neighbouring bone");
+    sub->add_option("--radius", o->shape.radiusMm, "Outer radius of the picked long bone, mm");
+    sub->add_option("--radius-variation", o->shape.radiusVariation,
+                    "Relative amplitude of its radius wave along the axis, 0..0.5 (a wavy shaft)");
+    sub->add_option("--wavelength", o->shape.wavelengthMm, "Wavelength of that radius wave, mm");
+    sub->add_option("--taper", o->shape.taperPerMm, "Radius change per mm along the axis (a tapered shaft)");
+    sub->add_option("--half-length", o->shape.halfLengthMm,
+                    "The bone runs this far either way from its centre, mm (default: out of the volume)");
+    sub->add_option("--bend", o->shape.bendMm,
+                    "Sagitta of the axis curve over the bone's length, mm (a bowed shaft; curvature 2·bend/half-length²)");
+    sub->add_option("--ellipticity", o->shape.ellipticity, "Elliptic section: radius × (1 + e·cos 2φ), |e| ≤ 0.5");
+    sub->add_option("--pick-distance", o->shape.pickDistanceMm,
+                    "Distance along the axis between the suggested picks, mm (default: about half the volume)");
     sub->add_option("--out", o->out, "Output file (.nii, .nii.gz, .nrrd, .mha, .vdb) or DICOM folder")
         ->required();
     sub->add_option("--format", o->format, "nifti, dicom, nrrd, mha or vdb (default: from --out)");

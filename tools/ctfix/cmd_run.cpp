@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: Apache-2.0
 // ctfix run: CT → cut → level set → hole filling → R → fixture, in one command and one folder.
+#include "engine/core/errors.h"
 #include "tools/common/cli_helpers.h"
 #include "tools/common/console_progress.h"
 #include "tools/common/exit_codes.h"
@@ -32,17 +33,33 @@ int runRun(const RunOptions& o, const GlobalOptions& g) {
     noteWarnings(progress, x.report["warnings"]);
     SurfaceSource surface = surfaceFromReport(x.surface.surface.mesh, x.report, "the extract report");
     surface.description = {{"from", "this run"}, {"voxel_size_mm", surface.voxelSizeMm}};
-    FixtureJobResult f = runFixtureJob(prepared, surface, x.log);
+    x.report["command"] = "run";
+    FixtureJobResult f;
+    try {
+        f = runFixtureJob(prepared, surface, x.log);
+    } catch (const engine::InvalidInput& e) {
+        // The fixture is refused for a reason of its own (plate, pose, fit): R and its stages are
+        // fine, so they are kept for `ctfix fixture --surface-from` with other plate options.
+        const std::string why = e.what();
+        x.report["fixture"] = {{"failed", why}};
+        x.report["warnings"].push_back({{"code", "fixture_failed"}, {"message", "the fixture stage refused: " + why}});
+        writeExtractOutputs(dir, o.extract, x);
+        outputs.commitAll();
+        printOuterSurfaceSummary(x);
+        throw engine::InvalidInput(why + "\nthe extract outputs (R, stages, report.json) are kept in " + o.out +
+                                   "; try other plate options with: ctfix fixture --surface-from " + o.out +
+                                   " --out FOLDER …");
+    }
     noteWarnings(progress, f.report["warnings"]);
     writeFixtureOutputs(dir, surface, f, x.log, !o.extract.noPreview);
-    x.report["command"] = "run";
     x.report["fixture"] = f.report;
     for (const auto& w : f.report["warnings"]) x.report["warnings"].push_back(w);
     writeExtractOutputs(dir, o.extract, x);  // also writes report.json, with every stage's timing
     outputs.commitAll();
     printOuterSurfaceSummary(x);
-    printFixtureSummary(f);
-    std::cout << "written: " << o.out << "/fixture.stl, fixture.3mf, plate_posed.stl, " << extractOutputList(o.extract) << "\n";
+    printFixtureSummary(f, false);
+    std::cout << "written: " << o.out << "/fixture.stl, fixture.3mf, fixture_print.3mf, fixture_print.stl, plate_posed.stl, "
+              << extractOutputList(o.extract) << "\n";
     return kExitOk;
 }
 }  // namespace
