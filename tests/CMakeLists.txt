@@ -48,6 +48,12 @@ add_executable(level_set_sweep_tests support/test_main.cpp evolution/level_set_s
 target_link_libraries(level_set_sweep_tests PRIVATE engine_test_support engine_warnings)
 gtest_discover_tests(level_set_sweep_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "sweep" TIMEOUT 900)
 
+# `ctfix run` with its default plate over a family of shafts and voxel sizes (issue 29).
+add_executable(fixture_family_tests support/test_main.cpp pipeline/cli_fixture_family_test.cpp)
+target_link_libraries(fixture_family_tests PRIVATE engine_test_support engine_warnings)
+add_dependencies(fixture_family_tests ctfix)
+gtest_discover_tests(fixture_family_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "fixture;slow" TIMEOUT 600)
+
 # The stage grids as users inspect them: vdb_print and python3-openvdb (Debian's python).
 add_test(NAME cli.stages_readable_by_vdb_tools
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/pipeline/check_stages.py $<TARGET_FILE:ctfix>)
