@@ -134,6 +134,11 @@ TEST_P(FixtureFamily, DefaultRunSeatsAFittingPlateAndUniformThicknessHolds) {
     EXPECT_GE(deepest, -0.05) << "the fixture enters R";
     EXPECT_LE(bottomWorst, 0.05) << "the bottom leaves R";
     EXPECT_GE(thinnest, 0.5) << "thinner than --min-thickness";
+    // Seated: R nowhere above the plate's bottom plane (sampled along the plate's normal over the
+    // outline by the fixture stage's own rays), and touching it.
+    EXPECT_GE(fx["gap_to_r_mm"]["min"].get<double>(), -1e-4);
+    EXPECT_LE(fx["gap_to_r_mm"]["min"].get<double>(), 0.05);
+    EXPECT_GE(fx["placement"]["seat"]["contacts"].get<int>(), 1);
 
     // The plate's normal is radial: the phantom's wall normal at the plate's centre, with its
     // component along the true axis removed.
