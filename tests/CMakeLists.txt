@@ -54,6 +54,15 @@ target_link_libraries(fixture_family_tests PRIVATE engine_test_support engine_wa
 add_dependencies(fixture_family_tests ctfix)
 gtest_discover_tests(fixture_family_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "fixture;slow" TIMEOUT 600)
 
+# The print-ready fixture sliced by Debian's PrusaSlicer (installed when missing; skipped, 77,
+# without root). Not under the sanitizers: the slicer is the subject, not ctfix's memory.
+if(NOT ENGINE_SANITIZE)
+    add_test(NAME cli.prusa_slicer_slices_the_print_ready_fixture
+             COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/pipeline/prusa_slice_test.sh $<TARGET_FILE:ctfix>)
+    set_tests_properties(cli.prusa_slicer_slices_the_print_ready_fixture PROPERTIES LABELS "slow;print" TIMEOUT 900
+                         SKIP_RETURN_CODE 77)
+endif()
+
 # The stage grids as users inspect them: vdb_print and python3-openvdb (Debian's python).
 add_test(NAME cli.stages_readable_by_vdb_tools
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/pipeline/check_stages.py $<TARGET_FILE:ctfix>)

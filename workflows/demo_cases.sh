@@ -39,7 +39,7 @@ json.dump({"markups": [{"type": "Fiducial", "coordinateSystem": "RAS", "controlP
     {"label": "start", "position": ras(curved["start_lps_mm"])},
     {"label": "end", "position": ras(curved["end_lps_mm"])}]}]},
     open(os.path.join(out, "inputs", "curved-bone.mrk.json"), "w"), indent=2)
-mid = [(a + b) / 2 for a, b in zip(defect["start_lps_mm"], defect["end_lps_mm"])]
+mid = [(a + b) / 2 for a, b in zip(long_bone["start_lps_mm"], long_bone["end_lps_mm"])]
 # A start pick in the air: 4 mm inside a corner of the volume, at the start pick's height.
 grid = json.load(open(os.path.join(out, "inputs", "long-bone.nii.gz.json")))["grid"]
 air = [grid["origin_lps_mm"][0] + 4, grid["origin_lps_mm"][1] + 4, long_bone["start_lps_mm"][2]]
@@ -47,12 +47,12 @@ columns = ["case_id", "ct", "start", "end", "picks", "hole_diameter_mm", "thresh
            "pose", "place_at", "extract_args", "fixture_args"]
 rows = [
     ["long-bone", "inputs/long-bone.nii.gz", xyz(long_bone["start_lps_mm"]), xyz(long_bone["end_lps_mm"]),
-     "", long_bone["hole_diameter_mm"], long_bone["threshold_hu"], "inputs/plate.stl", "", "", "", ""],
+     "", long_bone["hole_diameter_mm"], long_bone["threshold_hu"], "inputs/plate.stl", "", xyz(mid), "", ""],
     ["curved-bone", "inputs/curved-bone.nii.gz", "", "", "inputs/curved-bone.mrk.json",
      curved["hole_diameter_mm"], curved["threshold_hu"], "inputs/plate.stl", "", "", "--smooth 0.25",
      "--thickness-mode uniform"],
     ["defect-bone", "inputs/defect-bone.nii.gz", xyz(defect["start_lps_mm"]), xyz(defect["end_lps_mm"]),
-     "", defect["hole_diameter_mm"], defect["threshold_hu"], "inputs/plate.stl", "", xyz(mid), "", ""],
+     "", defect["hole_diameter_mm"], defect["threshold_hu"], "inputs/plate.stl", "", "", "", ""],
     ["picks-in-the-air", "inputs/long-bone.nii.gz", xyz(air), xyz(long_bone["end_lps_mm"]), "",
      long_bone["hole_diameter_mm"], long_bone["threshold_hu"], "inputs/plate.stl", "", "", "", ""],
 ]
