@@ -52,7 +52,7 @@ gtest_discover_tests(level_set_sweep_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABEL
 add_executable(fixture_family_tests support/test_main.cpp pipeline/cli_fixture_family_test.cpp)
 target_link_libraries(fixture_family_tests PRIVATE engine_test_support engine_warnings)
 add_dependencies(fixture_family_tests ctfix)
-gtest_discover_tests(fixture_family_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "fixture;slow" TIMEOUT 600)
+gtest_discover_tests(fixture_family_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "slow" TIMEOUT 600)
 
 # The print-ready fixture sliced by Debian's PrusaSlicer (installed when missing; skipped, 77,
 # without root). Not under the sanitizers: the slicer is the subject, not ctfix's memory.
