@@ -441,7 +441,10 @@ FixtureJobResult runFixtureJob(const PreparedFixture& p, const SurfaceSource& su
     rep["contact_area_mm2"] = f.contactAreaMm2;
     rep["thickness"] = {{"min_mm", f.minThicknessMm}, {"max_mm", f.maxThicknessMm},
                         {"thinnest_lps_mm", toJson(f.thinnestLps)}, {"thickest_lps_mm", toJson(f.thickestLps)},
-                        {"measured", "distance from each top vertex to the bottom surface"}};
+                        {"interior_min_mm", f.interiorMinThicknessMm}, {"interior_max_mm", f.interiorMaxThicknessMm},
+                        {"measured", "distance from each top vertex to the bottom surface; interior: the top vertices "
+                                     "farther than the thickness from the outline and the holes (near them the nearest "
+                                     "bottom point can be the bottom's edge, or lie across a hole)"}};
     rep["fit"] = {{"mean_error_mm", f.fit.meanErrorMm}, {"max_error_mm", f.fit.maxErrorMm},
                   {"samples", f.fit.samples}, {"tolerance_max_mm", 0.1 * params.voxelSizeMm},
                   {"measured", "| distance to R − clearance | at the bottom's vertices and triangle centroids"}};
