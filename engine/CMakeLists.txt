@@ -9,6 +9,7 @@ add_library(engine STATIC
     core/progress.cpp
     core/volume_info.cpp
     cutting/cutting_plane.cpp
+    cutting/bone_sections.cpp
     cutting/region.cpp
     evolution/dense_reference.cpp
     fixture/cgal_backend.cpp
@@ -34,6 +35,7 @@ add_library(engine STATIC
     meshing/dual_contouring.cpp
     meshing/mesh_quality.cpp
     meshing/plane_clip.cpp
+    meshing/section_shape.cpp
     meshing/self_intersections.cpp
     phantom/phantom.cpp
     pipeline/pipeline.cpp

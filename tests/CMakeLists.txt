@@ -48,8 +48,10 @@ add_executable(level_set_sweep_tests support/test_main.cpp evolution/level_set_s
 target_link_libraries(level_set_sweep_tests PRIVATE engine_test_support engine_warnings)
 gtest_discover_tests(level_set_sweep_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "sweep" TIMEOUT 900)
 
-# `ctfix run` with its default plate over a family of shafts and voxel sizes (issue 29).
-add_executable(fixture_family_tests support/test_main.cpp pipeline/cli_fixture_family_test.cpp)
+# `ctfix run` with its default plate over a family of shafts and voxel sizes (issue 29), and
+# touching bones and sites that are not shafts (issue 28).
+add_executable(fixture_family_tests support/test_main.cpp pipeline/cli_fixture_family_test.cpp
+               pipeline/cli_touching_bones_test.cpp)
 target_link_libraries(fixture_family_tests PRIVATE engine_test_support engine_warnings)
 add_dependencies(fixture_family_tests ctfix)
 gtest_discover_tests(fixture_family_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "slow" TIMEOUT 600)

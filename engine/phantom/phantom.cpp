@@ -156,10 +156,34 @@ struct Tube {
 
 }  // namespace
 
+namespace {
+void placeTouching(PhantomParams& p, double contactMm, double angleDeg);
+}  // namespace
+
 void reshapePickedBone(PhantomParams& params, const BoneShape& shape) {
     if (shape.empty()) return;
+    if (shape.barThicknessMm) {
+        if (params.preset != "bar" || params.bars.empty())
+            throw InvalidInput("--bar-thickness applies to the bar preset, not to '" + params.preset + "'");
+        BarParams& b = params.bars[0];
+        if (!(*shape.barThicknessMm > 0.0 && *shape.barThicknessMm <= 2.0 * b.halfWidthMm))
+            throw InvalidInput("--bar-thickness must be positive and at most the bar's width (" +
+                               formatNumber(2.0 * b.halfWidthMm) + " mm)");
+        b.halfThicknessMm = 0.5 * *shape.barThicknessMm;
+        // The picks on the flat face.
+        const Vec3d u = tiltedAxis(b.tiltDeg, b.azimuthDeg);
+        Vec3d w, v;
+        completeFrame(u, w, v);
+        const double s = (params.pickEndMm - params.pickStartMm).dot(u) * 0.5;
+        params.pickStartMm = b.centreMm + u * -s + v * b.halfThicknessMm;
+        params.pickEndMm = b.centreMm + u * s + v * b.halfThicknessMm;
+        BoneShape rest = shape;
+        rest.barThicknessMm.reset();
+        if (rest.empty()) return;
+    }
     if (params.longBones.empty() ||
-        (params.preset != "long-bone" && params.preset != "curved-bone" && params.preset != "defect-bone"))
+        (params.preset != "long-bone" && params.preset != "curved-bone" && params.preset != "defect-bone" &&
+         params.preset != "touching-bones"))
         throw InvalidInput("--radius, --radius-variation, --wavelength, --taper, --half-length, --bend, --ellipticity "
                            "and --pick-distance apply to the long-bone, curved-bone and defect-bone presets, not to '" +
                            params.preset + "'");
@@ -211,6 +235,15 @@ void reshapePickedBone(PhantomParams& params, const BoneShape& shape) {
     params.pickStationMm = station;
     params.pickStartMm = pointOnOuterWall(bone, -station);
     params.pickEndMm = pointOnOuterWall(bone, station);
+    if (shape.contactLengthMm) {
+        if (params.preset != "touching-bones")
+            throw InvalidInput("--contact-length applies to the touching-bones preset, not to '" + params.preset + "'");
+        if (!(*shape.contactLengthMm >= 0.0 && *shape.contactLengthMm <= 20.0))
+            throw InvalidInput("--contact-length must be 0..20 mm");
+        placeTouching(params, *shape.contactLengthMm, 45.0);
+    } else if (params.preset == "touching-bones" && params.longBones.size() > 1) {
+        placeTouching(params, params.contactLengthMm, 45.0);  // follow the reshaped bone
+    }
 }
 
 Vec3d pointOnOuterWall(const LongBoneParams& bone, double station, double angleDeg) {
@@ -235,7 +268,8 @@ struct Bar {
     Vec3d u, w, v;
     double distance(const Vec3d& x) const {
         const Vec3d d = x - p.centreMm;
-        const Vec3d q(std::abs(d.dot(w)) - p.halfWidthMm, std::abs(d.dot(v)) - p.halfWidthMm,
+        const Vec3d q(std::abs(d.dot(w)) - p.halfWidthMm,
+                      std::abs(d.dot(v)) - (p.halfThicknessMm > 0.0 ? p.halfThicknessMm : p.halfWidthMm),
                       std::abs(d.dot(u)) - p.halfLengthMm);
         const Vec3d qp(std::max(q[0], 0.0), std::max(q[1], 0.0), std::max(q[2], 0.0));
         return qp.length() + std::min(std::max({q[0], q[1], q[2]}), 0.0);
@@ -333,7 +367,7 @@ float finishSample(const PhantomParams& P, double hu, std::int64_t i, std::int64
 }  // namespace
 
 std::vector<std::string> phantomPresetNames() {
-    return {"long-bone", "curved-bone", "defect-bone", "bar", "sphere", "hollow-sphere", "full-body"};
+    return {"long-bone", "curved-bone", "defect-bone", "touching-bones", "bar", "sphere", "hollow-sphere", "full-body"};
 }
 
 void phantomPresetDefaultGrid(const std::string& preset, std::int64_t dims[3], Vec3d& spacingMm) {
@@ -452,6 +486,35 @@ void addFullBody(PhantomParams& p, const Vec3d& extent, const Vec3d& spacingMm) 
 }
 }  // namespace
 
+namespace {
+/// The neighbouring long bone turned by `angleDeg` about the line between the two axes and moved
+/// in until the analytic surfaces overlap over `contactMm` along the picked bone at its station 0
+/// (between the picks). Two crossing cylinders at axis distance D = r₁ + r₂ − ε overlap where
+/// ε > s² sin²α / (2D), so ε = (contact · sin α / 2)² / (2D). Partial volume joins them over a
+/// longer stretch at the threshold, as a real contact does.
+void placeTouching(PhantomParams& p, double contactMm, double angleDeg) {
+    LongBoneParams& bone = p.longBones[0];
+    LongBoneParams& other = p.longBones[1];
+    const Vec3d u1 = tiltedAxis(bone.tiltDeg, bone.azimuthDeg);
+    Vec3d e = other.centreMm - bone.centreMm;
+    e -= u1 * e.dot(u1);
+    e.normalize();
+    const double a = radians(angleDeg);
+    const Vec3d u2 = u1 * std::cos(a) + e.cross(u1) * std::sin(a);
+    other.tiltDeg = std::acos(std::clamp(u2[2], -1.0, 1.0)) / radians(1.0);
+    other.azimuthDeg = std::atan2(u2[1], u2[0]) / radians(1.0);
+    other.bendMm = 0.0;
+    other.radiusVariation = 0.0;
+    other.holes.clear();
+    const double D0 = bone.outerRadiusMm + other.outerRadiusMm;
+    const double half = 0.5 * contactMm * std::sin(a);
+    const double overlap = half * half / (2.0 * D0);
+    other.centreMm = bone.centreMm + e * (D0 - overlap);
+    p.contactLengthMm = contactMm;
+    p.contactLps = bone.centreMm + e * bone.outerRadiusMm;
+}
+}  // namespace
+
 PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3],
                             const Vec3d& spacingMm) {
     PhantomParams p;
@@ -499,7 +562,7 @@ PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3
         p.pickEndMm = u * s + w * b.halfWidthMm;
         return p;
     }
-    if (preset != "long-bone" && preset != "curved-bone" && preset != "defect-bone") {
+    if (preset != "long-bone" && preset != "curved-bone" && preset != "defect-bone" && preset != "touching-bones") {
         std::string names;
         for (const auto& n : phantomPresetNames()) names += " " + n;
         throw InvalidInput("phantom: unknown preset '" + preset + "' (known:" + names + ")");
@@ -547,6 +610,7 @@ PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3
     p.pickStationMm = pickStation;
     p.pickStartMm = pointOnOuterWall(bone, -pickStation);
     p.pickEndMm = pointOnOuterWall(bone, pickStation);
+    if (preset == "touching-bones") placeTouching(p, 3.0, 45.0);
     return p;
 }
 
@@ -768,6 +832,7 @@ std::string Phantom::describeJson() const {
                          {"centre_lps_mm", toJson(b.p.centreMm)},
                          {"axis_direction_lps", toJson(b.u)},
                          {"half_width_mm", b.p.halfWidthMm},
+                         {"half_thickness_mm", b.p.halfThicknessMm > 0.0 ? b.p.halfThicknessMm : b.p.halfWidthMm},
                          {"half_length_mm", b.p.halfLengthMm}});
     for (const auto& s : P.spheres)
         bones.push_back({{"kind", s.shellMm > 0 ? "hollow-sphere" : "sphere"},
@@ -783,6 +848,12 @@ std::string Phantom::describeJson() const {
                       {"hole_diameter_mm", P.suggestedHoleDiameterMm},
                       {"start_lps_mm", toJson(P.pickStartMm)},
                       {"end_lps_mm", toJson(P.pickEndMm)}};
+    if (P.preset == "touching-bones")
+        j["contact"] = {{"bones", {0, 1}},
+                        {"length_mm", P.contactLengthMm},
+                        {"at_lps_mm", toJson(P.contactLps)},
+                        {"note", "length where the analytic surfaces overlap; at the threshold, partial volume joins "
+                                 "the bones over a longer stretch"}};
     return j.dump(2);
 }
 

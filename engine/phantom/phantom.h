@@ -45,6 +45,7 @@ struct BarParams {
     double tiltDeg = 20.0;
     double azimuthDeg = 30.0;
     double halfWidthMm = 8.0;
+    double halfThicknessMm = 0.0;  ///< > 0: a flat plate this thin (half) across, not a square bar
     double halfLengthMm = 200.0;
 };
 
@@ -101,6 +102,8 @@ struct PhantomParams {
     Vec3d pickStartMm{0.0, 0.0, 0.0};
     Vec3d pickEndMm{0.0, 0.0, 0.0};
     double pickStationMm = 0.0;  ///< long-bone presets: the picks lie on the first bone's outer wall at ∓ this station
+    double contactLengthMm = 0.0;  ///< touching-bones: the analytic surfaces overlap over this length
+    Vec3d contactLps{0.0};         ///< touching-bones: where the bones touch
     double suggestedHoleDiameterMm = 2.5;
 };
 
@@ -118,9 +121,11 @@ PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3
 struct BoneShape {
     std::optional<double> radiusMm, radiusVariation, wavelengthMm, taperPerMm, halfLengthMm, bendMm, ellipticity;
     std::optional<double> pickDistanceMm;  ///< along the axis between the suggested picks
+    std::optional<double> contactLengthMm; ///< touching-bones: length of the contact with the neighbour
+    std::optional<double> barThicknessMm;  ///< bar: a flat plate this thick instead of a square bar
     bool empty() const {
         return !radiusMm && !radiusVariation && !wavelengthMm && !taperPerMm && !halfLengthMm && !bendMm &&
-               !ellipticity && !pickDistanceMm;
+               !ellipticity && !pickDistanceMm && !contactLengthMm && !barThicknessMm;
     }
 };
 /// @brief Reshape the picked long bone of a long-bone preset; the neighbouring bone moves away by

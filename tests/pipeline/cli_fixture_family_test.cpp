@@ -120,6 +120,9 @@ TEST_P(FixtureFamily, DefaultRunSeatsAFittingPlateAndUniformThicknessHolds) {
     const auto rep = readJson(run + "/report.json");
     const auto& fx = rep["fixture"];
     ASSERT_TRUE(fx["plate"].contains("generated")) << fx["plate"];
+    for (const auto& w : rep["warnings"])  // one bone, a shaft: no shape warning
+        EXPECT_TRUE(w["code"] != "multiple_bones" && w["code"] != "not_a_tube") << w;
+    EXPECT_EQ(rep["bone_sections"]["most_bones_in_one_section"], 1);
 
     const engine::Mesh r = engine::readMesh(run + "/outer_surface.ply");
     const engine::SurfaceQuery rq(r);

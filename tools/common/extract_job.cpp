@@ -6,6 +6,7 @@
 #include "engine/core/mask_ops.h"
 #include "engine/core/volume_info.h"
 #include "engine/io/mesh_io.h"
+#include "engine/cutting/bone_sections.h"
 #include "engine/io/vdb_io.h"
 #include "engine/preview/render.h"
 #include "tools/common/cli_helpers.h"
@@ -77,8 +78,24 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
     r.volume = engine::runVolumeStages(o.ct.job(), r.log, progress);
     const auto [startLps, endLps] = o.picks.resolve(r.volume, float(o.ct.threshold));
     r.cut = engine::runCut(r.volume, startLps, endLps, cutParams, r.log, progress);
-    r.front = engine::runOuterFront(r.volume, r.cut, frontParams, which, r.log, progress);
-    r.surface = engine::runOuterSurface(r.volume, r.cut, r.front, holeParams, smoothing, r.log, progress);
+    // One bone between the planes, and a shaft: χ's sections ⊥ the bone axis, the pieces M
+    // reaches. Known before the level set, so that a later stage that fails on two bones says why.
+    engine::SectionShape shape;
+    r.log.run("bone sections", [&] {
+        shape = engine::examineBoneSections(*r.volume.chi, *r.cut.region, r.cut.planeStart.plane,
+                                            r.cut.planeEnd.plane, r.volume.ct->transform(),
+                                            1.0 / engine::uniformVoxelSize(*r.volume.ct, "sections"));
+    });
+    const std::vector<nlohmann::json> shapeWarnings = sectionShapeWarnings(shape);
+    try {
+        r.front = engine::runOuterFront(r.volume, r.cut, frontParams, which, r.log, progress);
+        r.surface = engine::runOuterSurface(r.volume, r.cut, r.front, holeParams, smoothing, r.log, progress);
+    } catch (const engine::InvalidInput& e) {
+        if (shapeWarnings.empty()) throw;
+        throw engine::InvalidInput(std::string(e.what()) + "\nthe likely cause (" +
+                                   shapeWarnings.front()["code"].get<std::string>() + "): " +
+                                   shapeWarnings.front()["message"].get<std::string>());
+    }
 
     nlohmann::json warnings = nlohmann::json::array();
     for (const auto& w : r.cut.warnings) warnings.push_back({{"code", "cutting"}, {"message", w}});
@@ -151,6 +168,8 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
         const engine::Vec3d axis = v3(planes["start"]["normal_lps"]) + v3(planes["end"]["normal_lps"]);
         if (axis.length() > 0.0) rep["outer_surface"]["size"] = surfaceSizeJson(r.surface.surface.mesh, axis.unit());
     }
+    rep["bone_sections"] = sectionShapeJson(shape);
+    for (const auto& w : shapeWarnings) warnings.push_back(w);
     rep["outputs"] = {{"stages_vdb", !o.noStages}, {"preview", !o.noPreview}};
     rep["warnings"] = warnings;
     return r;

@@ -52,6 +52,9 @@ void FixtureJobOptions::add(CLI::App& sub) {
     sub.add_option("--clearance", clearance, "Gap between fixture and bone, mm, ≥ 0 (default 0)");
     sub.add_option("--min-thickness", minThickness, "Refuse a fixture thinner than this anywhere, mm (default 0.5)");
     sub.add_option("--max-gap", maxGap, "Refuse a plate posed farther than this from the bone, mm (default 10)");
+    sub.add_flag("--accept-surface", acceptSurface,
+                 "Build the fixture even where the extract found more than one bone between the planes "
+                 "(multiple_bones) or no shaft (not_a_tube): the fixture then fits what R covers, not one bone");
 }
 
 void FixtureJobOptions::protectInputs(OutputSet& outputs) const {
@@ -195,6 +198,7 @@ PreparedFixture prepareFixture(const FixtureJobOptions& o) {
     if (!o.placeAt.empty()) p.placeAt = toVec3(o.placeAt, "--place-at");
     p.lift = o.lift;
     p.tangent = o.placement == "tangent";
+    p.acceptSurface = o.acceptSurface;
     return p;
 }
 
@@ -213,6 +217,10 @@ SurfaceSource surfaceFromReport(engine::Mesh mesh, const nlohmann::json& rep, co
             s.planes.push_back({v3(planes.at(which).at("point_lps_mm")), v3(planes.at(which).at("normal_lps"))});
         const auto& picks = rep.at("cut").at("picks");
         s.defaultPlace = (v3(picks.at("start").at("snapped_lps_mm")) + v3(picks.at("end").at("snapped_lps_mm"))) * 0.5;
+        if (rep.contains("warnings") && rep["warnings"].is_array())
+            for (const auto& w : rep["warnings"])
+                if (w.is_object() && w.contains("code") && (w["code"] == "multiple_bones" || w["code"] == "not_a_tube"))
+                    s.shapeWarnings.push_back(w);
         if (rep.contains("inputs") && rep["inputs"].contains("ct") && rep["inputs"]["ct"].is_string())
             s.sourceCt = rep["inputs"]["ct"].get<std::string>();
     } catch (const nlohmann::json::exception& e) {
@@ -324,6 +332,50 @@ double availableLength(const SurfaceSource& surface, const engine::BoneFrame& f,
 
 }  // namespace
 
+nlohmann::json sectionShapeJson(const engine::SectionShape& z) {
+    return {{"examined", z.sections},
+            {"with_several_bones", z.multiLobeSections},
+            {"flat", z.flatSections},
+            {"open", z.openSections},
+            {"most_bones_in_one_section", z.maxLobes},
+            {"measured", "sections ⊥ the bone axis every 1 mm between the planes (those a plane crosses left out); "
+                         "a bone is a piece of at least 3 mm² and a tenth of the section's largest; flat: min/max "
+                         "caliper < 0.25"}};
+}
+
+std::vector<nlohmann::json> sectionShapeWarnings(const engine::SectionShape& z) {
+    std::vector<nlohmann::json> out;
+    const auto num = [](double v) { return engine::formatNumber(std::round(v * 10.0) / 10.0); };
+    const std::string where = num(z.exampleStationMm) + " mm past the start of the section, around (" +
+                              num(z.exampleLps[0]) + ", " + num(z.exampleLps[1]) + ", " + num(z.exampleLps[2]) +
+                              ") LPS mm";
+    if (z.multipleBones()) {
+        std::string areas;
+        for (std::size_t i = 0; i < z.exampleAreasMm2.size(); ++i)
+            areas += (i ? (i + 1 == z.exampleAreasMm2.size() ? " and " : ", ") : "") + num(z.exampleAreasMm2[i]);
+        out.push_back({{"code", "multiple_bones"},
+                       {"message", "between the cutting planes the bone at the picks is " + std::to_string(z.maxLobes) +
+                                       " separate bones in " + std::to_string(z.multiLobeSections) + " of " +
+                                       std::to_string(z.sections) + " sections (e.g. " + where + ": sections of " +
+                                       areas + " mm²): another bone touches the picked one at the threshold, so M and R "
+                                       "cover both; move the picks so that the bone between the planes does not "
+                                       "include where the bones touch"}});
+    }
+    if (z.notATube()) {
+        const std::string what =
+            z.flatSections >= z.openSections
+                ? "a flat band (e.g. " + num(z.exampleMinWidthMm) + " × " + num(z.exampleMaxWidthMm) + " mm at " + where + ")"
+                : "missing (e.g. at " + where + ")";
+        out.push_back({{"code", "not_a_tube"},
+                       {"message", "the bone between the cutting planes is not a shaft: in " +
+                                       std::to_string(z.flatSections + z.openSections) + " of " +
+                                       std::to_string(z.sections) + " sections it is " + what +
+                                       "; the method, and a plate along the bone, need a shaft between the picks: "
+                                       "pick two points on the shaft of a long bone"}});
+    }
+    return out;
+}
+
 nlohmann::json surfaceSizeJson(const engine::Mesh& r, const Vec3d& axis) {
     const engine::SectionSize s = engine::measureSection(r, axis);
     return {{"length_along_axis_mm", s.lengthMm},
@@ -338,6 +390,13 @@ FixtureJobResult runFixtureJob(const PreparedFixture& p, const SurfaceSource& su
     FixtureJobResult r;
     engine::FixtureParams params = p.params;
     params.voxelSizeMm = surface.voxelSizeMm;
+    if (!surface.shapeWarnings.empty() && !p.acceptSurface) {
+        const auto& w = surface.shapeWarnings.front();
+        throw InvalidInput("the outer bone surface R is not the shaft of one bone (" + w["code"].get<std::string>() +
+                           ": " + w["message"].get<std::string>() +
+                           "); a fixture on it would not fit the bone that was picked: extract R again as the "
+                           "warning says, or give --accept-surface to build on this R knowingly");
+    }
     log.run("fixture", [&] {
         const engine::SurfaceQuery query(surface.mesh);
         engine::RigidPose pose;
@@ -434,6 +493,7 @@ FixtureJobResult runFixtureJob(const PreparedFixture& p, const SurfaceSource& su
                          {"max_gap_mm", params.maxGapMm},
                          {"voxel_size_mm", params.voxelSizeMm}};
     rep["surface"] = surface.description;
+    if (!surface.shapeWarnings.empty()) rep["surface"]["accepted_despite"] = surface.shapeWarnings;
     rep["gap_to_r_mm"] = {{"min", f.gapMinMm}, {"max", f.gapMaxMm},
                           {"measured", "height of the posed plate's bottom face above R along its normal, over the "
                                        "outline (< 0: R rises above it)"}};

@@ -4,6 +4,7 @@
 #pragma once
 
 #include "engine/fixture/fixture.h"
+#include "engine/meshing/section_shape.h"
 #include "engine/pipeline/stage_log.h"
 #include "tools/common/output_set.h"
 
@@ -28,6 +29,7 @@ struct FixtureJobOptions {
     double clearance = 0.0;
     double minThickness = 0.5;
     double maxGap = 10.0;
+    bool acceptSurface = false;
     void add(CLI::App& sub);
     void protectInputs(OutputSet& outputs) const;
 };
@@ -40,6 +42,7 @@ struct PreparedFixture {
     std::optional<engine::Vec3d> placeAt;    ///< from --place-at
     double lift = 0.0;
     bool tangent = false;                    ///< --placement tangent: §6's pose, tangent at one point
+    bool acceptSurface = false;              ///< --accept-surface: build on R despite multiple_bones / not_a_tube
     engine::FixtureParams params;            ///< voxel size filled in later
 };
 
@@ -63,6 +66,7 @@ struct SurfaceSource {
     };
     std::vector<PlaneLps> planes;               ///< the cutting planes, when known
     std::string sourceCt;                       ///< the CT R came from, when known
+    std::vector<nlohmann::json> shapeWarnings;  ///< the extract's multiple_bones / not_a_tube warnings
     nlohmann::json description;
 };
 
@@ -89,6 +93,11 @@ FixtureJobResult runFixtureJob(const PreparedFixture& prepared, const SurfaceSou
 /// `previews`) preview/fixture-*.png into `dir`.
 void writeFixtureOutputs(const std::string& dir, const SurfaceSource& surface, const FixtureJobResult& result,
                          engine::StageLog& log, bool previews = true);
+
+/// R's sections between the planes for report.json, and the warnings they give
+/// (`multiple_bones`, `not_a_tube`).
+nlohmann::json sectionShapeJson(const engine::SectionShape& shape);
+std::vector<nlohmann::json> sectionShapeWarnings(const engine::SectionShape& shape);
 
 /// R's size along the bone axis (length, section calipers) for report.json.
 nlohmann::json surfaceSizeJson(const engine::Mesh& r, const engine::Vec3d& axis);

@@ -169,6 +169,10 @@ void addPhantomCommand(CLI::App& app, GlobalOptions& globals, Runner& runner) {
     sub->add_option("--bend", o->shape.bendMm,
                     "Sagitta of the axis curve over the bone's length, mm (a bowed shaft; curvature 2·bend/half-length²)");
     sub->add_option("--ellipticity", o->shape.ellipticity, "Elliptic section: radius × (1 + e·cos 2φ), |e| ≤ 0.5");
+    sub->add_option("--bar-thickness", o->shape.barThicknessMm,
+                    "bar: a flat plate of bone this thick (mm) instead of a square bar (a site that is not a shaft)");
+    sub->add_option("--contact-length", o->shape.contactLengthMm,
+                    "touching-bones: length along the picked bone over which the neighbour touches it, mm (default 3)");
     sub->add_option("--pick-distance", o->shape.pickDistanceMm,
                     "Distance along the axis between the suggested picks, mm (default: about half the volume)");
     sub->add_option("--out", o->out, "Output file (.nii, .nii.gz, .nrrd, .mha, .vdb) or DICOM folder")

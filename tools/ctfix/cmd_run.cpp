@@ -47,8 +47,8 @@ int runRun(const RunOptions& o, const GlobalOptions& g) {
         outputs.commitAll();
         printOuterSurfaceSummary(x);
         throw engine::InvalidInput(why + "\nthe extract outputs (R, stages, report.json) are kept in " + o.out +
-                                   "; try other plate options with: ctfix fixture --surface-from " + o.out +
-                                   " --out FOLDER …");
+                                   "; `ctfix fixture --surface-from " + o.out +
+                                   " --out FOLDER …` builds on them with other fixture options");
     }
     noteWarnings(progress, f.report["warnings"]);
     writeFixtureOutputs(dir, surface, f, x.log, !o.extract.noPreview);

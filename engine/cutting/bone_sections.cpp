@@ -1,0 +1,156 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "engine/cutting/bone_sections.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+namespace engine {
+
+SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, const Plane& start, const Plane& end,
+                                 const openvdb::math::Transform& xform, double stepVoxels) {
+    SectionShape out;
+    Vec3d axis = start.normal + end.normal;
+    if (!(axis.length() > 0.0) || region.empty()) return out;
+    axis.normalize();
+    Vec3d e1 = std::abs(axis[0]) < 0.9 ? Vec3d(1, 0, 0) : Vec3d(0, 1, 0);
+    e1 = (e1 - axis * e1.dot(axis)).unit();
+    const Vec3d e2 = axis.cross(e1);
+    const double voxel = xform.voxelSize()[0];
+    // M's voxels by station.
+    std::vector<Vec3d> m;
+    double lo = std::numeric_limits<double>::max(), hi = -lo;
+    for (auto it = region.cbeginValueOn(); it; ++it) {
+        const Vec3d x = it.getCoord().asVec3d();
+        m.push_back(x);
+        lo = std::min(lo, x.dot(axis));
+        hi = std::max(hi, x.dot(axis));
+    }
+    const int n = int(std::floor((hi - lo) / stepVoxels));
+    if (n < 1) return out;
+    std::vector<std::vector<const Vec3d*>> near(static_cast<std::size_t>(n));
+    for (const Vec3d& x : m) {
+        const int k = int(std::lround((x.dot(axis) - lo) / stepVoxels - 0.5));
+        if (k >= 0 && k < n) near[std::size_t(k)].push_back(&x);
+    }
+    auto chiAcc = chi.getConstAccessor();
+    auto mAcc = region.getConstAccessor();
+    const double h = 0.5;  // sample spacing, voxels
+    const double cellMm2 = h * h * voxel * voxel;
+    bool haveExample = false;
+    for (int k = 0; k < n; ++k) {
+        const auto& pts = near[std::size_t(k)];
+        if (pts.empty()) continue;
+        const double station = lo + (k + 0.5) * stepVoxels;
+        // A section a cutting plane crosses near the bone is partial: left out.
+        bool partial = false;
+        double u0 = std::numeric_limits<double>::max(), u1 = -u0, v0 = u0, v1 = -u0;
+        for (const Vec3d* p : pts) {
+            if (start.signedDistance(*p) < 2.0 || end.signedDistance(*p) > -2.0) partial = true;
+            u0 = std::min(u0, p->dot(e1));
+            u1 = std::max(u1, p->dot(e1));
+            v0 = std::min(v0, p->dot(e2));
+            v1 = std::max(v1, p->dot(e2));
+        }
+        if (partial) continue;
+        u0 -= 3.0, v0 -= 3.0, u1 += 3.0, v1 += 3.0;
+        const int nu = int(std::ceil((u1 - u0) / h)) + 1, nv = int(std::ceil((v1 - v0) / h)) + 1;
+        if (std::int64_t(nu) * nv > 16'000'000) continue;  // a section far wider than any bone
+        std::vector<unsigned char> bone(std::size_t(nu) * std::size_t(nv), 0), onM(bone.size(), 0);
+        const auto at = [&](int i, int j) { return axis * station + e1 * (u0 + i * h) + e2 * (v0 + j * h); };
+        for (int j = 0; j < nv; ++j)
+            for (int i = 0; i < nu; ++i) {
+                const Vec3d p = at(i, j);
+                const Coord c(int(std::lround(p[0])), int(std::lround(p[1])), int(std::lround(p[2])));
+                const std::size_t idx = std::size_t(j) * std::size_t(nu) + std::size_t(i);
+                bone[idx] = chiAcc.isValueOn(c);
+                onM[idx] = bone[idx] && mAcc.isValueOn(c);
+            }
+        // 2-D pieces (4-connected), the ones M reaches.
+        std::vector<int> label(bone.size(), -1);
+        struct Piece {
+            double areaMm2 = 0.0;
+            bool picked = false;
+            Vec3d centroid{0.0};
+            double minW = 0.0, maxW = 0.0;
+        };
+        std::vector<Piece> pieces;
+        std::vector<std::size_t> stack, members;
+        for (std::size_t s0 = 0; s0 < bone.size(); ++s0) {
+            if (!bone[s0] || label[s0] >= 0) continue;
+            const int id = int(pieces.size());
+            Piece piece;
+            members.clear();
+            stack.assign(1, s0);
+            label[s0] = id;
+            while (!stack.empty()) {
+                const std::size_t s = stack.back();
+                stack.pop_back();
+                members.push_back(s);
+                piece.picked |= onM[s] != 0;
+                const int i = int(s % std::size_t(nu)), j = int(s / std::size_t(nu));
+                const int di[4] = {1, -1, 0, 0}, dj[4] = {0, 0, 1, -1};
+                for (int q = 0; q < 4; ++q) {
+                    const int x = i + di[q], y = j + dj[q];
+                    if (x < 0 || y < 0 || x >= nu || y >= nv) continue;
+                    const std::size_t t = std::size_t(y) * std::size_t(nu) + std::size_t(x);
+                    if (bone[t] && label[t] < 0) {
+                        label[t] = id;
+                        stack.push_back(t);
+                    }
+                }
+            }
+            piece.areaMm2 = double(members.size()) * cellMm2;
+            Vec3d c(0.0);
+            for (std::size_t s : members) c += at(int(s % std::size_t(nu)), int(s / std::size_t(nu)));
+            piece.centroid = xform.indexToWorld(c / double(members.size()));
+            piece.minW = std::numeric_limits<double>::max();
+            for (int a = 0; a < 36; ++a) {
+                const double ang = M_PI * a / 36.0, cu = std::cos(ang), sv = std::sin(ang);
+                double l = std::numeric_limits<double>::max(), r = -l;
+                for (std::size_t s : members) {
+                    const double x = (s % std::size_t(nu)) * h * cu + (s / std::size_t(nu)) * h * sv;
+                    l = std::min(l, x);
+                    r = std::max(r, x);
+                }
+                piece.minW = std::min(piece.minW, (r - l + h) * voxel);
+                piece.maxW = std::max(piece.maxW, (r - l + h) * voxel);
+            }
+            pieces.push_back(piece);
+        }
+        double largest = 0.0;
+        for (const Piece& p : pieces)
+            if (p.picked) largest = std::max(largest, p.areaMm2);
+        std::vector<const Piece*> lobes;
+        for (const Piece& p : pieces)
+            if (p.picked && p.areaMm2 >= 3.0 && p.areaMm2 >= 0.1 * largest) lobes.push_back(&p);
+        std::sort(lobes.begin(), lobes.end(), [](const Piece* a, const Piece* b) { return a->areaMm2 > b->areaMm2; });
+        ++out.sections;
+        const bool open = lobes.empty();
+        const bool flat = !open && lobes.front()->minW < 0.25 * lobes.front()->maxW;
+        out.openSections += open;
+        out.flatSections += flat;
+        if (lobes.size() >= 2) ++out.multiLobeSections;
+        const bool better = lobes.size() > out.maxLobes || (!haveExample && (flat || open));
+        out.maxLobes = std::max(out.maxLobes, lobes.size());
+        if (better) {
+            haveExample = true;
+            out.exampleStationMm = (station - lo) * voxel;
+            out.exampleAreasMm2.clear();
+            Vec3d c(0.0);
+            for (const Piece* p : lobes) {
+                out.exampleAreasMm2.push_back(p->areaMm2);
+                c += p->centroid;
+            }
+            out.exampleLps = lobes.empty() ? xform.indexToWorld(axis * station + e1 * (0.5 * (u0 + u1)) +
+                                                                e2 * (0.5 * (v0 + v1)))
+                                           : c / double(lobes.size());
+            out.exampleMinWidthMm = lobes.empty() ? 0.0 : lobes.front()->minW;
+            out.exampleMaxWidthMm = lobes.empty() ? 0.0 : lobes.front()->maxW;
+        }
+    }
+    return out;
+}
+
+}  // namespace engine
