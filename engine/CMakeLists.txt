@@ -35,7 +35,6 @@ add_library(engine STATIC
     meshing/dual_contouring.cpp
     meshing/mesh_quality.cpp
     meshing/plane_clip.cpp
-    meshing/section_shape.cpp
     meshing/self_intersections.cpp
     phantom/phantom.cpp
     pipeline/pipeline.cpp

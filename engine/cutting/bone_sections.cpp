@@ -8,6 +8,15 @@
 
 namespace engine {
 
+bool SectionShape::multipleBones() const {
+    return multiLobeSections >= 2 && double(multiLobeSections) >= 0.1 * double(sections);
+}
+
+bool SectionShape::notATube() const {
+    return sections > 0 && double(flatSections + openSections) >= 0.5 * double(sections);
+}
+
+
 SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, const Plane& start, const Plane& end,
                                  const openvdb::math::Transform& xform, double stepVoxels) {
     SectionShape out;

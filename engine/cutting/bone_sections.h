@@ -6,9 +6,27 @@
 
 #include "engine/core/grid_types.h"
 #include "engine/core/plane.h"
-#include "engine/meshing/section_shape.h"
+
+#include <vector>
 
 namespace engine {
+
+/// What the sections of the picked bone between the planes say.
+struct SectionShape {
+    std::size_t sections = 0;          ///< planes ⊥ axis examined (1 mm apart, margins left out)
+    std::size_t multiLobeSections = 0; ///< with two or more pieces that count (lobes)
+    std::size_t flatSections = 0;      ///< whose largest piece is a flat band (min/max caliper < 0.25)
+    std::size_t openSections = 0;      ///< with no piece that counts
+    std::size_t maxLobes = 0;
+    /// The section with the most lobes (or the first flat/open one): its distance from the start
+    /// of M along the axis, the lobes' mean centre, and their areas (largest first).
+    double exampleStationMm = 0.0;
+    Vec3d exampleLps{0.0};
+    std::vector<double> exampleAreasMm2;
+    double exampleMinWidthMm = 0.0, exampleMaxWidthMm = 0.0;
+    bool multipleBones() const;  ///< lobes in at least 2 sections and 10 % of them
+    bool notATube() const;       ///< flat or open in at least half of the sections
+};
 
 /// @brief Sections of χ ⊥ the mean of the planes' normals (index space; normals along the bone,
 /// start → end), every `stepVoxels` from the start of M to its end, leaving out sections that a

@@ -4,7 +4,7 @@
 #pragma once
 
 #include "engine/fixture/fixture.h"
-#include "engine/meshing/section_shape.h"
+#include "engine/cutting/bone_sections.h"
 #include "engine/pipeline/stage_log.h"
 #include "tools/common/output_set.h"
 
