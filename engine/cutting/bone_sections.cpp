@@ -19,10 +19,17 @@ bool SectionShape::notATube() const {
 
 SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, const Plane& start, const Plane& end,
                                  const openvdb::math::Transform& xform, double stepVoxels) {
+    return examineBoneSections(chi, region, start, end, xform, stepVoxels, Coord(), Coord(), nullptr);
+}
+
+SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, const Plane& start, const Plane& end,
+                                 const openvdb::math::Transform& xform, double stepVoxels, const Coord& pickStart,
+                                 const Coord& pickEnd, BoneProfile* seeds) {
     SectionShape out;
     Vec3d axis = start.normal + end.normal;
     if (!(axis.length() > 0.0) || region.empty()) return out;
     axis.normalize();
+    if (seeds) seeds->axis = axis;
     Vec3d e1 = std::abs(axis[0]) < 0.9 ? Vec3d(1, 0, 0) : Vec3d(0, 1, 0);
     e1 = (e1 - axis * e1.dot(axis)).unit();
     const Vec3d e2 = axis.cross(e1);
@@ -83,6 +90,7 @@ SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, con
             bool picked = false;
             Vec3d centroid{0.0};
             double minW = 0.0, maxW = 0.0;
+            std::vector<std::size_t> samples;  ///< kept when seeds are wanted
         };
         std::vector<Piece> pieces;
         std::vector<std::size_t> stack, members;
@@ -126,7 +134,8 @@ SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, con
                 piece.minW = std::min(piece.minW, (r - l + h) * voxel);
                 piece.maxW = std::max(piece.maxW, (r - l + h) * voxel);
             }
-            pieces.push_back(piece);
+            if (seeds) piece.samples = members;
+            pieces.push_back(std::move(piece));
         }
         double largest = 0.0;
         for (const Piece& p : pieces)
@@ -141,6 +150,34 @@ SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, con
         out.openSections += open;
         out.flatSections += flat;
         if (lobes.size() >= 2) ++out.multiLobeSections;
+        if (seeds && !lobes.empty()) {
+            // The picked bone's piece: the one nearest the segment between the picks.
+            const Vec3d a = pickStart.asVec3d(), b = pickEnd.asVec3d();
+            const auto segDist = [&](const Vec3d& x) {
+                const Vec3d ab = b - a;
+                const double t = std::clamp((x - a).dot(ab) / std::max(1e-12, ab.lengthSqr()), 0.0, 1.0);
+                return (x - (a + ab * t)).length();
+            };
+            std::size_t nearest = 0;
+            double best = std::numeric_limits<double>::max();
+            for (std::size_t l = 0; l < lobes.size(); ++l)
+                for (std::size_t smp : lobes[l]->samples) {
+                    const double d = segDist(at(int(smp % std::size_t(nu)), int(smp / std::size_t(nu))));
+                    if (d < best) {
+                        best = d;
+                        nearest = l;
+                    }
+                }
+            BoneProfile::Section sec;
+            sec.station = station;
+            for (std::size_t smp : lobes[nearest]->samples) sec.centre += at(int(smp % std::size_t(nu)), int(smp / std::size_t(nu)));
+            sec.centre /= double(lobes[nearest]->samples.size());
+            for (std::size_t smp : lobes[nearest]->samples)
+                sec.radius = std::max(sec.radius, (at(int(smp % std::size_t(nu)), int(smp / std::size_t(nu))) - sec.centre).length());
+            sec.areaMm2 = lobes[nearest]->areaMm2;
+            sec.several = lobes.size() >= 2;
+            seeds->sections.push_back(sec);
+        }
         const bool better = lobes.size() > out.maxLobes || (!haveExample && (flat || open));
         out.maxLobes = std::max(out.maxLobes, lobes.size());
         if (better) {
@@ -160,6 +197,58 @@ SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, con
         }
     }
     return out;
+}
+
+MaskGrid::Ptr separateTouchingBone(const ChiGrid& chi, const MaskGrid& region, const Plane& start, const Plane& end,
+                                   const BoneProfile& profile, double margin) {
+    auto removed = MaskGrid::create(false);
+    removed->setTransform(chi.transform().copy());
+    removed->setName("separated");
+    std::vector<double> alone;
+    for (const auto& s : profile.sections)
+        if (s.several) alone.push_back(s.areaMm2);
+    if (alone.empty()) return removed;
+    std::nth_element(alone.begin(), alone.begin() + std::ptrdiff_t(alone.size() / 2), alone.end());
+    const double median = alone[alone.size() / 2];
+    std::vector<BoneProfile::Section> ref;  // the sections where the picked bone stands alone
+    for (const auto& s : profile.sections)
+        if (s.several || s.areaMm2 <= 1.2 * median) ref.push_back(s);
+    std::sort(ref.begin(), ref.end(), [](const auto& a, const auto& b) { return a.station < b.station; });
+    const Vec3d axis = profile.axis;
+    const auto bone = [&](double st, Vec3d& centre, double& radius) {  // interpolated, held at the ends
+        if (st <= ref.front().station) {
+            centre = ref.front().centre + axis * (st - ref.front().station);
+            radius = ref.front().radius;
+            return;
+        }
+        if (st >= ref.back().station) {
+            centre = ref.back().centre + axis * (st - ref.back().station);
+            radius = ref.back().radius;
+            return;
+        }
+        const auto hi = std::lower_bound(ref.begin(), ref.end(), st, [](const auto& s, double v) { return s.station < v; });
+        const auto lo = hi - 1;
+        const double t = (st - lo->station) / std::max(1e-9, hi->station - lo->station);
+        centre = lo->centre + (hi->centre - lo->centre) * t;
+        radius = lo->radius + (hi->radius - lo->radius) * t;
+    };
+    CoordBBox box = region.evalActiveVoxelBoundingBox();
+    box.expand(int(std::ceil(margin)) + 2);
+    auto in = chi.getConstAccessor();
+    auto out = removed->getAccessor();
+    for (auto it = box.begin(); it; ++it) {
+        const Coord c = *it;
+        if (!in.isValueOn(c)) continue;
+        if (start.signedDistance(c) < -margin || end.signedDistance(c) > margin) continue;
+        const Vec3d x = c.asVec3d();
+        Vec3d centre;
+        double radius = 0.0;
+        bone(x.dot(axis), centre, radius);
+        Vec3d d = x - centre;
+        d -= axis * d.dot(axis);
+        if (d.length() > radius + 0.5) out.setValueOn(c, true);
+    }
+    return removed;
 }
 
 }  // namespace engine

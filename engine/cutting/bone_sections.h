@@ -36,4 +36,29 @@ struct SectionShape {
 SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, const Plane& start, const Plane& end,
                                  const openvdb::math::Transform& xform, double stepVoxels);
 
+/// The picked bone, section by section (index space): in each section the piece nearest the
+/// segment between the picks, its centre, its radius (largest distance of its samples from the
+/// centre) and its area; `several` if the section held other pieces too.
+struct BoneProfile {
+    struct Section {
+        double station = 0.0;  ///< along the axis (voxels, x·axis)
+        Vec3d centre{0.0};
+        double radius = 0.0, areaMm2 = 0.0;
+        bool several = false;
+    };
+    Vec3d axis{0.0, 0.0, 1.0};
+    std::vector<Section> sections;
+};
+SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, const Plane& start, const Plane& end,
+                                 const openvdb::math::Transform& xform, double stepVoxels, const Coord& pickStart,
+                                 const Coord& pickEnd, BoneProfile* profile);
+
+/// @brief The bone that touches the picked one, cut off: the picked bone's centre and radius are
+/// taken from the sections where it stands alone (with another piece beside it, or alone at no
+/// more than 1.2 × the median area of those), interpolated along the axis across the contact;
+/// χ's voxels between the planes (and `marginVoxels` beyond them) farther from that centre than
+/// the radius + ½ voxel are the other bone (the radius already holds the partial-volume rim). Empty if no section showed another piece.
+MaskGrid::Ptr separateTouchingBone(const ChiGrid& chi, const MaskGrid& region, const Plane& start, const Plane& end,
+                                   const BoneProfile& profile, double marginVoxels);
+
 }  // namespace engine

@@ -1,8 +1,10 @@
 // SPDX-License-Identifier: Apache-2.0
 // A neighbouring bone that touches the picked one between the planes, and a site that is not a
-// shaft, as `ctfix phantom` makes them: extract says so (multiple_bones, not_a_tube) where it is
-// true and only there, `run`/`fixture` refuse to build on such an R unless told to, and the
-// remedy the warning gives (picks away from the contact) gives a clean R.
+// shaft, as `ctfix phantom` makes them: extract cuts the touching bone off (or, with
+// --separate-bones off, says so: multiple_bones), says not_a_tube where it is true and only
+// there, `run`/`fixture` refuse to build on such an R unless told to, and the remedy the warning
+// gives (picks away from the contact) gives a clean R.
+#include "engine/io/mesh_io.h"
 #include "engine/phantom/phantom.h"
 #include "tests/support/test_support.h"
 
@@ -36,7 +38,11 @@ std::string lpsArg(const engine::Vec3d& p) {
 
 class TouchingBones : public ::testing::TestWithParam<std::tuple<double, double>> {};
 
-TEST_P(TouchingBones, AreReportedAndNotBuiltOnUnlessAccepted) {
+// By default the touching bone is cut off before M: R covers the picked bone (its vertices near
+// its true wall, few near the other bone's), one piece, its two loops on the planes, and the
+// fixture is built. With --separate-bones off, the paper's M: multiple_bones, and no fixture on it
+// unless accepted.
+TEST_P(TouchingBones, AreSeparatedOrReportedAndNotBuiltOnUnlessAccepted) {
     const double contact = std::get<0>(GetParam()), voxel = std::get<1>(GetParam());
     TempDir dir;
     const std::string ct = dir.file("p.nii.gz");
@@ -46,8 +52,39 @@ TEST_P(TouchingBones, AreReportedAndNotBuiltOnUnlessAccepted) {
     const auto truth = readJson(ct + ".json");
     EXPECT_NEAR(truth["contact"]["length_mm"].get<double>(), contact, 1e-9);
     std::string err;
+    const std::string sep = dir.file("sep");
+    ASSERT_EQ(runCtfix("run" + suggestedPipelineArgs(ct) + " -q --no-preview --no-stages --out " + sep, nullptr, &err), 0)
+        << err;
+    {
+        const auto rep = readJson(sep + "/report.json");
+        EXPECT_TRUE(hasWarning(rep, "bones_separated"));
+        EXPECT_FALSE(hasWarning(rep, "multiple_bones"));
+        EXPECT_TRUE(rep["bone_sections"]["separation"]["performed"].get<bool>());
+        EXPECT_GE(rep["bone_sections"]["separation"]["sections_before"]["with_several_bones"].get<int>(), 2);
+        EXPECT_EQ(rep["outer_surface"]["components"], 1);
+        EXPECT_LE(rep["outer_surface"]["boundary_loops"].get<int>(), voxel == 0.5 ? 2 : 3);
+        const std::int64_t dims[3] = {std::int64_t(64 / voxel), std::int64_t(64 / voxel), std::int64_t(80 / voxel)};
+        engine::PhantomParams pp = engine::phantomPreset("touching-bones", dims, engine::Vec3d(voxel));
+        engine::BoneShape shape;
+        shape.contactLengthMm = contact;
+        engine::reshapePickedBone(pp, shape);
+        const engine::Phantom phantom(pp);
+        const engine::Mesh r = engine::readMesh(sep + "/outer_surface.ply");
+        double farthest = 0.0;
+        std::size_t onOther = 0;
+        for (const auto& p : r.points) {
+            const double own = phantom.outerWallDistance(engine::Vec3d(p), 0);
+            farthest = std::max(farthest, std::abs(own));
+            // On the other bone and clearly off the picked one (beyond the cut face, a voxel deep).
+            if (std::abs(own) > 1.0 + voxel && phantom.outerWallDistance(engine::Vec3d(p), 1) < 1.0) ++onOther;
+        }
+        EXPECT_LE(farthest, 2.0 + voxel) << "R leaves the picked bone's wall";
+        EXPECT_LE(double(onOther), 0.01 * double(r.points.size())) << onOther << " vertices: R covers the other bone";
+    }
     const std::string run = dir.file("run");
-    EXPECT_EQ(runCtfix("run" + suggestedPipelineArgs(ct) + " -q --no-preview --out " + run, nullptr, &err), 3);
+    EXPECT_EQ(runCtfix("run" + suggestedPipelineArgs(ct) + " --separate-bones off -q --no-preview --out " + run, nullptr,
+                       &err),
+              3);
     EXPECT_NE(err.find("multiple_bones"), std::string::npos) << err;
     if (!testing_support::exists(run + "/report.json")) {
         // The level set or the hole filling failed on the two bones: the error names the cause.

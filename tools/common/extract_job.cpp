@@ -5,6 +5,7 @@
 #include "engine/core/errors.h"
 #include "engine/core/mask_ops.h"
 #include "engine/core/volume_info.h"
+#include "engine/volume/bone_mask.h"
 #include "engine/io/mesh_io.h"
 #include "engine/cutting/bone_sections.h"
 #include "engine/io/vdb_io.h"
@@ -31,6 +32,10 @@ void ExtractJobOptions::add(CLI::App& sub) {
     sub.add_option("--patches", patches,
                    "Patches over the holes: 'flush' with the wall around them (default), or 'paper' (H exactly as §5)")
         ->check(CLI::IsMember({"flush", "paper"}));
+    sub.add_option("--separate-bones", separateBones,
+                   "on (default): a bone that touches the picked one between the planes (multiple_bones) is cut off "
+                   "at the contact before M, beyond the picked bone's own radius; off: the paper's M, both bones")
+        ->check(CLI::IsMember({"on", "off"}));
     sub.add_option("--trim", trim,
                    "Where R ends: cut exactly by the two cutting planes ('planes', default), or where the caps begin "
                    "('caps': §5's R, a voxel staircase around each plane)")
@@ -86,6 +91,48 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
                                             r.cut.planeEnd.plane, r.volume.ct->transform(),
                                             1.0 / engine::uniformVoxelSize(*r.volume.ct, "sections"));
     });
+    nlohmann::json separation = {{"enabled", o.separateBones == "on"}, {"performed", false}};
+    std::vector<nlohmann::json> separationWarnings;
+    if (shape.multipleBones() && o.separateBones == "on") {
+        // Departure from §3: the touching bone is cut off at the contact and taken out of the CT
+        // (below ρ0) within the slab, then χ, B and the cut are made again.
+        const double voxel = engine::uniformVoxelSize(*r.volume.ct, "separation");
+        r.log.run("separation", [&] {
+            engine::BoneProfile seeds;
+            engine::examineBoneSections(*r.volume.chi, *r.cut.region, r.cut.planeStart.plane, r.cut.planeEnd.plane,
+                                        r.volume.ct->transform(), 1.0 / voxel, r.cut.start.voxel, r.cut.end.voxel,
+                                        &seeds);
+            r.separated = engine::separateTouchingBone(*r.volume.chi, *r.cut.region, r.cut.planeStart.plane,
+                                                       r.cut.planeEnd.plane, seeds,
+                                                       o.cut.holeDiameter / voxel + 2.0);
+        });
+        const std::size_t removed = r.separated->activeVoxelCount();
+        if (removed > 0) {
+            const float below = float(o.ct.threshold) - 500.0f;
+            auto ct = r.volume.ct->getAccessor();
+            for (auto it = r.separated->cbeginValueOn(); it; ++it)
+                ct.setValue(it.getCoord(), std::min(ct.getValue(it.getCoord()), below));
+            engine::ThresholdParams tp;
+            tp.boneThreshold = float(o.ct.threshold);
+            r.volume.chi = r.log.run("threshold", [&] { return engine::threshold(*r.volume.ct, tp, progress); });
+            r.volume.boundary = r.log.run("boundary", [&] { return engine::boundaryPoints(*r.volume.chi, progress); });
+            r.cut = engine::runCut(r.volume, startLps, endLps, cutParams, r.log, progress);
+            const engine::SectionShape before = shape;
+            r.log.run("bone sections", [&] {
+                shape = engine::examineBoneSections(*r.volume.chi, *r.cut.region, r.cut.planeStart.plane,
+                                                    r.cut.planeEnd.plane, r.volume.ct->transform(), 1.0 / voxel);
+            });
+            separation["performed"] = true;
+            separation["voxels"] = removed;
+            separation["sections_before"] = sectionShapeJson(before);
+            separationWarnings.push_back(
+                {{"code", "bones_separated"},
+                 {"message", "a bone touching the picked one between the planes was cut off at the contact (" +
+                                 std::to_string(removed) + " voxels taken out of the CT, grid 'separated' in "
+                                 "stages.vdb): R covers the picked bone only, with a cut face where they touched; "
+                                 "check it, or give --separate-bones off for the paper's M"}});
+        }
+    }
     const std::vector<nlohmann::json> shapeWarnings = sectionShapeWarnings(shape);
     try {
         r.front = engine::runOuterFront(r.volume, r.cut, frontParams, which, r.log, progress);
@@ -169,6 +216,8 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
         if (axis.length() > 0.0) rep["outer_surface"]["size"] = surfaceSizeJson(r.surface.surface.mesh, axis.unit());
     }
     rep["bone_sections"] = sectionShapeJson(shape);
+    rep["bone_sections"]["separation"] = separation;
+    for (const auto& w : separationWarnings) warnings.push_back(w);
     for (const auto& w : shapeWarnings) warnings.push_back(w);
     rep["outputs"] = {{"stages_vdb", !o.noStages}, {"preview", !o.noPreview}};
     rep["warnings"] = warnings;
@@ -230,6 +279,7 @@ openvdb::GridCPtrVec stageGrids(const ExtractJobOptions& o, const ExtractJobResu
     if (holes.patchRemoved) grids.push_back(holes.patchRemoved);
     if (holes.patchAdded) grids.push_back(holes.patchAdded);
     if (holes.airRestored) grids.push_back(holes.airRestored);
+    if (r.separated && !r.separated->empty()) grids.push_back(r.separated);
     for (const auto& s : f.snapshots) {
         grids.push_back(s.phi);
         grids.push_back(tauForFile(*s.tau));
@@ -254,6 +304,7 @@ openvdb::GridCPtrVec stageGrids(const ExtractJobOptions& o, const ExtractJobResu
         {"patch_removed", {"flush patches: front voxels standing above the wall, removed", ""}},
         {"patch_added", {"flush patches: the dimples over holes, added", ""}},
         {"air_restored", {"trimming by the planes: air behind the planes given back its CT values", ""}},
+        {"separated", {"the bone touching the picked one, cut off at the contact and taken below ρ0 in the CT", ""}},
     };
     for (const auto& g : grids) {
         auto* m = const_cast<openvdb::GridBase*>(g.get());

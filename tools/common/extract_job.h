@@ -22,6 +22,7 @@ struct ExtractJobOptions {
     double fillValue = std::numeric_limits<double>::quiet_NaN();
     std::string patches = "flush";  ///< flush | paper
     std::string trim = "planes";    ///< planes | caps
+    std::string separateBones = "on";  ///< on | off: cut off a bone that touches the picked one
     double smooth = std::numeric_limits<double>::quiet_NaN();  ///< NaN: off; else the maximum displacement, voxels
     bool noStages = false;   ///< --no-stages: no stages.vdb (and no φ(0) grid, which only it holds)
     bool noPreview = false;  ///< --no-preview: no preview/ folder
@@ -35,6 +36,7 @@ struct ExtractJobResult {
     engine::CutResult cut;
     engine::FrontStageResult front;
     engine::OuterSurfaceResult surface;
+    engine::MaskGrid::Ptr separated;  ///< the touching bone's voxels cut off before M (or null)
     nlohmann::json report;  ///< everything report.json says (written by writeExtractOutputs)
 };
 
