@@ -234,12 +234,10 @@ MaskGrid::Ptr separateTouchingBone(const ChiGrid& chi, const MaskGrid& region, c
     };
     CoordBBox box = region.evalActiveVoxelBoundingBox();
     box.expand(int(std::ceil(margin)) + 2);
-    auto in = chi.getConstAccessor();
     auto out = removed->getAccessor();
-    for (auto it = box.begin(); it; ++it) {
-        const Coord c = *it;
-        if (!in.isValueOn(c)) continue;
-        if (start.signedDistance(c) < -margin || end.signedDistance(c) > margin) continue;
+    const auto consider = [&](const Coord& c) {
+        if (!box.isInside(c)) return;
+        if (start.signedDistance(c) < -margin || end.signedDistance(c) > margin) return;
         const Vec3d x = c.asVec3d();
         Vec3d centre;
         double radius = 0.0;
@@ -247,7 +245,23 @@ MaskGrid::Ptr separateTouchingBone(const ChiGrid& chi, const MaskGrid& region, c
         Vec3d d = x - centre;
         d -= axis * d.dot(axis);
         if (d.length() > radius + 0.5) out.setValueOn(c, true);
-    }
+    };
+    // χ's active voxels in the box, leaf by leaf (and any active tile voxel by voxel).
+    using LeafT = MaskGrid::TreeType::LeafNodeType;
+    const int dim = int(LeafT::DIM);
+    const Coord b0(box.min().x() & ~(dim - 1), box.min().y() & ~(dim - 1), box.min().z() & ~(dim - 1));
+    auto in = chi.getConstAccessor();
+    for (int z = b0.z(); z <= box.max().z(); z += dim)
+        for (int y = b0.y(); y <= box.max().y(); y += dim)
+            for (int x = b0.x(); x <= box.max().x(); x += dim) {
+                const Coord origin(x, y, z);
+                if (const LeafT* leaf = chi.tree().probeConstLeaf(origin)) {
+                    for (auto v = leaf->cbeginValueOn(); v; ++v) consider(v.getCoord());
+                } else if (in.isValueOn(origin)) {  // an active tile covers the block
+                    const CoordBBox block(origin, origin.offsetBy(dim - 1));
+                    for (auto v = block.begin(); v; ++v) consider(*v);
+                }
+            }
     return removed;
 }
 
