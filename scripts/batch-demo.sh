@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # SPDX-License-Identifier: Apache-2.0
-# Batch processing on the workflow engine (docs/batch.md): generates four small phantom cases,
+# Batch processing on the workflow engine (docs/batch.md): generates five small phantom cases,
 # writes their case table and runs workflows/Snakefile on them with Snakemake, then prints the
 # summary. One case is broken on purpose (its picks are in the air, away from the bone) and one
-# has warnings (the defect-bone phantom with the default δ): the workflow reports both and
+# has warnings (the defect-bone phantom with the default δ; the touching-bones one has its
+# neighbour cut off, with a warning): the workflow reports them and
 # finishes the others. Installs snakemake and the other Debian packages if missing and builds
 # ctfix first. Idempotent: re-running regenerates the cases and replaces the previous results.
 # Usage: scripts/batch-demo.sh [output-folder] [cores]   (default: batch-demo-output, all cores)

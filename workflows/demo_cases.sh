@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # SPDX-License-Identifier: Apache-2.0
-# The batch demo's inputs (docs/batch.md): four small phantom cases in OUT/inputs and their case
+# The batch demo's inputs (docs/batch.md): five small phantom cases in OUT/inputs and their case
 # table OUT/cases.tsv. One case is broken on purpose (its picks are in the air, away from the
-# bone), one has warnings (the defect-bone phantom with the default δ), one uses a Slicer
+# bone), one has warnings (the defect-bone phantom with the default δ), one has a neighbouring
+# bone touching the picked one (cut off before M: a bones_separated warning), one uses a Slicer
 # markups file in RAS and overrides. Used by scripts/batch-demo.sh and the workflow's tests.
 # Usage: workflows/demo_cases.sh OUT CTFIX
 set -euo pipefail
@@ -17,7 +18,7 @@ mkdir -p "$inputs"
 
 # Small phantoms (64×64×76 voxels at 0.7 mm: about a second per stage) and one plate that fits
 # between their picks.
-for preset in long-bone curved-bone defect-bone; do
+for preset in long-bone curved-bone defect-bone touching-bones; do
     "$ctfix" phantom --preset "$preset" --size 64,64,76 --spacing 0.7 --out "$inputs/$preset.nii.gz" \
         --force -q >/dev/null
 done
@@ -32,7 +33,7 @@ out = sys.argv[1]
 def suggested(preset):
     return json.load(open(os.path.join(out, "inputs", f"{preset}.nii.gz.json")))["suggested"]
 xyz = lambda v: ",".join(f"{c:.3f}" for c in v)
-long_bone, curved, defect = (suggested(p) for p in ("long-bone", "curved-bone", "defect-bone"))
+long_bone, curved, defect, touching = (suggested(p) for p in ("long-bone", "curved-bone", "defect-bone", "touching-bones"))
 # curved-bone's picks as 3D Slicer saves them: a markups file in RAS (X and Y negated).
 ras = lambda v: [-v[0], -v[1], v[2]]
 json.dump({"markups": [{"type": "Fiducial", "coordinateSystem": "RAS", "controlPoints": [
@@ -53,6 +54,8 @@ rows = [
      "--thickness-mode uniform"],
     ["defect-bone", "inputs/defect-bone.nii.gz", xyz(defect["start_lps_mm"]), xyz(defect["end_lps_mm"]),
      "", defect["hole_diameter_mm"], defect["threshold_hu"], "inputs/plate.stl", "", "", "", ""],
+    ["touching-bones", "inputs/touching-bones.nii.gz", xyz(touching["start_lps_mm"]), xyz(touching["end_lps_mm"]),
+     "", touching["hole_diameter_mm"], touching["threshold_hu"], "inputs/plate.stl", "", "", "", ""],
     ["picks-in-the-air", "inputs/long-bone.nii.gz", xyz(air), xyz(long_bone["end_lps_mm"]), "",
      long_bone["hole_diameter_mm"], long_bone["threshold_hu"], "inputs/plate.stl", "", "", "", ""],
 ]

@@ -184,8 +184,8 @@ errors = []
 if local != slurm:
     errors.append(f"summary.tsv differs:\n  local {local}\n  slurm {slurm}")
 cases = [r["case_id"] for r in local]
-if len(cases) != 4 or sum(r["status"] == "failed" for r in local) != 1:
-    errors.append(f"expected 4 cases with one failed, got {local}")
+if len(cases) != 5 or sum(r["status"] == "failed" for r in local) != 1:
+    errors.append(f"expected 5 cases with one failed, got {local}")
 for r in local:
     if r["status"] != "ok":
         continue
