@@ -24,12 +24,12 @@ SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, con
 
 SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, const Plane& start, const Plane& end,
                                  const openvdb::math::Transform& xform, double stepVoxels, const Coord& pickStart,
-                                 const Coord& pickEnd, BoneProfile* seeds) {
+                                 const Coord& pickEnd, BoneProfile* profile) {
     SectionShape out;
     Vec3d axis = start.normal + end.normal;
     if (!(axis.length() > 0.0) || region.empty()) return out;
     axis.normalize();
-    if (seeds) seeds->axis = axis;
+    if (profile) profile->axis = axis;
     Vec3d e1 = std::abs(axis[0]) < 0.9 ? Vec3d(1, 0, 0) : Vec3d(0, 1, 0);
     e1 = (e1 - axis * e1.dot(axis)).unit();
     const Vec3d e2 = axis.cross(e1);
@@ -90,7 +90,7 @@ SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, con
             bool picked = false;
             Vec3d centroid{0.0};
             double minW = 0.0, maxW = 0.0;
-            std::vector<std::size_t> samples;  ///< kept when seeds are wanted
+            std::vector<std::size_t> samples;  ///< kept when the profile is wanted
         };
         std::vector<Piece> pieces;
         std::vector<std::size_t> stack, members;
@@ -134,7 +134,7 @@ SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, con
                 piece.minW = std::min(piece.minW, (r - l + h) * voxel);
                 piece.maxW = std::max(piece.maxW, (r - l + h) * voxel);
             }
-            if (seeds) piece.samples = members;
+            if (profile) piece.samples = members;
             pieces.push_back(std::move(piece));
         }
         double largest = 0.0;
@@ -150,7 +150,7 @@ SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, con
         out.openSections += open;
         out.flatSections += flat;
         if (lobes.size() >= 2) ++out.multiLobeSections;
-        if (seeds && !lobes.empty()) {
+        if (profile && !lobes.empty()) {
             // The picked bone's piece: the one nearest the segment between the picks.
             const Vec3d a = pickStart.asVec3d(), b = pickEnd.asVec3d();
             const auto segDist = [&](const Vec3d& x) {
@@ -176,7 +176,7 @@ SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, con
                 sec.radius = std::max(sec.radius, (at(int(smp % std::size_t(nu)), int(smp / std::size_t(nu))) - sec.centre).length());
             sec.areaMm2 = lobes[nearest]->areaMm2;
             sec.several = lobes.size() >= 2;
-            seeds->sections.push_back(sec);
+            profile->sections.push_back(sec);
         }
         const bool better = lobes.size() > out.maxLobes || (!haveExample && (flat || open));
         out.maxLobes = std::max(out.maxLobes, lobes.size());

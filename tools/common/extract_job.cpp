@@ -86,10 +86,12 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
     // One bone between the planes, and a shaft: χ's sections ⊥ the bone axis, the pieces M
     // reaches. Known before the level set, so that a later stage that fails on two bones says why.
     engine::SectionShape shape;
+    engine::BoneProfile profile;  // the picked bone section by section, for the separation
     r.log.run("bone sections", [&] {
         shape = engine::examineBoneSections(*r.volume.chi, *r.cut.region, r.cut.planeStart.plane,
                                             r.cut.planeEnd.plane, r.volume.ct->transform(),
-                                            1.0 / engine::uniformVoxelSize(*r.volume.ct, "sections"));
+                                            1.0 / engine::uniformVoxelSize(*r.volume.ct, "sections"),
+                                            r.cut.start.voxel, r.cut.end.voxel, &profile);
     });
     nlohmann::json separation = {{"enabled", o.separateBones == "on"}, {"performed", false}};
     std::vector<nlohmann::json> separationWarnings;
@@ -98,12 +100,8 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
         // (below ρ0) within the slab, then χ, B and the cut are made again.
         const double voxel = engine::uniformVoxelSize(*r.volume.ct, "separation");
         r.log.run("separation", [&] {
-            engine::BoneProfile seeds;
-            engine::examineBoneSections(*r.volume.chi, *r.cut.region, r.cut.planeStart.plane, r.cut.planeEnd.plane,
-                                        r.volume.ct->transform(), 1.0 / voxel, r.cut.start.voxel, r.cut.end.voxel,
-                                        &seeds);
             r.separated = engine::separateTouchingBone(*r.volume.chi, *r.cut.region, r.cut.planeStart.plane,
-                                                       r.cut.planeEnd.plane, seeds,
+                                                       r.cut.planeEnd.plane, profile,
                                                        o.cut.holeDiameter / voxel + 2.0);
         });
         const std::size_t removed = r.separated->activeVoxelCount();

@@ -516,12 +516,8 @@ FixtureJobResult runFixtureJob(const PreparedFixture& p, const SurfaceSource& su
                       {"degenerate_triangles", q.degenerateTriangles}};
     r.print = engine::layOnBed(f);
     const engine::PrintLayout& bed = r.print;
-    nlohmann::json rows = nlohmann::json::array();
-    for (int i = 0; i < 3; ++i)
-        rows.push_back({bed.pose.rotation(i, 0), bed.pose.rotation(i, 1), bed.pose.rotation(i, 2), bed.pose.translation[i]});
-    rows.push_back({0.0, 0.0, 0.0, 1.0});
     rep["print"] = {{"files", {"fixture_print.3mf", "fixture_print.stl"}},
-                         {"lps_to_bed_matrix", rows},
+                         {"lps_to_bed_matrix", poseJson(bed.pose)["matrix"]},
                          {"extent_mm", toJson(bed.extentMm)},
                          {"bed_mm", {200, 200}},
                          {"fits_bed", bed.fitsBed},
