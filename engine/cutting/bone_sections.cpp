@@ -1,6 +1,9 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "engine/cutting/bone_sections.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -9,31 +12,273 @@
 namespace engine {
 
 bool SectionShape::multipleBones() const {
-    return multiLobeSections >= 2 && double(multiLobeSections) >= 0.1 * double(sections);
+    return multiLobeSections >= 2 && (longestLobeRunMm >= 1.0 || double(multiLobeSections) >= 0.1 * double(sections));
 }
+
+namespace {
+
+/// Least-squares quadratic c(t) = a + b t + c t² through points (t, x), each coordinate alone.
+struct QuadraticFit {
+    Vec3d a{0.0}, b{0.0}, c{0.0};
+    double t0 = 0.0;
+    Vec3d at(double t) const {
+        const double d = t - t0;
+        return a + b * d + c * (d * d);
+    }
+};
+
+bool fitQuadratic(const std::vector<std::pair<double, Vec3d>>& pts, QuadraticFit& fit) {
+    if (pts.size() < 5) return false;
+    double t0 = 0.0;
+    for (const auto& p : pts) t0 += p.first;
+    t0 /= double(pts.size());
+    double m[3][3] = {}, r[3][3] = {};  // normal equations: m · (a, b, c) = r, per coordinate
+    for (const auto& p : pts) {
+        const double d = p.first - t0, pw[3] = {1.0, d, d * d};
+        for (int i = 0; i < 3; ++i) {
+            for (int j = 0; j < 3; ++j) m[i][j] += pw[i] * pw[j];
+            for (int k = 0; k < 3; ++k) r[k][i] += pw[i] * p.second[k];
+        }
+    }
+    const openvdb::math::Mat3d M(m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2]);
+    if (!(std::abs(M.det()) > 1e-9)) return false;
+    const openvdb::math::Mat3d inv = M.inverse();
+    for (int k = 0; k < 3; ++k) {
+        const Vec3d coef = inv * Vec3d(r[k][0], r[k][1], r[k][2]);
+        fit.a[k] = coef[0];
+        fit.b[k] = coef[1];
+        fit.c[k] = coef[2];
+    }
+    fit.t0 = t0;
+    return true;
+}
+
+double median(std::vector<double> v) {
+    if (v.empty()) return 0.0;
+    std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(v.size() / 2), v.end());
+    return v[v.size() / 2];
+}
+
+}  // namespace
 
 bool SectionShape::notATube() const {
     return sections > 0 && double(flatSections + openSections) >= 0.5 * double(sections);
 }
 
 
-SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, const Plane& start, const Plane& end,
-                                 const openvdb::math::Transform& xform, double stepVoxels) {
-    return examineBoneSections(chi, region, start, end, xform, stepVoxels, Coord(), Coord(), nullptr);
+namespace {
+
+/// One section ⊥ the axis: its pieces that count (lobes), largest first, and the picked bone's.
+struct SectionResult {
+    bool examined = false;
+    double station = 0.0;  ///< along the axis (voxels)
+    std::size_t lobes = 0;
+    bool flat = false, open = false;
+    std::vector<double> lobeAreasMm2;
+    Vec3d lobeCentroidLps{0.0};  ///< mean of the lobes' centroids (or the section's middle)
+    double minWidthMm = 0.0, maxWidthMm = 0.0;  ///< calipers of the largest lobe
+    bool hasBone = false;
+    BoneProfile::Section bone;  ///< the picked bone's piece
+};
+
+struct SectionFrame {
+    Vec3d axis, e1, e2;
+    double voxel, bridgeVoxels;
+    Vec3d pickStart, pickEnd;
+};
+
+/// χ in one section, sampled at half-voxel spacing over M's extent there (and δ beyond).
+SectionResult examineSection(const ChiGrid& chi, const MaskGrid& region, const Plane& start, const Plane& end,
+                             const openvdb::math::Transform& xform, const SectionFrame& f, double station,
+                             const std::vector<const Vec3d*>& pts) {
+    SectionResult res;
+    res.station = station;
+    if (pts.empty()) return res;
+    const Vec3d &axis = f.axis, &e1 = f.e1, &e2 = f.e2;
+    const double voxel = f.voxel;
+    // A section a cutting plane crosses near the bone is partial: left out.
+    double u0 = std::numeric_limits<double>::max(), u1 = -u0, v0 = u0, v1 = -u0;
+    for (const Vec3d* p : pts) {
+        if (start.signedDistance(*p) < 1.0 || end.signedDistance(*p) > -1.0) return res;
+        u0 = std::min(u0, p->dot(e1));
+        u1 = std::max(u1, p->dot(e1));
+        v0 = std::min(v0, p->dot(e2));
+        v1 = std::max(v1, p->dot(e2));
+    }
+    // Wide enough to see a piece the level set would bridge to M's (nearer than δ).
+    const double pad = std::max(3.0, f.bridgeVoxels + 2.0);
+    u0 -= pad, v0 -= pad, u1 += pad, v1 += pad;
+    const double h = 0.5;  // sample spacing, voxels
+    const int nu = int(std::ceil((u1 - u0) / h)) + 1, nv = int(std::ceil((v1 - v0) / h)) + 1;
+    if (std::int64_t(nu) * nv > 16'000'000) return res;  // a section far wider than any bone
+    res.examined = true;
+    const double cellMm2 = h * h * voxel * voxel;
+    const std::size_t nuz = std::size_t(nu);
+    auto chiAcc = chi.getConstAccessor();
+    auto mAcc = region.getConstAccessor();
+    std::vector<unsigned char> bone(nuz * std::size_t(nv), 0), onM(bone.size(), 0);
+    const auto at = [&](std::size_t s) {
+        return axis * station + e1 * (u0 + double(s % nuz) * h) + e2 * (v0 + double(s / nuz) * h);
+    };
+    for (std::size_t s = 0; s < bone.size(); ++s) {
+        const Vec3d p = at(s);
+        const Coord c(int(std::lround(p[0])), int(std::lround(p[1])), int(std::lround(p[2])));
+        bone[s] = chiAcc.isValueOn(c);
+        onM[s] = bone[s] && mAcc.isValueOn(c);
+    }
+    // 2-D pieces (4-connected), the ones M reaches.
+    std::vector<int> label(bone.size(), -1);
+    struct Piece {
+        double areaMm2 = 0.0;
+        bool picked = false;
+        bool near = false;  ///< not reached by M but nearer to a piece it reaches than δ
+        Vec3d centroid{0.0};
+        double minW = 0.0, maxW = 0.0;
+        std::vector<std::size_t> samples;
+    };
+    std::vector<Piece> pieces;
+    std::vector<std::size_t> stack;
+    for (std::size_t s0 = 0; s0 < bone.size(); ++s0) {
+        if (!bone[s0] || label[s0] >= 0) continue;
+        const int id = int(pieces.size());
+        Piece piece;
+        stack.assign(1, s0);
+        label[s0] = id;
+        while (!stack.empty()) {
+            const std::size_t q = stack.back();
+            stack.pop_back();
+            piece.samples.push_back(q);
+            piece.picked |= onM[q] != 0;
+            const int i = int(q % nuz), j = int(q / nuz);
+            const int di[4] = {1, -1, 0, 0}, dj[4] = {0, 0, 1, -1};
+            for (int k = 0; k < 4; ++k) {
+                const int x = i + di[k], y = j + dj[k];
+                if (x < 0 || y < 0 || x >= nu || y >= nv) continue;
+                const std::size_t t = std::size_t(y) * nuz + std::size_t(x);
+                if (bone[t] && label[t] < 0) {
+                    label[t] = id;
+                    stack.push_back(t);
+                }
+            }
+        }
+        piece.areaMm2 = double(piece.samples.size()) * cellMm2;
+        Vec3d c(0.0);
+        for (std::size_t q : piece.samples) c += at(q);
+        piece.centroid = xform.indexToWorld(c / double(piece.samples.size()));
+        piece.minW = std::numeric_limits<double>::max();
+        for (int a = 0; a < 36; ++a) {
+            const double ang = M_PI * a / 36.0, cu = std::cos(ang), sv = std::sin(ang);
+            double l = std::numeric_limits<double>::max(), r = -l;
+            for (std::size_t q : piece.samples) {
+                const double x = double(q % nuz) * h * cu + double(q / nuz) * h * sv;
+                l = std::min(l, x);
+                r = std::max(r, x);
+            }
+            piece.minW = std::min(piece.minW, (r - l + h) * voxel);
+            piece.maxW = std::max(piece.maxW, (r - l + h) * voxel);
+        }
+        pieces.push_back(std::move(piece));
+    }
+    // Pieces M does not reach but the level set would join to M's across a gap narrower than δ:
+    // a 3-4 chamfer distance (in samples) from the pieces M reaches.
+    if (f.bridgeVoxels > 0.0 && pieces.size() > 1) {
+        constexpr int kFarD = std::numeric_limits<int>::max() / 2;
+        std::vector<int> dist(bone.size(), kFarD);
+        for (std::size_t q = 0; q < bone.size(); ++q)
+            if (label[q] >= 0 && pieces[std::size_t(label[q])].picked) dist[q] = 0;
+        const auto relax = [&](int i, int j, int di, int dj, int w) {
+            const int x = i + di, y = j + dj;
+            if (x < 0 || y < 0 || x >= nu || y >= nv) return;
+            int& d = dist[std::size_t(j) * nuz + std::size_t(i)];
+            d = std::min(d, dist[std::size_t(y) * nuz + std::size_t(x)] + w);
+        };
+        for (int j = 0; j < nv; ++j)
+            for (int i = 0; i < nu; ++i) relax(i, j, -1, 0, 3), relax(i, j, 0, -1, 3), relax(i, j, -1, -1, 4), relax(i, j, 1, -1, 4);
+        for (int j = nv - 1; j >= 0; --j)
+            for (int i = nu - 1; i >= 0; --i) relax(i, j, 1, 0, 3), relax(i, j, 0, 1, 3), relax(i, j, 1, 1, 4), relax(i, j, -1, 1, 4);
+        const double reach = 3.0 * f.bridgeVoxels / h;  // chamfer units
+        for (std::size_t q = 0; q < bone.size(); ++q)
+            if (label[q] >= 0 && !pieces[std::size_t(label[q])].picked && double(dist[q]) < reach)
+                pieces[std::size_t(label[q])].near = true;
+    }
+    double largest = 0.0;
+    for (const Piece& p : pieces)
+        if (p.picked) largest = std::max(largest, p.areaMm2);
+    std::vector<const Piece*> lobes;
+    for (const Piece& p : pieces)
+        if ((p.picked || p.near) && p.areaMm2 >= 3.0 && p.areaMm2 >= 0.1 * largest) lobes.push_back(&p);
+    std::sort(lobes.begin(), lobes.end(), [](const Piece* a, const Piece* b) { return a->areaMm2 > b->areaMm2; });
+    res.lobes = lobes.size();
+    res.open = lobes.empty();
+    res.flat = !res.open && lobes.front()->minW < 0.25 * lobes.front()->maxW;
+    if (res.open) {
+        res.lobeCentroidLps = xform.indexToWorld(axis * station + e1 * (0.5 * (u0 + u1)) + e2 * (0.5 * (v0 + v1)));
+        return res;
+    }
+    Vec3d c(0.0);
+    for (const Piece* p : lobes) {
+        res.lobeAreasMm2.push_back(p->areaMm2);
+        c += p->centroid;
+    }
+    res.lobeCentroidLps = c / double(lobes.size());
+    res.minWidthMm = lobes.front()->minW;
+    res.maxWidthMm = lobes.front()->maxW;
+    // The picked bone's piece: the one nearest the segment between the picks.
+    const Vec3d ab = f.pickEnd - f.pickStart;
+    const auto segDist = [&](const Vec3d& x) {
+        const double t = std::clamp((x - f.pickStart).dot(ab) / std::max(1e-12, ab.lengthSqr()), 0.0, 1.0);
+        return (x - (f.pickStart + ab * t)).length();
+    };
+    std::size_t nearest = 0;
+    double best = std::numeric_limits<double>::max();
+    for (std::size_t l = 0; l < lobes.size(); ++l)
+        for (std::size_t q : lobes[l]->samples) {
+            const double d = segDist(at(q));
+            if (d < best) {
+                best = d;
+                nearest = l;
+            }
+        }
+    res.hasBone = true;
+    BoneProfile::Section& sec = res.bone;
+    sec.station = station;
+    for (std::size_t q : lobes[nearest]->samples) sec.centre += at(q);
+    sec.centre /= double(lobes[nearest]->samples.size());
+    // Its radius: the farthest voxel centre in χ that a sample fell in, measured ⊥ the axis from
+    // the centre, as separateTouchingBone measures the voxels it keeps.
+    for (std::size_t q : lobes[nearest]->samples) {
+        const Vec3d p = at(q);
+        Vec3d d = Vec3d(std::round(p[0]), std::round(p[1]), std::round(p[2])) - sec.centre;
+        d -= axis * d.dot(axis);
+        sec.radius = std::max(sec.radius, d.length());
+    }
+    sec.areaMm2 = lobes[nearest]->areaMm2;
+    sec.several = lobes.size() >= 2;
+    return res;
 }
 
+}  // namespace
+
 SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, const Plane& start, const Plane& end,
-                                 const openvdb::math::Transform& xform, double stepVoxels, const Coord& pickStart,
-                                 const Coord& pickEnd, BoneProfile* profile) {
+                                 const openvdb::math::Transform& xform, double stepVoxels, double bridgeVoxels,
+                                 const Coord& pickStart, const Coord& pickEnd, BoneProfile* profileOut) {
     SectionShape out;
+    BoneProfile local;
+    BoneProfile* profile = profileOut ? profileOut : &local;
     Vec3d axis = start.normal + end.normal;
     if (!(axis.length() > 0.0) || region.empty()) return out;
     axis.normalize();
-    if (profile) profile->axis = axis;
-    Vec3d e1 = std::abs(axis[0]) < 0.9 ? Vec3d(1, 0, 0) : Vec3d(0, 1, 0);
-    e1 = (e1 - axis * e1.dot(axis)).unit();
-    const Vec3d e2 = axis.cross(e1);
-    const double voxel = xform.voxelSize()[0];
+    profile->axis = axis;
+    SectionFrame f;
+    f.axis = axis;
+    f.e1 = std::abs(axis[0]) < 0.9 ? Vec3d(1, 0, 0) : Vec3d(0, 1, 0);
+    f.e1 = (f.e1 - axis * f.e1.dot(axis)).unit();
+    f.e2 = axis.cross(f.e1);
+    f.voxel = xform.voxelSize()[0];
+    f.bridgeVoxels = bridgeVoxels;
+    f.pickStart = pickStart.asVec3d();
+    f.pickEnd = pickEnd.asVec3d();
+    const double voxel = f.voxel;
     // M's voxels by station.
     std::vector<Vec3d> m;
     double lo = std::numeric_limits<double>::max(), hi = -lo;
@@ -45,156 +290,112 @@ SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, con
     }
     const int n = int(std::floor((hi - lo) / stepVoxels));
     if (n < 1) return out;
+    out.lengthMm = (hi - lo) * voxel;
     std::vector<std::vector<const Vec3d*>> near(static_cast<std::size_t>(n));
     for (const Vec3d& x : m) {
         const int k = int(std::lround((x.dot(axis) - lo) / stepVoxels - 0.5));
         if (k >= 0 && k < n) near[std::size_t(k)].push_back(&x);
     }
-    auto chiAcc = chi.getConstAccessor();
-    auto mAcc = region.getConstAccessor();
-    const double h = 0.5;  // sample spacing, voxels
-    const double cellMm2 = h * h * voxel * voxel;
+    std::vector<SectionResult> res(static_cast<std::size_t>(n));
+    tbb::parallel_for(tbb::blocked_range<int>(0, n, 1), [&](const tbb::blocked_range<int>& range) {
+        for (int k = range.begin(); k < range.end(); ++k)
+            res[std::size_t(k)] = examineSection(chi, region, start, end, xform, f, lo + (k + 0.5) * stepVoxels,
+                                                 near[std::size_t(k)]);
+    });
+    struct Row {
+        double stationMm = 0.0;
+        bool multi = false;
+        std::ptrdiff_t profileIndex = -1;
+    };
+    std::vector<Row> rows;  // the examined sections in order
     bool haveExample = false;
-    for (int k = 0; k < n; ++k) {
-        const auto& pts = near[std::size_t(k)];
-        if (pts.empty()) continue;
-        const double station = lo + (k + 0.5) * stepVoxels;
-        // A section a cutting plane crosses near the bone is partial: left out.
-        bool partial = false;
-        double u0 = std::numeric_limits<double>::max(), u1 = -u0, v0 = u0, v1 = -u0;
-        for (const Vec3d* p : pts) {
-            if (start.signedDistance(*p) < 2.0 || end.signedDistance(*p) > -2.0) partial = true;
-            u0 = std::min(u0, p->dot(e1));
-            u1 = std::max(u1, p->dot(e1));
-            v0 = std::min(v0, p->dot(e2));
-            v1 = std::max(v1, p->dot(e2));
-        }
-        if (partial) continue;
-        u0 -= 3.0, v0 -= 3.0, u1 += 3.0, v1 += 3.0;
-        const int nu = int(std::ceil((u1 - u0) / h)) + 1, nv = int(std::ceil((v1 - v0) / h)) + 1;
-        if (std::int64_t(nu) * nv > 16'000'000) continue;  // a section far wider than any bone
-        std::vector<unsigned char> bone(std::size_t(nu) * std::size_t(nv), 0), onM(bone.size(), 0);
-        const auto at = [&](int i, int j) { return axis * station + e1 * (u0 + i * h) + e2 * (v0 + j * h); };
-        for (int j = 0; j < nv; ++j)
-            for (int i = 0; i < nu; ++i) {
-                const Vec3d p = at(i, j);
-                const Coord c(int(std::lround(p[0])), int(std::lround(p[1])), int(std::lround(p[2])));
-                const std::size_t idx = std::size_t(j) * std::size_t(nu) + std::size_t(i);
-                bone[idx] = chiAcc.isValueOn(c);
-                onM[idx] = bone[idx] && mAcc.isValueOn(c);
-            }
-        // 2-D pieces (4-connected), the ones M reaches.
-        std::vector<int> label(bone.size(), -1);
-        struct Piece {
-            double areaMm2 = 0.0;
-            bool picked = false;
-            Vec3d centroid{0.0};
-            double minW = 0.0, maxW = 0.0;
-            std::vector<std::size_t> samples;  ///< kept when the profile is wanted
-        };
-        std::vector<Piece> pieces;
-        std::vector<std::size_t> stack, members;
-        for (std::size_t s0 = 0; s0 < bone.size(); ++s0) {
-            if (!bone[s0] || label[s0] >= 0) continue;
-            const int id = int(pieces.size());
-            Piece piece;
-            members.clear();
-            stack.assign(1, s0);
-            label[s0] = id;
-            while (!stack.empty()) {
-                const std::size_t s = stack.back();
-                stack.pop_back();
-                members.push_back(s);
-                piece.picked |= onM[s] != 0;
-                const int i = int(s % std::size_t(nu)), j = int(s / std::size_t(nu));
-                const int di[4] = {1, -1, 0, 0}, dj[4] = {0, 0, 1, -1};
-                for (int q = 0; q < 4; ++q) {
-                    const int x = i + di[q], y = j + dj[q];
-                    if (x < 0 || y < 0 || x >= nu || y >= nv) continue;
-                    const std::size_t t = std::size_t(y) * std::size_t(nu) + std::size_t(x);
-                    if (bone[t] && label[t] < 0) {
-                        label[t] = id;
-                        stack.push_back(t);
-                    }
-                }
-            }
-            piece.areaMm2 = double(members.size()) * cellMm2;
-            Vec3d c(0.0);
-            for (std::size_t s : members) c += at(int(s % std::size_t(nu)), int(s / std::size_t(nu)));
-            piece.centroid = xform.indexToWorld(c / double(members.size()));
-            piece.minW = std::numeric_limits<double>::max();
-            for (int a = 0; a < 36; ++a) {
-                const double ang = M_PI * a / 36.0, cu = std::cos(ang), sv = std::sin(ang);
-                double l = std::numeric_limits<double>::max(), r = -l;
-                for (std::size_t s : members) {
-                    const double x = (s % std::size_t(nu)) * h * cu + (s / std::size_t(nu)) * h * sv;
-                    l = std::min(l, x);
-                    r = std::max(r, x);
-                }
-                piece.minW = std::min(piece.minW, (r - l + h) * voxel);
-                piece.maxW = std::max(piece.maxW, (r - l + h) * voxel);
-            }
-            if (profile) piece.samples = members;
-            pieces.push_back(std::move(piece));
-        }
-        double largest = 0.0;
-        for (const Piece& p : pieces)
-            if (p.picked) largest = std::max(largest, p.areaMm2);
-        std::vector<const Piece*> lobes;
-        for (const Piece& p : pieces)
-            if (p.picked && p.areaMm2 >= 3.0 && p.areaMm2 >= 0.1 * largest) lobes.push_back(&p);
-        std::sort(lobes.begin(), lobes.end(), [](const Piece* a, const Piece* b) { return a->areaMm2 > b->areaMm2; });
+    for (const SectionResult& r : res) {
+        if (!r.examined) continue;
         ++out.sections;
-        const bool open = lobes.empty();
-        const bool flat = !open && lobes.front()->minW < 0.25 * lobes.front()->maxW;
-        out.openSections += open;
-        out.flatSections += flat;
-        if (lobes.size() >= 2) ++out.multiLobeSections;
-        if (profile && !lobes.empty()) {
-            // The picked bone's piece: the one nearest the segment between the picks.
-            const Vec3d a = pickStart.asVec3d(), b = pickEnd.asVec3d();
-            const auto segDist = [&](const Vec3d& x) {
-                const Vec3d ab = b - a;
-                const double t = std::clamp((x - a).dot(ab) / std::max(1e-12, ab.lengthSqr()), 0.0, 1.0);
-                return (x - (a + ab * t)).length();
-            };
-            std::size_t nearest = 0;
-            double best = std::numeric_limits<double>::max();
-            for (std::size_t l = 0; l < lobes.size(); ++l)
-                for (std::size_t smp : lobes[l]->samples) {
-                    const double d = segDist(at(int(smp % std::size_t(nu)), int(smp / std::size_t(nu))));
-                    if (d < best) {
-                        best = d;
-                        nearest = l;
-                    }
-                }
-            BoneProfile::Section sec;
-            sec.station = station;
-            for (std::size_t smp : lobes[nearest]->samples) sec.centre += at(int(smp % std::size_t(nu)), int(smp / std::size_t(nu)));
-            sec.centre /= double(lobes[nearest]->samples.size());
-            for (std::size_t smp : lobes[nearest]->samples)
-                sec.radius = std::max(sec.radius, (at(int(smp % std::size_t(nu)), int(smp / std::size_t(nu))) - sec.centre).length());
-            sec.areaMm2 = lobes[nearest]->areaMm2;
-            sec.several = lobes.size() >= 2;
-            profile->sections.push_back(sec);
+        out.openSections += r.open;
+        out.flatSections += r.flat;
+        if (r.lobes >= 2) ++out.multiLobeSections;
+        rows.push_back({(r.station - lo) * voxel, r.lobes >= 2, -1});
+        if (r.hasBone) {
+            rows.back().profileIndex = std::ptrdiff_t(profile->sections.size());
+            profile->sections.push_back(r.bone);
         }
-        const bool better = lobes.size() > out.maxLobes || (!haveExample && (flat || open));
-        out.maxLobes = std::max(out.maxLobes, lobes.size());
+        const bool better = r.lobes > out.maxLobes || (!haveExample && (r.flat || r.open));
+        out.maxLobes = std::max(out.maxLobes, r.lobes);
         if (better) {
             haveExample = true;
-            out.exampleStationMm = (station - lo) * voxel;
-            out.exampleAreasMm2.clear();
-            Vec3d c(0.0);
-            for (const Piece* p : lobes) {
-                out.exampleAreasMm2.push_back(p->areaMm2);
-                c += p->centroid;
-            }
-            out.exampleLps = lobes.empty() ? xform.indexToWorld(axis * station + e1 * (0.5 * (u0 + u1)) +
-                                                                e2 * (0.5 * (v0 + v1)))
-                                           : c / double(lobes.size());
-            out.exampleMinWidthMm = lobes.empty() ? 0.0 : lobes.front()->minW;
-            out.exampleMaxWidthMm = lobes.empty() ? 0.0 : lobes.front()->maxW;
+            out.exampleStationMm = (r.station - lo) * voxel;
+            out.exampleAreasMm2 = r.lobeAreasMm2;
+            out.exampleLps = r.lobeCentroidLps;
+            out.exampleMinWidthMm = r.minWidthMm;
+            out.exampleMaxWidthMm = r.maxWidthMm;
         }
+    }
+    // A bone joined to the picked one's side at the threshold: one piece, larger than the bone's
+    // own sections and with its centre pulled off their axis.
+    // The bone's typical section: where another piece stands apart from it, its piece is the bone
+    // alone; with fewer than 3 such sections, the median of all.
+    auto& secs = profile->sections;
+    std::vector<double> apart, all;
+    for (const auto& sec : secs) {
+        if (sec.several) apart.push_back(sec.areaMm2);
+        all.push_back(sec.areaMm2);
+    }
+    const double typical = median(apart.size() >= 3 ? apart : all);
+    std::vector<std::pair<double, Vec3d>> clean;
+    for (const auto& sec : secs)
+        if (sec.areaMm2 <= 1.1 * typical) clean.emplace_back(sec.station, sec.centre);
+    QuadraticFit fit;
+    if (typical > 0.0 && fitQuadratic(clean, fit)) {
+        double bulgeArea = 0.0;
+        for (Row& row : rows) {
+            if (row.multi || row.profileIndex < 0) continue;
+            BoneProfile::Section& sec = secs[std::size_t(row.profileIndex)];
+            if (!(sec.areaMm2 > 1.2 * typical)) continue;
+            Vec3d off = sec.centre - fit.at(sec.station);
+            off -= axis * off.dot(axis);
+            if (off.length() * voxel <= std::max(1.0, 0.1 * sec.radius * voxel)) continue;
+            sec.bulge = sec.several = true;
+            row.multi = true;
+            ++out.multiLobeSections;
+            ++out.bulgeSections;
+            if (out.maxLobes < 2 && sec.areaMm2 > bulgeArea) {  // the example, unless pieces apart showed one
+                bulgeArea = sec.areaMm2;
+                out.exampleStationMm = row.stationMm;
+                out.exampleLps = xform.indexToWorld(sec.centre);
+                out.exampleAreasMm2 = {sec.areaMm2, typical};
+                out.exampleJoined = true;
+            }
+        }
+        if (out.bulgeSections > 0) out.maxLobes = std::max<std::size_t>(out.maxLobes, 2);
+    }
+    // The sections that tell the picked bone's own centre and radius: not joined to another
+    // bone, not much larger than the bone's typical section, and with a radius on the trend the
+    // clean sections' radii follow (a quadratic fit, refitted without the ones off it by more
+    // than ½ voxel): a sliver of a touching bone inflates the largest distance long before the area.
+    std::vector<std::pair<double, Vec3d>> radii;
+    for (const auto& sec : secs)
+        if (sec.areaMm2 <= 1.1 * typical) radii.emplace_back(sec.station, Vec3d(sec.radius, 0.0, 0.0));
+    QuadraticFit radiusFit;
+    bool haveRadiusFit = fitQuadratic(radii, radiusFit);
+    if (haveRadiusFit) {
+        std::vector<std::pair<double, Vec3d>> kept;
+        for (const auto& r : radii)
+            if (std::abs(r.second[0] - radiusFit.at(r.first)[0]) <= 0.5) kept.push_back(r);
+        if (kept.size() < radii.size()) haveRadiusFit = fitQuadratic(kept, radiusFit);
+    }
+    for (auto& sec : secs)
+        sec.trusted = !sec.bulge && sec.areaMm2 <= 1.2 * typical &&
+                      (!haveRadiusFit || sec.radius <= radiusFit.at(sec.station)[0] + 0.5);
+    std::size_t run = 0;
+    bool first = true;
+    for (const Row& row : rows) {
+        run = row.multi ? run + 1 : 0;
+        out.longestLobeRunMm = std::max(out.longestLobeRunMm, double(run) * stepVoxels * voxel);
+        if (!row.multi) continue;
+        if (first) out.firstLobeStationMm = row.stationMm;
+        first = false;
+        out.lastLobeStationMm = row.stationMm;
     }
     return out;
 }
@@ -204,15 +405,13 @@ MaskGrid::Ptr separateTouchingBone(const ChiGrid& chi, const MaskGrid& region, c
     auto removed = MaskGrid::create(false);
     removed->setTransform(chi.transform().copy());
     removed->setName("separated");
-    std::vector<double> alone;
-    for (const auto& s : profile.sections)
-        if (s.several) alone.push_back(s.areaMm2);
-    if (alone.empty()) return removed;
-    std::nth_element(alone.begin(), alone.begin() + std::ptrdiff_t(alone.size() / 2), alone.end());
-    const double median = alone[alone.size() / 2];
+    const bool beside = std::any_of(profile.sections.begin(), profile.sections.end(),
+                                    [](const BoneProfile::Section& s) { return s.several; });
+    if (!beside) return removed;
     std::vector<BoneProfile::Section> ref;  // the sections where the picked bone stands alone
     for (const auto& s : profile.sections)
-        if (s.several || s.areaMm2 <= 1.2 * median) ref.push_back(s);
+        if (s.trusted) ref.push_back(s);
+    if (ref.empty()) return removed;
     std::sort(ref.begin(), ref.end(), [](const auto& a, const auto& b) { return a.station < b.station; });
     const Vec3d axis = profile.axis;
     const auto bone = [&](double st, Vec3d& centre, double& radius) {  // interpolated, held at the ends

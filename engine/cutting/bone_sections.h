@@ -13,51 +13,66 @@ namespace engine {
 
 /// What the sections of the picked bone between the planes say.
 struct SectionShape {
-    std::size_t sections = 0;          ///< planes ⊥ axis examined (1 mm apart, margins left out)
+    std::size_t sections = 0;          ///< planes ⊥ axis examined (margins left out)
     std::size_t multiLobeSections = 0; ///< with two or more pieces that count (lobes)
     std::size_t flatSections = 0;      ///< whose largest piece is a flat band (min/max caliper < 0.25)
     std::size_t openSections = 0;      ///< with no piece that counts
     std::size_t maxLobes = 0;
+    std::size_t bulgeSections = 0;   ///< of the multi-lobe ones: one piece with a bone joined to its side
+    double longestLobeRunMm = 0.0;   ///< longest stretch of consecutive sections with several lobes
+    /// Where the sections with several lobes lie: from and to (mm from the start of M along the
+    /// axis), and M's length along it.
+    double firstLobeStationMm = 0.0, lastLobeStationMm = 0.0, lengthMm = 0.0;
     /// The section with the most lobes (or the first flat/open one): its distance from the start
     /// of M along the axis, the lobes' mean centre, and their areas (largest first).
     double exampleStationMm = 0.0;
     Vec3d exampleLps{0.0};
     std::vector<double> exampleAreasMm2;
     double exampleMinWidthMm = 0.0, exampleMaxWidthMm = 0.0;
-    bool multipleBones() const;  ///< lobes in at least 2 sections and 10 % of them
+    /// The example is one piece with a bone joined to its side: its area, then the bone's own.
+    bool exampleJoined = false;
+    bool multipleBones() const;  ///< lobes along 1 mm (consecutive sections), or in at least 2 and 10 % of them
     bool notATube() const;       ///< flat or open in at least half of the sections
 };
 
-/// @brief Sections of χ ⊥ the mean of the planes' normals (index space; normals along the bone,
-/// start → end), every `stepVoxels` from the start of M to its end, leaving out sections that a
-/// cutting plane crosses within 2 voxels of the bone. χ is sampled at half-voxel spacing; a 2-D
-/// piece counts when it holds a voxel of M, covers at least 3 mm² and a tenth of the section's
-/// largest piece. Positions and areas in the result are in LPS mm (through `xform`).
-SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, const Plane& start, const Plane& end,
-                                 const openvdb::math::Transform& xform, double stepVoxels);
-
 /// The picked bone, section by section (index space): in each section the piece nearest the
-/// segment between the picks, its centre, its radius (largest distance of its samples from the
-/// centre) and its area; `several` if the section held other pieces too.
+/// segment between the picks, its centre, its radius (largest distance ⊥ the axis from the
+/// centre of a χ voxel centre its samples fell in) and its area; `several` if the section held other pieces too; `bulge` if that piece
+/// is one with a bone joined to its side (see examineBoneSections).
 struct BoneProfile {
     struct Section {
         double station = 0.0;  ///< along the axis (voxels, x·axis)
         Vec3d centre{0.0};
         double radius = 0.0, areaMm2 = 0.0;
-        bool several = false;
+        bool several = false, bulge = false;
+        bool trusted = false;  ///< tells the bone's own centre and radius (separateTouchingBone's reference)
     };
     Vec3d axis{0.0, 0.0, 1.0};
     std::vector<Section> sections;
 };
+
+/// @brief Sections of χ ⊥ the mean of the planes' normals (index space; normals along the bone,
+/// start → end), every `stepVoxels` from the start of M to its end, leaving out sections that a
+/// cutting plane crosses within a voxel of the bone. χ is sampled at half-voxel spacing; a 2-D
+/// piece counts (a lobe) when it holds a voxel of M, or lies nearer than `bridgeVoxels` (δ) to a
+/// piece that does (the level set would bridge the gap and R wrap both), and covers at least
+/// 3 mm² and a tenth of the section's largest piece. The picked bone's piece (nearest the
+/// segment between the picks) also counts as two lobes where a bone is joined to its side at the
+/// threshold: its area above 1.2 × the median and its centre off the axis that the other sections'
+/// centres follow (a quadratic fit) by more than max(1 mm, a tenth of the radius); a bone that
+/// widens evenly keeps its centre. Positions and areas in the result are in LPS mm (through
+/// `xform`); `profile`, if given, receives the picked bone's sections.
 SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, const Plane& start, const Plane& end,
-                                 const openvdb::math::Transform& xform, double stepVoxels, const Coord& pickStart,
-                                 const Coord& pickEnd, BoneProfile* profile);
+                                 const openvdb::math::Transform& xform, double stepVoxels, double bridgeVoxels,
+                                 const Coord& pickStart, const Coord& pickEnd, BoneProfile* profile = nullptr);
 
 /// @brief The bone that touches the picked one, cut off: the picked bone's centre and radius are
-/// taken from the sections where it stands alone (with another piece beside it, or alone at no
-/// more than 1.2 × the median area of those), interpolated along the axis across the contact;
+/// taken from the sections where it stands alone (`trusted`: another bone beside it but not
+/// joined to it, or none, its area at most 1.2 × the typical one and its radius on the trend of
+/// the clean sections), interpolated along the axis across the contact and held past the last;
 /// χ's voxels between the planes (and `marginVoxels` beyond them) farther from that centre than
-/// the radius + ½ voxel are the other bone (the radius already holds the partial-volume rim). Empty if no section showed another piece.
+/// the radius + ½ voxel are the other bone (the radius already holds the partial-volume rim). Empty if
+/// no section showed another bone, beside or joined.
 MaskGrid::Ptr separateTouchingBone(const ChiGrid& chi, const MaskGrid& region, const Plane& start, const Plane& end,
                                    const BoneProfile& profile, double marginVoxels);
 

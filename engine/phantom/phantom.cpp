@@ -142,14 +142,32 @@ struct Tube {
         }
         return best;
     }
-    /// Signed bone distance: tube wall minus canal minus holes (CSG with max/min).
+    bool beyondHead(const Local& l) const { return p.closedEnd && l.s > p.halfLengthMm; }
+    /// Signed distance-like function to the outer envelope (< 0 inside; canal and holes count
+    /// as inside); the tube continues past its ends, but a closed end is its head.
+    double envelope(const Local& l, const Vec3d& x) const {
+        if (beyondHead(l)) return (x - centre(p.halfLengthMm)).length() - outerRadius(p.halfLengthMm);
+        return l.radial - outerAt(l);
+    }
+    double envelope(const Vec3d& x) const { return envelope(local(x), x); }
+    /// < 0 inside the canal (a ball under a closed end's head).
+    double canal(const Local& l, const Vec3d& x) const {
+        if (beyondHead(l)) return (x - centre(p.halfLengthMm)).length() - (outerRadius(p.halfLengthMm) - p.cortexMm);
+        return l.radial - innerAt(l);
+    }
+    bool withinLength(const Local& l) const { return l.s >= -p.halfLengthMm && (l.s <= p.halfLengthMm || p.closedEnd); }
+    const Tube* avoid = nullptr;  ///< the first bone, when this one keeps p.clearanceMm from it
+    /// Signed bone distance: tube wall minus canal minus holes, minus a socket and the clearance
+    /// from the first bone (CSG with max/min).
     double boneDistance(const Vec3d& x, double margin) const {
         if (chordDistance(x) > reach + margin) return kFar;
         const Local l = local(x);
-        if (std::abs(l.s) > p.halfLengthMm) return kFar;
-        double d = l.radial - outerAt(l);
-        if (p.hasCanal) d = std::max(d, innerAt(l) - l.radial);
+        if (!withinLength(l)) return kFar;
+        double d = envelope(l, x);
+        if (p.hasCanal) d = std::max(d, -canal(l, x));
         if (!p.holes.empty()) d = std::max(d, -holeDistance(x));
+        if (p.socketRadiusMm > 0.0) d = std::max(d, p.socketRadiusMm - (x - p.socketCentreMm).length());
+        if (avoid) d = std::max(d, p.clearanceMm - avoid->envelope(x));
         return d;
     }
 };
@@ -158,6 +176,7 @@ struct Tube {
 
 namespace {
 void placeTouching(PhantomParams& p, double contactMm, double angleDeg);
+void placeJoint(PhantomParams& p, double gapMm, double flexionDeg);
 }  // namespace
 
 void reshapePickedBone(PhantomParams& params, const BoneShape& shape) {
@@ -183,11 +202,15 @@ void reshapePickedBone(PhantomParams& params, const BoneShape& shape) {
     }
     if (params.longBones.empty() ||
         (params.preset != "long-bone" && params.preset != "curved-bone" && params.preset != "defect-bone" &&
-         params.preset != "touching-bones"))
+         params.preset != "touching-bones" && params.preset != "joint"))
         throw InvalidInput("--radius, --radius-variation, --wavelength, --taper, --half-length, --bend, --ellipticity "
-                           "and --pick-distance apply to the long-bone, curved-bone and defect-bone presets, not to '" +
-                           params.preset + "'");
+                           "and --pick-distance apply to the long-bone, curved-bone, defect-bone, touching-bones and "
+                           "joint presets, not to '" + params.preset + "'");
+    if (params.preset == "joint" && shape.halfLengthMm)
+        throw InvalidInput("--half-length does not apply to the joint preset: the bone ends 3 mm past the end pick "
+                           "(move it with --pick-distance)");
     LongBoneParams& bone = params.longBones[0];
+    if (params.preset == "joint") bone.halfLengthMm = LongBoneParams().halfLengthMm;  // placeJoint ends it again
     const auto reach = [](const LongBoneParams& b) {
         return b.outerRadiusMm * (1.0 + std::abs(b.radiusVariation)) * (1.0 + std::abs(b.ellipticity)) +
                std::abs(b.bendMm);
@@ -244,6 +267,16 @@ void reshapePickedBone(PhantomParams& params, const BoneShape& shape) {
     } else if (params.preset == "touching-bones" && params.longBones.size() > 1) {
         placeTouching(params, params.contactLengthMm, 45.0);  // follow the reshaped bone
     }
+    if (shape.jointGapMm || shape.flexionDeg) {
+        if (params.preset != "joint")
+            throw InvalidInput("--joint-gap and --flexion apply to the joint preset, not to '" + params.preset + "'");
+        if (shape.jointGapMm && !(*shape.jointGapMm >= 0.0 && *shape.jointGapMm <= 3.0))
+            throw InvalidInput("--joint-gap must be 0..3 mm");
+        if (shape.flexionDeg && !(*shape.flexionDeg >= 0.0 && *shape.flexionDeg <= 60.0))
+            throw InvalidInput("--flexion must be 0..60 degrees");
+    }
+    if (params.preset == "joint" && params.longBones.size() > 1)  // follow the reshaped bone
+        placeJoint(params, shape.jointGapMm.value_or(params.jointGapMm), shape.flexionDeg.value_or(params.flexionDeg));
 }
 
 Vec3d pointOnOuterWall(const LongBoneParams& bone, double station, double angleDeg) {
@@ -312,8 +345,8 @@ struct Phantom::Impl {
             if (t->chordDistance(x) > t->reach + margin) continue;
             if (t->p.hasCanal) {
                 const Tube::Local l = t->local(x);
-                if (std::abs(l.s) <= t->p.halfLengthMm) {
-                    const double d = l.radial - t->innerAt(l);
+                if (t->withinLength(l)) {
+                    const double d = t->canal(l, x);
                     base += (P.marrowHu - base) * coverage(d, P.blurMm);
                     nearest = std::min(nearest, std::abs(d));
                 }
@@ -367,7 +400,7 @@ float finishSample(const PhantomParams& P, double hu, std::int64_t i, std::int64
 }  // namespace
 
 std::vector<std::string> phantomPresetNames() {
-    return {"long-bone", "curved-bone", "defect-bone", "touching-bones", "bar", "sphere", "hollow-sphere", "full-body"};
+    return {"long-bone", "curved-bone", "defect-bone", "touching-bones", "joint", "bar", "sphere", "hollow-sphere", "full-body"};
 }
 
 void phantomPresetDefaultGrid(const std::string& preset, std::int64_t dims[3], Vec3d& spacingMm) {
@@ -492,6 +525,44 @@ namespace {
 /// (between the picks). Two crossing cylinders at axis distance D = r₁ + r₂ − ε overlap where
 /// ε > s² sin²α / (2D), so ε = (contact · sin α / 2)² / (2D). Partial volume joins them over a
 /// longer stretch at the threshold, as a real contact does.
+/// An end-to-end joint: the picked bone ends 3 mm past the end pick in a rounded head; its
+/// partner, flexed by `flexionDeg` towards the bone's 0° side (the picks lie at 90°), holds the
+/// head in a socket 2 mm wider than the head and `gapMm` from it on the partner's axis (the
+/// contact). The partner is 4 mm wider than the head, so its rim reaches back beside the neck,
+/// into the slab between the planes; nowhere does it come nearer than the gap to the picked bone.
+void placeJoint(PhantomParams& p, double gapMm, double flexionDeg) {
+    LongBoneParams& bone = p.longBones[0];
+    LongBoneParams& other = p.longBones[1];
+    bone.closedEnd = true;
+    bone.halfLengthMm = p.pickStationMm + 3.0;
+    const double L = bone.halfLengthMm;
+    const Vec3d u1 = tiltedAxis(bone.tiltDeg, bone.azimuthDeg);
+    Vec3d w, v;
+    completeFrame(u1, w, v);
+    const Vec3d t1 = (u1 + w * (-2.0 * bone.bendMm / L)).unit();  // the axis' tangent at the head
+    const Vec3d head = bone.centreMm + u1 * L;
+    const double radius = bone.outerRadiusMm * (1.0 + bone.radiusVariation * std::sin(2.0 * kPi * L / bone.wavelengthMm)) +
+                          bone.taperPerMm * L;
+    const Vec3d e = (w - t1 * w.dot(t1)).unit();
+    const double a = radians(flexionDeg);
+    const Vec3d u2 = t1 * std::cos(a) + e * std::sin(a);
+    constexpr double kMismatch = 2.0;
+    other = LongBoneParams();
+    other.hasCanal = false;  // an epiphysis: cancellous bone above the threshold throughout
+    other.radiusVariation = 0.0;
+    other.outerRadiusMm = radius + 4.0;
+    other.socketRadiusMm = radius + kMismatch;
+    other.socketCentreMm = head - u2 * (kMismatch - gapMm);
+    other.clearanceMm = gapMm;
+    other.halfLengthMm = 200.0;
+    other.centreMm = other.socketCentreMm + u2 * other.halfLengthMm;
+    other.tiltDeg = std::acos(std::clamp(u2[2], -1.0, 1.0)) / radians(1.0);
+    other.azimuthDeg = std::atan2(u2[1], u2[0]) / radians(1.0);
+    p.jointGapMm = gapMm;
+    p.flexionDeg = flexionDeg;
+    p.contactLps = head + u2 * (radius + 0.5 * gapMm);
+}
+
 void placeTouching(PhantomParams& p, double contactMm, double angleDeg) {
     LongBoneParams& bone = p.longBones[0];
     LongBoneParams& other = p.longBones[1];
@@ -562,7 +633,8 @@ PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3
         p.pickEndMm = u * s + w * b.halfWidthMm;
         return p;
     }
-    if (preset != "long-bone" && preset != "curved-bone" && preset != "defect-bone" && preset != "touching-bones") {
+    if (preset != "long-bone" && preset != "curved-bone" && preset != "defect-bone" && preset != "touching-bones" &&
+        preset != "joint") {
         std::string names;
         for (const auto& n : phantomPresetNames()) names += " " + n;
         throw InvalidInput("phantom: unknown preset '" + preset + "' (known:" + names + ")");
@@ -611,6 +683,7 @@ PhantomParams phantomPreset(const std::string& preset, const std::int64_t dims[3
     p.pickStartMm = pointOnOuterWall(bone, -pickStation);
     p.pickEndMm = pointOnOuterWall(bone, pickStation);
     if (preset == "touching-bones") placeTouching(p, 3.0, 45.0);
+    if (preset == "joint") placeJoint(p, 0.5, 25.0);
     return p;
 }
 
@@ -643,6 +716,8 @@ Phantom::Phantom(PhantomParams params) : mImpl(std::make_unique<Impl>()), mParam
                   std::abs(b.taperPerMm) * b.halfLengthMm + std::abs(b.bendMm);
         mImpl->tubes.push_back(t);
     }
+    for (std::size_t b = 1; b < mImpl->tubes.size(); ++b)
+        if (mImpl->tubes[b].p.clearanceMm >= 0.0) mImpl->tubes[b].avoid = &mImpl->tubes[0];
     for (const auto& b : P.bars) {
         Bar bar;
         bar.p = b;
@@ -740,16 +815,13 @@ void Phantom::readSlice(std::int64_t k, float* out) {
 }
 
 double Phantom::outerWallDistance(const Vec3d& x, std::size_t b) const {
-    const Tube& t = mImpl->tubes.at(b);
-    const Tube::Local l = t.local(x);
-    return l.radial - t.outerAt(l);
+    return mImpl->tubes.at(b).envelope(x);
 }
 
 double Phantom::canalDistance(const Vec3d& x, std::size_t b) const {
     const Tube& t = mImpl->tubes.at(b);
     if (!t.p.hasCanal) return kFar;
-    const Tube::Local l = t.local(x);
-    return l.radial - t.innerAt(l);
+    return t.canal(t.local(x), x);
 }
 
 Vec3d Phantom::axisTangentAt(const Vec3d& x, std::size_t b) const {
@@ -825,6 +897,11 @@ std::string Phantom::describeJson() const {
                          {"taper_per_mm", t.p.taperPerMm},
                          {"ellipticity", t.p.ellipticity},
                          {"has_canal", t.p.hasCanal},
+                         {"closed_end", t.p.closedEnd},
+                         {"socket", t.p.socketRadiusMm > 0.0
+                                        ? nlohmann::json{{"centre_lps_mm", toJson(t.p.socketCentreMm)},
+                                                         {"radius_mm", t.p.socketRadiusMm}}
+                                        : nlohmann::json()},
                          {"holes", holes}});
     }
     for (const auto& b : mImpl->bars)
@@ -848,6 +925,13 @@ std::string Phantom::describeJson() const {
                       {"hole_diameter_mm", P.suggestedHoleDiameterMm},
                       {"start_lps_mm", toJson(P.pickStartMm)},
                       {"end_lps_mm", toJson(P.pickEndMm)}};
+    if (P.preset == "joint")
+        j["joint"] = {{"bones", {0, 1}},
+                      {"gap_mm", P.jointGapMm},
+                      {"flexion_deg", P.flexionDeg},
+                      {"contact_lps_mm", toJson(P.contactLps)},
+                      {"note", "the picked bone ends in a rounded head 3 mm past the end pick; the partner's socket is "
+                               "gap_mm from it on the partner's axis and its rim reaches back beside the neck"}};
     if (P.preset == "touching-bones")
         j["contact"] = {{"bones", {0, 1}},
                         {"length_mm", P.contactLengthMm},

@@ -37,6 +37,14 @@ struct LongBoneParams {
     double ellipticity = 0.0;       ///< elliptic section: radius × (1 + e·cos 2φ), φ from the bend direction
     bool hasCanal = true;
     std::vector<PhantomHole> holes;
+    /// The +halfLength end is a rounded head (a hemisphere of the end's outer radius, the cortex
+    /// closing the canal over it), not an open cut: the bone ends inside the volume at a joint.
+    bool closedEnd = false;
+    /// A joint's partner: a ball cut out of this bone's −halfLength end (its socket; radius 0 =
+    /// none), and no material nearer than `clearanceMm` to the first bone's outer envelope.
+    double socketRadiusMm = 0.0;
+    Vec3d socketCentreMm{0.0, 0.0, 0.0};
+    double clearanceMm = -1.0;  ///< < 0: no clearance kept
 };
 
 /// A bar with a square cross-section (sharp edges, the paper's Fig. 10 case).
@@ -103,7 +111,9 @@ struct PhantomParams {
     Vec3d pickEndMm{0.0, 0.0, 0.0};
     double pickStationMm = 0.0;  ///< long-bone presets: the picks lie on the first bone's outer wall at ∓ this station
     double contactLengthMm = 0.0;  ///< touching-bones: the analytic surfaces overlap over this length
-    Vec3d contactLps{0.0};         ///< touching-bones: where the bones touch
+    Vec3d contactLps{0.0};         ///< touching-bones, joint: where the bones touch
+    double jointGapMm = 0.0;       ///< joint: the gap between the head and its partner's socket
+    double flexionDeg = 0.0;       ///< joint: the angle between the two bones' axes
     double suggestedHoleDiameterMm = 2.5;
 };
 
@@ -122,10 +132,12 @@ struct BoneShape {
     std::optional<double> radiusMm, radiusVariation, wavelengthMm, taperPerMm, halfLengthMm, bendMm, ellipticity;
     std::optional<double> pickDistanceMm;  ///< along the axis between the suggested picks
     std::optional<double> contactLengthMm; ///< touching-bones: length of the contact with the neighbour
+    std::optional<double> jointGapMm;      ///< joint: gap between the head and the partner's socket
+    std::optional<double> flexionDeg;      ///< joint: angle between the two bones' axes
     std::optional<double> barThicknessMm;  ///< bar: a flat plate this thick instead of a square bar
     bool empty() const {
         return !radiusMm && !radiusVariation && !wavelengthMm && !taperPerMm && !halfLengthMm && !bendMm &&
-               !ellipticity && !pickDistanceMm && !contactLengthMm && !barThicknessMm;
+               !ellipticity && !pickDistanceMm && !contactLengthMm && !jointGapMm && !flexionDeg && !barThicknessMm;
     }
 };
 /// @brief Reshape the picked long bone of a long-bone preset; the neighbouring bone moves away by

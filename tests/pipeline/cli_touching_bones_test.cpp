@@ -10,6 +10,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <sstream>
 
 using testing_support::readJson;
@@ -136,6 +138,165 @@ TEST(TouchingBonesRemedy, PicksAwayFromTheContactGiveOneBone) {
         EXPECT_EQ(rep["bone_sections"]["most_bones_in_one_section"], 1);
         EXPECT_EQ(rep["outer_surface"]["components"], 1);
         EXPECT_EQ(rep["outer_surface"]["boundary_loops"], 2);
+    }
+}
+
+// R against the picked bone's true outer wall: mean and 99th percentile of |distance| over its
+// vertices, and how many lie on the other bone (within 1 mm of it) and clearly off the picked one.
+struct WallFit {
+    double mean = 0.0, p99 = 0.0;
+    std::size_t onOther = 0, vertices = 0;
+};
+WallFit fitToWall(const engine::Phantom& phantom, const std::string& mesh, double voxel) {
+    const engine::Mesh r = engine::readMesh(mesh);
+    WallFit f;
+    std::vector<double> d;
+    for (const auto& p : r.points) {
+        const double own = std::abs(phantom.outerWallDistance(engine::Vec3d(p), 0));
+        d.push_back(own);
+        if (phantom.params().longBones.size() > 1 && own > 1.0 + voxel &&
+            phantom.otherBonesDistance(engine::Vec3d(p)) < 1.0)
+            ++f.onOther;
+    }
+    f.vertices = d.size();
+    if (d.empty()) return f;
+    for (double v : d) f.mean += v / double(d.size());
+    std::sort(d.begin(), d.end());
+    f.p99 = d[std::min(d.size() - 1, std::size_t(0.99 * double(d.size())))];
+    return f;
+}
+
+engine::PhantomParams jointParams(double voxel, double gap, bool partner) {
+    const std::int64_t dims[3] = {std::int64_t(64 / voxel), std::int64_t(64 / voxel), std::int64_t(80 / voxel)};
+    engine::PhantomParams pp = engine::phantomPreset("joint", dims, engine::Vec3d(voxel));
+    engine::BoneShape shape;
+    shape.jointGapMm = gap;
+    engine::reshapePickedBone(pp, shape);
+    if (!partner) pp.longBones.resize(1);
+    return pp;
+}
+
+class Joint : public ::testing::TestWithParam<std::tuple<double, double>> {};
+
+// An end-to-end joint: the picked bone's head in its partner's socket, the partner's rim beside
+// the neck within the slab, a 0–1 mm gap that partial volume closes at the threshold. By default
+// R covers the picked bone only, as well as the same bone without its partner does; with
+// --separate-bones off, multiple_bones and no fixture.
+TEST_P(Joint, RCoversThePickedBoneOnlyOrIsReportedAndRefused) {
+    const double gap = std::get<0>(GetParam()), voxel = std::get<1>(GetParam());
+    TempDir dir;
+    const std::string ct = dir.file("j.nii.gz"), alone = dir.file("alone.nii.gz");
+    ASSERT_EQ(runCtfix("phantom --preset joint --joint-gap " + std::to_string(gap) + gridOptions(voxel) + " --out " + ct +
+                       " -q"),
+              0);
+    ASSERT_EQ(runCtfix("phantom --preset joint --no-second-bone --joint-gap " + std::to_string(gap) +
+                       gridOptions(voxel) + " --out " + alone + " -q"),
+              0);
+    const auto truth = readJson(ct + ".json");
+    EXPECT_NEAR(truth["joint"]["gap_mm"].get<double>(), gap, 1e-9);
+    EXPECT_TRUE(truth["bones"][0]["closed_end"].get<bool>());
+    const engine::Phantom phantom(jointParams(voxel, gap, true)), single(jointParams(voxel, gap, false));
+    // The partner really is between the planes: beside the neck, short of the end pick's station.
+    {
+        const engine::LongBoneParams& bone = phantom.params().longBones[0];
+        const double pickStation = phantom.params().pickStationMm;
+        bool inSlab = false;
+        for (double back = 0.5; back < 6.0 && !inSlab; back += 0.5)
+            for (int a = 0; a < 72 && !inSlab; ++a) {
+                const engine::Vec3d wall = engine::pointOnOuterWall(bone, pickStation - back, 5.0 * a);
+                const engine::Vec3d axisPoint = bone.centreMm + phantom.axisTangentAt(wall, 0) * (pickStation - back);
+                const engine::Vec3d out = (wall - axisPoint).unit();
+                for (double r = 10.0; r < 15.0 && !inSlab; r += 0.25)
+                    inSlab = phantom.otherBonesDistance(axisPoint + out * r) < 0.0;
+            }
+        ASSERT_TRUE(inSlab) << "the partner does not reach between the planes: the case tests nothing";
+    }
+    std::string err;
+    const std::string ref = dir.file("alone");
+    ASSERT_EQ(runCtfix("extract" + suggestedPipelineArgs(alone) + " -q --no-preview --no-stages --out " + ref, nullptr,
+                       &err),
+              0)
+        << err;
+    const WallFit base = fitToWall(single, ref + "/outer_surface.ply", voxel);
+    const std::string sep = dir.file("sep");
+    ASSERT_EQ(runCtfix("run" + suggestedPipelineArgs(ct) + " -q --no-preview --no-stages --out " + sep, nullptr, &err), 0)
+        << err;
+    {
+        const auto rep = readJson(sep + "/report.json");
+        EXPECT_TRUE(hasWarning(rep, "bones_separated"));
+        EXPECT_FALSE(hasWarning(rep, "multiple_bones"));
+        EXPECT_FALSE(hasWarning(rep, "surface_topology"));
+        EXPECT_EQ(rep["outer_surface"]["components"], 1);
+        EXPECT_EQ(rep["outer_surface"]["boundary_loops"], 2);
+        const WallFit f = fitToWall(phantom, sep + "/outer_surface.ply", voxel);
+        EXPECT_EQ(f.onOther, 0u) << "R covers the partner";
+        EXPECT_LE(f.mean, base.mean + 0.05 * voxel) << "alone: " << base.mean;
+        EXPECT_LE(f.p99, base.p99 + 0.4 * voxel) << "alone: " << base.p99;
+        EXPECT_TRUE(testing_support::exists(sep + "/fixture.stl"));
+    }
+    const std::string off = dir.file("off");
+    EXPECT_EQ(runCtfix("run" + suggestedPipelineArgs(ct) + " --separate-bones off -q --no-preview --no-stages --out " + off,
+                       nullptr, &err),
+              3);
+    EXPECT_NE(err.find("multiple_bones"), std::string::npos) << err;
+    EXPECT_FALSE(testing_support::exists(off + "/fixture.stl"));
+    if (testing_support::exists(off + "/report.json")) {
+        const auto rep = readJson(off + "/report.json");
+        EXPECT_TRUE(hasWarning(rep, "multiple_bones"));
+        EXPECT_FALSE(hasWarning(rep, "not_a_tube"));
+        // The paper's M: R wraps the partner's rim too.
+        EXPECT_GT(fitToWall(phantom, off + "/outer_surface.ply", voxel).onOther, 0u);
+    }
+}
+
+INSTANTIATE_TEST_SUITE_P(GapAndVoxel, Joint,
+                         ::testing::Combine(::testing::Values(0.0, 0.5, 1.0), ::testing::Values(0.5, 1.0)),
+                         [](const auto& info) {
+                             const double g = std::get<0>(info.param);
+                             return "gap" + std::string(g == 0.0 ? "0" : g == 0.5 ? "0p5" : "1") + "mm_" +
+                                    (std::get<1>(info.param) == 0.5 ? "0p5mm" : "1mm");
+                         });
+
+// multiple_bones' remedy, followed: the end pick moved back as far as the warning says gives one
+// bone between the planes and no warning, with --separate-bones off.
+TEST(JointRemedy, TheEndPickMovedAsAdvisedGivesOneBone) {
+    for (const double voxel : {0.5, 1.0}) {
+        SCOPED_TRACE(voxel);
+        TempDir dir;
+        const std::string ct = dir.file("j.nii.gz");
+        ASSERT_EQ(runCtfix("phantom --preset joint" + gridOptions(voxel) + " --out " + ct + " -q"), 0);
+        std::string err;
+        ASSERT_EQ(runCtfix("extract" + suggestedPipelineArgs(ct) + " --separate-bones off -q --no-preview --no-stages --out " +
+                           dir.file("x"), nullptr, &err),
+                  0)
+            << err;
+        std::string message;
+        const auto first = readJson(dir.file("x/report.json"));
+        for (const auto& w : first["warnings"])
+            if (w["code"] == "multiple_bones") message = w["message"];
+        ASSERT_FALSE(message.empty()) << first["warnings"].dump() << first["bone_sections"].dump();
+        const std::string key = "move the end pick at least ";
+        const std::size_t at = message.find(key);
+        ASSERT_NE(at, std::string::npos) << message;
+        const double back = std::stod(message.substr(at + key.size()));
+        EXPECT_GT(back, 0.0);
+        EXPECT_LT(back, 20.0) << "advice that shortens the plate more than the contact needs";
+        const engine::PhantomParams p = jointParams(voxel, 0.5, true);
+        const auto s = readJson(ct + ".json")["suggested"];
+        const std::string args = " --ct " + ct + " --threshold " + std::to_string(s["threshold_hu"].get<double>()) +
+                                 " --hole-diameter " + std::to_string(s["hole_diameter_mm"].get<double>()) +
+                                 " --start=" + lpsArg(engine::pointOnOuterWall(p.longBones[0], -p.pickStationMm)) +
+                                 " --end=" + lpsArg(engine::pointOnOuterWall(p.longBones[0], p.pickStationMm - back));
+        ASSERT_EQ(runCtfix("extract" + args + " --separate-bones off -q --no-stages --no-preview --out " + dir.file("y"),
+                           nullptr, &err),
+                  0)
+            << err;
+        const auto rep = readJson(dir.file("y/report.json"));
+        EXPECT_FALSE(hasWarning(rep, "multiple_bones"));
+        EXPECT_EQ(rep["bone_sections"]["most_bones_in_one_section"], 1);
+        EXPECT_EQ(rep["outer_surface"]["components"], 1);
+        EXPECT_EQ(rep["outer_surface"]["boundary_loops"], 2);
+        EXPECT_EQ(fitToWall(engine::Phantom(p), dir.file("y/outer_surface.ply"), voxel).onOther, 0u);
     }
 }
 

@@ -90,7 +90,8 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
     r.log.run("bone sections", [&] {
         shape = engine::examineBoneSections(*r.volume.chi, *r.cut.region, r.cut.planeStart.plane,
                                             r.cut.planeEnd.plane, r.volume.ct->transform(),
-                                            1.0 / engine::uniformVoxelSize(*r.volume.ct, "sections"),
+                                            0.5 / engine::uniformVoxelSize(*r.volume.ct, "sections"),
+                                            o.cut.holeDiameter / engine::uniformVoxelSize(*r.volume.ct, "sections"),
                                             r.cut.start.voxel, r.cut.end.voxel, &profile);
     });
     nlohmann::json separation = {{"enabled", o.separateBones == "on"}, {"performed", false}};
@@ -118,7 +119,8 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
             const engine::SectionShape before = shape;
             r.log.run("bone sections", [&] {
                 shape = engine::examineBoneSections(*r.volume.chi, *r.cut.region, r.cut.planeStart.plane,
-                                                    r.cut.planeEnd.plane, r.volume.ct->transform(), 1.0 / voxel);
+                                                    r.cut.planeEnd.plane, r.volume.ct->transform(), 0.5 / voxel,
+                                                    o.cut.holeDiameter / voxel, r.cut.start.voxel, r.cut.end.voxel);
             });
             separation["performed"] = true;
             separation["voxels"] = removed;

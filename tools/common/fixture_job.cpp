@@ -338,9 +338,13 @@ nlohmann::json sectionShapeJson(const engine::SectionShape& z) {
             {"flat", z.flatSections},
             {"open", z.openSections},
             {"most_bones_in_one_section", z.maxLobes},
-            {"measured", "sections ⊥ the bone axis every 1 mm between the planes (those a plane crosses left out); "
-                         "a bone is a piece of at least 3 mm² and a tenth of the section's largest; flat: min/max "
-                         "caliper < 0.25"}};
+            {"measured", "sections ⊥ the bone axis every 0.5 mm between the planes (those a plane crosses within a "
+                         "voxel of the bone left out); a bone is a piece of at least 3 mm² and a tenth of the "
+                         "section's largest, reached by M or nearer to it than δ, or a bone joined to the picked "
+                         "one's side (its section 1.2 × the median and its centre off the axis); flat: min/max "
+                         "caliper < 0.25"},
+            {"joined_to_the_side", z.bulgeSections},
+            {"longest_stretch_mm", z.longestLobeRunMm}};
 }
 
 std::vector<nlohmann::json> sectionShapeWarnings(const engine::SectionShape& z) {
@@ -353,13 +357,31 @@ std::vector<nlohmann::json> sectionShapeWarnings(const engine::SectionShape& z) 
         std::string areas;
         for (std::size_t i = 0; i < z.exampleAreasMm2.size(); ++i)
             areas += (i ? (i + 1 == z.exampleAreasMm2.size() ? " and " : ", ") : "") + num(z.exampleAreasMm2[i]);
+        const std::string example =
+            z.exampleJoined ? "one piece of " + num(z.exampleAreasMm2.at(0)) + " mm² with its centre pulled to one side, "
+                                  "where the bone's own sections are about " + num(z.exampleAreasMm2.at(1)) + " mm²"
+                            : "sections of " + areas + " mm²";
+        // The remedy: the picks moved off the stretch where the other bone is, at its nearer end.
+        const double from = z.firstLobeStationMm, to = z.lastLobeStationMm, length = z.lengthMm;
+        std::string remedy;
+        if (length - from < to)  // nearer the end
+            remedy = "move the end pick at least " + num(std::ceil(length - from + 2.0)) +
+                     " mm along the bone towards the start pick, so that the stretch between the picks ends before "
+                     "the other bone";
+        else
+            remedy = "move the start pick at least " + num(std::ceil(to + 2.0)) +
+                     " mm along the bone towards the end pick, so that the stretch between the picks starts after "
+                     "the other bone";
+        if (from > 0.25 * length && to < 0.75 * length)
+            remedy = "the other bone lies in the middle of the stretch between the picks: pick both points on one side "
+                     "of it";
         out.push_back({{"code", "multiple_bones"},
                        {"message", "between the cutting planes the bone at the picks is " + std::to_string(z.maxLobes) +
-                                       " separate bones in " + std::to_string(z.multiLobeSections) + " of " +
-                                       std::to_string(z.sections) + " sections (e.g. " + where + ": sections of " +
-                                       areas + " mm²): another bone touches the picked one at the threshold, so M and R "
-                                       "cover both; move the picks so that the bone between the planes does not "
-                                       "include where the bones touch"}});
+                                       " bones in " + std::to_string(z.multiLobeSections) + " of " +
+                                       std::to_string(z.sections) + " sections, from " + num(from) + " to " + num(to) +
+                                       " mm past the start of the section (e.g. " + where + ": " + example +
+                                       "): another bone touches the picked one at the threshold or lies nearer to it "
+                                       "than --hole-diameter, so M and R cover both; " + remedy}});
     }
     if (z.notATube()) {
         const std::string what =

@@ -173,6 +173,10 @@ void addPhantomCommand(CLI::App& app, GlobalOptions& globals, Runner& runner) {
                     "bar: a flat plate of bone this thick (mm) instead of a square bar (a site that is not a shaft)");
     sub->add_option("--contact-length", o->shape.contactLengthMm,
                     "touching-bones: length along the picked bone over which the neighbour touches it, mm (default 3)");
+    sub->add_option("--joint-gap", o->shape.jointGapMm,
+                    "joint: gap between the picked bone's head and its partner's socket, mm, 0..3 (default 0.5)");
+    sub->add_option("--flexion", o->shape.flexionDeg,
+                    "joint: angle between the picked bone and its partner, degrees, 0..60 (default 25)");
     sub->add_option("--pick-distance", o->shape.pickDistanceMm,
                     "Distance along the axis between the suggested picks, mm (default: about half the volume)");
     sub->add_option("--out", o->out, "Output file (.nii, .nii.gz, .nrrd, .mha, .vdb) or DICOM folder")
