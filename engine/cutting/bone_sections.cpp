@@ -165,11 +165,22 @@ SectionResult examineSection(const ChiGrid& chi, const MaskGrid& region, const P
         Vec3d c(0.0);
         for (std::size_t q : piece.samples) c += at(q);
         piece.centroid = xform.indexToWorld(c / double(piece.samples.size()));
+        pieces.push_back(std::move(piece));
+    }
+    // Calipers of a piece (min and max width over 36 directions), from its outline's samples.
+    const auto calipers = [&](Piece& piece) {
         piece.minW = std::numeric_limits<double>::max();
+        std::vector<std::size_t> rim;
+        for (std::size_t q : piece.samples) {
+            const int i = int(q % nuz), j = int(q / nuz);
+            const bool inner = i > 0 && j > 0 && i + 1 < nu && j + 1 < nv && bone[q - 1] && bone[q + 1] &&
+                               bone[q - nuz] && bone[q + nuz];
+            if (!inner) rim.push_back(q);
+        }
         for (int a = 0; a < 36; ++a) {
             const double ang = M_PI * a / 36.0, cu = std::cos(ang), sv = std::sin(ang);
             double l = std::numeric_limits<double>::max(), r = -l;
-            for (std::size_t q : piece.samples) {
+            for (std::size_t q : rim) {
                 const double x = double(q % nuz) * h * cu + double(q / nuz) * h * sv;
                 l = std::min(l, x);
                 r = std::max(r, x);
@@ -177,11 +188,11 @@ SectionResult examineSection(const ChiGrid& chi, const MaskGrid& region, const P
             piece.minW = std::min(piece.minW, (r - l + h) * voxel);
             piece.maxW = std::max(piece.maxW, (r - l + h) * voxel);
         }
-        pieces.push_back(std::move(piece));
-    }
+    };
     // Pieces M does not reach but the level set would join to M's across a gap narrower than δ:
     // a 3-4 chamfer distance (in samples) from the pieces M reaches.
-    if (f.bridgeVoxels > 0.0 && pieces.size() > 1) {
+    const bool unreached = std::any_of(pieces.begin(), pieces.end(), [](const Piece& p) { return !p.picked && p.areaMm2 >= 3.0; });
+    if (f.bridgeVoxels > 0.0 && unreached) {
         constexpr int kFarD = std::numeric_limits<int>::max() / 2;
         std::vector<int> dist(bone.size(), kFarD);
         for (std::size_t q = 0; q < bone.size(); ++q)
@@ -204,10 +215,11 @@ SectionResult examineSection(const ChiGrid& chi, const MaskGrid& region, const P
     double largest = 0.0;
     for (const Piece& p : pieces)
         if (p.picked) largest = std::max(largest, p.areaMm2);
-    std::vector<const Piece*> lobes;
-    for (const Piece& p : pieces)
+    std::vector<Piece*> lobes;
+    for (Piece& p : pieces)
         if ((p.picked || p.near) && p.areaMm2 >= 3.0 && p.areaMm2 >= 0.1 * largest) lobes.push_back(&p);
     std::sort(lobes.begin(), lobes.end(), [](const Piece* a, const Piece* b) { return a->areaMm2 > b->areaMm2; });
+    if (!lobes.empty()) calipers(*lobes.front());
     res.lobes = lobes.size();
     res.open = lobes.empty();
     res.flat = !res.open && lobes.front()->minW < 0.25 * lobes.front()->maxW;
@@ -231,7 +243,7 @@ SectionResult examineSection(const ChiGrid& chi, const MaskGrid& region, const P
     };
     std::size_t nearest = 0;
     double best = std::numeric_limits<double>::max();
-    for (std::size_t l = 0; l < lobes.size(); ++l)
+    for (std::size_t l = 0; l < lobes.size() && lobes.size() > 1; ++l)
         for (std::size_t q : lobes[l]->samples) {
             const double d = segDist(at(q));
             if (d < best) {

@@ -12,6 +12,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <sstream>
 
 using testing_support::readJson;
@@ -36,6 +37,31 @@ std::string lpsArg(const engine::Vec3d& p) {
     s.precision(10);
     s << p[0] << "," << p[1] << "," << p[2];
     return s.str();
+}
+
+// R against the picked bone's true outer wall: mean and 99th percentile of |distance| over its
+// vertices, and how many lie on the other bone (within 1 mm of it) and clearly off the picked one.
+struct WallFit {
+    double mean = 0.0, p99 = 0.0;
+    std::size_t onOther = 0, vertices = 0;
+};
+WallFit fitToWall(const engine::Phantom& phantom, const std::string& mesh, double voxel) {
+    const engine::Mesh r = engine::readMesh(mesh);
+    WallFit f;
+    std::vector<double> d;
+    for (const auto& p : r.points) {
+        const double own = std::abs(phantom.outerWallDistance(engine::Vec3d(p), 0));
+        d.push_back(own);
+        if (phantom.params().longBones.size() > 1 && own > 1.0 + voxel &&
+            phantom.otherBonesDistance(engine::Vec3d(p)) < 1.0)
+            ++f.onOther;
+    }
+    f.vertices = d.size();
+    if (d.empty()) return f;
+    for (double v : d) f.mean += v / double(d.size());
+    std::sort(d.begin(), d.end());
+    f.p99 = d[std::min(d.size() - 1, std::size_t(0.99 * double(d.size())))];
+    return f;
 }
 
 class TouchingBones : public ::testing::TestWithParam<std::tuple<double, double>> {};
@@ -81,6 +107,9 @@ TEST_P(TouchingBones, AreSeparatedOrReportedAndNotBuiltOnUnlessAccepted) {
             if (std::abs(own) > 1.0 + voxel && phantom.outerWallDistance(engine::Vec3d(p), 1) < 1.0) ++onOther;
         }
         EXPECT_LE(farthest, 2.0 + voxel) << "R leaves the picked bone's wall";
+        const WallFit f = fitToWall(phantom, sep + "/outer_surface.ply", voxel);
+        std::printf("touching, contact %.0f mm, %.1f mm voxels: R to the picked wall mean %.3f p99 %.3f max %.3f mm\n",
+                    contact, voxel, f.mean, f.p99, farthest);
         EXPECT_LE(double(onOther), 0.01 * double(r.points.size())) << onOther << " vertices: R covers the other bone";
     }
     const std::string run = dir.file("run");
@@ -139,31 +168,6 @@ TEST(TouchingBonesRemedy, PicksAwayFromTheContactGiveOneBone) {
         EXPECT_EQ(rep["outer_surface"]["components"], 1);
         EXPECT_EQ(rep["outer_surface"]["boundary_loops"], 2);
     }
-}
-
-// R against the picked bone's true outer wall: mean and 99th percentile of |distance| over its
-// vertices, and how many lie on the other bone (within 1 mm of it) and clearly off the picked one.
-struct WallFit {
-    double mean = 0.0, p99 = 0.0;
-    std::size_t onOther = 0, vertices = 0;
-};
-WallFit fitToWall(const engine::Phantom& phantom, const std::string& mesh, double voxel) {
-    const engine::Mesh r = engine::readMesh(mesh);
-    WallFit f;
-    std::vector<double> d;
-    for (const auto& p : r.points) {
-        const double own = std::abs(phantom.outerWallDistance(engine::Vec3d(p), 0));
-        d.push_back(own);
-        if (phantom.params().longBones.size() > 1 && own > 1.0 + voxel &&
-            phantom.otherBonesDistance(engine::Vec3d(p)) < 1.0)
-            ++f.onOther;
-    }
-    f.vertices = d.size();
-    if (d.empty()) return f;
-    for (double v : d) f.mean += v / double(d.size());
-    std::sort(d.begin(), d.end());
-    f.p99 = d[std::min(d.size() - 1, std::size_t(0.99 * double(d.size())))];
-    return f;
 }
 
 engine::PhantomParams jointParams(double voxel, double gap, bool partner) {
@@ -229,6 +233,9 @@ TEST_P(Joint, RCoversThePickedBoneOnlyOrIsReportedAndRefused) {
         EXPECT_EQ(rep["outer_surface"]["components"], 1);
         EXPECT_EQ(rep["outer_surface"]["boundary_loops"], 2);
         const WallFit f = fitToWall(phantom, sep + "/outer_surface.ply", voxel);
+        std::printf("joint gap %.1f mm, %.1f mm voxels: R to the picked wall mean %.3f p99 %.3f mm (the bone alone: "
+                    "%.3f / %.3f), %zu of %zu vertices on the partner\n",
+                    gap, voxel, f.mean, f.p99, base.mean, base.p99, f.onOther, f.vertices);
         EXPECT_EQ(f.onOther, 0u) << "R covers the partner";
         EXPECT_LE(f.mean, base.mean + 0.05 * voxel) << "alone: " << base.mean;
         EXPECT_LE(f.p99, base.p99 + 0.4 * voxel) << "alone: " << base.p99;
