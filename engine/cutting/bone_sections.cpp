@@ -11,8 +11,12 @@
 
 namespace engine {
 
+bool SectionShape::planesDiverge() const {
+    return planesAngleDeg > 40.0 || (planesAngleDeg > 20.0 && axisToPicksDeg > 15.0);
+}
+
 bool SectionShape::multipleBones() const {
-    return multiLobeSections >= 2 && (longestLobeRunMm >= 1.0 || double(multiLobeSections) >= 0.1 * double(sections));
+    return !planesDiverge() && multiLobeSections >= 2 && (longestLobeRunMm >= 1.0 || double(multiLobeSections) >= 0.1 * double(sections));
 }
 
 namespace {
@@ -62,7 +66,7 @@ double median(std::vector<double> v) {
 }  // namespace
 
 bool SectionShape::notATube() const {
-    return sections > 0 && double(flatSections + openSections) >= 0.5 * double(sections);
+    return planesDiverge() || (sections > 0 && double(flatSections + openSections) >= 0.5 * double(sections));
 }
 
 
@@ -212,12 +216,45 @@ SectionResult examineSection(const ChiGrid& chi, const MaskGrid& region, const P
             if (label[q] >= 0 && !pieces[std::size_t(label[q])].picked && double(dist[q]) < reach)
                 pieces[std::size_t(label[q])].near = true;
     }
+    // Pieces enclosed by the ones M reaches (islands of cancellous bone in the canal) are the
+    // picked bone's own: the samples reached from the section's border without crossing a piece
+    // M reaches are outside, and a piece is enclosed when none of its samples is or touches one.
+    std::vector<unsigned char> outside(bone.size(), 0);
+    const auto isPicked = [&](std::size_t q) { return label[q] >= 0 && pieces[std::size_t(label[q])].picked; };
+    stack.clear();
+    for (int j = 0; j < nv; ++j)
+        for (int i = 0; i < nu; ++i)
+            if (i == 0 || j == 0 || i + 1 == nu || j + 1 == nv) {
+                const std::size_t q = std::size_t(j) * nuz + std::size_t(i);
+                if (!isPicked(q) && !outside[q]) outside[q] = 1, stack.push_back(q);
+            }
+    while (!stack.empty()) {
+        const std::size_t q = stack.back();
+        stack.pop_back();
+        const int i = int(q % nuz), j = int(q / nuz);
+        const int di[4] = {1, -1, 0, 0}, dj[4] = {0, 0, 1, -1};
+        for (int k = 0; k < 4; ++k) {
+            const int x = i + di[k], y = j + dj[k];
+            if (x < 0 || y < 0 || x >= nu || y >= nv) continue;
+            const std::size_t t = std::size_t(y) * nuz + std::size_t(x);
+            if (!outside[t] && !isPicked(t)) outside[t] = 1, stack.push_back(t);
+        }
+    }
+    const auto enclosed = [&](const Piece& p) {
+        for (std::size_t q : p.samples) {
+            if (outside[q]) return false;
+            const int i = int(q % nuz), j = int(q / nuz);
+            if (i == 0 || j == 0 || i + 1 == nu || j + 1 == nv) return false;
+            if (outside[q - 1] || outside[q + 1] || outside[q - nuz] || outside[q + nuz]) return false;
+        }
+        return true;
+    };
     double largest = 0.0;
     for (const Piece& p : pieces)
         if (p.picked) largest = std::max(largest, p.areaMm2);
     std::vector<Piece*> lobes;
     for (Piece& p : pieces)
-        if ((p.picked || p.near) && p.areaMm2 >= 3.0 && p.areaMm2 >= 0.1 * largest) lobes.push_back(&p);
+        if ((p.picked || p.near) && p.areaMm2 >= 3.0 && p.areaMm2 >= 0.1 * largest && !enclosed(p)) lobes.push_back(&p);
     std::sort(lobes.begin(), lobes.end(), [](const Piece* a, const Piece* b) { return a->areaMm2 > b->areaMm2; });
     if (!lobes.empty()) calipers(*lobes.front());
     res.lobes = lobes.size();
@@ -277,10 +314,14 @@ SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, con
     SectionShape out;
     BoneProfile local;
     BoneProfile* profile = profileOut ? profileOut : &local;
+    out.planesAngleDeg = std::acos(std::clamp(start.normal.unit().dot(end.normal.unit()), -1.0, 1.0)) * 180.0 / M_PI;
     Vec3d axis = start.normal + end.normal;
     if (!(axis.length() > 0.0) || region.empty()) return out;
     axis.normalize();
     profile->axis = axis;
+    const Vec3d chord = (pickEnd - pickStart).asVec3d();
+    if (chord.length() > 0.0)
+        out.axisToPicksDeg = std::acos(std::clamp(std::abs(axis.dot(chord.unit())), 0.0, 1.0)) * 180.0 / M_PI;
     SectionFrame f;
     f.axis = axis;
     f.e1 = std::abs(axis[0]) < 0.9 ? Vec3d(1, 0, 0) : Vec3d(0, 1, 0);
@@ -316,7 +357,7 @@ SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, con
     });
     struct Row {
         double stationMm = 0.0;
-        bool multi = false;
+        bool multi = false, bulge = false;
         std::ptrdiff_t profileIndex = -1;
     };
     std::vector<Row> rows;  // the examined sections in order
@@ -327,7 +368,7 @@ SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, con
         out.openSections += r.open;
         out.flatSections += r.flat;
         if (r.lobes >= 2) ++out.multiLobeSections;
-        rows.push_back({(r.station - lo) * voxel, r.lobes >= 2, -1});
+        rows.push_back({(r.station - lo) * voxel, r.lobes >= 2, false, -1});
         if (r.hasBone) {
             rows.back().profileIndex = std::ptrdiff_t(profile->sections.size());
             profile->sections.push_back(r.bone);
@@ -368,16 +409,42 @@ SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, con
             off -= axis * off.dot(axis);
             if (off.length() * voxel <= std::max(1.0, 0.1 * sec.radius * voxel)) continue;
             sec.bulge = sec.several = true;
-            row.multi = true;
+            row.multi = row.bulge = true;
             ++out.multiLobeSections;
             ++out.bulgeSections;
-            if (out.maxLobes < 2 && sec.areaMm2 > bulgeArea) {  // the example, unless pieces apart showed one
-                bulgeArea = sec.areaMm2;
-                out.exampleStationMm = row.stationMm;
-                out.exampleLps = xform.indexToWorld(sec.centre);
-                out.exampleAreasMm2 = {sec.areaMm2, typical};
-                out.exampleJoined = true;
+        }
+        // A bulge longer than 10 mm with no piece apart anywhere is the bone's own shape (a
+        // trochanter, a flare): a bone joined to it over so long cannot be told from it.
+        const double step = stepVoxels * voxel;
+        const bool apartAnywhere = std::any_of(rows.begin(), rows.end(), [](const Row& r) { return r.multi && !r.bulge; });
+        for (std::size_t a = 0; a < rows.size();) {
+            if (!rows[a].bulge) {
+                ++a;
+                continue;
             }
+            std::size_t b = a;  // the run a..b, gaps of one section bridged
+            while (b + 1 < rows.size() && (rows[b + 1].bulge || (b + 2 < rows.size() && rows[b + 2].bulge))) ++b;
+            while (!rows[b].bulge) --b;
+            if (!apartAnywhere && rows[b].stationMm - rows[a].stationMm + step > 10.0)
+                for (std::size_t k = a; k <= b; ++k) {
+                    if (!rows[k].bulge) continue;
+                    BoneProfile::Section& sec = secs[std::size_t(rows[k].profileIndex)];
+                    sec.bulge = sec.several = false;
+                    rows[k].bulge = rows[k].multi = false;
+                    --out.multiLobeSections;
+                    --out.bulgeSections;
+                }
+            a = b + 1;
+        }
+        for (const Row& row : rows) {
+            if (!row.bulge || out.maxLobes >= 2) continue;  // the example, unless pieces apart showed one
+            const BoneProfile::Section& sec = secs[std::size_t(row.profileIndex)];
+            if (sec.areaMm2 <= bulgeArea) continue;
+            bulgeArea = sec.areaMm2;
+            out.exampleStationMm = row.stationMm;
+            out.exampleLps = xform.indexToWorld(sec.centre);
+            out.exampleAreasMm2 = {sec.areaMm2, typical};
+            out.exampleJoined = true;
         }
         if (out.bulgeSections > 0) out.maxLobes = std::max<std::size_t>(out.maxLobes, 2);
     }

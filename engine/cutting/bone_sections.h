@@ -31,8 +31,17 @@ struct SectionShape {
     double exampleMinWidthMm = 0.0, exampleMaxWidthMm = 0.0;
     /// The example is one piece with a bone joined to its side: its area, then the bone's own.
     bool exampleJoined = false;
-    bool multipleBones() const;  ///< lobes along 1 mm (consecutive sections), or in at least 2 and 10 % of them
-    bool notATube() const;       ///< flat or open in at least half of the sections
+    /// The angle between the cutting planes' normals (both along the bone, start → end), and the
+    /// angle between their mean and the line between the picks, degrees.
+    double planesAngleDeg = 0.0, axisToPicksDeg = 0.0;
+    /// The planes do not bound a stretch of shaft: more than 40° apart, or more than 20° while
+    /// their mean is more than 15° off the line between the picks (a bowed shaft keeps its chord
+    /// along that line; picks on two bones, or on a trochanter where the plane search finds no
+    /// cross-section, do not). The sections ⊥ the mean normal then cut the bone obliquely and say
+    /// nothing about bones.
+    bool planesDiverge() const;
+    bool multipleBones() const;  ///< lobes along 1 mm (consecutive sections), or in at least 2 and 10 % of them; never when the planes diverge
+    bool notATube() const;       ///< the planes diverge, or flat or open in at least half of the sections
 };
 
 /// The picked bone, section by section (index space): in each section the piece nearest the

@@ -307,6 +307,35 @@ TEST(JointRemedy, TheEndPickMovedAsAdvisedGivesOneBone) {
     }
 }
 
+// Picks on two bones that cross and touch (one on the picked bone, one on its neighbour): the
+// planes are far apart and their mean far off the picks' line, so the stretch is no shaft:
+// not_a_tube, nothing separated or counted as a touching bone, and no fixture on it.
+TEST(PicksOnTwoBones, GiveNotATubeAndNoSeparation) {
+    TempDir dir;
+    const std::string ct = dir.file("p.nii.gz");
+    ASSERT_EQ(runCtfix("phantom --preset touching-bones" + gridOptions(0.5) + " --out " + ct + " -q"), 0);
+    const std::int64_t dims[3] = {128, 128, 160};
+    const engine::PhantomParams p = engine::phantomPreset("touching-bones", dims, engine::Vec3d(0.5));
+    const engine::LongBoneParams& other = p.longBones[1];
+    const auto s = readJson(ct + ".json")["suggested"];
+    const std::string args = " --ct " + ct + " --threshold " + std::to_string(s["threshold_hu"].get<double>()) +
+                             " --hole-diameter " + std::to_string(s["hole_diameter_mm"].get<double>()) +
+                             " --start=" + lpsArg(engine::pointOnOuterWall(p.longBones[0], -p.pickStationMm)) +
+                             " --end=" + lpsArg(engine::pointOnOuterWall(other, 20.0, 0.0));
+    std::string err;
+    EXPECT_EQ(runCtfix("run" + args + " -q --no-stages --no-preview --out " + dir.file("run"), nullptr, &err), 3);
+    EXPECT_NE(err.find("not_a_tube"), std::string::npos) << err;
+    EXPECT_NE(err.find("planes are"), std::string::npos) << err;
+    ASSERT_TRUE(testing_support::exists(dir.file("run/report.json"))) << err;
+    const auto rep = readJson(dir.file("run/report.json"));
+    EXPECT_TRUE(hasWarning(rep, "not_a_tube"));
+    EXPECT_FALSE(hasWarning(rep, "multiple_bones"));
+    EXPECT_FALSE(hasWarning(rep, "bones_separated"));
+    EXPECT_FALSE(rep["bone_sections"]["separation"]["performed"].get<bool>());
+    EXPECT_GT(rep["bone_sections"]["planes_angle_deg"].get<double>(), 20.0);
+    EXPECT_FALSE(testing_support::exists(dir.file("run/fixture.stl")));
+}
+
 // A flat plate of bone between the planes is not a shaft; a square bar is.
 TEST(NotATube, AFlatPlateOfBoneIsReportedAndASquareBarIsNot) {
     for (const bool flat : {true, false}) {

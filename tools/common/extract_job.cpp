@@ -115,7 +115,16 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
             tp.boneThreshold = float(o.ct.threshold);
             r.volume.chi = r.log.run("threshold", [&] { return engine::threshold(*r.volume.ct, tp, progress); });
             r.volume.boundary = r.log.run("boundary", [&] { return engine::boundaryPoints(*r.volume.chi, progress); });
-            r.cut = engine::runCut(r.volume, startLps, endLps, cutParams, r.log, progress);
+            try {
+                r.cut = engine::runCut(r.volume, startLps, endLps, cutParams, r.log, progress);
+            } catch (const engine::InvalidInput& e) {
+                // The picks no longer reach one bone: the cut-off took what joined them.
+                throw engine::InvalidInput(
+                    std::string(e.what()) + "\nthis came after cutting off a bone that touches the picked one (" +
+                    std::to_string(removed) + " voxels beyond the picked bone's own radius, --separate-bones on): "
+                    "the picks may lie on two bones that touch, or the bone there is not a shaft; pick both points "
+                    "on one bone's shaft, away from where it touches another, or give --separate-bones off");
+            }
             const engine::SectionShape before = shape;
             r.log.run("bone sections", [&] {
                 shape = engine::examineBoneSections(*r.volume.chi, *r.cut.region, r.cut.planeStart.plane,

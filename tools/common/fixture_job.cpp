@@ -344,6 +344,8 @@ nlohmann::json sectionShapeJson(const engine::SectionShape& z) {
                          "one's side (its section 1.2 × the median and its centre off the axis); flat: min/max "
                          "caliper < 0.25"},
             {"joined_to_the_side", z.bulgeSections},
+            {"planes_angle_deg", z.planesAngleDeg},
+            {"planes_mean_to_picks_deg", z.axisToPicksDeg},
             {"longest_stretch_mm", z.longestLobeRunMm}};
 }
 
@@ -382,6 +384,16 @@ std::vector<nlohmann::json> sectionShapeWarnings(const engine::SectionShape& z) 
                                        " mm past the start of the section (e.g. " + where + ": " + example +
                                        "): another bone touches the picked one at the threshold or lies nearer to it "
                                        "than --hole-diameter, so M and R cover both; " + remedy}});
+    }
+    if (z.planesDiverge()) {
+        out.push_back({{"code", "not_a_tube"},
+                       {"message", "the bone between the cutting planes is not a shaft: the planes are " +
+                                       num(z.planesAngleDeg) + "° apart, their mean " + num(z.axisToPicksDeg) +
+                                       "° off the line between the picks, so the bone turns between the picks, or the picks are not on one shaft (on two "
+                                       "bones that touch, or where the bone is not a shaft; see the cutting warnings); the method, and a plate along the bone, need a "
+                                       "straight stretch of shaft between the picks: pick two points on the shaft of "
+                                       "a long bone, nearer together where it curves"}});
+        return out;
     }
     if (z.notATube()) {
         const std::string what =
