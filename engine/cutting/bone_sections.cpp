@@ -479,6 +479,53 @@ SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, con
     return out;
 }
 
+namespace {
+
+/// The picked bone's axis and radius along it, from the trusted sections: interpolated linearly
+/// between them and held past the first and the last.
+class PickedBone {
+public:
+    explicit PickedBone(const BoneProfile& profile) : mAxis(profile.axis) {
+        for (const auto& s : profile.sections)
+            if (s.trusted) mRef.push_back(s);
+        std::sort(mRef.begin(), mRef.end(), [](const auto& a, const auto& b) { return a.station < b.station; });
+    }
+    bool empty() const { return mRef.empty(); }
+    /// Distance of x from the axis, ⊥ it, and the cut there (the radius + ½ voxel), in voxels.
+    void measure(const Vec3d& x, double& distance, double& cut) const {
+        const double st = x.dot(mAxis);
+        Vec3d centre;
+        double radius = 0.0;
+        if (st <= mRef.front().station) {
+            centre = mRef.front().centre + mAxis * (st - mRef.front().station);
+            radius = mRef.front().radius;
+        } else if (st >= mRef.back().station) {
+            centre = mRef.back().centre + mAxis * (st - mRef.back().station);
+            radius = mRef.back().radius;
+        } else {
+            const auto hi = std::lower_bound(mRef.begin(), mRef.end(), st,
+                                             [](const auto& s, double v) { return s.station < v; });
+            const auto lo = hi - 1;
+            const double t = (st - lo->station) / std::max(1e-9, hi->station - lo->station);
+            centre = lo->centre + (hi->centre - lo->centre) * t;
+            radius = lo->radius + (hi->radius - lo->radius) * t;
+        }
+        Vec3d d = x - centre;
+        d -= mAxis * d.dot(mAxis);
+        distance = d.length();
+        cut = radius + 0.5;
+    }
+    /// Where the wall stands for a cut: the farthest voxel centre in χ lies just inside it.
+    static double wall(double cut) { return cut - 0.5 + kWallVoxels; }
+    static constexpr double kWallVoxels = 0.1;
+
+private:
+    Vec3d mAxis;
+    std::vector<BoneProfile::Section> mRef;
+};
+
+}  // namespace
+
 MaskGrid::Ptr separateTouchingBone(const ChiGrid& chi, const MaskGrid& region, const Plane& start, const Plane& end,
                                    const BoneProfile& profile, double margin) {
     auto removed = MaskGrid::create(false);
@@ -487,42 +534,17 @@ MaskGrid::Ptr separateTouchingBone(const ChiGrid& chi, const MaskGrid& region, c
     const bool beside = std::any_of(profile.sections.begin(), profile.sections.end(),
                                     [](const BoneProfile::Section& s) { return s.several; });
     if (!beside) return removed;
-    std::vector<BoneProfile::Section> ref;  // the sections where the picked bone stands alone
-    for (const auto& s : profile.sections)
-        if (s.trusted) ref.push_back(s);
-    if (ref.empty()) return removed;
-    std::sort(ref.begin(), ref.end(), [](const auto& a, const auto& b) { return a.station < b.station; });
-    const Vec3d axis = profile.axis;
-    const auto bone = [&](double st, Vec3d& centre, double& radius) {  // interpolated, held at the ends
-        if (st <= ref.front().station) {
-            centre = ref.front().centre + axis * (st - ref.front().station);
-            radius = ref.front().radius;
-            return;
-        }
-        if (st >= ref.back().station) {
-            centre = ref.back().centre + axis * (st - ref.back().station);
-            radius = ref.back().radius;
-            return;
-        }
-        const auto hi = std::lower_bound(ref.begin(), ref.end(), st, [](const auto& s, double v) { return s.station < v; });
-        const auto lo = hi - 1;
-        const double t = (st - lo->station) / std::max(1e-9, hi->station - lo->station);
-        centre = lo->centre + (hi->centre - lo->centre) * t;
-        radius = lo->radius + (hi->radius - lo->radius) * t;
-    };
+    const PickedBone bone(profile);
+    if (bone.empty()) return removed;
     CoordBBox box = region.evalActiveVoxelBoundingBox();
     box.expand(int(std::ceil(margin)) + 2);
     auto out = removed->getAccessor();
     const auto consider = [&](const Coord& c) {
         if (!box.isInside(c)) return;
         if (start.signedDistance(c) < -margin || end.signedDistance(c) > margin) return;
-        const Vec3d x = c.asVec3d();
-        Vec3d centre;
-        double radius = 0.0;
-        bone(x.dot(axis), centre, radius);
-        Vec3d d = x - centre;
-        d -= axis * d.dot(axis);
-        if (d.length() > radius + 0.5) out.setValueOn(c, true);
+        double distance = 0.0, cut = 0.0;
+        bone.measure(c.asVec3d(), distance, cut);
+        if (distance > cut) out.setValueOn(c, true);
     };
     // χ's active voxels in the box, leaf by leaf (and any active tile voxel by voxel).
     using LeafT = MaskGrid::TreeType::LeafNodeType;
@@ -540,7 +562,56 @@ MaskGrid::Ptr separateTouchingBone(const ChiGrid& chi, const MaskGrid& region, c
                     for (auto v = block.begin(); v; ++v) consider(*v);
                 }
             }
+    // The contact face, one layer deeper: a kept voxel of χ beside a cut-off one and farther from
+    // the axis than the wall (the radius + kWallVoxels, PickedBone::wall) belongs to the other
+    // bone too; the picked bone's free wall has no cut-off neighbour and keeps every voxel.
+    std::vector<Coord> face;
+    for (auto it = removed->cbeginValueOn(); it; ++it)
+        for (int n = 0; n < 6; ++n) {
+            Coord k = it.getCoord();
+            k[n / 2] += (n % 2) ? 1 : -1;
+            if (!in.isValueOn(k) || out.isValueOn(k) || !box.isInside(k)) continue;
+            if (start.signedDistance(k) < -margin || end.signedDistance(k) > margin) continue;
+            double distance = 0.0, cut = 0.0;
+            bone.measure(k.asVec3d(), distance, cut);
+            if (distance > PickedBone::wall(cut)) face.push_back(k);
+        }
+    for (const Coord& k : face) out.setValueOn(k, true);
     return removed;
+}
+
+std::vector<std::pair<Coord, float>> cutOffValues(const CtGrid& ct, const ChiGrid& chi, const MaskGrid& removed,
+                                                  const BoneProfile& profile, float threshold) {
+    std::vector<std::pair<Coord, float>> out;
+    const PickedBone bone(profile);
+    const float deep = threshold - 500.0f, floor = threshold - 2000.0f;
+    auto ctAcc = ct.getConstAccessor();
+    auto chiAcc = chi.getConstAccessor();
+    auto cutAcc = removed.getConstAccessor();
+    for (auto it = removed.cbeginValueOn(); it; ++it) {
+        const Coord r = it.getCoord();
+        float value = deep;
+        if (!bone.empty()) {
+            double dr = 0.0, cut = 0.0;
+            bone.measure(r.asVec3d(), dr, cut);
+            for (int n = 0; n < 6; ++n) {
+                Coord k = r;
+                k[n / 2] += (n % 2) ? 1 : -1;
+                if (!chiAcc.isValueOn(k) || cutAcc.isValueOn(k)) continue;  // a kept voxel of bone
+                double dk = 0.0, cutK = 0.0;
+                bone.measure(k.asVec3d(), dk, cutK);
+                const double wall = PickedBone::wall(cut);
+                if (!(dr > dk) || wall < dk) continue;  // only edges that run outward across the wall
+                const double t = std::clamp((wall - dk) / (dr - dk), 0.0, 1.0);
+                const float vk = ctAcc.getValue(k);
+                // The linear crossing between k and r at fraction t: vr = vk − (vk − ρ0) / t.
+                const float vr = t > 0.0 ? float(double(vk) - double(vk - threshold) / t) : floor;
+                value = std::min(value, vr);
+            }
+        }
+        out.emplace_back(r, std::clamp(value, floor, threshold - 1.0f));
+    }
+    return out;
 }
 
 }  // namespace engine

@@ -7,6 +7,7 @@
 #include "engine/core/grid_types.h"
 #include "engine/core/plane.h"
 
+#include <utility>
 #include <vector>
 
 namespace engine {
@@ -84,5 +85,13 @@ SectionShape examineBoneSections(const ChiGrid& chi, const MaskGrid& region, con
 /// no section showed another bone, beside or joined.
 MaskGrid::Ptr separateTouchingBone(const ChiGrid& chi, const MaskGrid& region, const Plane& start, const Plane& end,
                                    const BoneProfile& profile, double marginVoxels);
+
+/// @brief The CT values the cut-off voxels (`removed`) take: below ρ0 (`threshold`) by enough that,
+/// on an edge from a kept voxel of bone outward across the cut (the picked bone's radius + ½
+/// voxel from its axis), the iso-surface crosses at the cut, so that the cut face stands where
+/// the picked bone's wall is, not a fraction of a voxel beyond it; ρ0 − 500 where no such edge
+/// meets the voxel, never below ρ0 − 2000.
+std::vector<std::pair<Coord, float>> cutOffValues(const CtGrid& ct, const ChiGrid& chi, const MaskGrid& removed,
+                                                  const BoneProfile& profile, float threshold);
 
 }  // namespace engine

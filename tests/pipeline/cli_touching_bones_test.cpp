@@ -90,27 +90,36 @@ TEST_P(TouchingBones, AreSeparatedOrReportedAndNotBuiltOnUnlessAccepted) {
         EXPECT_TRUE(rep["bone_sections"]["separation"]["performed"].get<bool>());
         EXPECT_GE(rep["bone_sections"]["separation"]["sections_before"]["with_several_bones"].get<int>(), 2);
         EXPECT_EQ(rep["outer_surface"]["components"], 1);
-        EXPECT_LE(rep["outer_surface"]["boundary_loops"].get<int>(), voxel == 0.5 ? 2 : 3);
+        EXPECT_EQ(rep["outer_surface"]["boundary_loops"], 2);
         const std::int64_t dims[3] = {std::int64_t(64 / voxel), std::int64_t(64 / voxel), std::int64_t(80 / voxel)};
         engine::PhantomParams pp = engine::phantomPreset("touching-bones", dims, engine::Vec3d(voxel));
         engine::BoneShape shape;
         shape.contactLengthMm = contact;
         engine::reshapePickedBone(pp, shape);
         const engine::Phantom phantom(pp);
-        const engine::Mesh r = engine::readMesh(sep + "/outer_surface.ply");
         double farthest = 0.0;
-        std::size_t onOther = 0;
-        for (const auto& p : r.points) {
-            const double own = phantom.outerWallDistance(engine::Vec3d(p), 0);
-            farthest = std::max(farthest, std::abs(own));
-            // On the other bone and clearly off the picked one (beyond the cut face, a voxel deep).
-            if (std::abs(own) > 1.0 + voxel && phantom.outerWallDistance(engine::Vec3d(p), 1) < 1.0) ++onOther;
-        }
-        EXPECT_LE(farthest, 2.0 + voxel) << "R leaves the picked bone's wall";
+        for (const auto& p : engine::readMesh(sep + "/outer_surface.ply").points)
+            farthest = std::max(farthest, std::abs(phantom.outerWallDistance(engine::Vec3d(p), 0)));
+        // The same bone without its neighbour, the reference R's error is measured against.
+        engine::PhantomParams alone = pp;
+        alone.longBones.resize(1);
+        const std::string ref = dir.file("alone.nii.gz");
+        ASSERT_EQ(runCtfix("phantom --preset touching-bones --no-second-bone --contact-length " + std::to_string(contact) +
+                           gridOptions(voxel) + " --out " + ref + " -q"),
+                  0);
+        ASSERT_EQ(runCtfix("extract" + suggestedPipelineArgs(ref) + " -q --no-preview --no-stages --out " +
+                           dir.file("ref"), nullptr, &err),
+                  0)
+            << err;
+        const WallFit base = fitToWall(engine::Phantom(alone), dir.file("ref/outer_surface.ply"), voxel);
         const WallFit f = fitToWall(phantom, sep + "/outer_surface.ply", voxel);
-        std::printf("touching, contact %.0f mm, %.1f mm voxels: R to the picked wall mean %.3f p99 %.3f max %.3f mm\n",
-                    contact, voxel, f.mean, f.p99, farthest);
-        EXPECT_LE(double(onOther), 0.01 * double(r.points.size())) << onOther << " vertices: R covers the other bone";
+        std::printf("touching, contact %.0f mm, %.1f mm voxels: R to the picked wall mean %.3f p99 %.3f max %.3f mm "
+                    "(the bone alone: %.3f / %.3f), %zu of %zu vertices on the other bone\n",
+                    contact, voxel, f.mean, f.p99, farthest, base.mean, base.p99, f.onOther, f.vertices);
+        EXPECT_EQ(f.onOther, 0u) << "R covers the other bone";
+        EXPECT_LE(f.mean, base.mean + 0.01 * voxel) << "alone: " << base.mean;
+        EXPECT_LE(f.p99, base.p99 + 0.1 * voxel) << "alone: " << base.p99;
+        EXPECT_LE(farthest, 1.1 * voxel) << "the cut face stands off the picked bone's wall";
     }
     const std::string run = dir.file("run");
     EXPECT_EQ(runCtfix("run" + suggestedPipelineArgs(ct) + " --separate-bones off -q --no-preview --out " + run, nullptr,
@@ -237,8 +246,8 @@ TEST_P(Joint, RCoversThePickedBoneOnlyOrIsReportedAndRefused) {
                     "%.3f / %.3f), %zu of %zu vertices on the partner\n",
                     gap, voxel, f.mean, f.p99, base.mean, base.p99, f.onOther, f.vertices);
         EXPECT_EQ(f.onOther, 0u) << "R covers the partner";
-        EXPECT_LE(f.mean, base.mean + 0.05 * voxel) << "alone: " << base.mean;
-        EXPECT_LE(f.p99, base.p99 + 0.4 * voxel) << "alone: " << base.p99;
+        EXPECT_LE(f.mean, base.mean + 0.01 * voxel) << "alone: " << base.mean;
+        EXPECT_LE(f.p99, base.p99 + 0.1 * voxel) << "alone: " << base.p99;
         EXPECT_TRUE(testing_support::exists(sep + "/fixture.stl"));
     }
     const std::string off = dir.file("off");

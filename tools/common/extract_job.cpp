@@ -107,10 +107,10 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
         });
         const std::size_t removed = r.separated->activeVoxelCount();
         if (removed > 0) {
-            const float below = float(o.ct.threshold) - 500.0f;
+            const auto values = engine::cutOffValues(*r.volume.ct, *r.volume.chi, *r.separated, profile,
+                                                     float(o.ct.threshold));
             auto ct = r.volume.ct->getAccessor();
-            for (auto it = r.separated->cbeginValueOn(); it; ++it)
-                ct.setValue(it.getCoord(), std::min(ct.getValue(it.getCoord()), below));
+            for (const auto& [c, v] : values) ct.setValue(c, std::min(ct.getValue(c), v));
             engine::ThresholdParams tp;
             tp.boneThreshold = float(o.ct.threshold);
             r.volume.chi = r.log.run("threshold", [&] { return engine::threshold(*r.volume.ct, tp, progress); });
