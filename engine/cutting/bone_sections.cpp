@@ -85,6 +85,26 @@ struct SectionResult {
     BoneProfile::Section bone;  ///< the picked bone's piece
 };
 
+/// A 4-connected flood over an nu × nv grid of samples (row-major) from the samples on `stack`:
+/// each popped sample goes to `visit`; a neighbour is pushed when `enter` (which marks it) says so.
+template <typename Visit, typename Enter>
+void flood4(int nu, int nv, std::vector<std::size_t>& stack, Visit&& visit, Enter&& enter) {
+    const std::size_t nuz = std::size_t(nu);
+    while (!stack.empty()) {
+        const std::size_t q = stack.back();
+        stack.pop_back();
+        visit(q);
+        const int i = int(q % nuz), j = int(q / nuz);
+        const int di[4] = {1, -1, 0, 0}, dj[4] = {0, 0, 1, -1};
+        for (int k = 0; k < 4; ++k) {
+            const int x = i + di[k], y = j + dj[k];
+            if (x < 0 || y < 0 || x >= nu || y >= nv) continue;
+            const std::size_t t = std::size_t(y) * nuz + std::size_t(x);
+            if (enter(t)) stack.push_back(t);
+        }
+    }
+}
+
 struct SectionFrame {
     Vec3d axis, e1, e2;
     double voxel, bridgeVoxels;
@@ -148,23 +168,13 @@ SectionResult examineSection(const ChiGrid& chi, const MaskGrid& region, const P
         Piece piece;
         stack.assign(1, s0);
         label[s0] = id;
-        while (!stack.empty()) {
-            const std::size_t q = stack.back();
-            stack.pop_back();
-            piece.samples.push_back(q);
-            piece.picked |= onM[q] != 0;
-            const int i = int(q % nuz), j = int(q / nuz);
-            const int di[4] = {1, -1, 0, 0}, dj[4] = {0, 0, 1, -1};
-            for (int k = 0; k < 4; ++k) {
-                const int x = i + di[k], y = j + dj[k];
-                if (x < 0 || y < 0 || x >= nu || y >= nv) continue;
-                const std::size_t t = std::size_t(y) * nuz + std::size_t(x);
-                if (bone[t] && label[t] < 0) {
-                    label[t] = id;
-                    stack.push_back(t);
-                }
-            }
-        }
+        flood4(
+            nu, nv, stack,
+            [&](std::size_t q) {
+                piece.samples.push_back(q);
+                piece.picked |= onM[q] != 0;
+            },
+            [&](std::size_t t) { return bone[t] && label[t] < 0 ? (label[t] = id, true) : false; });
         piece.areaMm2 = double(piece.samples.size()) * cellMm2;
         Vec3d c(0.0);
         for (std::size_t q : piece.samples) c += at(q);
@@ -228,18 +238,9 @@ SectionResult examineSection(const ChiGrid& chi, const MaskGrid& region, const P
                 const std::size_t q = std::size_t(j) * nuz + std::size_t(i);
                 if (!isPicked(q) && !outside[q]) outside[q] = 1, stack.push_back(q);
             }
-    while (!stack.empty()) {
-        const std::size_t q = stack.back();
-        stack.pop_back();
-        const int i = int(q % nuz), j = int(q / nuz);
-        const int di[4] = {1, -1, 0, 0}, dj[4] = {0, 0, 1, -1};
-        for (int k = 0; k < 4; ++k) {
-            const int x = i + di[k], y = j + dj[k];
-            if (x < 0 || y < 0 || x >= nu || y >= nv) continue;
-            const std::size_t t = std::size_t(y) * nuz + std::size_t(x);
-            if (!outside[t] && !isPicked(t)) outside[t] = 1, stack.push_back(t);
-        }
-    }
+    flood4(
+        nu, nv, stack, [](std::size_t) {},
+        [&](std::size_t t) { return !outside[t] && !isPicked(t) ? (outside[t] = 1, true) : false; });
     const auto enclosed = [&](const Piece& p) {
         for (std::size_t q : p.samples) {
             if (outside[q]) return false;

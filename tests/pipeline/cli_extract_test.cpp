@@ -2,6 +2,8 @@
 // ctfix extract end to end: outputs, report, stage grids; bad parameters write nothing.
 #include "tests/support/test_support.h"
 
+#include "engine/io/markups.h"
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -114,6 +116,33 @@ TEST(CliExtract, RIsCutByThePlanesOrEndsWhereTheCapsBegin) {
     EXPECT_FALSE(exists(p.dir.file("y")));
 }
 
+// The picks as the cut used them go back to 3D Slicer as a markups file, and into ctfix again:
+// read back they are the report's snapped picks, and --picks with them gives the same R.
+TEST(CliExtract, ThePicksFileHoldsTheSnappedPicksAndGivesTheSameRAgain) {
+    Phantom p;
+    std::string err;
+    ASSERT_EQ(runCtfix("extract" + p.args + " --no-stages --no-preview --out " + p.dir.file("x"), nullptr, &err), 0)
+        << err;
+    const auto points = engine::readSlicerMarkups(p.dir.file("x/picks.mrk.json"), 2);
+    ASSERT_EQ(points.size(), 2u);
+    EXPECT_EQ(points[0].label, "start");
+    EXPECT_EQ(points[1].label, "end");
+    const auto picks = readJson(p.dir.file("x/report.json"))["cut"]["picks"];
+    for (int a = 0; a < 3; ++a) {
+        EXPECT_NEAR(points[0].lps[a], picks["start"]["snapped_lps_mm"][a].get<double>(), 1e-9);
+        EXPECT_NEAR(points[1].lps[a], picks["end"]["snapped_lps_mm"][a].get<double>(), 1e-9);
+    }
+    const auto s = readJson(p.dir.file("p.nii.gz.json"))["suggested"];
+    ASSERT_EQ(runCtfix("extract --ct " + p.dir.file("p.nii.gz") + " --threshold " +
+                           std::to_string(s["threshold_hu"].get<double>()) + " --hole-diameter " +
+                           std::to_string(s["hole_diameter_mm"].get<double>()) + " --picks " +
+                           p.dir.file("x/picks.mrk.json") + " -q --no-stages --no-preview --out " + p.dir.file("y"),
+                       nullptr, &err),
+              0)
+        << err;
+    EXPECT_EQ(readBytes(p.dir.file("y/outer_surface.stl")), readBytes(p.dir.file("x/outer_surface.stl")));
+}
+
 // Batch runs that need R only: the same surface, and only the surface files and the report.
 TEST(CliExtract, NoStagesAndNoPreviewWriteTheSameSurfaceAndNothingElse) {
     Phantom p;
@@ -121,10 +150,10 @@ TEST(CliExtract, NoStagesAndNoPreviewWriteTheSameSurfaceAndNothingElse) {
     ASSERT_EQ(runCtfix("extract" + p.args + " --out " + p.dir.file("all"), nullptr, &err), 0) << err;
     std::string out;
     ASSERT_EQ(runCtfix("extract" + p.args + " --no-stages --no-preview --out " + p.dir.file("r"), &out, &err), 0) << err;
-    EXPECT_NE(out.find("outer_surface.ply, report.json\n"), std::string::npos) << out;
+    EXPECT_NE(out.find("outer_surface.ply, picks.mrk.json, report.json\n"), std::string::npos) << out;
     std::set<std::string> files;
     for (const auto& e : std::filesystem::directory_iterator(p.dir.file("r"))) files.insert(e.path().filename().string());
-    EXPECT_EQ(files, (std::set<std::string>{"outer_surface.stl", "outer_surface.ply", "report.json"}));
+    EXPECT_EQ(files, (std::set<std::string>{"outer_surface.stl", "outer_surface.ply", "picks.mrk.json", "report.json"}));
     EXPECT_EQ(readBytes(p.dir.file("r/outer_surface.stl")), readBytes(p.dir.file("all/outer_surface.stl")));
     EXPECT_EQ(readBytes(p.dir.file("r/outer_surface.ply")), readBytes(p.dir.file("all/outer_surface.ply")));
     const auto rep = readJson(p.dir.file("r/report.json"));

@@ -22,6 +22,8 @@ using testing_support::TempDir;
 
 namespace {
 
+std::string voxelTag(double voxel) { return voxel == 0.5 ? "0p5mm" : "1mm"; }
+
 std::string gridOptions(double voxel) {
     return voxel == 0.5 ? " --size 128,128,160 --spacing 0.5" : " --size 64,64,80 --spacing 1";
 }
@@ -150,7 +152,7 @@ INSTANTIATE_TEST_SUITE_P(ContactAndVoxel, TouchingBones,
                          ::testing::Combine(::testing::Values(1.0, 4.0), ::testing::Values(0.5, 1.0)),
                          [](const auto& info) {
                              return "contact" + std::to_string(int(std::get<0>(info.param))) + "mm_" +
-                                    (std::get<1>(info.param) == 0.5 ? "0p5mm" : "1mm");
+                                    voxelTag(std::get<1>(info.param));
                          });
 
 // The warning's remedy: picks on one side of the contact give one bone between the planes, no
@@ -270,7 +272,7 @@ INSTANTIATE_TEST_SUITE_P(GapAndVoxel, Joint,
                          [](const auto& info) {
                              const double g = std::get<0>(info.param);
                              return "gap" + std::string(g == 0.0 ? "0" : g == 0.5 ? "0p5" : "1") + "mm_" +
-                                    (std::get<1>(info.param) == 0.5 ? "0p5mm" : "1mm");
+                                    voxelTag(std::get<1>(info.param));
                          });
 
 // multiple_bones' remedy, followed: the end pick moved back as far as the warning says gives one

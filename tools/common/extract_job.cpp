@@ -1,11 +1,14 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "tools/common/extract_job.h"
+
+#include "engine/io/markups.h"
 #include "tools/common/fixture_job.h"
 
 #include "engine/core/errors.h"
 #include "engine/core/mask_ops.h"
 #include "engine/core/volume_info.h"
 #include "engine/volume/bone_mask.h"
+#include "engine/io/markups.h"
 #include "engine/io/mesh_io.h"
 #include "engine/cutting/bone_sections.h"
 #include "engine/io/vdb_io.h"
@@ -253,7 +256,7 @@ void printOuterSurfaceSummary(const ExtractJobResult& r) {
 }
 
 std::string extractOutputList(const ExtractJobOptions& o) {
-    std::string list = "outer_surface.stl, outer_surface.ply";
+    std::string list = "outer_surface.stl, outer_surface.ply, picks.mrk.json";
     if (!o.noStages) list += ", stages.vdb";
     list += ", report.json";
     if (!o.noPreview) list += ", preview/";
@@ -414,6 +417,11 @@ void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, Ext
         tasks.run([&] {
             engine::writeMesh(dir + "/outer_surface.stl", r.surface.surface.mesh);
             engine::writeMesh(dir + "/outer_surface.ply", r.surface.surface.mesh);
+            // The picks as the cut used them (snapped onto B), for 3D Slicer or `--picks`.
+            const auto& xf = r.volume.ct->transform();
+            engine::writeSlicerMarkups(dir + "/picks.mrk.json",
+                                       {{"start", xf.indexToWorld(r.cut.start.voxel)},
+                                        {"end", xf.indexToWorld(r.cut.end.voxel)}});
         });
         if (!o.noPreview) tasks.run([&] { writePreviews(preview, o, r); });
         tasks.wait();
