@@ -324,9 +324,9 @@ TEST(JointRemedy, TheEndPickMovedAsAdvisedGivesOneBone) {
 TEST(PicksOnTwoBones, GiveNotATubeAndNoSeparation) {
     TempDir dir;
     const std::string ct = dir.file("p.nii.gz");
-    ASSERT_EQ(runCtfix("phantom --preset touching-bones" + gridOptions(0.5) + " --out " + ct + " -q"), 0);
-    const std::int64_t dims[3] = {128, 128, 160};
-    const engine::PhantomParams p = engine::phantomPreset("touching-bones", dims, engine::Vec3d(0.5));
+    ASSERT_EQ(runCtfix("phantom --preset touching-bones" + gridOptions(1.0) + " --out " + ct + " -q"), 0);
+    const std::int64_t dims[3] = {64, 64, 80};
+    const engine::PhantomParams p = engine::phantomPreset("touching-bones", dims, engine::Vec3d(1.0));
     const engine::LongBoneParams& other = p.longBones[1];
     const auto s = readJson(ct + ".json")["suggested"];
     const std::string args = " --ct " + ct + " --threshold " + std::to_string(s["threshold_hu"].get<double>()) +
