@@ -178,8 +178,8 @@ CtGrid::Ptr readVdbCtGrid(const std::string& path) {
     return ct;
 }
 
-VolumeGeometry geometryOfGrid(const openvdb::GridBase& grid) {
-    const CoordBBox box = volumeIndexBox(grid);
+/// The geometry of `box` in `grid`'s index space.
+VolumeGeometry geometryOfGrid(const openvdb::GridBase& grid, const CoordBBox& box) {
     VolumeGeometry g;
     const openvdb::Mat3d lin = indexToWorldLinear(grid.transform());
     for (int a = 0; a < 3; ++a) {
@@ -193,32 +193,10 @@ VolumeGeometry geometryOfGrid(const openvdb::GridBase& grid) {
 }
 
 /// Streams slices out of a VDB "ct" grid (used to convert .vdb to the other formats).
-class VdbSliceSource final : public SliceSource {
-public:
-    explicit VdbSliceSource(const std::string& path) : mGrid(readVdbCtGrid(path)) {
-        mHeader.path = path;
-        mHeader.format = CtFormat::Vdb;
-        mHeader.geometry = geometryOfGrid(*mGrid);
-        mHeader.storedType = "float32";
-        mHeader.orientationSource = "vdb transform";
-        mHeader.geometry.validate(path);
-        mBox = volumeIndexBox(*mGrid);
-    }
-    const CtHeader& header() const override { return mHeader; }
-    void readSlice(std::int64_t k, float* out) override {
-        auto acc = mGrid->getConstAccessor();
-        const auto& d = mHeader.geometry.dims;
-        for (std::int64_t j = 0; j < d[1]; ++j)
-            for (std::int64_t i = 0; i < d[0]; ++i)
-                out[j * d[0] + i] = acc.getValue(mBox.min() + Coord(int(i), int(j), int(k)));
-    }
-    CtGrid::Ptr grid() const { return mGrid; }
-
-private:
-    CtGrid::Ptr mGrid;
-    CtHeader mHeader;
-    CoordBBox mBox;
-};
+std::unique_ptr<SliceSource> vdbSliceSource(const std::string& path) {
+    auto src = std::make_unique<GridSliceSource>(readVdbCtGrid(path), CoordBBox(), path);
+    return src;
+}
 
 void checkDenseSize(const VolumeGeometry& g, const CtLoadParams& params, const std::string& path) {
     // Guard against absurd headers before anything is allocated: the product must not overflow
@@ -306,7 +284,7 @@ std::unique_ptr<SliceSource> openCtSource(const std::string& path, const CtLoadP
         case CtFormat::Nifti: src = detail::openNiftiSource(path); break;
         case CtFormat::Nrrd: src = detail::openItkSource(path, format); break;
         case CtFormat::MetaImage: src = detail::openMetaImageSource(path); break;
-        case CtFormat::Vdb: src = std::make_unique<VdbSliceSource>(path); break;
+        case CtFormat::Vdb: src = vdbSliceSource(path); break;
     }
     src->header().geometry.validate(path);
     checkDenseSize(src->header().geometry, params, path);
@@ -660,6 +638,24 @@ GridMemory gridMemory(const CtGrid& ct) {
     m.denseFloatBytes = voxels * 4;
     m.denseInt16Bytes = voxels * 2;
     return m;
+}
+
+GridSliceSource::GridSliceSource(CtGrid::ConstPtr grid, const CoordBBox& box, const std::string& path)
+    : mGrid(std::move(grid)), mBox(box.empty() ? volumeIndexBox(*mGrid) : box) {
+    mHeader.path = path;
+    mHeader.format = CtFormat::Vdb;
+    mHeader.geometry = geometryOfGrid(*mGrid, mBox);
+    mHeader.storedType = "float32";
+    mHeader.orientationSource = "vdb transform";
+    mHeader.geometry.validate(path);
+}
+
+void GridSliceSource::readSlice(std::int64_t k, float* out) {
+    auto acc = mGrid->getConstAccessor();
+    const auto& d = mHeader.geometry.dims;
+    for (std::int64_t j = 0; j < d[1]; ++j)
+        for (std::int64_t i = 0; i < d[0]; ++i)
+            out[j * d[0] + i] = acc.getValue(mBox.min() + Coord(int(i), int(j), int(k)));
 }
 
 }  // namespace engine

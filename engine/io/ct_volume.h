@@ -56,6 +56,20 @@ public:
     virtual void readSlice(std::int64_t k, float* out) = 0;
 };
 
+/// Slices of a float grid over an index box (its volume box when `box` is empty), in the grid's
+/// own geometry: a .vdb read back, or a stage grid (the edited CT) written as a volume file.
+class GridSliceSource final : public SliceSource {
+public:
+    GridSliceSource(CtGrid::ConstPtr grid, const CoordBBox& box, const std::string& path);
+    const CtHeader& header() const override { return mHeader; }
+    void readSlice(std::int64_t k, float* out) override;
+
+private:
+    CtGrid::ConstPtr mGrid;
+    CoordBBox mBox;
+    CtHeader mHeader;
+};
+
 /// How much of the CT to keep as active voxels.
 struct CtLoadParams {
     /// Cubic output voxel size Δg [mm]; default: the smallest input spacing.

@@ -3,10 +3,13 @@
 #include "tests/support/test_support.h"
 
 #include "engine/io/markups.h"
+#include "engine/io/ct_volume.h"
+#include "engine/io/vdb_io.h"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <cstdint>
 #include <cstdlib>
 #include <sys/wait.h>
@@ -114,6 +117,44 @@ TEST(CliExtract, RIsCutByThePlanesOrEndsWhereTheCapsBegin) {
     EXPECT_EQ(runCtfix("extract" + p.args + " --trim staircase --out " + p.dir.file("y"), nullptr, &err), 2);
     EXPECT_NE(err.find("--trim"), std::string::npos) << err;
     EXPECT_FALSE(exists(p.dir.file("y")));
+}
+
+// The edited CT around R goes back to 3D Slicer and ITK-SNAP as a volume: ct_filled.nrrd holds
+// stages.vdb's grid 'ct_filled' over its active box, voxel for voxel (int16 HU), in its place.
+TEST(CliExtract, TheEditedCtIsWrittenAsAVolumeWhereTheStageGridIs) {
+    Phantom p;
+    std::string err;
+    ASSERT_EQ(runCtfix("extract" + p.args + " --no-preview --out " + p.dir.file("x"), nullptr, &err), 0) << err;
+    ASSERT_TRUE(exists(p.dir.file("x/ct_filled.nrrd")));
+    engine::CtGrid::Ptr filled;
+    for (const auto& g : engine::readVdb(p.dir.file("x/stages.vdb")))
+        if (g->getName() == "ct_filled") filled = openvdb::gridPtrCast<engine::CtGrid>(g);
+    ASSERT_TRUE(filled);
+    const engine::CoordBBox box = filled->evalActiveVoxelBoundingBox();
+    const engine::CtHeader h = engine::readCtHeader(p.dir.file("x/ct_filled.nrrd"));
+    for (int a = 0; a < 3; ++a) {
+        EXPECT_EQ(h.geometry.dims[a], box.dim()[a]);
+        EXPECT_NEAR(h.geometry.origin[a], filled->transform().indexToWorld(box.min())[a], 1e-4);
+        EXPECT_NEAR(h.geometry.spacing[a], filled->voxelSize()[a], 1e-6);
+    }
+    auto src = engine::openCtSource(p.dir.file("x/ct_filled.nrrd"), engine::CtLoadParams());
+    std::vector<float> slice(std::size_t(h.geometry.dims[0] * h.geometry.dims[1]));
+    auto acc = filled->getConstAccessor();
+    std::size_t differ = 0, seen = 0;
+    for (std::int64_t k = 0; k < h.geometry.dims[2]; ++k) {
+        src->readSlice(k, slice.data());
+        for (std::int64_t j = 0; j < h.geometry.dims[1]; ++j)
+            for (std::int64_t i = 0; i < h.geometry.dims[0]; ++i, ++seen) {
+                const float want = std::nearbyint(acc.getValue(box.min() + engine::Coord(int(i), int(j), int(k))));
+                if (std::abs(slice[std::size_t(j * h.geometry.dims[0] + i)] - want) > 0.5f) ++differ;
+            }
+    }
+    EXPECT_GT(seen, 0u);
+    EXPECT_EQ(differ, 0u);
+    // The R-only batch mode writes no volume.
+    ASSERT_EQ(runCtfix("extract" + p.args + " --no-stages --no-preview --out " + p.dir.file("y"), nullptr, &err), 0)
+        << err;
+    EXPECT_FALSE(exists(p.dir.file("y/ct_filled.nrrd")));
 }
 
 // The picks as the cut used them go back to 3D Slicer as a markups file, and into ctfix again:

@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "tools/common/extract_job.h"
 
+#include "engine/io/ct_writer.h"
 #include "engine/io/markups.h"
 #include "tools/common/fixture_job.h"
 
@@ -257,7 +258,7 @@ void printOuterSurfaceSummary(const ExtractJobResult& r) {
 
 std::string extractOutputList(const ExtractJobOptions& o) {
     std::string list = "outer_surface.stl, outer_surface.ply, picks.mrk.json";
-    if (!o.noStages) list += ", stages.vdb";
+    if (!o.noStages) list += ", stages.vdb, ct_filled.nrrd";
     list += ", report.json";
     if (!o.noPreview) list += ", preview/";
     return list;
@@ -414,6 +415,13 @@ void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, Ext
         fileMeta.insertMeta("ctfix_input_ct", openvdb::StringMetadata(o.ct.ct));
         fileMeta.insertMeta("ctfix_report", openvdb::StringMetadata("report.json beside this file holds every parameter"));
         if (!o.noStages) tasks.run([&] { engine::writeVdb(dir + "/stages.vdb", grids, false, fileMeta); });
+        // The edited CT around R as a volume 3D Slicer and ITK-SNAP open (int16 HU, LPS).
+        const auto& filled = r.surface.holes.ctFilled;
+        if (!o.noStages && filled && !filled->empty())
+            tasks.run([&] {
+                engine::GridSliceSource src(filled, filled->evalActiveVoxelBoundingBox(), "ct_filled");
+                engine::writeCtVolume(dir + "/ct_filled.nrrd", engine::CtFormat::Nrrd, src);
+            });
         tasks.run([&] {
             engine::writeMesh(dir + "/outer_surface.stl", r.surface.surface.mesh);
             engine::writeMesh(dir + "/outer_surface.ply", r.surface.surface.mesh);
