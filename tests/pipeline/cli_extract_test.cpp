@@ -7,6 +7,7 @@
 #include "engine/io/vdb_io.h"
 
 #include <gtest/gtest.h>
+#include <openvdb/io/File.h>
 #include <nlohmann/json.hpp>
 
 #include <cmath>
@@ -78,6 +79,18 @@ TEST(CliExtract, WritesTheSurfaceTheStagesTheReportAndPreviews) {
     for (const char* g : {"ct", "chi", "boundary", "region", "cap_start", "cap_end", "phi_initial", "phi", "front",
                           "tau", "front_between_caps", "hole_patch", "ct_filled"})
         EXPECT_NE(listing.find(std::string("Name: ") + g + "\n"), std::string::npos) << g;
+    // The command line in the report, as it can be run again. (stages.vdb names the command and
+    // the report, not the line: --threads and --out must not change its bytes.)
+    const std::string line = rep["command_line"].get<std::string>();
+    EXPECT_EQ(line.rfind("ctfix extract --ct ", 0), 0u) << line;
+    EXPECT_NE(line.find(" --threshold "), std::string::npos) << line;
+    EXPECT_NE(line.find(" --out " + p.dir.file("x")), std::string::npos) << line;
+    {
+        openvdb::io::File file(p.dir.file("x/stages.vdb"));
+        file.open();
+        EXPECT_EQ(file.getMetadata()->metaValue<std::string>("ctfix_command"), "extract");
+        file.close();
+    }
     // Existing outputs are never overwritten without --force.
     EXPECT_EQ(runCtfix("extract" + p.args + " --out " + p.dir.file("x"), nullptr, &err), 3);
     EXPECT_NE(err.find("exists"), std::string::npos) << err;

@@ -46,6 +46,7 @@ struct Case {
 nlohmann::json comparable(nlohmann::json r) {
     r.erase("stages");   // timings
     r.erase("runtime");  // the thread count, which differs by design
+    r.erase("command_line");  // --threads and --out differ by design
     if (r.contains("level_set")) r["level_set"].erase("phase_seconds");
     return r;
 }

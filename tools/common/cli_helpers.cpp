@@ -37,6 +37,32 @@ void noteWarnings(engine::Progress& progress, const nlohmann::json& warnings) {
     for (const auto& w : warnings) progress.note("warning: " + w["message"].get<std::string>());
 }
 
+namespace {
+std::string& commandLineStore() {
+    static std::string line;
+    return line;
+}
+}  // namespace
+
+void setCommandLine(int argc, char** argv) {
+    std::string line = "ctfix";
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        const bool plain = !a.empty() && a.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
+                                                              "0123456789-_=.,/:+@%") == std::string::npos;
+        if (plain) {
+            line += " " + a;
+            continue;
+        }
+        std::string quoted = "'";
+        for (char c : a) quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
+        line += " " + quoted + "'";
+    }
+    commandLineStore() = line;
+}
+
+const std::string& commandLine() { return commandLineStore(); }
+
 std::string formatBytes(double bytes) {
     const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB"};
     int u = 0;

@@ -29,4 +29,9 @@ void noteWarnings(engine::Progress& progress, const nlohmann::json& warnings);
 /// Human-readable byte count ("12.3 MiB").
 std::string formatBytes(double bytes);
 
+/// The command line this process was started with ("ctfix extract --ct …"; an argument with a
+/// space or a shell character single-quoted), for reports and file metadata. Set once by main().
+void setCommandLine(int argc, char** argv);
+const std::string& commandLine();
+
 }  // namespace tools

@@ -182,6 +182,7 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
 
     nlohmann::json& rep = r.report;
     rep["command"] = "extract";
+    rep["command_line"] = commandLine();
     rep["inputs"] = {{"ct", o.ct.ct},
                      {"format", engine::toString(r.volume.header.format)},
                      {"threshold_hu", o.ct.threshold},

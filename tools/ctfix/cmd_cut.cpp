@@ -46,6 +46,7 @@ int runCutCommand(const CutCommandOptions& o, const GlobalOptions& g) {
     });
     nlohmann::json report;
     report["command"] = "cut";
+    report["command_line"] = commandLine();
     report["inputs"] = {{"ct", o.ct.ct}, {"threshold_hu", o.ct.threshold}, {"picks", o.picks.describe()}};
     report["cut"] = toJson(cut, params, volume.ct->transform());
     report["counts"] = {{"boundary", engine::countVoxels(*volume.boundary)},

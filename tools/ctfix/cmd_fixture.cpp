@@ -68,6 +68,7 @@ int runFixtureCommand(const FixtureCommandOptions& o, const GlobalOptions& g) {
     writeFixtureOutputs(dir, surface, r, log);
     nlohmann::json report;
     report["command"] = "fixture";
+    report["command_line"] = commandLine();
     report["fixture"] = r.report;
     report["warnings"] = r.report["warnings"];
     putTimings(report, log);

@@ -34,6 +34,7 @@ int runRun(const RunOptions& o, const GlobalOptions& g) {
     SurfaceSource surface = surfaceFromReport(x.surface.surface.mesh, x.report, "the extract report");
     surface.description = {{"from", "this run"}, {"voxel_size_mm", surface.voxelSizeMm}};
     x.report["command"] = "run";
+    x.report["command_line"] = commandLine();
     FixtureJobResult f;
     try {
         f = runFixtureJob(prepared, surface, x.log);

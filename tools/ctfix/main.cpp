@@ -36,6 +36,7 @@ void addGlobalOptions(CLI::App& sub, GlobalOptions& globals) {
 
 namespace {
 int run(int argc, char** argv) {
+    setCommandLine(argc, argv);
     CLI::App app{"ctfix — patient-specific bone fixtures from CT images.\n"
                  "Implements Liu, Suzuki & Ohtake, 'Medical Fixture Design with CT Images' (2011)\n"
                  "on sparse OpenVDB grids. Coordinates are LPS millimetres (DICOM patient system).",
