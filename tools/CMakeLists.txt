@@ -24,6 +24,7 @@ add_executable(ctfix-core
     ctfix/cmd_info.cpp
     ctfix/cmd_mesh.cpp
     ctfix/cmd_phantom.cpp
+    ctfix/cmd_view.cpp
 )
 target_link_libraries(ctfix-core PRIVATE tools_common engine engine_warnings)
 

@@ -170,6 +170,35 @@ TEST(CliExtract, TheEditedCtIsWrittenAsAVolumeWhereTheStageGridIs) {
     EXPECT_FALSE(exists(p.dir.file("y/ct_filled.nrrd")));
 }
 
+// `ctfix view` starts vdb_view with the stages on its standard input (vdb_view reads stdin
+// whenever it is not a terminal); --print says the command; no stages.vdb is a clear refusal.
+TEST(CliView, StartsVdbViewWithTheStagesOnItsStandardInput) {
+    Phantom p;
+    std::string err, out;
+    ASSERT_EQ(runCtfix("extract" + p.args + " --no-preview --out " + p.dir.file("x"), nullptr, &err), 0) << err;
+    // A vdb_view that keeps what it was given.
+    const std::string bin = p.dir.file("bin");
+    std::filesystem::create_directory(bin);
+    {
+        std::ofstream fake(bin + "/vdb_view");
+        fake << "#!/bin/sh\ncat > " << p.dir.file("seen.vdb") << "\necho \"$#\" > " << p.dir.file("argc") << "\n";
+    }
+    std::filesystem::permissions(bin + "/vdb_view", std::filesystem::perms::owner_all);
+    const std::string run = "PATH=" + bin + ":/usr/bin:/bin " + std::string(CTFIX_BINARY) + " view " + p.dir.file("x");
+    EXPECT_EQ(std::system((run + " </dev/null").c_str()), 0);
+    EXPECT_EQ(readBytes(p.dir.file("seen.vdb")), readBytes(p.dir.file("x/stages.vdb")));
+    std::ifstream argc(p.dir.file("argc"));
+    int args = -1;
+    argc >> args;
+    EXPECT_EQ(args, 0) << "vdb_view ignores a file argument when stdin is not a terminal";
+    ASSERT_EQ(runCtfix("view --print " + p.dir.file("x"), &out, &err), 0) << err;
+    EXPECT_EQ(out, "vdb_view < " + p.dir.file("x") + "/stages.vdb\n");
+    ASSERT_EQ(runCtfix("extract" + p.args + " --no-stages --no-preview --out " + p.dir.file("y"), nullptr, &err), 0)
+        << err;
+    EXPECT_EQ(runCtfix("view " + p.dir.file("y"), nullptr, &err), 3);
+    EXPECT_NE(err.find("no stages.vdb there"), std::string::npos) << err;
+}
+
 // The picks as the cut used them go back to 3D Slicer as a markups file, and into ctfix again:
 // read back they are the report's snapped picks, and --picks with them gives the same R.
 TEST(CliExtract, ThePicksFileHoldsTheSnappedPicksAndGivesTheSameRAgain) {

@@ -44,20 +44,18 @@ std::string& commandLineStore() {
 }
 }  // namespace
 
+std::string shellQuote(const std::string& a) {
+    const bool plain = !a.empty() && a.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
+                                                          "0123456789-_=.,/:+@%") == std::string::npos;
+    if (plain) return a;
+    std::string quoted = "'";
+    for (char c : a) quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
+    return quoted + "'";
+}
+
 void setCommandLine(int argc, char** argv) {
     std::string line = "ctfix";
-    for (int i = 1; i < argc; ++i) {
-        const std::string a = argv[i];
-        const bool plain = !a.empty() && a.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
-                                                              "0123456789-_=.,/:+@%") == std::string::npos;
-        if (plain) {
-            line += " " + a;
-            continue;
-        }
-        std::string quoted = "'";
-        for (char c : a) quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
-        line += " " + quoted + "'";
-    }
+    for (int i = 1; i < argc; ++i) line += " " + shellQuote(argv[i]);
     commandLineStore() = line;
 }
 

@@ -32,6 +32,9 @@ std::string formatBytes(double bytes);
 /// The command line this process was started with ("ctfix extract --ct …"; an argument with a
 /// space or a shell character single-quoted), for reports and file metadata. Set once by main().
 void setCommandLine(int argc, char** argv);
+/// `word` as one word for a POSIX shell: as it is when it holds only safe characters, else in
+/// single quotes.
+std::string shellQuote(const std::string& word);
 const std::string& commandLine();
 
 }  // namespace tools

@@ -26,6 +26,7 @@ void addExtractCommand(CLI::App& app, GlobalOptions& globals, Runner& runner);
 void addPlateCommand(CLI::App& app, GlobalOptions& globals, Runner& runner);
 void addFixtureCommand(CLI::App& app, GlobalOptions& globals, Runner& runner);
 void addRunCommand(CLI::App& app, GlobalOptions& globals, Runner& runner);
+void addViewCommand(CLI::App& app, GlobalOptions& globals, Runner& runner);
 
 /// Adds --threads and --quiet to a subcommand (they may come after the subcommand name).
 void addGlobalOptions(CLI::App& sub, GlobalOptions& globals);

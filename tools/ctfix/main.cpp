@@ -53,6 +53,7 @@ int run(int argc, char** argv) {
     addPlateCommand(app, globals, runner);
     addFixtureCommand(app, globals, runner);
     addRunCommand(app, globals, runner);
+    addViewCommand(app, globals, runner);
     // An unknown first word is a mistyped command: say so (CLI11 would only say that a
     // subcommand is required).
     if (argc > 1 && argv[1][0] != '-') {

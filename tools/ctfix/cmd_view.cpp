@@ -1,0 +1,84 @@
+// SPDX-License-Identifier: Apache-2.0
+// ctfix view: the stage grids of an extract (or run) folder in OpenVDB's viewer. vdb_view reads a
+// VDB from its standard input whenever that is not a terminal (and then ignores a file named on
+// its command line), so it is started with the file as its standard input: `vdb_view < FILE`
+// works from a terminal, a script or a desktop launcher alike.
+#include "engine/core/errors.h"
+#include "tools/common/cli_helpers.h"
+#include "tools/common/exit_codes.h"
+#include "tools/ctfix/commands.h"
+
+#include <fcntl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdlib>
+#include <filesystem>
+#include <iostream>
+#include <sstream>
+
+namespace tools {
+
+namespace {
+struct ViewOptions {
+    std::string path;
+    bool print = false;
+};
+
+bool onPath(const std::string& program) {
+    const char* path = std::getenv("PATH");
+    std::stringstream dirs(path ? path : "");
+    std::string dir;
+    while (std::getline(dirs, dir, ':'))
+        if (!dir.empty() && ::access((dir + "/" + program).c_str(), X_OK) == 0) return true;
+    return false;
+}
+
+int runView(const ViewOptions& o) {
+    std::string file = o.path;
+    if (std::filesystem::is_directory(file)) file += "/stages.vdb";
+    if (!std::filesystem::is_regular_file(file))
+        throw engine::InvalidInput(o.path + ": no stages.vdb there: give an extract or run output folder (written "
+                                            "without --no-stages) or a .vdb file");
+    const std::string command = "vdb_view < " + shellQuote(file);
+    if (o.print) {
+        std::cout << command << "\n";
+        return kExitOk;
+    }
+    if (!onPath("vdb_view"))
+        throw engine::InvalidInput("vdb_view is not installed (Debian: apt-get install libopenvdb-tools); "
+                                   "elsewhere, run: " + command);
+    const int in = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
+    if (in < 0) throw engine::IoError(file, "cannot be opened");
+    const pid_t child = ::fork();
+    if (child < 0) {
+        ::close(in);
+        throw engine::IoError(file, "cannot start vdb_view (fork failed)");
+    }
+    if (child == 0) {
+        ::dup2(in, STDIN_FILENO);
+        char name[] = "vdb_view";
+        char* argv[] = {name, nullptr};
+        ::execvp(name, argv);
+        ::_exit(127);
+    }
+    ::close(in);
+    int status = 0;
+    while (::waitpid(child, &status, 0) < 0)
+        if (errno != EINTR) throw engine::IoError(file, "lost vdb_view (waitpid failed)");
+    if (WIFEXITED(status)) return WEXITSTATUS(status);
+    return 128 + (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
+}
+}  // namespace
+
+void addViewCommand(CLI::App& app, GlobalOptions& globals, Runner& runner) {
+    auto o = std::make_shared<ViewOptions>();
+    auto* sub = app.add_subcommand("view", "Show the stage grids (stages.vdb) in OpenVDB's vdb_view");
+    sub->add_option("path", o->path, "An extract or run output folder, or a .vdb file")->required();
+    sub->add_flag("--print", o->print, "Print the command that shows them instead of running it");
+    addGlobalOptions(*sub, globals);
+    sub->callback([o, &runner] { runner = [o] { return runView(*o); }; });
+}
+
+}  // namespace tools
