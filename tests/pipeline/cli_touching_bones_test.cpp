@@ -24,6 +24,12 @@ namespace {
 
 std::string voxelTag(double voxel) { return voxel == 0.5 ? "0p5mm" : "1mm"; }
 
+/// A preset's parameters on the grid gridOptions(voxel) gives `ctfix phantom` (64 × 64 × 80 mm).
+engine::PhantomParams presetOnGrid(const std::string& preset, double voxel) {
+    const std::int64_t dims[3] = {std::int64_t(64 / voxel), std::int64_t(64 / voxel), std::int64_t(80 / voxel)};
+    return engine::phantomPreset(preset, dims, engine::Vec3d(voxel));
+}
+
 std::string gridOptions(double voxel) {
     return voxel == 0.5 ? " --size 128,128,160 --spacing 0.5" : " --size 64,64,80 --spacing 1";
 }
@@ -39,6 +45,14 @@ std::string lpsArg(const engine::Vec3d& p) {
     s.precision(10);
     s << p[0] << "," << p[1] << "," << p[2];
     return s.str();
+}
+
+/// The pipeline's arguments for the phantom `ct` (its suggested threshold and δ) with picks of
+/// one's own.
+std::string argsWithPicks(const std::string& ct, const engine::Vec3d& start, const engine::Vec3d& end) {
+    const auto s = readJson(ct + ".json")["suggested"];
+    return " --ct " + ct + " --threshold " + std::to_string(s["threshold_hu"].get<double>()) + " --hole-diameter " +
+           std::to_string(s["hole_diameter_mm"].get<double>()) + " --start=" + lpsArg(start) + " --end=" + lpsArg(end);
 }
 
 // R against the picked bone's true outer wall: mean and 99th percentile of |distance| over its
@@ -93,8 +107,7 @@ TEST_P(TouchingBones, AreSeparatedOrReportedAndNotBuiltOnUnlessAccepted) {
         EXPECT_GE(rep["bone_sections"]["separation"]["sections_before"]["with_several_bones"].get<int>(), 2);
         EXPECT_EQ(rep["outer_surface"]["components"], 1);
         EXPECT_EQ(rep["outer_surface"]["boundary_loops"], 2);
-        const std::int64_t dims[3] = {std::int64_t(64 / voxel), std::int64_t(64 / voxel), std::int64_t(80 / voxel)};
-        engine::PhantomParams pp = engine::phantomPreset("touching-bones", dims, engine::Vec3d(voxel));
+        engine::PhantomParams pp = presetOnGrid("touching-bones", voxel);
         engine::BoneShape shape;
         shape.contactLengthMm = contact;
         engine::reshapePickedBone(pp, shape);
@@ -163,14 +176,10 @@ TEST(TouchingBonesRemedy, PicksAwayFromTheContactGiveOneBone) {
         TempDir dir;
         const std::string ct = dir.file("p.nii.gz");
         ASSERT_EQ(runCtfix("phantom --preset touching-bones" + gridOptions(voxel) + " --out " + ct + " -q"), 0);
-        const std::int64_t dims[3] = {std::int64_t(64 / voxel), std::int64_t(64 / voxel), std::int64_t(80 / voxel)};
-        const engine::PhantomParams p = engine::phantomPreset("touching-bones", dims, engine::Vec3d(voxel));
-        const auto s = readJson(ct + ".json")["suggested"];
+        const engine::PhantomParams p = presetOnGrid("touching-bones", voxel);
         std::string err;
-        const std::string args = " --ct " + ct + " --threshold " + std::to_string(s["threshold_hu"].get<double>()) +
-                                 " --hole-diameter " + std::to_string(s["hole_diameter_mm"].get<double>()) +
-                                 " --start=" + lpsArg(engine::pointOnOuterWall(p.longBones[0], 12.0)) +
-                                 " --end=" + lpsArg(engine::pointOnOuterWall(p.longBones[0], 32.0));
+        const std::string args = argsWithPicks(ct, engine::pointOnOuterWall(p.longBones[0], 12.0),
+                                                engine::pointOnOuterWall(p.longBones[0], 32.0));
         ASSERT_EQ(runCtfix("run" + args + " -q --no-stages --no-preview --out " + dir.file("run"), nullptr, &err), 0)
             << err;
         const auto rep = readJson(dir.file("run/report.json"));
@@ -182,8 +191,7 @@ TEST(TouchingBonesRemedy, PicksAwayFromTheContactGiveOneBone) {
 }
 
 engine::PhantomParams jointParams(double voxel, double gap, bool partner) {
-    const std::int64_t dims[3] = {std::int64_t(64 / voxel), std::int64_t(64 / voxel), std::int64_t(80 / voxel)};
-    engine::PhantomParams pp = engine::phantomPreset("joint", dims, engine::Vec3d(voxel));
+    engine::PhantomParams pp = presetOnGrid("joint", voxel);
     engine::BoneShape shape;
     shape.jointGapMm = gap;
     engine::reshapePickedBone(pp, shape);
@@ -300,11 +308,8 @@ TEST(JointRemedy, TheEndPickMovedAsAdvisedGivesOneBone) {
         EXPECT_GT(back, 0.0);
         EXPECT_LT(back, 20.0) << "advice that shortens the plate more than the contact needs";
         const engine::PhantomParams p = jointParams(voxel, 0.5, true);
-        const auto s = readJson(ct + ".json")["suggested"];
-        const std::string args = " --ct " + ct + " --threshold " + std::to_string(s["threshold_hu"].get<double>()) +
-                                 " --hole-diameter " + std::to_string(s["hole_diameter_mm"].get<double>()) +
-                                 " --start=" + lpsArg(engine::pointOnOuterWall(p.longBones[0], -p.pickStationMm)) +
-                                 " --end=" + lpsArg(engine::pointOnOuterWall(p.longBones[0], p.pickStationMm - back));
+        const std::string args = argsWithPicks(ct, engine::pointOnOuterWall(p.longBones[0], -p.pickStationMm),
+                                                engine::pointOnOuterWall(p.longBones[0], p.pickStationMm - back));
         ASSERT_EQ(runCtfix("extract" + args + " --separate-bones off -q --no-stages --no-preview --out " + dir.file("y"),
                            nullptr, &err),
                   0)
@@ -325,14 +330,10 @@ TEST(PicksOnTwoBones, GiveNotATubeAndNoSeparation) {
     TempDir dir;
     const std::string ct = dir.file("p.nii.gz");
     ASSERT_EQ(runCtfix("phantom --preset touching-bones" + gridOptions(1.0) + " --out " + ct + " -q"), 0);
-    const std::int64_t dims[3] = {64, 64, 80};
-    const engine::PhantomParams p = engine::phantomPreset("touching-bones", dims, engine::Vec3d(1.0));
+    const engine::PhantomParams p = presetOnGrid("touching-bones", 1.0);
     const engine::LongBoneParams& other = p.longBones[1];
-    const auto s = readJson(ct + ".json")["suggested"];
-    const std::string args = " --ct " + ct + " --threshold " + std::to_string(s["threshold_hu"].get<double>()) +
-                             " --hole-diameter " + std::to_string(s["hole_diameter_mm"].get<double>()) +
-                             " --start=" + lpsArg(engine::pointOnOuterWall(p.longBones[0], -p.pickStationMm)) +
-                             " --end=" + lpsArg(engine::pointOnOuterWall(other, 20.0, 0.0));
+    const std::string args = argsWithPicks(ct, engine::pointOnOuterWall(p.longBones[0], -p.pickStationMm),
+                                            engine::pointOnOuterWall(other, 20.0, 0.0));
     std::string err;
     EXPECT_EQ(runCtfix("run" + args + " -q --no-stages --no-preview --out " + dir.file("run"), nullptr, &err), 3);
     EXPECT_NE(err.find("not_a_tube"), std::string::npos) << err;

@@ -91,11 +91,11 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
     // reaches. Known before the level set, so that a later stage that fails on two bones says why.
     engine::SectionShape shape;
     engine::BoneProfile profile;  // the picked bone section by section, for the separation
+    const double voxel = engine::uniformVoxelSize(*r.volume.ct, "sections");
+    const double sectionStep = 0.5 / voxel, bridge = o.cut.holeDiameter / voxel;  // voxels
     r.log.run("bone sections", [&] {
         shape = engine::examineBoneSections(*r.volume.chi, *r.cut.region, r.cut.planeStart.plane,
-                                            r.cut.planeEnd.plane, r.volume.ct->transform(),
-                                            0.5 / engine::uniformVoxelSize(*r.volume.ct, "sections"),
-                                            o.cut.holeDiameter / engine::uniformVoxelSize(*r.volume.ct, "sections"),
+                                            r.cut.planeEnd.plane, r.volume.ct->transform(), sectionStep, bridge,
                                             r.cut.start.voxel, r.cut.end.voxel, &profile);
     });
     nlohmann::json separation = {{"enabled", o.separateBones == "on"}, {"performed", false}};
@@ -103,11 +103,10 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
     if (shape.multipleBones() && o.separateBones == "on") {
         // Departure from §3: the touching bone is cut off at the contact and taken out of the CT
         // (below ρ0) within the slab, then χ, B and the cut are made again.
-        const double voxel = engine::uniformVoxelSize(*r.volume.ct, "separation");
         r.log.run("separation", [&] {
             r.separated = engine::separateTouchingBone(*r.volume.chi, *r.cut.region, r.cut.planeStart.plane,
                                                        r.cut.planeEnd.plane, profile,
-                                                       o.cut.holeDiameter / voxel + 2.0);
+                                                       bridge + 2.0);
         });
         const std::size_t removed = r.separated->activeVoxelCount();
         if (removed > 0) {
@@ -132,8 +131,8 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
             const engine::SectionShape before = shape;
             r.log.run("bone sections", [&] {
                 shape = engine::examineBoneSections(*r.volume.chi, *r.cut.region, r.cut.planeStart.plane,
-                                                    r.cut.planeEnd.plane, r.volume.ct->transform(), 0.5 / voxel,
-                                                    o.cut.holeDiameter / voxel, r.cut.start.voxel, r.cut.end.voxel);
+                                                    r.cut.planeEnd.plane, r.volume.ct->transform(), sectionStep,
+                                                    bridge, r.cut.start.voxel, r.cut.end.voxel);
             });
             separation["performed"] = true;
             separation["voxels"] = removed;
