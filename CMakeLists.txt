@@ -32,6 +32,8 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIB3MF REQUIRED IMPORTED_TARGET lib3MF)
 pkg_check_modules(ASSIMP REQUIRED IMPORTED_TARGET assimp)
 pkg_check_modules(ISAL REQUIRED IMPORTED_TARGET libisal)
+# Text, lines and scaling for the annotated preview pictures (legend, scale bar, orientation).
+pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 # CGAL (header-only; GMP/MPFR for exact predicates) for the fixture's 2D meshing and queries.
 set(CGAL_DO_NOT_WARN_ABOUT_CMAKE_BUILD_TYPE TRUE)
 find_package(CGAL REQUIRED)

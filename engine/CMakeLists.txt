@@ -32,6 +32,7 @@ add_library(engine STATIC
     io/mesh_io.cpp
     io/metaimage_io.cpp
     io/vdb_io.cpp
+    meshing/display_mesh.cpp
     meshing/dual_contouring.cpp
     meshing/mesh_quality.cpp
     meshing/plane_clip.cpp
@@ -47,7 +48,7 @@ target_include_directories(engine PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(engine
     PUBLIC OpenVDB::openvdb TBB::tbb engine_options
     PRIVATE engine_warnings ${ITK_LIBRARIES} gdcmMSFF ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY}
-            ZLIB::ZLIB PkgConfig::ISAL nlohmann_json::nlohmann_json PNG::PNG PkgConfig::LIB3MF PkgConfig::ASSIMP
+            ZLIB::ZLIB PkgConfig::ISAL nlohmann_json::nlohmann_json PNG::PNG PkgConfig::CAIRO PkgConfig::LIB3MF PkgConfig::ASSIMP
             CGAL::CGAL)
 # Third-party headers are not ours to warn about.
 target_include_directories(engine SYSTEM PRIVATE ${ITK_INCLUDE_DIRS} ${GDCM_INCLUDE_DIRS}

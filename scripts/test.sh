@@ -14,6 +14,9 @@ set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$here"
 jobs="$(nproc)"
+# What only the tests use: headless Chromium for report.html (cli.report_html_in_chromium).
+source scripts/deps.sh
+ctfix_install_packages chromium python3-websocket python3-pil
 scripts/build.sh release
 ctest --test-dir build --output-on-failure -j "$jobs" --timeout 1500 "$@"
 if [ "${CTFIX_SANITIZERS:-1}" = 0 ]; then

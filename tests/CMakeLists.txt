@@ -22,10 +22,12 @@ add_executable(engine_tests
     holes/outer_surface_test.cpp
     io/ct_reader_test.cpp
     io/streaming_load_test.cpp
+    meshing/display_mesh_test.cpp
     meshing/dual_contouring_test.cpp
     meshing/plane_clip_test.cpp
     meshing/self_intersections_test.cpp
     preview/render_test.cpp
+    report/report_page_test.cpp
     pipeline/cli_admesh_test.cpp
     pipeline/cli_bad_input_test.cpp
     pipeline/cli_cut_test.cpp
@@ -34,10 +36,11 @@ add_executable(engine_tests
     pipeline/cli_robustness_test.cpp
     volume/bone_mask_test.cpp
 )
-target_link_libraries(engine_tests PRIVATE engine_test_support engine_warnings
+target_link_libraries(engine_tests PRIVATE engine_test_support tools_common engine_warnings
                       ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY} gdcmMSFF nlohmann_json::nlohmann_json)
 target_include_directories(engine_tests SYSTEM PRIVATE ${NIFTI_INCLUDE_DIR}/.. ${NIFTI_INCLUDE_DIR} ${GDCM_INCLUDE_DIRS})
 add_dependencies(engine_tests ctfix)
+target_compile_definitions(engine_tests PRIVATE CTFIX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(engine_tests DISCOVERY_TIMEOUT 60)
 
 # The level-set sweep over voxel sizes, cortices, samplings and seeds (scripts/level_set_sweep.py
@@ -63,6 +66,15 @@ if(NOT ENGINE_SANITIZE)
              COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/pipeline/prusa_slice_test.sh $<TARGET_FILE:ctfix>)
     set_tests_properties(cli.prusa_slicer_slices_the_print_ready_fixture PROPERTIES LABELS "slow;print" TIMEOUT 900
                          SKIP_RETURN_CODE 77)
+endif()
+
+# report.html in headless Chromium with software WebGL (Debian's chromium, installed by
+# scripts/test.sh): the 3D view renders R, toggles work, no console error, no network request.
+# Not under the sanitizers: the browser is the subject.
+if(NOT ENGINE_SANITIZE)
+    add_test(NAME cli.report_html_in_chromium
+             COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/report/report_html_test.py $<TARGET_FILE:ctfix>)
+    set_tests_properties(cli.report_html_in_chromium PROPERTIES LABELS "report" TIMEOUT 600)
 endif()
 
 # The stage grids as users inspect them: vdb_print and python3-openvdb (Debian's python).

@@ -72,6 +72,25 @@ TEST(CliExtract, WritesTheSurfaceTheStagesTheReportAndPreviews) {
     for (const char* png : {"outer-surface.png", "outer-surface-on-bone.png", "stages-axial.png", "stages-sagittal.png",
                             "stages-coronal.png"})
         EXPECT_TRUE(exists(p.dir.file(std::string("x/preview/") + png))) << png;
+    // report.html: one file with the viewer, its data and every picture inside (no file or
+    // network reference); tests/report/check_report_html.py opens it in Chromium.
+    {
+        const std::string html = readBytes(p.dir.file("x/report.html"));
+        EXPECT_NE(html.find("<canvas id=\"ctfix-viewer\""), std::string::npos);
+        EXPECT_NE(html.find("id=\"ctfix-data\""), std::string::npos);
+        EXPECT_NE(html.find("Content-Security-Policy"), std::string::npos);
+        for (const char* ref : {"src=\"http", "href=\"http", "src=\"file", "src=\"preview/", "<link "})
+            EXPECT_EQ(html.find(ref), std::string::npos) << ref;
+        std::size_t pictures = 0;
+        for (std::size_t at = 0; (at = html.find("src=\"data:image/png;base64,", at)) != std::string::npos; ++at) ++pictures;
+        std::size_t written = 0;
+        for (const auto& e : std::filesystem::directory_iterator(p.dir.file("x/preview"))) written += e.path().extension() == ".png";
+        EXPECT_GE(written, 5u);
+        EXPECT_EQ(pictures, written) << "every preview picture is in the page";
+        EXPECT_LT(html.size(), 10u << 20);
+        for (const char* section : {"id=\"warnings\"", "id=\"quality\"", "id=\"parameters\"", "id=\"timings\""})
+            EXPECT_NE(html.find(section), std::string::npos) << section;
+    }
     // Every stage grid the issue names, readable by OpenVDB's own tool.
     ASSERT_EQ(std::system(("vdb_print -l " + p.dir.file("x/stages.vdb") + " > " + p.dir.file("list.txt")).c_str()), 0);
     std::ifstream lin(p.dir.file("list.txt"));
@@ -168,6 +187,13 @@ TEST(CliExtract, TheEditedCtIsWrittenAsAVolumeWhereTheStageGridIs) {
     ASSERT_EQ(runCtfix("extract" + p.args + " --no-stages --no-preview --out " + p.dir.file("y"), nullptr, &err), 0)
         << err;
     EXPECT_FALSE(exists(p.dir.file("y/ct_filled.nrrd")));
+    // Without previews the page is words only: no viewer, no pictures, no three.js.
+    const std::string html = readBytes(p.dir.file("y/report.html"));
+    EXPECT_NE(html.find("id=\"warnings\""), std::string::npos);
+    EXPECT_EQ(html.find("<canvas"), std::string::npos);
+    EXPECT_EQ(html.find("<script"), std::string::npos);
+    EXPECT_EQ(html.find("data:image/png"), std::string::npos);
+    EXPECT_LT(html.size(), 200u << 10);
 }
 
 // `ctfix view` starts vdb_view with the stages on its standard input (vdb_view reads stdin
@@ -233,10 +259,11 @@ TEST(CliExtract, NoStagesAndNoPreviewWriteTheSameSurfaceAndNothingElse) {
     ASSERT_EQ(runCtfix("extract" + p.args + " --out " + p.dir.file("all"), nullptr, &err), 0) << err;
     std::string out;
     ASSERT_EQ(runCtfix("extract" + p.args + " --no-stages --no-preview --out " + p.dir.file("r"), &out, &err), 0) << err;
-    EXPECT_NE(out.find("outer_surface.ply, picks.mrk.json, report.json\n"), std::string::npos) << out;
+    EXPECT_NE(out.find("outer_surface.ply, picks.mrk.json, report.json, report.html\n"), std::string::npos) << out;
     std::set<std::string> files;
     for (const auto& e : std::filesystem::directory_iterator(p.dir.file("r"))) files.insert(e.path().filename().string());
-    EXPECT_EQ(files, (std::set<std::string>{"outer_surface.stl", "outer_surface.ply", "picks.mrk.json", "report.json"}));
+    EXPECT_EQ(files, (std::set<std::string>{"outer_surface.stl", "outer_surface.ply", "picks.mrk.json", "report.json",
+                                            "report.html"}));
     EXPECT_EQ(readBytes(p.dir.file("r/outer_surface.stl")), readBytes(p.dir.file("all/outer_surface.stl")));
     EXPECT_EQ(readBytes(p.dir.file("r/outer_surface.ply")), readBytes(p.dir.file("all/outer_surface.ply")));
     const auto rep = readJson(p.dir.file("r/report.json"));

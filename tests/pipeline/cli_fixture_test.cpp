@@ -65,7 +65,7 @@ TEST(CliFixture, RunWritesAPrintableFixtureThatAdmeshAccepts) {
     Shared& s = shared();
     ASSERT_EQ(s.runExit, 0) << s.runErr;
     for (const char* f : {"fixture.stl", "fixture.3mf", "plate_posed.stl", "outer_surface.stl", "outer_surface.ply",
-                          "stages.vdb", "report.json", "preview/fixture-on-bone.png", "preview/fixture-side.png"})
+                          "stages.vdb", "report.json", "report.html", "preview/fixture-on-bone.png", "preview/fixture-side.png"})
         EXPECT_TRUE(exists(s.dir.file(std::string("run/") + f))) << f;
     const auto rep = readJson(s.dir.file("run/report.json"));
     EXPECT_EQ(rep["command"], "run");

@@ -35,6 +35,10 @@ void setCommandLine(int argc, char** argv);
 /// `word` as one word for a POSIX shell: as it is when it holds only safe characters, else in
 /// single quotes.
 std::string shellQuote(const std::string& word);
+
+/// The date for file metadata and reports, YYYY-MM-DD (UTC): SOURCE_DATE_EPOCH when set
+/// (reproducible outputs), else today.
+std::string reportDate();
 const std::string& commandLine();
 
 }  // namespace tools

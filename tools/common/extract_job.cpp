@@ -259,7 +259,7 @@ void printOuterSurfaceSummary(const ExtractJobResult& r) {
 std::string extractOutputList(const ExtractJobOptions& o) {
     std::string list = "outer_surface.stl, outer_surface.ply, picks.mrk.json";
     if (!o.noStages) list += ", stages.vdb, ct_filled.nrrd";
-    list += ", report.json";
+    list += ", report.json, report.html";
     if (!o.noPreview) list += ", preview/";
     return list;
 }
@@ -341,22 +341,25 @@ openvdb::GridCPtrVec stageGrids(const ExtractJobOptions& o, const ExtractJobResu
     return grids;
 }
 
-/// The renders into the folder `preview` (made already), side by side; returns when all are written.
-void writePreviews(const std::string& preview, const ExtractJobOptions& o, const ExtractJobResult& r) {
+/// The renders into the folder `preview` (made already), side by side; returns when all are
+/// written, with the pictures and the display meshes for report.html.
+PageContent writePreviews(const std::string& preview, const ExtractJobOptions& o, const ExtractJobResult& r) {
     const auto& f = r.front.front;
     const auto& holes = r.surface.holes;
+    const engine::Mesh& surfaceR = r.surface.surface.mesh;
     // "Around": the bone in the box of the level set's initial sphere, not the whole scan
     // (meshing a full-body skeleton for a thumbnail cost seconds and hundreds of MB).
     const double reach = f.sphere.radiusVoxels + 2.0;
     const engine::CoordBBox around(engine::Coord::floor(f.sphere.centre - engine::Vec3d(reach)),
                                    engine::Coord::ceil(f.sphere.centre + engine::Vec3d(reach)));
     // Slices (of the sphere's box `around`): caps (green), φ's zero set (yellow outline), Ẑ (red), the patch (blue), R (orange).
-    const std::vector<engine::MaskOverlay> overlays{{r.cut.capStart.get(), {0.1f, 0.8f, 0.2f}, 0.35f},
-                                                    {r.cut.capEnd.get(), {0.1f, 0.8f, 0.2f}, 0.35f},
-                                                    {f.inside.get(), {1.0f, 0.85f, 0.0f}, 1.0f, true},
-                                                    {holes.frontBetweenCaps.get(), {1.0f, 0.2f, 0.1f}, 0.9f},
-                                                    {holes.patch.get(), {0.2f, 0.5f, 1.0f}, 1.0f}};
-    const std::vector<engine::MeshSliceOverlay> curves{{&r.surface.surface.mesh, {1.0f, 0.55f, 0.0f}}};
+    const std::vector<engine::MaskOverlay> overlays{
+        {r.cut.capStart.get(), {0.1f, 0.8f, 0.2f}, 0.35f, false, "caps C_s, C_e"},
+        {r.cut.capEnd.get(), {0.1f, 0.8f, 0.2f}, 0.35f, false, "caps C_s, C_e"},
+        {f.inside.get(), {1.0f, 0.85f, 0.0f}, 1.0f, true, "level set φ < 0 (outline)"},
+        {holes.frontBetweenCaps.get(), {1.0f, 0.2f, 0.1f}, 0.9f, false, "front between the caps Ẑ"},
+        {holes.patch.get(), {0.2f, 0.5f, 1.0f}, 1.0f, false, "hole patch"}};
+    const std::vector<engine::MeshSliceOverlay> curves{{&surfaceR, {1.0f, 0.55f, 0.0f}, "outer surface R"}};
     // Through a hole: the patch voxel nearest the middle of the patch.
     std::optional<engine::Coord> throughHole;
     if (!holes.patch->empty()) {
@@ -373,34 +376,94 @@ void writePreviews(const std::string& preview, const ExtractJobOptions& o, const
             }
         }
     }
+    // Slices through the middle of R: the voxel of R's area-weighted centroid.
+    engine::Vec3d centroid(0.0);
+    double area = 0.0;
+    for (const auto& t : surfaceR.triangles) {
+        const engine::Vec3d p0(surfaceR.points[t[0]]), p1(surfaceR.points[t[1]]), p2(surfaceR.points[t[2]]);
+        const double ta = 0.5 * (p1 - p0).cross(p2 - p0).length();
+        centroid += (p0 + p1 + p2) * (ta / 3.0);
+        area += ta;
+    }
+    const engine::Coord middle =
+        area > 0.0 ? engine::Coord::round(r.volume.ct->transform().worldToIndex(centroid / area))
+                   : engine::Coord::round(f.sphere.centre);
+    const double h = engine::uniformVoxelSize(*r.volume.ct, "preview");
+    const engine::Vec3f colourR{0.94f, 0.55f, 0.08f}, colourBone{0.78f, 0.78f, 0.76f};
+    const engine::RenderParams facing = engine::viewFacing(surfaceR);
+    PageContent page;
+    page.meshes.resize(2);
+    std::vector<PagePicture> meshPictures(2), stages, patch;
     // Every task reads only the results and the locals above, which outlive the group (its
     // destructor waits, also when an exception unwinds).
     tbb::task_group tasks;
-    // R alone, and R (yellow) on the bone surface T around it (grey), drawn a voxel nearer.
     tasks.run([&] {
-        engine::writePng(preview + "/outer-surface.png",
-                         engine::renderMeshes({{&r.surface.surface.mesh, {0.95f, 0.8f, 0.35f}}}));
+        meshPictures[0] = writeMeshPreview(preview, "outer-surface.png", "The outer surface R",
+                                           {{&surfaceR, colourR, 0.0, 1.0f, "outer surface R"}}, facing,
+                                           "R alone, seen from the side it faces");
+        page.meshes[0] = pageMesh("R", "outer surface R", surfaceR, 150000, h, colourR);
+        page.meshes[0].onTop = true;
+        page.meshes[0].framed = true;
     });
     tasks.run([&] {
-        const double h = engine::uniformVoxelSize(*r.volume.ct, "preview");
+        // R on the bone around it (translucent: R shows also where other bone hides it).
         engine::DualContouringParams dc;
         dc.isoValue = float(o.ct.threshold);
         const engine::SurfaceMesh all =
             engine::dualContour(*r.volume.ct, *engine::leavesOverlapping(*r.volume.chi, around), dc);
-        engine::writePng(preview + "/outer-surface-on-bone.png",
-                         engine::renderMeshes({{&all.mesh, {0.55f, 0.55f, 0.58f}},
-                                               {&r.surface.surface.mesh, {0.95f, 0.8f, 0.35f}, h}}));
+        engine::RenderParams view = facing;
+        view.frameLayers = {1};
+        view.marginFraction = 0.18;
+        meshPictures[1] = writeMeshPreview(preview, "outer-surface-on-bone.png", "R on the bone around it",
+                                           {{&all.mesh, colourBone, 0.0, 0.45f, "bone at the threshold (translucent)"},
+                                            {&surfaceR, colourR, h, 1.0f, "outer surface R"}},
+                                           view, "R on the iso-surface of the bone around it, which is drawn translucent");
+        page.meshes[1] = pageMesh("bone", "bone at the threshold", all.mesh, 150000, h, colourBone, 0.3f);
     });
     tasks.run([&] {
-        writeSlicePreviews(preview, "stages", *r.volume.ct, engine::Coord::round(f.sphere.centre), overlays, curves, around);
+        stages = writeSlicePreviews(preview, "stages", *r.volume.ct, middle, overlays, curves, around,
+                                    "the stages through the middle of R");
     });
     if (throughHole)
-        tasks.run([&] { writeSlicePreviews(preview, "patch", *r.volume.ct, *throughHole, overlays, curves, around); });
+        tasks.run([&] {
+            patch = writeSlicePreviews(preview, "patch", *r.volume.ct, *throughHole, overlays, curves, around,
+                                       "the stages through the middle of the hole patch");
+        });
     tasks.wait();
+    for (auto* list : {&meshPictures, &stages, &patch})
+        for (auto& p : *list) page.pictures.push_back(std::move(p));
+    return page;
+}
+
+/// The cutting planes and the picks (given and snapped) from the report, for the 3D view.
+void addCut(PageContent& page, const nlohmann::json& report, double voxelMm) {
+    if (!report.contains("cut")) return;
+    const auto& cut = report["cut"];
+    const auto vec = [](const nlohmann::json& a) { return engine::Vec3d(a[0].get<double>(), a[1].get<double>(), a[2].get<double>()); };
+    double size = 40.0;
+    if (report.contains("outer_surface") && report["outer_surface"].contains("size"))
+        size = std::max(10.0, 1.6 * report["outer_surface"]["size"].value("max_diameter_mm", 25.0));
+    for (const char* end : {"start", "end"}) {
+        if (cut.contains("planes") && cut["planes"].contains(end)) {
+            const auto& p = cut["planes"][end];
+            page.planes.push_back({std::string(end) + " plane", vec(p["point_lps_mm"]), vec(p["normal_lps"]), size});
+        }
+        if (cut.contains("picks") && cut["picks"].contains(end)) {
+            const auto& k = cut["picks"][end];
+            const double radius = std::max(0.6, 1.5 * voxelMm);
+            if (k.contains("given_lps_mm"))
+                page.markers.push_back({std::string(end) + " pick as given", vec(k["given_lps_mm"]), {0.75f, 0.1f, 0.75f}, radius});
+            if (k.contains("snapped_lps_mm"))
+                page.markers.push_back({std::string(end) + " pick snapped onto B", vec(k["snapped_lps_mm"]), {0.85f, 0.1f, 0.1f}, radius});
+        }
+    }
 }
 }  // namespace
 
-void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, ExtractJobResult& r) {
+void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, ExtractJobResult& r,
+                         PageContent* extra) {
+    PageContent page;
+    page.viewer = !o.noPreview;
     r.log.run("write", [&] {
         const openvdb::GridCPtrVec grids = o.noStages ? openvdb::GridCPtrVec{} : stageGrids(o, r);
         const std::string preview = dir + "/preview";
@@ -431,11 +494,22 @@ void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, Ext
                                        {{"start", xf.indexToWorld(r.cut.start.voxel)},
                                         {"end", xf.indexToWorld(r.cut.end.voxel)}});
         });
-        if (!o.noPreview) tasks.run([&] { writePreviews(preview, o, r); });
+        if (!o.noPreview) tasks.run([&] { page = writePreviews(preview, o, r); });
         tasks.wait();
     });
     putTimings(r.report, r.log);
     writeJsonFile(dir + "/report.json", r.report);
+    // The page last: it shows the report with every stage's timing (its own is the difference
+    // between the run's end and the last stage's).
+    if (page.viewer) {
+        addCut(page, r.report, engine::uniformVoxelSize(*r.volume.ct, "report.html"));
+        if (extra) {
+            for (auto& m : extra->meshes) page.meshes.push_back(std::move(m));
+            for (auto& p : extra->pictures) page.pictures.push_back(std::move(p));
+            if (extra->view) page.view = extra->view;
+        }
+    }
+    writeReportPage(dir + "/report.html", r.report, page);
 }
 
 }  // namespace tools

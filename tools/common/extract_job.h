@@ -4,6 +4,7 @@
 
 #include "engine/pipeline/pipeline.h"
 #include "tools/common/job_options.h"
+#include "tools/common/report_page.h"
 #include "tools/common/output_set.h"
 
 #include <CLI/CLI.hpp>
@@ -48,7 +49,10 @@ void printOuterSurfaceSummary(const ExtractJobResult& result);
 /// The files writeExtractOutputs writes, for the terminal: "outer_surface.stl, …, preview/".
 std::string extractOutputList(const ExtractJobOptions& options);
 
-/// outer_surface.stl/.ply, report.json, and unless switched off stages.vdb and preview/, into `dir`.
-void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& options, ExtractJobResult& result);
+/// outer_surface.stl/.ply, report.json, report.html, and unless switched off stages.vdb and
+/// preview/, into `dir`. `extra`: more for report.html's 3D view and pictures (the fixture of
+/// `ctfix run`), moved from.
+void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& options, ExtractJobResult& result,
+                         PageContent* extra = nullptr);
 
 }  // namespace tools

@@ -6,10 +6,12 @@
 #include "engine/io/mesh_io.h"
 #include "engine/meshing/mesh_quality.h"
 #include "engine/preview/render.h"
+#include "tools/common/previews.h"
 #include "tools/common/cli_helpers.h"
 #include "tools/common/exit_codes.h"
 
 #include <openvdb/math/Mat3.h>
+#include <tbb/parallel_invoke.h>
 
 #include <algorithm>
 #include <cmath>
@@ -567,21 +569,11 @@ FixtureJobResult runFixtureJob(const PreparedFixture& p, const SurfaceSource& su
     return r;
 }
 
-namespace {
 
-/// The date for file metadata: SOURCE_DATE_EPOCH when set (reproducible outputs), else today (UTC).
-std::string creationDate() {
-    std::time_t t = std::time(nullptr);
-    if (const char* e = std::getenv("SOURCE_DATE_EPOCH")) t = std::time_t(std::strtoll(e, nullptr, 10));
-    char buf[16];
-    std::strftime(buf, sizeof buf, "%Y-%m-%d", std::gmtime(&t));
-    return buf;
-}
-
-}  // namespace
-
-void writeFixtureOutputs(const std::string& dir, const SurfaceSource& surface, const FixtureJobResult& r,
-                         engine::StageLog& log, bool previews) {
+PageContent writeFixtureOutputs(const std::string& dir, const SurfaceSource& surface, const FixtureJobResult& r,
+                                engine::StageLog& log, bool previews) {
+    PageContent page;
+    page.viewer = previews;
     log.run("write fixture", [&] {
         engine::writeMesh(dir + "/fixture.stl", r.fixture.mesh);
         engine::writeMesh(dir + "/fixture.3mf", r.fixture.mesh);
@@ -592,7 +584,7 @@ void writeFixtureOutputs(const std::string& dir, const SurfaceSource& surface, c
         meta.name = "ctfix fixture";
         meta.entries = {{"Title", "ctfix fixture"},
                         {"Application", std::string("ctfix ") + kCtfixVersion},
-                        {"CreationDate", creationDate()},
+                        {"CreationDate", reportDate()},
                         {"Description", "patient-specific fixture from " +
                                             (surface.sourceCt.empty() ? std::string("an outer bone surface")
                                                                       : "the CT " + surface.sourceCt) +
@@ -608,21 +600,40 @@ void writeFixtureOutputs(const std::string& dir, const SurfaceSource& surface, c
         std::filesystem::create_directories(preview);
         const engine::Vec3f bone{0.86f, 0.84f, 0.78f}, plate{0.25f, 0.5f, 0.95f};
         const auto& f = r.fixture;
+        const engine::MeshLayer layerR{&surface.mesh, bone, 0.0, 1.0f, "outer surface R"};
+        const engine::MeshLayer layerFixture{&f.mesh, plate, 0.05, 1.0f, "fixture"};
         engine::RenderParams top;
         top.viewDirection = -f.frameW;  // looking down onto the plate
         top.up = f.frameU;
-        engine::writePng(preview + "/fixture-on-bone.png",
-                         engine::renderMeshes({{&surface.mesh, bone}, {&f.mesh, plate, 0.05}}, top));
         engine::RenderParams side;
         side.viewDirection = f.frameV;  // along the plate's width: the bottom hugging the bone
         side.up = f.frameW;
-        engine::writePng(preview + "/fixture-side.png",
-                         engine::renderMeshes({{&surface.mesh, bone}, {&f.mesh, plate, 0.05}}, side));
         engine::RenderParams under;
         under.viewDirection = f.frameW;  // from below: the fitted bottom
         under.up = f.frameU;
-        engine::writePng(preview + "/fixture-bottom.png", engine::renderMeshes({{&f.mesh, plate}}, under));
+        page.pictures.resize(3);
+        tbb::parallel_invoke(
+            [&] {
+                page.pictures[0] = writeMeshPreview(preview, "fixture-on-bone.png", "The fixture on R", {layerR, layerFixture},
+                                                    top, "looking down onto the plate");
+            },
+            [&] {
+                page.pictures[1] = writeMeshPreview(preview, "fixture-side.png", "The fixture on R, from the side",
+                                                    {layerR, layerFixture}, side, "along the plate's width: the bottom on R");
+            },
+            [&] {
+                page.pictures[2] = writeMeshPreview(preview, "fixture-bottom.png", "The fixture's bottom", {layerFixture},
+                                                    under, "from below: the fitted bottom");
+            });
+        const double cell = surface.voxelSizeMm > 0.0 ? surface.voxelSizeMm : 0.5;
+        page.meshes.push_back(pageMesh("fixture", "fixture", f.mesh, 100000, 0.5 * cell, plate));
+        page.meshes.back().onTop = true;
+        page.meshes.back().framed = true;
+        page.view = top;
+        page.meshes.push_back(pageMesh("plate", "plate model as posed", r.posedPlate, 50000, 0.5 * cell, {0.55f, 0.35f, 0.85f}, 0.5f));
+        page.meshes.back().shown = false;
     });
+    return page;
 }
 
 void printFixtureSummary(const FixtureJobResult& r, bool withSurfaceSize) {

@@ -7,6 +7,7 @@
 #include "engine/cutting/bone_sections.h"
 #include "engine/pipeline/stage_log.h"
 #include "tools/common/output_set.h"
+#include "tools/common/report_page.h"
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
@@ -90,9 +91,10 @@ struct FixtureJobResult {
 FixtureJobResult runFixtureJob(const PreparedFixture& prepared, const SurfaceSource& surface, engine::StageLog& log);
 
 /// fixture.stl, fixture.3mf, plate_posed.stl, the print-ready fixture_print.3mf/.stl and (with
-/// `previews`) preview/fixture-*.png into `dir`.
-void writeFixtureOutputs(const std::string& dir, const SurfaceSource& surface, const FixtureJobResult& result,
-                         engine::StageLog& log, bool previews = true);
+/// `previews`) preview/fixture-*.png into `dir`. Returns, with `previews`, the pictures and the
+/// posed plate's and the fixture's display meshes for report.html.
+PageContent writeFixtureOutputs(const std::string& dir, const SurfaceSource& surface, const FixtureJobResult& result,
+                                engine::StageLog& log, bool previews = true);
 
 /// R's sections between the planes for report.json, and the warnings they give
 /// (`multiple_bones`, `not_a_tube`).

@@ -65,7 +65,7 @@ int runFixtureCommand(const FixtureCommandOptions& o, const GlobalOptions& g) {
     engine::StageLog log;
     FixtureJobResult r = runFixtureJob(prepared, surface, log);
     noteWarnings(progress, r.report["warnings"]);
-    writeFixtureOutputs(dir, surface, r, log);
+    PageContent page = writeFixtureOutputs(dir, surface, r, log);
     nlohmann::json report;
     report["command"] = "fixture";
     report["command_line"] = commandLine();
@@ -73,10 +73,15 @@ int runFixtureCommand(const FixtureCommandOptions& o, const GlobalOptions& g) {
     report["warnings"] = r.report["warnings"];
     putTimings(report, log);
     writeJsonFile(dir + "/report.json", report);
+    // R is the bone of this page (no CT here): shown and framed, the fixture drawn over it.
+    PageMesh surfaceR = pageMesh("R", "outer surface R", surface.mesh, 150000, surface.voxelSizeMm, {0.94f, 0.55f, 0.08f});
+    surfaceR.framed = true;
+    page.meshes.insert(page.meshes.begin(), std::move(surfaceR));
+    writeReportPage(dir + "/report.html", report, page);
     outputs.commitAll();
     printFixtureSummary(r);
     std::cout << "written: " << o.out
-              << "/fixture.stl, fixture.3mf, fixture_print.3mf, fixture_print.stl, plate_posed.stl, report.json, preview/\n";
+              << "/fixture.stl, fixture.3mf, fixture_print.3mf, fixture_print.stl, plate_posed.stl, report.json, report.html, preview/\n";
     return kExitOk;
 }
 

@@ -49,7 +49,7 @@ int runMeshCommand(const MeshOptions& o, const GlobalOptions& g) {
         if (!stagesTemp.empty())
             engine::writeVdb(stagesTemp, {r.volume.ct, r.volume.chi, r.volume.boundary}, true);
         if (!previewTemp.empty())
-            engine::writePng(previewTemp, engine::renderMeshes({{&r.surface.mesh, {0.92f, 0.86f, 0.72f}}}));
+            engine::writePng(previewTemp, engine::renderMeshes({{&r.surface.mesh, {0.92f, 0.86f, 0.72f}, 0.0, 1.0f, "mesh"}}));
     });
     const auto& q = r.quality;
     if (!reportTemp.empty()) {

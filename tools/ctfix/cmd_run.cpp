@@ -52,10 +52,10 @@ int runRun(const RunOptions& o, const GlobalOptions& g) {
                                    " --out FOLDER …` builds on them with other fixture options");
     }
     noteWarnings(progress, f.report["warnings"]);
-    writeFixtureOutputs(dir, surface, f, x.log, !o.extract.noPreview);
+    PageContent fixturePage = writeFixtureOutputs(dir, surface, f, x.log, !o.extract.noPreview);
     x.report["fixture"] = f.report;
     for (const auto& w : f.report["warnings"]) x.report["warnings"].push_back(w);
-    writeExtractOutputs(dir, o.extract, x);  // also writes report.json, with every stage's timing
+    writeExtractOutputs(dir, o.extract, x, &fixturePage);  // also report.json, with every stage's timing
     outputs.commitAll();
     printOuterSurfaceSummary(x);
     printFixtureSummary(f, false);
