@@ -498,18 +498,20 @@ void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, Ext
         tasks.wait();
     });
     putTimings(r.report, r.log);
-    writeJsonFile(dir + "/report.json", r.report);
-    // The page last: it shows the report with every stage's timing (its own is the difference
-    // between the run's end and the last stage's).
-    if (page.viewer) {
-        addCut(page, r.report, engine::uniformVoxelSize(*r.volume.ct, "report.html"));
-        if (extra) {
-            for (auto& m : extra->meshes) page.meshes.push_back(std::move(m));
-            for (auto& p : extra->pictures) page.pictures.push_back(std::move(p));
-            if (extra->view) page.view = extra->view;
+    // The page shows every stage's timing but its own, which report.json (written after it) has.
+    r.log.run("report page", [&] {
+        if (page.viewer) {
+            addCut(page, r.report, engine::uniformVoxelSize(*r.volume.ct, "report.html"));
+            if (extra) {
+                for (auto& m : extra->meshes) page.meshes.push_back(std::move(m));
+                for (auto& p : extra->pictures) page.pictures.push_back(std::move(p));
+                if (extra->view) page.view = extra->view;
+            }
         }
-    }
-    writeReportPage(dir + "/report.html", r.report, page);
+        writeReportPage(dir + "/report.html", r.report, page);
+    });
+    putTimings(r.report, r.log);
+    writeJsonFile(dir + "/report.json", r.report);
 }
 
 }  // namespace tools

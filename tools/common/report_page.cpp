@@ -373,11 +373,12 @@ std::string qualitySection(const nlohmann::json& report) {
 std::string picturesSection(const PageContent& c) {
     if (c.pictures.empty()) return "";
     std::ostringstream h;
-    h << "<section id=\"pictures\"><h2>Pictures</h2>";
+    h << "<section id=\"pictures\"><h2>Pictures</h2><p class=\"note\">Also in preview/ beside this page; "
+         "open a picture in a tab of its own for its full size.</p><div class=\"pictures\">";
     for (const auto& p : c.pictures)
         h << "<figure><img alt=\"" << escapeHtml(p.file) << "\" src=\"data:image/png;base64," << base64(p.png.data(), p.png.size())
           << "\"><figcaption><code>" << escapeHtml(p.file) << "</code>: " << escapeHtml(p.caption) << "</figcaption></figure>";
-    h << "</section>";
+    h << "</div></section>";
     return h.str();
 }
 

@@ -72,12 +72,16 @@ int runFixtureCommand(const FixtureCommandOptions& o, const GlobalOptions& g) {
     report["fixture"] = r.report;
     report["warnings"] = r.report["warnings"];
     putTimings(report, log);
+    // The page shows every stage's timing but its own, which report.json (written after it) has.
+    log.run("report page", [&] {
+        // R is the bone of this page (no CT here): shown and framed, the fixture drawn over it.
+        PageMesh surfaceR = pageMesh("R", "outer surface R", surface.mesh, 150000, surface.voxelSizeMm, {0.94f, 0.55f, 0.08f});
+        surfaceR.framed = true;
+        page.meshes.insert(page.meshes.begin(), std::move(surfaceR));
+        writeReportPage(dir + "/report.html", report, page);
+    });
+    putTimings(report, log);
     writeJsonFile(dir + "/report.json", report);
-    // R is the bone of this page (no CT here): shown and framed, the fixture drawn over it.
-    PageMesh surfaceR = pageMesh("R", "outer surface R", surface.mesh, 150000, surface.voxelSizeMm, {0.94f, 0.55f, 0.08f});
-    surfaceR.framed = true;
-    page.meshes.insert(page.meshes.begin(), std::move(surfaceR));
-    writeReportPage(dir + "/report.html", report, page);
     outputs.commitAll();
     printFixtureSummary(r);
     std::cout << "written: " << o.out
