@@ -3,8 +3,8 @@
 """What report.html and the framed previews cost in `ctfix extract` (target: the page adds
 ≤ 0.2 s on the 512³ phantom, and nothing with --no-preview). Runs `ctfix extract` on the 512³
 long-bone phantom at 0.5 mm with each binary given, interleaved (one run of each per round), with
-all outputs and with --no-preview, and prints medians of: the run's wall time, the stage
-"write", the stage "report page" (binaries that have it) and report.html's size. A measurement,
+all outputs and with --no-preview, and prints medians of: the run's wall time, the stages
+summed, the stage "write", the stage "report page" (binaries that have it) and report.html's size. A measurement,
 not a test: the exit code is 0 whenever it ran.
 
 Usage: report_cost.py [--ctfix NAME=PATH ...] [--cache DIR] [--rounds 5] [--size 512]
@@ -51,17 +51,18 @@ for _ in range(args.rounds):
                 stage = {x["stage"]: x["seconds"] for x in r["stages"]}
                 html = os.path.join(out, "report.html")
                 results[(name, mode)].append((wall, stage.get("write", 0.0), stage.get("report page"),
-                                              os.path.getsize(html) if os.path.exists(html) else None))
+                                              os.path.getsize(html) if os.path.exists(html) else None,
+                                              sum(stage.values())))
 
 print("%d³ long bone, %d rounds, medians" % (n, args.rounds))
-print("| binary | outputs | wall | stage write | stage report page | report.html |")
-print("|---|---|---|---|---|---|")
+print("| binary | outputs | wall | stages summed | stage write | stage report page | report.html |")
+print("|---|---|---|---|---|---|---|")
 for name, _ in binaries:
     for mode, _ in modes:
         rows = results[(name, mode)]
         med = lambda i: statistics.median(r[i] for r in rows)
         page = [r[2] for r in rows if r[2] is not None]
         size = [r[3] for r in rows if r[3] is not None]
-        print("| %s | %s | %.3f s | %.3f s | %s | %s |" % (
-            name, mode, med(0), med(1), "%.3f s" % statistics.median(page) if page else "—",
+        print("| %s | %s | %.3f s | %.3f s | %.3f s | %s | %s |" % (
+            name, mode, med(0), med(4), med(1), "%.3f s" % statistics.median(page) if page else "—",
             "%.2f MB" % (statistics.median(size) / 1e6) if size else "—"))

@@ -53,24 +53,12 @@ Mesh clusterVertices(const Mesh& mesh, double cellMm) {
         out.points.push_back(openvdb::Vec3f(float(s[0] / m), float(s[1] / m), float(s[2] / m)));
         i = j;
     }
-    std::vector<openvdb::Vec3I> tris;
-    tris.reserve(mesh.triangles.size() / 2);
+    out.triangles.reserve(mesh.triangles.size() / 2);
     for (const auto& t : mesh.triangles) {
         const std::uint32_t a = cluster[t[0]], b = cluster[t[1]], c = cluster[t[2]];
         if (a == b || b == c || a == c) continue;
-        tris.emplace_back(a, b, c);
+        out.triangles.emplace_back(a, b, c);
     }
-    // One copy of triangles with the same corners (in the same rotation-normalised order).
-    const auto canonical = [](const openvdb::Vec3I& t) {
-        const int r = t[0] < t[1] ? (t[0] < t[2] ? 0 : 2) : (t[1] < t[2] ? 1 : 2);
-        return openvdb::Vec3I(t[r], t[(r + 1) % 3], t[(r + 2) % 3]);
-    };
-    for (auto& t : tris) t = canonical(t);
-    tbb::parallel_sort(tris.begin(), tris.end(), [](const openvdb::Vec3I& x, const openvdb::Vec3I& y) {
-        return std::lexicographical_compare(x.asPointer(), x.asPointer() + 3, y.asPointer(), y.asPointer() + 3);
-    });
-    tris.erase(std::unique(tris.begin(), tris.end()), tris.end());
-    out.triangles.assign(tris.begin(), tris.end());
     return out;
 }
 
@@ -81,7 +69,19 @@ DisplayMesh displayMesh(const Mesh& mesh, std::size_t maxTriangles, double start
         d.mesh = mesh;
         return d;
     }
-    double cell = std::max(startCellMm, 1e-3);
+    // Clustering a mesh of edge e on cells c keeps about (e/c)² of its triangles, fewer on
+    // flat parts: the first cell from the mean edge and the wanted ratio (most meshes need
+    // one round), never below `startCellMm`.
+    double edges = 0.0;
+    const std::size_t sample = std::min<std::size_t>(mesh.triangles.size(), 4096);
+    const std::size_t stride = mesh.triangles.size() / sample;
+    for (std::size_t i = 0; i < sample; ++i) {
+        const auto& t = mesh.triangles[i * stride];
+        edges += (mesh.points[t[1]] - mesh.points[t[0]]).length();
+    }
+    const double meanEdge = edges / double(sample);
+    const double estimate = 0.8 * meanEdge * std::sqrt(double(mesh.triangles.size()) / double(std::max<std::size_t>(maxTriangles, 1)));
+    double cell = std::max({startCellMm, estimate, 1e-3});
     for (int round = 0; round < 40; ++round, cell *= 1.25) {
         d.mesh = clusterVertices(mesh, cell);
         d.cellMm = cell;

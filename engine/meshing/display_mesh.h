@@ -17,12 +17,13 @@ struct DisplayMesh {
 
 /// @brief Vertex clustering (Rossignac and Borrel): the points in each cube of edge `cellMm`
 /// of a grid anchored at the origin are merged into their mean; triangles that collapse
-/// (two corners in one cube) are dropped, duplicates kept once. Orientation is kept. The
-/// result is for display: its error is up to a cell's diagonal, and it may be non-manifold.
+/// (two corners in one cube) are dropped. Orientation is kept. The result is for display: its
+/// error is up to a cell's diagonal, and it may be non-manifold or hold a triangle twice.
 Mesh clusterVertices(const Mesh& mesh, double cellMm);
 
 /// @brief `mesh` itself when it has at most `maxTriangles` triangles; else clustered on cells
-/// growing from `startCellMm` by ×1.25 until it has no more than `maxTriangles`.
+/// from an estimate (from its mean edge, at least `startCellMm`), growing by ×1.25 until it has
+/// no more than `maxTriangles`.
 DisplayMesh displayMesh(const Mesh& mesh, std::size_t maxTriangles, double startCellMm);
 
 }  // namespace engine

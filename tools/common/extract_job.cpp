@@ -394,6 +394,7 @@ PageContent writePreviews(const std::string& preview, const ExtractJobOptions& o
     PageContent page;
     page.meshes.resize(2);
     std::vector<PagePicture> meshPictures(2), stages, patch;
+    engine::SurfaceMesh all;  // the bone around R (made by a task below, read by two)
     // Every task reads only the results and the locals above, which outlive the group (its
     // destructor waits, also when an exception unwinds).
     tbb::task_group tasks;
@@ -409,16 +410,16 @@ PageContent writePreviews(const std::string& preview, const ExtractJobOptions& o
         // R on the bone around it (translucent: R shows also where other bone hides it).
         engine::DualContouringParams dc;
         dc.isoValue = float(o.ct.threshold);
-        const engine::SurfaceMesh all =
-            engine::dualContour(*r.volume.ct, *engine::leavesOverlapping(*r.volume.chi, around), dc);
+        all = engine::dualContour(*r.volume.ct, *engine::leavesOverlapping(*r.volume.chi, around), dc);
         engine::RenderParams view = facing;
         view.frameLayers = {1};
         view.marginFraction = 0.18;
+        // The picture and the page's copy side by side (the group's wait covers this task too).
+        tasks.run([&] { page.meshes[1] = pageMesh("bone", "bone at the threshold", all.mesh, 100000, h, colourBone, 0.3f); });
         meshPictures[1] = writeMeshPreview(preview, "outer-surface-on-bone.png", "R on the bone around it",
                                            {{&all.mesh, colourBone, 0.0, 0.45f, "bone at the threshold (translucent)"},
                                             {&surfaceR, colourR, h, 1.0f, "outer surface R"}},
                                            view, "R on the iso-surface of the bone around it, which is drawn translucent");
-        page.meshes[1] = pageMesh("bone", "bone at the threshold", all.mesh, 150000, h, colourBone, 0.3f);
     });
     tasks.run([&] {
         stages = writeSlicePreviews(preview, "stages", *r.volume.ct, middle, overlays, curves, around,
