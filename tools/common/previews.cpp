@@ -5,6 +5,8 @@
 
 #include <tbb/parallel_for.h>
 
+#include <map>
+
 namespace tools {
 
 std::vector<PagePicture> writeSlicePreviews(const std::string& dir, const std::string& prefix,
@@ -37,7 +39,10 @@ PagePicture writeMeshPreview(const std::string& dir, const std::string& name, co
     const engine::ViewAxes axes = engine::viewAxes(view);
     engine::PictureFrame frame;
     frame.title = title;
-    frame.subtitle = "seen from " + engine::directionLetter(-axes.forward) + " (orthographic, LPS mm)";
+    const std::string from = engine::directionLetter(-axes.forward);
+    const std::map<std::string, std::string> side{{"L", "left"},      {"R", "right"},    {"A", "anterior"},
+                                                  {"P", "posterior"}, {"S", "superior"}, {"I", "inferior"}};
+    frame.subtitle = "seen from the patient's " + side.at(from) + " side (" + from + "); orthographic, LPS mm";
     frame.pixelsPerMm = pixelsPerMm;
     frame.right = engine::directionLetter(axes.right);
     frame.left = engine::directionLetter(-axes.right);
