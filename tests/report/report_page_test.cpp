@@ -121,6 +121,11 @@ TEST(ReportPage, IsSelfContainedAndCarriesTheMeshesAndWarnings) {
         for (const char ch : tools::warningAdvice("iteration_cap", "").second)
             if (ch != '`') advice += ch;
         EXPECT_NE(text.find("What to do: " + advice), std::string::npos) << text;
+        // Its link leads to the row of the reference table on the same page.
+        const std::string target = between(block, "href=\"#", "\"");
+        ASSERT_FALSE(target.empty());
+        const std::string row = between(html, "<tr id=\"" + target + "\">", "</tr>");
+        EXPECT_NE(row.find("<code>iteration_cap</code>"), std::string::npos) << row;
     }
     EXPECT_NE(html.find("<td>load</td>"), std::string::npos);
     EXPECT_NE(html.find("src=\"data:image/png;base64,iVBORw"), std::string::npos);

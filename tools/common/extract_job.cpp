@@ -341,17 +341,22 @@ openvdb::GridCPtrVec stageGrids(const ExtractJobOptions& o, const ExtractJobResu
     return grids;
 }
 
+/// The box of the level set's initial sphere: "around" R, not the whole scan (meshing a
+/// full-body skeleton for a picture would cost seconds and hundreds of MB).
+engine::CoordBBox sphereBox(const ExtractJobResult& r) {
+    const auto& f = r.front.front;
+    const double reach = f.sphere.radiusVoxels + 2.0;
+    return engine::CoordBBox(engine::Coord::floor(f.sphere.centre - engine::Vec3d(reach)),
+                             engine::Coord::ceil(f.sphere.centre + engine::Vec3d(reach)));
+}
+
 /// The renders into the folder `preview` (made already), side by side; returns when all are
 /// written, with the pictures and the display meshes for report.html.
-PageContent writePreviews(const std::string& preview, const ExtractJobOptions& o, const ExtractJobResult& r) {
+PageContent writePreviews(const std::string& preview, const ExtractJobOptions& o, ExtractJobResult& r) {
     const auto& f = r.front.front;
     const auto& holes = r.surface.holes;
     const engine::Mesh& surfaceR = r.surface.surface.mesh;
-    // "Around": the bone in the box of the level set's initial sphere, not the whole scan
-    // (meshing a full-body skeleton for a thumbnail cost seconds and hundreds of MB).
-    const double reach = f.sphere.radiusVoxels + 2.0;
-    const engine::CoordBBox around(engine::Coord::floor(f.sphere.centre - engine::Vec3d(reach)),
-                                   engine::Coord::ceil(f.sphere.centre + engine::Vec3d(reach)));
+    const engine::CoordBBox around = sphereBox(r);
     // Slices (of the sphere's box `around`): caps (green), φ's zero set (yellow outline), Ẑ (red), the patch (blue), R (orange).
     const std::vector<engine::MaskOverlay> overlays{
         {r.cut.capStart.get(), {0.1f, 0.8f, 0.2f}, 0.35f, false, "caps C_s, C_e"},
@@ -394,7 +399,6 @@ PageContent writePreviews(const std::string& preview, const ExtractJobOptions& o
     PageContent page;
     page.meshes.resize(2);
     std::vector<PagePicture> meshPictures(2), stages, patch;
-    engine::SurfaceMesh all;  // the bone around R (made by a task below, read by two)
     // Every task reads only the results and the locals above, which outlive the group (its
     // destructor waits, also when an exception unwinds).
     tbb::task_group tasks;
@@ -408,16 +412,14 @@ PageContent writePreviews(const std::string& preview, const ExtractJobOptions& o
     });
     tasks.run([&] {
         // R on the bone around it (translucent: R shows also where other bone hides it).
-        engine::DualContouringParams dc;
-        dc.isoValue = float(o.ct.threshold);
-        all = engine::dualContour(*r.volume.ct, *engine::leavesOverlapping(*r.volume.chi, around), dc);
+        const engine::Mesh& all = boneAroundR(o, r);
         engine::RenderParams view = facing;
         view.frameLayers = {1};
         view.marginFraction = 0.18;
         // The picture and the page's copy side by side (the group's wait covers this task too).
-        tasks.run([&] { page.meshes[1] = pageMesh("bone", "bone at the threshold", all.mesh, 100000, h, colourBone, 0.3f); });
+        tasks.run([&] { page.meshes[1] = pageMesh("bone", "bone at the threshold", all, 100000, h, colourBone, 0.3f); });
         meshPictures[1] = writeMeshPreview(preview, "outer-surface-on-bone.png", "R on the bone around it",
-                                           {{&all.mesh, colourBone, 0.0, 0.45f, "bone at the threshold (translucent)"},
+                                           {{&all, colourBone, 0.0, 0.45f, "bone at the threshold (translucent)"},
                                             {&surfaceR, colourR, h, 1.0f, "outer surface R"}},
                                            view, "R on the iso-surface of the bone around it, which is drawn translucent");
     });
@@ -460,6 +462,16 @@ void addCut(PageContent& page, const nlohmann::json& report, double voxelMm) {
     }
 }
 }  // namespace
+
+const engine::Mesh& boneAroundR(const ExtractJobOptions& o, ExtractJobResult& r) {
+    if (!r.boneAround) {
+        engine::DualContouringParams dc;
+        dc.isoValue = float(o.ct.threshold);
+        r.boneAround = std::make_shared<const engine::Mesh>(
+            engine::dualContour(*r.volume.ct, *engine::leavesOverlapping(*r.volume.chi, sphereBox(r)), dc).mesh);
+    }
+    return *r.boneAround;
+}
 
 void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, ExtractJobResult& r,
                          PageContent* extra) {

@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include <limits>
+#include <memory>
 #include <string>
 
 namespace tools {
@@ -39,9 +40,16 @@ struct ExtractJobResult {
     engine::OuterSurfaceResult surface;
     engine::MaskGrid::Ptr separated;  ///< the touching bone's voxels cut off before M (or null)
     nlohmann::json report;  ///< everything report.json says (written by writeExtractOutputs)
+    /// The bone's iso-surface around R (boneAroundR), once made: the previews and report.html
+    /// of extract and run, and run's fixture pictures, share it.
+    std::shared_ptr<const engine::Mesh> boneAround;
 };
 
 ExtractJobResult runExtractJob(const ExtractJobOptions& options, engine::Progress& progress);
+
+/// @brief The iso-surface of the bone at the threshold in the box of the level set's initial
+/// sphere (the bone around R, not the whole scan), made once and kept in `result.boneAround`.
+const engine::Mesh& boneAroundR(const ExtractJobOptions& options, ExtractJobResult& result);
 
 /// R's quality and the level set's step count, for the terminal.
 void printOuterSurfaceSummary(const ExtractJobResult& result);

@@ -571,7 +571,7 @@ FixtureJobResult runFixtureJob(const PreparedFixture& p, const SurfaceSource& su
 
 
 PageContent writeFixtureOutputs(const std::string& dir, const SurfaceSource& surface, const FixtureJobResult& r,
-                                engine::StageLog& log, bool previews) {
+                                engine::StageLog& log, bool previews, const engine::Mesh* neighbours) {
     PageContent page;
     page.viewer = previews;
     log.run("write fixture", [&] {
@@ -611,15 +611,25 @@ PageContent writeFixtureOutputs(const std::string& dir, const SurfaceSource& sur
         engine::RenderParams under;
         under.viewDirection = f.frameW;  // from below: the fitted bottom
         under.up = f.frameU;
+        // On R, and with the bone around it (translucent, framed out of the picture) when known.
+        std::vector<engine::MeshLayer> onBone{layerR, layerFixture};
+        if (neighbours) {
+            onBone.insert(onBone.begin(), {neighbours, {0.7f, 0.7f, 0.68f}, 0.0, 0.35f, "bone around (translucent)"});
+            onBone[1].depthBiasMm = 0.5 * surface.voxelSizeMm;  // R over the bone's own surface there
+            for (auto* v : {&top, &side}) {
+                v->frameLayers = {1, 2};
+                v->marginFraction = 0.12;
+            }
+        }
         page.pictures.resize(3);
         tbb::parallel_invoke(
             [&] {
-                page.pictures[0] = writeMeshPreview(preview, "fixture-on-bone.png", "The fixture on R", {layerR, layerFixture},
-                                                    top, "looking down onto the plate");
+                page.pictures[0] = writeMeshPreview(preview, "fixture-on-bone.png", "The fixture on R", onBone, top,
+                                                    "looking down onto the plate");
             },
             [&] {
-                page.pictures[1] = writeMeshPreview(preview, "fixture-side.png", "The fixture on R, from the side",
-                                                    {layerR, layerFixture}, side, "along the plate's width: the bottom on R");
+                page.pictures[1] = writeMeshPreview(preview, "fixture-side.png", "The fixture on R, from the side", onBone,
+                                                    side, "along the plate's width: the bottom on R");
             },
             [&] {
                 page.pictures[2] = writeMeshPreview(preview, "fixture-bottom.png", "The fixture's bottom", {layerFixture},

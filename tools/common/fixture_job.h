@@ -92,9 +92,11 @@ FixtureJobResult runFixtureJob(const PreparedFixture& prepared, const SurfaceSou
 
 /// fixture.stl, fixture.3mf, plate_posed.stl, the print-ready fixture_print.3mf/.stl and (with
 /// `previews`) preview/fixture-*.png into `dir`. Returns, with `previews`, the pictures and the
-/// posed plate's and the fixture's display meshes for report.html.
+/// posed plate's and the fixture's display meshes for report.html. `neighbours`: the bone
+/// around R (`run` has the CT), drawn translucent in the pictures of the fixture on R.
 PageContent writeFixtureOutputs(const std::string& dir, const SurfaceSource& surface, const FixtureJobResult& result,
-                                engine::StageLog& log, bool previews = true);
+                                engine::StageLog& log, bool previews = true,
+                                const engine::Mesh* neighbours = nullptr);
 
 /// R's sections between the planes for report.json, and the warnings they give
 /// (`multiple_bones`, `not_a_tube`).

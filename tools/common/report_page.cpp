@@ -203,12 +203,21 @@ std::set<std::string> words(const std::string& s) {
 
 }  // namespace
 
-std::pair<std::string, std::string> warningAdvice(const std::string& code, const std::string& message) {
+namespace {
+
+const std::vector<AdviceRow>& documentedAdvice() {
     static const std::vector<AdviceRow> rows = adviceRows();
+    return rows;
+}
+
+/// The index in documentedAdvice() of the row for a warning, or -1.
+int adviceRow(const std::string& code, const std::string& message) {
+    const auto& rows = documentedAdvice();
     const std::set<std::string> said = words(message);
-    const AdviceRow* best = nullptr;
+    int best = -1;
     double bestScore = -1.0;
-    for (const auto& r : rows) {
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+        const auto& r = rows[i];
         if (r.code != code) continue;
         const std::set<std::string> quoted = words(r.quoted);
         std::size_t shared = 0;
@@ -216,11 +225,21 @@ std::pair<std::string, std::string> warningAdvice(const std::string& code, const
         const double score = quoted.empty() ? 0.0 : double(shared) / double(quoted.size());
         if (score > bestScore) {
             bestScore = score;
-            best = &r;
+            best = int(i);
         }
     }
-    if (!best) return {};
-    return {best->meaning, best->todo};
+    return best;
+}
+
+std::string adviceAnchor(int row) { return "errors-" + std::to_string(row); }
+
+}  // namespace
+
+std::pair<std::string, std::string> warningAdvice(const std::string& code, const std::string& message) {
+    const int row = adviceRow(code, message);
+    if (row < 0) return {};
+    const AdviceRow& r = documentedAdvice()[std::size_t(row)];
+    return {r.meaning, r.todo};
 }
 
 PageMesh pageMesh(const std::string& name, const std::string& label, const engine::Mesh& mesh,
@@ -243,16 +262,32 @@ std::string warningsSection(const nlohmann::json& report) {
     if (warnings.empty()) h << "<p class=\"ok\">No warnings: every check of this run passed.</p>";
     for (const auto& w : warnings) {
         const std::string code = w.value("code", std::string("?")), message = w.value("message", std::string());
-        const auto [meaning, todo] = warningAdvice(code, message);
+        const int row = adviceRow(code, message);
         h << "<div class=\"warning\" data-code=\"" << escapeHtml(code) << "\"><div><span class=\"code\">"
           << escapeHtml(code) << "</span>: " << escapeHtml(message) << "</div>";
-        if (!meaning.empty())
-            h << "<div class=\"todo\"><b>What it means:</b> " << inlineMarkdown(meaning) << "</div><div class=\"todo\"><b>What to do:</b> "
-              << inlineMarkdown(todo) << "</div>";
-        h << "<div class=\"note\">docs/errors.md, “Warnings of <code>extract</code> and <code>run</code>”, <code>"
-          << escapeHtml(code) << "</code></div></div>";
+        if (row >= 0) {
+            const AdviceRow& r = documentedAdvice()[std::size_t(row)];
+            h << "<div class=\"todo\"><b>What it means:</b> " << inlineMarkdown(r.meaning)
+              << "</div><div class=\"todo\"><b>What to do:</b> " << inlineMarkdown(r.todo) << "</div>"
+              << "<div class=\"note\"><a href=\"#" << adviceAnchor(row)
+              << "\">its entry in docs/errors.md</a> (below, with every warning)</div>";
+        }
+        h << "</div>";
     }
     h << "</section>";
+    return h.str();
+}
+
+/// docs/errors.md's table of warnings, each row with an anchor the warnings above link to.
+std::string warningsReference() {
+    std::ostringstream h;
+    h << "<section id=\"errors\"><h2>Every warning (docs/errors.md)</h2><table><tr><th>warning</th><th>what it means</th><th>what to do</th></tr>";
+    const auto& rows = documentedAdvice();
+    for (std::size_t i = 0; i < rows.size(); ++i)
+        h << "<tr id=\"" << adviceAnchor(int(i)) << "\"><td><code>" << escapeHtml(rows[i].code) << "</code>"
+          << (rows[i].quoted.empty() ? "" : " “" + escapeHtml(rows[i].quoted) + "”") << "</td><td>"
+          << inlineMarkdown(rows[i].meaning) << "</td><td>" << inlineMarkdown(rows[i].todo) << "</td></tr>";
+    h << "</table></section>";
     return h.str();
 }
 
@@ -449,7 +484,7 @@ std::string reportPageHtml(const nlohmann::json& report, const PageContent& cont
     h << warningsSection(report);
     if (content.viewer) h << viewerSection(content);
     h << qualitySection(report) << (content.viewer ? picturesSection(content) : "") << parametersSection(report)
-      << timingsSection(report) << "</main>";
+      << timingsSection(report) << warningsReference() << "</main>";
     if (content.viewer)
         h << "<script>" << asset(assets::kThreeJs, assets::kThreeJsSize) << "</script><script>"
           << asset(assets::kOrbitControlsJs, assets::kOrbitControlsJsSize) << "</script>"

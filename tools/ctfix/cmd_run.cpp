@@ -52,7 +52,10 @@ int runRun(const RunOptions& o, const GlobalOptions& g) {
                                    " --out FOLDER …` builds on them with other fixture options");
     }
     noteWarnings(progress, f.report["warnings"]);
-    PageContent fixturePage = writeFixtureOutputs(dir, surface, f, x.log, !o.extract.noPreview);
+    // The bone around R, for the fixture's pictures (and later extract's previews and page).
+    const engine::Mesh* neighbours =
+        o.extract.noPreview ? nullptr : x.log.run("bone around R", [&] { return &boneAroundR(o.extract, x); });
+    PageContent fixturePage = writeFixtureOutputs(dir, surface, f, x.log, !o.extract.noPreview, neighbours);
     x.report["fixture"] = f.report;
     for (const auto& w : f.report["warnings"]) x.report["warnings"].push_back(w);
     writeExtractOutputs(dir, o.extract, x, &fixturePage);  // also report.json, with every stage's timing
