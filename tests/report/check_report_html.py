@@ -1,4 +1,5 @@
 #!/usr/bin/python3
+# SPDX-License-Identifier: Apache-2.0
 """Check a ctfix ``report.html`` in headless Chromium.
 
 The script opens the report in a headless Chromium (driven over the Chrome
