@@ -27,6 +27,7 @@ add_library(engine STATIC
     io/detail/gzip_reader.cpp
     io/nifti_io.cpp
     io/stored_values.cpp
+    io/transform_io.cpp
     io/library_setup.cpp
     io/markups.cpp
     io/mesh_io.cpp

@@ -152,17 +152,13 @@ std::vector<MarkupPoint> readSlicerMarkups(const std::string& path, std::size_t 
     throw InvalidInput(tooFew(path, minPoints, most));
 }
 
-void writeSlicerMarkups(const std::string& path, const std::vector<MarkupPoint>& points, bool overwrite) {
-    nlohmann::json cps = nlohmann::json::array();
-    for (std::size_t i = 0; i < points.size(); ++i)
-        cps.push_back({{"id", std::to_string(i + 1)},
-                       {"label", points[i].label},
-                       {"position", {points[i].lps[0], points[i].lps[1], points[i].lps[2]}},
-                       {"positionStatus", "defined"}});
-    nlohmann::json doc = {
-        {"@schema", "https://raw.githubusercontent.com/slicer/slicer/master/Modules/Loadable/Markups/Resources/Schema/markups-schema-v1.0.3.json#"},
-        {"markups", {{{"type", "Fiducial"}, {"coordinateSystem", "LPS"}, {"coordinateUnits", "mm"},
-                      {"controlPoints", cps}}}}};
+namespace {
+
+constexpr const char* kMarkupsSchema =
+    "https://raw.githubusercontent.com/slicer/slicer/master/Modules/Loadable/Markups/Resources/Schema/"
+    "markups-schema-v1.0.3.json#";
+
+void writeJsonStaged(const std::string& path, const nlohmann::json& doc, bool overwrite) {
     StagedOutput staged(path, StagedOutput::Kind::File, overwrite);
     {
         std::ofstream out(staged.tempPath());
@@ -170,6 +166,56 @@ void writeSlicerMarkups(const std::string& path, const std::vector<MarkupPoint>&
         if (!out) throw IoError(path, "write failed");
     }
     staged.commit();
+}
+
+}  // namespace
+
+void writeSlicerPlane(const std::string& path, const MarkupPlane& plane, bool overwrite) {
+    if (!(plane.normal.length() > 1e-12)) throw InvalidInput(path + ": the plane '" + plane.label + "' has no normal");
+    const Vec3d n = plane.normal.unit();
+    // The plane's x axis: the LPS axis least along n, made ⊥ n; y = n × x, so x × y = n.
+    int least = 0;
+    for (int a = 1; a < 3; ++a)
+        if (std::abs(n[a]) < std::abs(n[least])) least = a;
+    Vec3d e(0.0);
+    e[least] = 1.0;
+    const Vec3d x = (e - n * e.dot(n)).unit(), y = n.cross(x), c = plane.centre;
+    const double h = 0.5 * plane.sizeMm;
+    const nlohmann::json baseToNode = {x[0], y[0], n[0], c[0], x[1], y[1], n[1], c[1],
+                                       x[2], y[2], n[2], c[2], 0.0,  0.0,  0.0,  1.0};
+    nlohmann::json markup = {{"type", "Plane"},
+                             {"name", plane.label},
+                             {"coordinateSystem", "LPS"},
+                             {"coordinateUnits", "mm"},
+                             {"locked", true},
+                             {"planeType", "pointNormal"},
+                             {"sizeMode", "absolute"},
+                             {"autoScalingFactor", 1.0},
+                             {"baseToNode", baseToNode},
+                             {"size", {plane.sizeMm, plane.sizeMm, 0.0}},
+                             {"planeBounds", {-h, h, -h, h}},
+                             {"controlPoints", nlohmann::json::array({nlohmann::json{{"id", "1"},
+                                                                                   {"label", plane.label},
+                                                                                   {"position", {c[0], c[1], c[2]}},
+                                                                                   {"positionStatus", "defined"}}})}};
+    nlohmann::json doc = nlohmann::json::object();
+    doc["@schema"] = kMarkupsSchema;
+    doc["markups"] = nlohmann::json::array({markup});
+    writeJsonStaged(path, doc, overwrite);
+}
+
+void writeSlicerMarkups(const std::string& path, const std::vector<MarkupPoint>& points, bool overwrite) {
+    nlohmann::json cps = nlohmann::json::array();
+    for (std::size_t i = 0; i < points.size(); ++i)
+        cps.push_back({{"id", std::to_string(i + 1)},
+                       {"label", points[i].label},
+                       {"position", {points[i].lps[0], points[i].lps[1], points[i].lps[2]}},
+                       {"positionStatus", "defined"}});
+    writeJsonStaged(path,
+                    {{"@schema", kMarkupsSchema},
+                     {"markups", {{{"type", "Fiducial"}, {"coordinateSystem", "LPS"}, {"coordinateUnits", "mm"},
+                                   {"controlPoints", cps}}}}},
+                    overwrite);
 }
 
 }  // namespace engine

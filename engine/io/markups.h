@@ -28,4 +28,19 @@ std::vector<MarkupPoint> readSlicerMarkups(const std::string& path, std::size_t 
 void writeSlicerMarkups(const std::string& path, const std::vector<MarkupPoint>& points,
                         bool overwrite = false);
 
+/// A plane for a Slicer plane markup: through `centre` with unit `normal` (LPS), shown as a
+/// square of side `sizeMm`.
+struct MarkupPlane {
+    std::string label;
+    Vec3d centre{0.0}, normal{0.0, 0.0, 1.0};
+    double sizeMm = 50.0;
+};
+
+/// @brief Write a plane as a 3D Slicer plane markup ("pointNormal": one control point, the
+/// centre; the plane's axes and centre in `baseToNode`, LPS; its square in `size` and
+/// `planeBounds`), one plane per file as Slicer loads one markups node per file. Every number
+/// is written as a floating-point value (Slicer's older readers take no integers there).
+/// @throw InvalidInput for a zero normal, IoError if the file cannot be written.
+void writeSlicerPlane(const std::string& path, const MarkupPlane& plane, bool overwrite = false);
+
 }  // namespace engine

@@ -196,6 +196,55 @@ TEST(CliExtract, TheEditedCtIsWrittenAsAVolumeWhereTheStageGridIs) {
     EXPECT_LT(html.size(), 200u << 10);
 }
 
+namespace {
+/// Every number in `j` is stored as floating point (Slicer's older markups readers take no
+/// integers for coordinates and matrices).
+bool allNumbersFloat(const nlohmann::json& j) {
+    if (j.is_number()) return j.is_number_float();
+    if (j.is_structured())
+        for (const auto& e : j)
+            if (!allNumbersFloat(e)) return false;
+    return true;
+}
+}  // namespace
+
+// The cutting planes go to 3D Slicer as plane markups: a pointNormal plane through the plane's
+// point with its normal (baseToNode: a right-handed orthonormal frame whose z is the normal and
+// whose origin is the point, LPS), one per file, every number a float.
+TEST(CliExtract, TheCuttingPlanesAreWrittenAsSlicerPlaneMarkups) {
+    Phantom p;
+    std::string err;
+    ASSERT_EQ(runCtfix("extract" + p.args + " --no-stages --no-preview --out " + p.dir.file("x"), nullptr, &err), 0) << err;
+    const auto rep = readJson(p.dir.file("x/report.json"));
+    for (const char* end : {"start", "end"}) {
+        const auto doc = readJson(p.dir.file(std::string("x/plane_") + end + ".mrk.json"));
+        ASSERT_EQ(doc["markups"].size(), 1u);
+        const auto& m = doc["markups"][0];
+        EXPECT_EQ(m["type"], "Plane");
+        EXPECT_EQ(m["planeType"], "pointNormal");
+        EXPECT_EQ(m["coordinateSystem"], "LPS");
+        EXPECT_TRUE(allNumbersFloat(doc)) << end;
+        ASSERT_EQ(m["controlPoints"].size(), 1u);
+        const auto& plane = rep["cut"]["planes"][end];
+        const auto& b = m["baseToNode"];
+        ASSERT_EQ(b.size(), 16u);
+        const auto col = [&](int c) { return openvdb::Vec3d(b[c].get<double>(), b[4 + c].get<double>(), b[8 + c].get<double>()); };
+        for (int a = 0; a < 3; ++a) {
+            EXPECT_NEAR(m["controlPoints"][0]["position"][a].get<double>(), plane["point_lps_mm"][a].get<double>(), 1e-9);
+            EXPECT_NEAR(col(3)[a], plane["point_lps_mm"][a].get<double>(), 1e-9);
+            EXPECT_NEAR(col(2)[a], plane["normal_lps"][a].get<double>(), 1e-9);
+        }
+        EXPECT_NEAR(col(0).length(), 1.0, 1e-12);
+        EXPECT_NEAR(col(1).length(), 1.0, 1e-12);
+        EXPECT_NEAR(col(0).dot(col(1)), 0.0, 1e-12);
+        EXPECT_NEAR((col(0).cross(col(1)) - col(2)).length(), 0.0, 1e-9) << "right-handed, z the normal";
+        EXPECT_EQ(m["size"].size(), 3u);
+        const double half = 0.5 * m["size"][0].get<double>();
+        EXPECT_NEAR(m["planeBounds"][1].get<double>(), half, 1e-12);
+        EXPECT_GT(half, 0.5 * rep["outer_surface"]["size"]["max_diameter_mm"].get<double>()) << "the square spans the bone";
+    }
+}
+
 // `ctfix view` starts vdb_view with the stages on its standard input (vdb_view reads stdin
 // whenever it is not a terminal); --print says the command; no stages.vdb is a clear refusal.
 TEST(CliView, StartsVdbViewWithTheStagesOnItsStandardInput) {
@@ -259,11 +308,13 @@ TEST(CliExtract, NoStagesAndNoPreviewWriteTheSameSurfaceAndNothingElse) {
     ASSERT_EQ(runCtfix("extract" + p.args + " --out " + p.dir.file("all"), nullptr, &err), 0) << err;
     std::string out;
     ASSERT_EQ(runCtfix("extract" + p.args + " --no-stages --no-preview --out " + p.dir.file("r"), &out, &err), 0) << err;
-    EXPECT_NE(out.find("outer_surface.ply, picks.mrk.json, report.json, report.html\n"), std::string::npos) << out;
+    EXPECT_NE(out.find("outer_surface.ply, picks.mrk.json, plane_start.mrk.json, plane_end.mrk.json, report.json, report.html\n"),
+              std::string::npos)
+        << out;
     std::set<std::string> files;
     for (const auto& e : std::filesystem::directory_iterator(p.dir.file("r"))) files.insert(e.path().filename().string());
-    EXPECT_EQ(files, (std::set<std::string>{"outer_surface.stl", "outer_surface.ply", "picks.mrk.json", "report.json",
-                                            "report.html"}));
+    EXPECT_EQ(files, (std::set<std::string>{"outer_surface.stl", "outer_surface.ply", "picks.mrk.json",
+                                            "plane_start.mrk.json", "plane_end.mrk.json", "report.json", "report.html"}));
     EXPECT_EQ(readBytes(p.dir.file("r/outer_surface.stl")), readBytes(p.dir.file("all/outer_surface.stl")));
     EXPECT_EQ(readBytes(p.dir.file("r/outer_surface.ply")), readBytes(p.dir.file("all/outer_surface.ply")));
     const auto rep = readJson(p.dir.file("r/report.json"));

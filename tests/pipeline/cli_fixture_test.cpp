@@ -10,6 +10,7 @@
 
 #include <cstdlib>
 #include <fstream>
+#include <sstream>
 
 using testing_support::entriesIn;
 using testing_support::exists;
@@ -61,11 +62,44 @@ TEST(CliFixture, RunWithoutStagesAndPreviewsWritesTheSameFixtureAndNoPictures) {
     EXPECT_EQ(readJson(s.dir.file("lean/report.json"))["outputs"]["preview"], false);
 }
 
+// The plate's pose goes to 3D Slicer as an ITK transform file: ITK files hold the resampling
+// direction, so the file's affine map takes plate_posed.stl's points back onto the plate model's
+// (the --plate file); Slicer inverts it and moves the model onto its pose.
+TEST(CliFixture, ThePlatePoseIsAnItkTransformThatSlicerAppliesToThePlateModel) {
+    Shared& s = shared();
+    ASSERT_EQ(s.runExit, 0) << s.runErr;
+    const std::string tfm = readBytes(s.dir.file("run/plate_pose.tfm"));
+    EXPECT_EQ(tfm.rfind("#Insight Transform File V1.0", 0), 0u) << tfm;
+    EXPECT_NE(tfm.find("Transform: AffineTransform_double_3_3"), std::string::npos) << tfm;
+    const auto numbersAfter = [&](const std::string& key) {
+        std::vector<double> v;
+        const std::size_t at = tfm.find("\n" + key);
+        if (at == std::string::npos) return v;
+        std::istringstream line(tfm.substr(at + key.size() + 1, tfm.find('\n', at + 1) - at - key.size() - 1));
+        for (double x; line >> x;) v.push_back(x);
+        return v;
+    };
+    const std::vector<double> p = numbersAfter("Parameters:"), c = numbersAfter("FixedParameters:");
+    ASSERT_EQ(p.size(), 12u) << tfm;
+    ASSERT_EQ(c.size(), 3u) << tfm;
+    for (const double x : c) EXPECT_EQ(x, 0.0);
+    const engine::Mesh model = engine::readMesh(s.plate), posed = engine::readMesh(s.dir.file("run/plate_posed.stl"));
+    ASSERT_EQ(model.points.size(), posed.points.size());
+    double worst = 0.0;
+    for (std::size_t i = 0; i < posed.points.size(); ++i) {
+        const openvdb::Vec3d q(posed.points[i]), m(model.points[i]);
+        openvdb::Vec3d back;
+        for (int r = 0; r < 3; ++r) back[r] = p[3 * r] * q[0] + p[3 * r + 1] * q[1] + p[3 * r + 2] * q[2] + p[9 + r];
+        worst = std::max(worst, (back - m).length());
+    }
+    EXPECT_LT(worst, 1e-3) << "mm: the file maps the posed plate back onto the model";
+}
+
 TEST(CliFixture, RunWritesAPrintableFixtureThatAdmeshAccepts) {
     Shared& s = shared();
     ASSERT_EQ(s.runExit, 0) << s.runErr;
-    for (const char* f : {"fixture.stl", "fixture.3mf", "plate_posed.stl", "outer_surface.stl", "outer_surface.ply",
-                          "stages.vdb", "report.json", "report.html", "preview/fixture-on-bone.png", "preview/fixture-side.png"})
+    for (const char* f : {"fixture.stl", "fixture.3mf", "plate_posed.stl", "plate_pose.tfm", "outer_surface.stl",
+                          "outer_surface.ply", "plane_start.mrk.json", "plane_end.mrk.json", "stages.vdb", "report.json", "report.html", "preview/fixture-on-bone.png", "preview/fixture-side.png"})
         EXPECT_TRUE(exists(s.dir.file(std::string("run/") + f))) << f;
     const auto rep = readJson(s.dir.file("run/report.json"));
     EXPECT_EQ(rep["command"], "run");

@@ -257,7 +257,7 @@ void printOuterSurfaceSummary(const ExtractJobResult& r) {
 }
 
 std::string extractOutputList(const ExtractJobOptions& o) {
-    std::string list = "outer_surface.stl, outer_surface.ply, picks.mrk.json";
+    std::string list = "outer_surface.stl, outer_surface.ply, picks.mrk.json, plane_start.mrk.json, plane_end.mrk.json";
     if (!o.noStages) list += ", stages.vdb, ct_filled.nrrd";
     list += ", report.json, report.html";
     if (!o.noPreview) list += ", preview/";
@@ -438,14 +438,23 @@ PageContent writePreviews(const std::string& preview, const ExtractJobOptions& o
     return page;
 }
 
+engine::Vec3d jsonVec3(const nlohmann::json& a) {
+    return engine::Vec3d(a[0].get<double>(), a[1].get<double>(), a[2].get<double>());
+}
+
+/// The side of the square a cutting plane is shown as: 1.6 × R's largest section diameter.
+double planeDisplaySize(const nlohmann::json& report) {
+    if (report.contains("outer_surface") && report["outer_surface"].contains("size"))
+        return std::max(10.0, 1.6 * report["outer_surface"]["size"].value("max_diameter_mm", 25.0));
+    return 40.0;
+}
+
 /// The cutting planes and the picks (given and snapped) from the report, for the 3D view.
 void addCut(PageContent& page, const nlohmann::json& report, double voxelMm) {
     if (!report.contains("cut")) return;
     const auto& cut = report["cut"];
-    const auto vec = [](const nlohmann::json& a) { return engine::Vec3d(a[0].get<double>(), a[1].get<double>(), a[2].get<double>()); };
-    double size = 40.0;
-    if (report.contains("outer_surface") && report["outer_surface"].contains("size"))
-        size = std::max(10.0, 1.6 * report["outer_surface"]["size"].value("max_diameter_mm", 25.0));
+    const auto vec = jsonVec3;
+    const double size = planeDisplaySize(report);
     for (const char* end : {"start", "end"}) {
         if (cut.contains("planes") && cut["planes"].contains(end)) {
             const auto& p = cut["planes"][end];
@@ -506,6 +515,13 @@ void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, Ext
             engine::writeSlicerMarkups(dir + "/picks.mrk.json",
                                        {{"start", xf.indexToWorld(r.cut.start.voxel)},
                                         {"end", xf.indexToWorld(r.cut.end.voxel)}});
+            // The cutting planes as Slicer plane markups, one per file.
+            const auto& planes = r.report["cut"]["planes"];
+            const double size = planeDisplaySize(r.report);
+            for (const char* end : {"start", "end"})
+                engine::writeSlicerPlane(dir + "/plane_" + end + ".mrk.json",
+                                         {std::string("cutting plane at the ") + end + " pick",
+                                          jsonVec3(planes[end]["point_lps_mm"]), jsonVec3(planes[end]["normal_lps"]), size});
         });
         if (!o.noPreview) tasks.run([&] { page = writePreviews(preview, o, r); });
         tasks.wait();

@@ -4,6 +4,7 @@
 #include "engine/core/errors.h"
 #include "engine/fixture/seat.h"
 #include "engine/io/mesh_io.h"
+#include "engine/io/transform_io.h"
 #include "engine/meshing/mesh_quality.h"
 #include "engine/preview/render.h"
 #include "tools/common/previews.h"
@@ -578,6 +579,8 @@ PageContent writeFixtureOutputs(const std::string& dir, const SurfaceSource& sur
         engine::writeMesh(dir + "/fixture.stl", r.fixture.mesh);
         engine::writeMesh(dir + "/fixture.3mf", r.fixture.mesh);
         engine::writeMesh(dir + "/plate_posed.stl", r.posedPlate);
+        // The pose for 3D Slicer: applied to the plate model (LPS), it gives plate_posed.stl.
+        engine::writeItkTransform(dir + "/plate_pose.tfm", r.fixture.pose.rotation, r.fixture.pose.translation);
         // The print-ready copy: outer side down on a 200 mm bed.
         const engine::PrintLayout& bed = r.print;
         engine::MeshMetadata meta;

@@ -85,7 +85,7 @@ int runFixtureCommand(const FixtureCommandOptions& o, const GlobalOptions& g) {
     outputs.commitAll();
     printFixtureSummary(r);
     std::cout << "written: " << o.out
-              << "/fixture.stl, fixture.3mf, fixture_print.3mf, fixture_print.stl, plate_posed.stl, report.json, report.html, preview/\n";
+              << "/fixture.stl, fixture.3mf, fixture_print.3mf, fixture_print.stl, plate_posed.stl, plate_pose.tfm, report.json, report.html, preview/\n";
     return kExitOk;
 }
 

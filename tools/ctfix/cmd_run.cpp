@@ -62,7 +62,7 @@ int runRun(const RunOptions& o, const GlobalOptions& g) {
     outputs.commitAll();
     printOuterSurfaceSummary(x);
     printFixtureSummary(f, false);
-    std::cout << "written: " << o.out << "/fixture.stl, fixture.3mf, fixture_print.3mf, fixture_print.stl, plate_posed.stl, "
+    std::cout << "written: " << o.out << "/fixture.stl, fixture.3mf, fixture_print.3mf, fixture_print.stl, plate_posed.stl, plate_pose.tfm, "
               << extractOutputList(o.extract) << "\n";
     return kExitOk;
 }
