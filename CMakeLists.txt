@@ -34,6 +34,10 @@ pkg_check_modules(ASSIMP REQUIRED IMPORTED_TARGET assimp)
 pkg_check_modules(ISAL REQUIRED IMPORTED_TARGET libisal)
 # Text, lines and scaling for the annotated preview pictures (legend, scale bar, orientation).
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
+# teem's nrrd library for Slicer's segmentation NRRD (a list axis of layers, which ITK's writer
+# cannot label).
+find_library(TEEM_LIBRARY teem REQUIRED)
+find_path(TEEM_INCLUDE_DIR teem/nrrd.h REQUIRED)
 # CGAL (header-only; GMP/MPFR for exact predicates) for the fixture's 2D meshing and queries.
 set(CGAL_DO_NOT_WARN_ABOUT_CMAKE_BUILD_TYPE TRUE)
 find_package(CGAL REQUIRED)

@@ -28,6 +28,7 @@ add_library(engine STATIC
     io/nifti_io.cpp
     io/stored_values.cpp
     io/transform_io.cpp
+    io/segmentation_io.cpp
     io/library_setup.cpp
     io/markups.cpp
     io/mesh_io.cpp
@@ -49,7 +50,7 @@ target_include_directories(engine PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(engine
     PUBLIC OpenVDB::openvdb TBB::tbb engine_options
     PRIVATE engine_warnings ${ITK_LIBRARIES} gdcmMSFF ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY}
-            ZLIB::ZLIB PkgConfig::ISAL nlohmann_json::nlohmann_json PNG::PNG PkgConfig::CAIRO PkgConfig::LIB3MF PkgConfig::ASSIMP
+            ZLIB::ZLIB PkgConfig::ISAL nlohmann_json::nlohmann_json PNG::PNG PkgConfig::CAIRO ${TEEM_LIBRARY} PkgConfig::LIB3MF PkgConfig::ASSIMP
             CGAL::CGAL)
 # Third-party headers are not ours to warn about.
 target_include_directories(engine SYSTEM PRIVATE ${ITK_INCLUDE_DIRS} ${GDCM_INCLUDE_DIRS}

@@ -9,7 +9,7 @@ CTFIX_PACKAGES=(
     libopenvdb-dev libopenvdb-tools python3-openvdb libtbb-dev libblosc-dev libboost-iostreams-dev
     libgdcm-dev libnifti2-dev libinsighttoolkit5-dev zlib1g-dev libisal-dev
     lib3mf-dev libzip-dev libassimp-dev libcgal-dev libcli11-dev nlohmann-json3-dev libpng-dev
-    libcairo2-dev fonts-dejavu-core libjs-three
+    libcairo2-dev fonts-dejavu-core libjs-three libteem-dev
     libgtest-dev libgmock-dev libbenchmark-dev
     python3-numpy admesh clang libclang-rt-14-dev
     snakemake

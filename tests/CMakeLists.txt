@@ -36,7 +36,7 @@ add_executable(engine_tests
     pipeline/cli_robustness_test.cpp
     volume/bone_mask_test.cpp
 )
-target_link_libraries(engine_tests PRIVATE engine_test_support tools_common engine_warnings
+target_link_libraries(engine_tests PRIVATE engine_test_support tools_common engine_warnings ${TEEM_LIBRARY}
                       ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY} gdcmMSFF nlohmann_json::nlohmann_json)
 target_include_directories(engine_tests SYSTEM PRIVATE ${NIFTI_INCLUDE_DIR}/.. ${NIFTI_INCLUDE_DIR} ${GDCM_INCLUDE_DIRS})
 add_dependencies(engine_tests ctfix)

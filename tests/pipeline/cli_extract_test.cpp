@@ -7,9 +7,11 @@
 #include "engine/io/vdb_io.h"
 
 #include <gtest/gtest.h>
+#include <teem/nrrd.h>
 #include <openvdb/io/File.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
@@ -243,6 +245,78 @@ TEST(CliExtract, TheCuttingPlanesAreWrittenAsSlicerPlaneMarkups) {
         EXPECT_NEAR(m["planeBounds"][1].get<double>(), half, 1e-12);
         EXPECT_GT(half, 0.5 * rep["outer_surface"]["size"]["max_diameter_mm"].get<double>()) << "the square spans the bone";
     }
+}
+
+// The stages go to 3D Slicer as a segmentation: stages.seg.nrrd holds one layer per stage
+// (list axis first, LPS, the CT's voxel geometry over the box around R), each layer exactly the
+// stage grid of stages.vdb there, with the segment fields Slicer reads.
+TEST(CliExtract, TheStagesAreASlicerSegmentationOverTheCt) {
+    Phantom p;
+    std::string err;
+    ASSERT_EQ(runCtfix("extract" + p.args + " --no-preview --out " + p.dir.file("x"), nullptr, &err), 0) << err;
+    Nrrd* nrrd = nrrdNew();
+    ASSERT_EQ(nrrdLoad(nrrd, p.dir.file("x/stages.seg.nrrd").c_str(), nullptr), 0);
+    ASSERT_EQ(nrrd->dim, 4u);
+    EXPECT_EQ(nrrd->type, nrrdTypeUChar);
+    EXPECT_EQ(nrrd->space, nrrdSpaceLeftPosteriorSuperior);
+    EXPECT_EQ(nrrd->axis[0].kind, nrrdKindList);
+    for (int a = 1; a < 4; ++a) EXPECT_EQ(nrrd->axis[a].kind, nrrdKindDomain);
+    const std::vector<std::string> ids{"chi", "region", "cap_start", "cap_end", "front_between_caps", "hole_patch",
+                                       "outer_surface"};
+    ASSERT_EQ(nrrd->axis[0].size, ids.size());
+    const auto value = [&](const std::string& key) {
+        const char* v = nrrdKeyValueGet(nrrd, key.c_str());
+        std::string out = v ? v : "";
+        std::free(const_cast<char*>(v));
+        return out;
+    };
+    for (std::size_t s = 0; s < ids.size(); ++s) {
+        const std::string k = "Segment" + std::to_string(s) + "_";
+        EXPECT_EQ(value(k + "ID"), ids[s]);
+        EXPECT_EQ(value(k + "Layer"), std::to_string(s));
+        EXPECT_EQ(value(k + "LabelValue"), "1");
+        EXPECT_FALSE(value(k + "Name").empty());
+        const std::string colour = value(k + "Color");
+        EXPECT_EQ(std::count(colour.begin(), colour.end(), ' '), 2) << colour;
+    }
+    // The voxel geometry is the CT's: stages.vdb's grid transform maps the file's first voxel
+    // to its space origin, each axis to its space direction.
+    openvdb::io::File file(p.dir.file("x/stages.vdb"));
+    file.open();
+    const auto grid = [&](const std::string& name) { return openvdb::gridPtrCast<openvdb::BoolGrid>(file.readGrid(name)); };
+    const auto chi = grid("chi"), region = grid("region");
+    ASSERT_TRUE(chi && region);
+    const auto& xf = chi->transform();
+    const openvdb::Vec3d o(nrrd->spaceOrigin[0], nrrd->spaceOrigin[1], nrrd->spaceOrigin[2]);
+    const openvdb::Coord first = openvdb::Coord::round(xf.worldToIndex(o));
+    EXPECT_LT((xf.indexToWorld(first) - o).length(), 1e-4);
+    for (int a = 0; a < 3; ++a) {
+        openvdb::Coord step = first;
+        step[a] += 1;
+        const openvdb::Vec3d d = xf.indexToWorld(step) - xf.indexToWorld(first);
+        for (int c = 0; c < 3; ++c) EXPECT_NEAR(nrrd->axis[a + 1].spaceDirection[c], d[c], 1e-5);
+    }
+    // Each layer is its stage grid there, voxel by voxel (chi and region), and R's layer is not empty.
+    const std::size_t L = ids.size(), nx = nrrd->axis[1].size, ny = nrrd->axis[2].size, nz = nrrd->axis[3].size;
+    const auto* data = static_cast<const unsigned char*>(nrrd->data);
+    std::size_t differ = 0, onChi = 0, onR = 0;
+    auto ca = chi->getConstAccessor();
+    auto ra = region->getConstAccessor();
+    for (std::size_t k = 0; k < nz; ++k)
+        for (std::size_t j = 0; j < ny; ++j)
+            for (std::size_t i = 0; i < nx; ++i) {
+                const openvdb::Coord c = first + openvdb::Coord(int(i), int(j), int(k));
+                const unsigned char* v = data + ((k * ny + j) * nx + i) * L;
+                differ += (v[0] != 0) != ca.isValueOn(c);
+                differ += (v[1] != 0) != ra.isValueOn(c);
+                onChi += v[0];
+                onR += v[6];
+            }
+    file.close();
+    nrrdNuke(nrrd);
+    EXPECT_EQ(differ, 0u);
+    EXPECT_GT(onChi, 1000u);
+    EXPECT_GT(onR, 100u);
 }
 
 // `ctfix view` starts vdb_view with the stages on its standard input (vdb_view reads stdin

@@ -3,6 +3,7 @@
 
 #include "engine/io/ct_writer.h"
 #include "engine/io/markups.h"
+#include "engine/io/segmentation_io.h"
 #include "tools/common/fixture_job.h"
 
 #include "engine/core/errors.h"
@@ -258,7 +259,7 @@ void printOuterSurfaceSummary(const ExtractJobResult& r) {
 
 std::string extractOutputList(const ExtractJobOptions& o) {
     std::string list = "outer_surface.stl, outer_surface.ply, picks.mrk.json, plane_start.mrk.json, plane_end.mrk.json";
-    if (!o.noStages) list += ", stages.vdb, ct_filled.nrrd";
+    if (!o.noStages) list += ", stages.vdb, stages.seg.nrrd, ct_filled.nrrd";
     list += ", report.json, report.html";
     if (!o.noPreview) list += ", preview/";
     return list;
@@ -362,7 +363,7 @@ PageContent writePreviews(const std::string& preview, const ExtractJobOptions& o
         {r.cut.capStart.get(), {0.1f, 0.8f, 0.2f}, 0.35f, false, "caps C_s, C_e"},
         {r.cut.capEnd.get(), {0.1f, 0.8f, 0.2f}, 0.35f, false, "caps C_s, C_e"},
         {f.inside.get(), {1.0f, 0.85f, 0.0f}, 1.0f, true, "level set φ < 0 (outline)"},
-        {holes.frontBetweenCaps.get(), {1.0f, 0.2f, 0.1f}, 0.9f, false, "front between the caps Ẑ"},
+        {holes.frontBetweenCaps.get(), {1.0f, 0.2f, 0.1f}, 0.9f, false, "front Z between the caps"},
         {holes.patch.get(), {0.2f, 0.5f, 1.0f}, 1.0f, false, "hole patch"}};
     const std::vector<engine::MeshSliceOverlay> curves{{&surfaceR, {1.0f, 0.55f, 0.0f}, "outer surface R"}};
     // Through a hole: the patch voxel nearest the middle of the patch.
@@ -500,6 +501,43 @@ void writeExtractOutputs(const std::string& dir, const ExtractJobOptions& o, Ext
         fileMeta.insertMeta("ctfix_input_ct", openvdb::StringMetadata(o.ct.ct));
         fileMeta.insertMeta("ctfix_report", openvdb::StringMetadata("report.json beside this file holds every parameter"));
         if (!o.noStages) tasks.run([&] { engine::writeVdb(dir + "/stages.vdb", grids, false, fileMeta); });
+        // The stages as a Slicer segmentation over the CT, in the box around R.
+        if (!o.noStages)
+            tasks.run([&] {
+                const auto& xf = r.volume.ct->transform();
+                // R's voxels: those its vertices and triangle centres fall in.
+                auto voxelsR = engine::MaskGrid::create(false);
+                {
+                    auto acc = voxelsR->getAccessor();
+                    const auto& m = r.surface.surface.mesh;
+                    for (const auto& p : m.points) acc.setValueOn(engine::Coord::round(xf.worldToIndex(engine::Vec3d(p))));
+                    for (const auto& t : m.triangles) {
+                        const engine::Vec3d c = (engine::Vec3d(m.points[t[0]]) + engine::Vec3d(m.points[t[1]]) +
+                                                 engine::Vec3d(m.points[t[2]])) / 3.0;
+                        acc.setValueOn(engine::Coord::round(xf.worldToIndex(c)));
+                    }
+                }
+                const auto& holes = r.surface.holes;
+                // The box: where the stages that matter are (M, the caps, the front, R), two
+                // voxels wider; χ is shown there too, not over the whole scan.
+                engine::CoordBBox box;
+                for (const engine::MaskGrid* g : {r.cut.region.get(), r.cut.capStart.get(), r.cut.capEnd.get(),
+                                                  holes.frontBetweenCaps.get(), voxelsR.get()})
+                    if (g && !g->empty()) box.expand(g->evalActiveVoxelBoundingBox());
+                if (box.empty()) box = sphereBox(r);
+                box.expand(2);
+                box.intersect(engine::volumeIndexBox(*r.volume.ct));
+                // Names in ASCII: NRRD headers are text that every reader takes as ASCII.
+                engine::writeSlicerSegmentation(
+                    dir + "/stages.seg.nrrd", xf, box,
+                    {{"chi", "bone chi (CT at or above the threshold)", {0.89f, 0.85f, 0.72f}, r.volume.chi.get()},
+                     {"region", "region M between the planes", {0.45f, 0.65f, 0.95f}, r.cut.region.get()},
+                     {"cap_start", "cap C_s", {0.1f, 0.8f, 0.2f}, r.cut.capStart.get()},
+                     {"cap_end", "cap C_e", {0.1f, 0.6f, 0.15f}, r.cut.capEnd.get()},
+                     {"front_between_caps", "front Z between the caps", {1.0f, 0.2f, 0.1f}, holes.frontBetweenCaps.get()},
+                     {"hole_patch", "hole patch", {0.2f, 0.5f, 1.0f}, holes.patch.get()},
+                     {"outer_surface", "outer surface R (its voxels)", {1.0f, 0.55f, 0.0f}, voxelsR.get()}});
+            });
         // The edited CT around R as a volume 3D Slicer and ITK-SNAP open (int16 HU, LPS).
         const auto& filled = r.surface.holes.ctFilled;
         if (!o.noStages && filled && !filled->empty())
