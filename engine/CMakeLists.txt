@@ -34,6 +34,7 @@ add_library(engine STATIC
     io/mesh_io.cpp
     io/metaimage_io.cpp
     io/vdb_io.cpp
+    io/vdb_display.cpp
     meshing/display_mesh.cpp
     meshing/dual_contouring.cpp
     meshing/mesh_quality.cpp

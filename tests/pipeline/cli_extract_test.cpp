@@ -334,12 +334,39 @@ TEST(CliView, StartsVdbViewWithTheStagesOnItsStandardInput) {
     }
     std::filesystem::permissions(bin + "/vdb_view", std::filesystem::perms::owner_all);
     const std::string run = "PATH=" + bin + ":/usr/bin:/bin " + std::string(CTFIX_BINARY) + " view " + p.dir.file("x");
-    EXPECT_EQ(std::system((run + " </dev/null").c_str()), 0);
+    EXPECT_EQ(std::system((run + " --masks boxes </dev/null").c_str()), 0);
     EXPECT_EQ(readBytes(p.dir.file("seen.vdb")), readBytes(p.dir.file("x/stages.vdb")));
     std::ifstream argc(p.dir.file("argc"));
     int args = -1;
     argc >> args;
     EXPECT_EQ(args, 0) << "vdb_view ignores a file argument when stdin is not a terminal";
+    // By default the masks reach it as level sets (surfaces in vdb_view): each mask voxel inside
+    // or on the zero set, the float grids unchanged, no temporary file left behind.
+    const std::string tmp = p.dir.file("tmp");
+    std::filesystem::create_directory(tmp);
+    EXPECT_EQ(std::system(("TMPDIR=" + tmp + " " + run + " 2>" + p.dir.file("view.err") + " </dev/null").c_str()), 0);
+    EXPECT_TRUE(std::filesystem::is_empty(tmp));
+    EXPECT_NE(readBytes(p.dir.file("view.err")).find("as surfaces"), std::string::npos);
+    {
+        openvdb::io::File seen(p.dir.file("seen.vdb")), stored(p.dir.file("x/stages.vdb"));
+        seen.open();
+        stored.open();
+        for (const char* name : {"chi", "region", "cap_start", "front_between_caps"}) {
+            const auto ls = openvdb::gridPtrCast<openvdb::FloatGrid>(seen.readGrid(name));
+            const auto mask = openvdb::gridPtrCast<openvdb::BoolGrid>(stored.readGrid(name));
+            ASSERT_TRUE(ls && mask) << name;
+            EXPECT_EQ(ls->getGridClass(), openvdb::GRID_LEVEL_SET) << name;
+            const double dx = ls->voxelSize()[0];
+            auto acc = ls->getConstAccessor();
+            std::size_t outside = 0;
+            for (auto it = mask->cbeginValueOn(); it; ++it) outside += acc.getValue(it.getCoord()) > 0.5 * dx;
+            EXPECT_EQ(outside, 0u) << name;
+        }
+        const auto ct = openvdb::gridPtrCast<openvdb::FloatGrid>(seen.readGrid("ct"));
+        const auto ctStored = openvdb::gridPtrCast<openvdb::FloatGrid>(stored.readGrid("ct"));
+        ASSERT_TRUE(ct && ctStored);
+        EXPECT_EQ(ct->activeVoxelCount(), ctStored->activeVoxelCount());
+    }
     ASSERT_EQ(runCtfix("view --print " + p.dir.file("x"), &out, &err), 0) << err;
     EXPECT_EQ(out, "vdb_view < " + p.dir.file("x") + "/stages.vdb\n");
     ASSERT_EQ(runCtfix("extract" + p.args + " --no-stages --no-preview --out " + p.dir.file("y"), nullptr, &err), 0)

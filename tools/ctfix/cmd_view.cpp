@@ -4,9 +4,13 @@
 // its command line), so it is started with the file as its standard input: `vdb_view < FILE`
 // works from a terminal, a script or a desktop launcher alike.
 #include "engine/core/errors.h"
+#include "engine/io/vdb_display.h"
+#include "engine/io/vdb_io.h"
 #include "tools/common/cli_helpers.h"
 #include "tools/common/exit_codes.h"
 #include "tools/ctfix/commands.h"
+
+#include <openvdb/io/File.h>
 
 #include <fcntl.h>
 #include <sys/wait.h>
@@ -24,6 +28,7 @@ namespace {
 struct ViewOptions {
     std::string path;
     bool print = false;
+    std::string masks = "surfaces";
 };
 
 bool onPath(const std::string& program) {
@@ -49,8 +54,35 @@ int runView(const ViewOptions& o) {
     if (!onPath("vdb_view"))
         throw engine::InvalidInput("vdb_view is not installed (Debian: apt-get install libopenvdb-tools); "
                                    "elsewhere, run: " + command);
-    const int in = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
-    if (in < 0) throw engine::IoError(file, "cannot be opened");
+    int in = -1;
+    if (o.masks == "surfaces") {
+        // vdb_view draws boolean grids as their leaf boxes: the masks go to it as level sets,
+        // in a file of their own that is unlinked as soon as it is open (nothing is left behind).
+        openvdb::GridPtrVec grids = engine::readVdb(file);
+        const std::size_t shown = engine::masksAsLevelSets(grids);
+        const char* tmp = std::getenv("TMPDIR");
+        std::string temp = std::string(tmp && *tmp ? tmp : "/tmp") + "/ctfix-view-XXXXXX";
+        const int fd = ::mkstemp(temp.data());
+        if (fd < 0) throw engine::IoError(temp, "cannot create the temporary file for vdb_view");
+        ::close(fd);
+        try {
+            openvdb::io::File out(temp);
+            out.setCompression(openvdb::io::COMPRESS_NONE);  // read once, at once
+            openvdb::GridCPtrVec constGrids(grids.begin(), grids.end());
+            out.write(constGrids);
+            out.close();
+        } catch (const std::exception& e) {
+            ::unlink(temp.c_str());
+            throw engine::IoError(temp, std::string("cannot write the grids for vdb_view: ") + e.what());
+        }
+        in = ::open(temp.c_str(), O_RDONLY | O_CLOEXEC);
+        ::unlink(temp.c_str());
+        if (in < 0) throw engine::IoError(temp, "cannot be opened");
+        std::cerr << "ctfix view: " << shown << " mask(s) shown as surfaces (--masks boxes: as stored)\n";
+    } else {
+        in = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
+        if (in < 0) throw engine::IoError(file, "cannot be opened");
+    }
     const pid_t child = ::fork();
     if (child < 0) {
         ::close(in);
@@ -76,7 +108,11 @@ void addViewCommand(CLI::App& app, GlobalOptions& globals, Runner& runner) {
     auto o = std::make_shared<ViewOptions>();
     auto* sub = app.add_subcommand("view", "Show the stage grids (stages.vdb) in OpenVDB's vdb_view");
     sub->add_option("path", o->path, "An extract or run output folder, or a .vdb file")->required();
-    sub->add_flag("--print", o->print, "Print the command that shows them instead of running it");
+    sub->add_flag("--print", o->print, "Print the command that shows the file as stored instead of running anything");
+    sub->add_option("--masks", o->masks,
+                    "surfaces (default): the boolean stage grids (chi, region, caps, fronts, patches) as level sets, "
+                    "which vdb_view draws as surfaces; boxes: as stored (vdb_view draws their leaf boxes)")
+        ->check(CLI::IsMember({"surfaces", "boxes"}));
     addGlobalOptions(*sub, globals);
     sub->callback([o, &runner] { runner = [o] { return runView(*o); }; });
 }
