@@ -280,7 +280,7 @@ std::unique_ptr<SliceSource> openCtSource(const std::string& path, const CtLoadP
     const CtFormat format = detectFormat(path);
     std::unique_ptr<SliceSource> src;
     switch (format) {
-        case CtFormat::Dicom: src = detail::openDicomSource(path, params.seriesUid); break;
+        case CtFormat::Dicom: src = detail::openDicomSource(path, params.seriesUid, params.voxelSize); break;
         case CtFormat::Nifti: src = detail::openNiftiSource(path); break;
         case CtFormat::Nrrd: src = detail::openItkSource(path, format); break;
         case CtFormat::MetaImage: src = detail::openMetaImageSource(path); break;

@@ -16,11 +16,14 @@
 #include <gdcmUIDGenerator.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <random>
 #include <sstream>
 
@@ -73,11 +76,12 @@ struct SliceFile {
     std::string path;
     Vec3d position;
     double along = 0.0;  ///< position along the slice normal
+    Vec3d shift{0.0};    ///< in-plane offset of its position from the first slice's
 };
 
 class DicomSliceSource final : public SliceSource {
 public:
-    DicomSliceSource(const std::string& path, const std::string& wantedSeries) {
+    DicomSliceSource(const std::string& path, const std::string& wantedSeries, std::optional<double> voxelSize) {
         std::error_code ec;
         if (!fs::exists(path, ec)) throw IoError(path, "no such file or folder");
         std::string folder = path, onlySeriesOf;
@@ -248,28 +252,35 @@ public:
                                    " and " + mSlices[i].path + ")");
             }
             gaps.push_back(gap);
-            // Slices must stack along the normal: an in-plane offset means gantry tilt (shear).
-            const Vec3d d = mSlices[i].position - mSlices[i - 1].position;
-            if ((d - normal * d.dot(normal)).length() > 1e-2 * std::max(1.0, gap))
-                throw InvalidInput(folder + ": slices are not stacked along the slice normal "
-                                            "(gantry tilt or sheared series), not supported");
         }
+        // Each slice's in-plane offset from the first: non-zero when the slices do not stack along
+        // their normal (gantry tilt, a sheared series).
+        double largestShift = 0.0;
+        for (auto& sl : mSlices) {
+            const Vec3d d = sl.position - mSlices.front().position;
+            sl.shift = d - normal * d.dot(normal);
+            largestShift = std::max(largestShift, sl.shift.length() / std::max(1e-9, sl.along - mSlices.front().along));
+        }
+        const bool tilted = largestShift > 1e-2;
         std::vector<double> sorted = gaps;
         std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
         const double spacing = sorted[sorted.size() / 2];
+        bool uniform = true;
+        double smallestGap = spacing, largestGap = spacing;
         for (std::size_t i = 0; i < gaps.size(); ++i) {
+            smallestGap = std::min(smallestGap, gaps[i]);
+            largestGap = std::max(largestGap, gaps[i]);
             if (std::abs(gaps[i] - spacing) <= 0.01 * spacing + 1e-3) continue;
-            std::ostringstream msg;
-            msg << folder << ": ";
+            uniform = false;
             const double ratio = gaps[i] / spacing;
-            if (ratio > 1.5 && std::abs(ratio - std::round(ratio)) < 0.05)
-                msg << "missing slice(s): gap of " << gaps[i] << " mm between "
-                    << mSlices[i].along << " and " << mSlices[i + 1].along
-                    << " mm along the normal, expected " << spacing << " mm";
-            else
-                msg << "non-uniform slice spacing: " << gaps[i] << " mm between slices " << i
-                    << " and " << i + 1 << ", expected " << spacing << " mm";
-            throw InvalidInput(msg.str());
+            // A gap of a whole number of spacings is a slice that is not there, not a change of
+            // spacing: interpolating across it would invent the anatomy in between.
+            if (ratio > 1.5 && std::abs(ratio - std::round(ratio)) < 0.05) {
+                std::ostringstream msg;
+                msg << folder << ": missing slice(s): gap of " << gaps[i] << " mm between " << mSlices[i].along
+                    << " and " << mSlices[i + 1].along << " mm along the normal, expected " << spacing << " mm";
+                throw InvalidInput(msg.str());
+            }
         }
 
         VolumeGeometry& g = mHeader.geometry;
@@ -287,6 +298,38 @@ public:
         g.dims[2] = std::int64_t(mSlices.size());
         // PixelSpacing is (row spacing, column spacing): between rows = along j, columns = i.
         g.spacing = Vec3d(ps[1], ps[0], spacing);
+        mPixel = Vec3d(ps[1], ps[0], 0.0);
+        mRow = rowDir;
+        mCol = colDir;
+        if (tilted || !uniform) {
+            // A regular stack along the normal, every h mm (the cubic voxel size the load will
+            // use, so that it resamples no further along k): each of its slices is the linear
+            // interpolation, along the normal, of the two real slices around it, each sampled
+            // bilinearly where the stack's column meets it.
+            const double h = voxelSize ? *voxelSize : std::min({ps[0], ps[1], smallestGap});
+            mStep = h;
+            const double length = mSlices.back().along - mSlices.front().along;
+            g.spacing[2] = h;
+            const double slices = std::floor(length / h + 1e-4) + 1;
+            if (!(slices <= 65535.0))
+                throw InvalidInput(folder + ": resampling the series onto a regular stack every " + formatNumber(h) +
+                                   " mm would give " + formatNumber(slices) + " slices (more than 65535); give a larger --voxel-size");
+            g.dims[2] = std::int64_t(slices);
+            std::ostringstream note;
+            note << "slices resampled onto a regular stack every " << formatNumber(h) << " mm along their normal (";
+            if (tilted) {
+                char angle[32];
+                std::snprintf(angle, sizeof angle, "%.1f", std::atan(largestShift) * 180.0 / M_PI);
+                note << "gantry tilt of " << angle << "°: the slices do not stack along their normal";
+            }
+            if (tilted && !uniform) note << "; ";
+            if (!uniform)
+                note << "the slice spacing varies from " << formatNumber(smallestGap) << " to " << formatNumber(largestGap)
+                     << " mm";
+            note << "), linearly between the two nearest slices along the normal, bilinearly within them";
+            mHeader.notes.push_back(note.str());
+            mHeader.orientationSource = "ImageOrientationPatient/ImagePositionPatient, resampled";
+        }
         g.origin = mSlices.front().position;
         for (int r = 0; r < 3; ++r) {
             g.direction(r, 0) = rowDir[r];
@@ -309,7 +352,64 @@ public:
     const CtHeader& header() const override { return mHeader; }
 
     void readSlice(std::int64_t k, float* out) override {
-        const SliceFile& s = mSlices.at(std::size_t(k));
+        if (mStep <= 0.0) {
+            readFileSlice(std::size_t(k), out);
+            return;
+        }
+        // The regular stack: between the real slices a and a + 1 around z.
+        const double z = mSlices.front().along + double(k) * mStep;
+        std::size_t a = 0;
+        while (a + 2 < mSlices.size() && mSlices[a + 1].along <= z + 1e-9) ++a;
+        const double span = mSlices[a + 1].along - mSlices[a].along;
+        const double w = std::clamp((z - mSlices[a].along) / span, 0.0, 1.0);
+        const auto& d = mHeader.geometry.dims;
+        const std::size_t count = std::size_t(d[0] * d[1]);
+        std::fill(out, out + count, 0.0f);
+        for (const std::size_t r : {a, a + 1}) {
+            const double weight = r == a ? 1.0 - w : w;
+            if (weight <= 0.0) continue;
+            const std::vector<float>& pixels = cachedSlice(r);
+            // Where the stack's column (i, j) meets slice r: its in-plane offset, in pixels.
+            const double du = mSlices[r].shift.dot(mRow) / mPixel[0], dv = mSlices[r].shift.dot(mCol) / mPixel[1];
+            for (std::int64_t j = 0; j < d[1]; ++j)
+                for (std::int64_t i = 0; i < d[0]; ++i)
+                    out[std::size_t(j * d[0] + i)] += float(weight * bilinear(pixels, double(i) - du, double(j) - dv));
+        }
+    }
+
+private:
+    /// Slice `r` of the files, decoded (the last two are kept: the stack reads them in order).
+    const std::vector<float>& cachedSlice(std::size_t r) {
+        for (auto& c : mCache)
+            if (c.first == r) return c.second;
+        auto& slot = mCache[mNextSlot];
+        mNextSlot = 1 - mNextSlot;
+        const auto& d = mHeader.geometry.dims;
+        slot.second.resize(std::size_t(d[0] * d[1]));
+        slot.first = std::size_t(-1);
+        readFileSlice(r, slot.second.data());
+        slot.first = r;
+        return slot.second;
+    }
+
+    /// A slice's value at pixel position (u, v), bilinear; air (−1000 HU) outside the image.
+    double bilinear(const std::vector<float>& p, double u, double v) const {
+        const auto& d = mHeader.geometry.dims;
+        const double fu = std::floor(u + 1e-9), fv = std::floor(v + 1e-9);
+        const double tu = std::max(0.0, u - fu), tv = std::max(0.0, v - fv);
+        const auto at = [&](std::int64_t x, std::int64_t y) {
+            return x < 0 || y < 0 || x >= d[0] || y >= d[1] ? -1000.0 : double(p[std::size_t(y * d[0] + x)]);
+        };
+        const auto x = std::int64_t(fu), y = std::int64_t(fv);
+        double value = (1 - tu) * (1 - tv) * at(x, y);
+        if (tu > 0) value += tu * (1 - tv) * at(x + 1, y);
+        if (tv > 0) value += (1 - tu) * tv * at(x, y + 1);
+        if (tu > 0 && tv > 0) value += tu * tv * at(x + 1, y + 1);
+        return value;
+    }
+
+    void readFileSlice(std::size_t k, float* out) {
+        const SliceFile& s = mSlices.at(k);
         gdcm::ImageReader reader;
         reader.SetFileName(s.path.c_str());
         const AbortGuard guard(s.path);  // reading and decoding
@@ -360,9 +460,12 @@ public:
                    where.str());
     }
 
-private:
     CtHeader mHeader;
     std::vector<SliceFile> mSlices;
+    Vec3d mRow{1, 0, 0}, mCol{0, 1, 0}, mPixel{1, 1, 0};  ///< the row and column directions, pixel sizes
+    double mStep = 0.0;  ///< > 0: the regular stack's spacing (tilted or irregular series)
+    std::array<std::pair<std::size_t, std::vector<float>>, 2> mCache{{{std::size_t(-1), {}}, {std::size_t(-1), {}}}};
+    int mNextSlot = 0;
 };
 
 template <std::uint16_t G, std::uint16_t E>
@@ -374,8 +477,9 @@ void putString(gdcm::DataSet& ds, const std::string& value) {
 
 }  // namespace
 
-std::unique_ptr<SliceSource> openDicomSource(const std::string& path, const std::string& seriesUid) {
-    return std::make_unique<DicomSliceSource>(path, seriesUid);
+std::unique_ptr<SliceSource> openDicomSource(const std::string& path, const std::string& seriesUid,
+                                             std::optional<double> voxelSize) {
+    return std::make_unique<DicomSliceSource>(path, seriesUid, voxelSize);
 }
 
 void writeDicom(const std::string& folder, SliceSource& source, const CtWriteOptions& options,

@@ -188,6 +188,8 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
                      {"threshold_hu", o.ct.threshold},
                      {"voxel_size_mm", engine::uniformVoxelSize(*r.volume.ct, "report")},
                      {"picks", o.picks.describe()}};
+    // What the reader noticed and did (other series, a UID fallback, a resampled stack, …).
+    if (!r.volume.header.notes.empty()) rep["inputs"]["notes"] = r.volume.header.notes;
     rep["cut"] = toJson(r.cut, cutParams, r.volume.ct->transform());
     rep["level_set"] = toJson(f);
     rep["level_set"]["engine"] = o.front.engine;

@@ -5,6 +5,7 @@
 #include "engine/io/ct_writer.h"
 
 #include <memory>
+#include <optional>
 #include <string>
 
 namespace engine::detail {
@@ -14,7 +15,10 @@ std::unique_ptr<SliceSource> openNiftiSource(const std::string& path);
 std::unique_ptr<SliceSource> openItkSource(const std::string& path, CtFormat format);
 /// MetaImage (.mha, .mhd) through our own reader (metaimage_io.cpp), not ITK's MetaIO.
 std::unique_ptr<SliceSource> openMetaImageSource(const std::string& path);
-std::unique_ptr<SliceSource> openDicomSource(const std::string& path, const std::string& seriesUid);
+/// `voxelSize`: the load's cubic voxel size (--voxel-size), for the regular stack a tilted or
+/// irregularly spaced series is resampled onto (default: its finest spacing).
+std::unique_ptr<SliceSource> openDicomSource(const std::string& path, const std::string& seriesUid,
+                                             std::optional<double> voxelSize = std::nullopt);
 
 void writeNifti(const std::string& path, SliceSource& source, Progress& progress);
 void writeItk(const std::string& path, CtFormat format, SliceSource& source, Progress& progress);
