@@ -32,6 +32,7 @@ add_executable(engine_tests
     pipeline/cli_admesh_test.cpp
     pipeline/cli_bad_input_test.cpp
     pipeline/cli_cut_test.cpp
+    pipeline/cli_dicom_geometry_test.cpp
     pipeline/cli_extract_test.cpp
     pipeline/cli_fixture_test.cpp
     pipeline/cli_robustness_test.cpp

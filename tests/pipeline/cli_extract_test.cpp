@@ -19,6 +19,7 @@
 #include <filesystem>
 #include <fstream>
 #include <set>
+#include <sstream>
 #include <string>
 #include <utility>
 #include <vector>
@@ -367,6 +368,28 @@ TEST(CliView, StartsVdbViewWithTheStagesOnItsStandardInput) {
         ASSERT_TRUE(ct && ctStored);
         EXPECT_EQ(ct->activeVoxelCount(), ctStored->activeVoxelCount());
     }
+    // --out writes the same grids for other OpenVDB tools: vdb_render ray-traces the region M.
+    ASSERT_EQ(runCtfix("view " + p.dir.file("x") + " --out " + p.dir.file("v.vdb") + " -q", &out, &err), 0) << err;
+    ASSERT_EQ(std::system(("vdb_render " + p.dir.file("v.vdb") + " " + p.dir.file("m.ppm") +
+                           " -name region -res 160x120 -cpus 1 > /dev/null 2>&1").c_str()),
+              0);
+    {
+        const std::string ppm = readBytes(p.dir.file("m.ppm"));
+        ASSERT_EQ(ppm.rfind("P6", 0), 0u);
+        // The header: P6, width, height, maxval, then one whitespace byte before the pixels.
+        std::istringstream head(ppm);
+        std::string magic;
+        int w = 0, hgt = 0, maxval = 0;
+        head >> magic >> w >> hgt >> maxval;
+        const std::size_t start = std::size_t(head.tellg()) + 1;
+        ASSERT_EQ(w * hgt * 3, int(ppm.size() - start));
+        std::size_t lit = 0;
+        for (std::size_t i = start; i + 2 < ppm.size(); i += 3)
+            lit += ppm[i] != ppm[start] || ppm[i + 1] != ppm[start + 1] || ppm[i + 2] != ppm[start + 2];
+        EXPECT_GT(lit, std::size_t(w * hgt / 100)) << "the rendered region covers more than 1 % of the picture";
+    }
+    EXPECT_EQ(runCtfix("view " + p.dir.file("x") + " --out " + p.dir.file("v.vdb") + " -q", &out, &err), 3)
+        << "an existing --out is not replaced without --force";
     ASSERT_EQ(runCtfix("view --print " + p.dir.file("x"), &out, &err), 0) << err;
     EXPECT_EQ(out, "vdb_view < " + p.dir.file("x") + "/stages.vdb\n");
     ASSERT_EQ(runCtfix("extract" + p.args + " --no-stages --no-preview --out " + p.dir.file("y"), nullptr, &err), 0)

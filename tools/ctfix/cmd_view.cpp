@@ -8,6 +8,7 @@
 #include "engine/io/vdb_io.h"
 #include "tools/common/cli_helpers.h"
 #include "tools/common/exit_codes.h"
+#include "tools/common/output_set.h"
 #include "tools/ctfix/commands.h"
 
 #include <openvdb/io/File.h>
@@ -29,6 +30,8 @@ struct ViewOptions {
     std::string path;
     bool print = false;
     std::string masks = "surfaces";
+    std::string out;  ///< write the grids as vdb_view gets them, instead of starting it
+    bool force = false;
 };
 
 bool onPath(const std::string& program) {
@@ -46,6 +49,19 @@ int runView(const ViewOptions& o) {
     if (!std::filesystem::is_regular_file(file))
         throw engine::InvalidInput(o.path + ": no stages.vdb there: give an extract or run output folder (written "
                                             "without --no-stages) or a .vdb file");
+    if (!o.out.empty()) {
+        // The grids as vdb_view gets them, for other OpenVDB tools (vdb_render draws level sets).
+        if (std::filesystem::path(o.out).extension() != ".vdb") throw UsageError("--out " + o.out + ": expected a .vdb file");
+        OutputSet outputs(o.force);
+        outputs.protectInput(file);
+        const std::string target = outputs.add(o.out);
+        openvdb::GridPtrVec grids = engine::readVdb(file);
+        const std::size_t shown = o.masks == "surfaces" ? engine::masksAsLevelSets(grids) : 0;
+        engine::writeVdb(target, openvdb::GridCPtrVec(grids.begin(), grids.end()), true);
+        outputs.commitAll();
+        std::cout << "written: " << o.out << " (" << grids.size() << " grids, " << shown << " mask(s) as level sets)\n";
+        return kExitOk;
+    }
     const std::string command = "vdb_view < " + shellQuote(file);
     if (o.print) {
         std::cout << command << "\n";
@@ -113,6 +129,9 @@ void addViewCommand(CLI::App& app, GlobalOptions& globals, Runner& runner) {
                     "surfaces (default): the boolean stage grids (chi, region, caps, fronts, patches) as level sets, "
                     "which vdb_view draws as surfaces; boxes: as stored (vdb_view draws their leaf boxes)")
         ->check(CLI::IsMember({"surfaces", "boxes"}));
+    sub->add_option("--out", o->out, "Write the grids as vdb_view would get them to this .vdb (for vdb_render and other "
+                                     "OpenVDB tools) instead of starting vdb_view");
+    sub->add_flag("--force", o->force, "Replace an existing --out file");
     addGlobalOptions(*sub, globals);
     sub->callback([o, &runner] { runner = [o] { return runView(*o); }; });
 }
