@@ -34,13 +34,20 @@ void writeSlicerSegmentation(const std::string& path, const openvdb::math::Trans
     const std::size_t nx = std::size_t(dim.x()), ny = std::size_t(dim.y()), nz = std::size_t(dim.z());
     // Layers fastest, then x, y, z (NRRD's first axis varies fastest).
     std::vector<unsigned char> data(layers * nx * ny * nz, 0);
-    tbb::parallel_for(std::size_t(0), nz, [&](std::size_t k) {
-        for (std::size_t s = 0; s < layers; ++s) {
-            auto acc = segments[s].mask->getConstAccessor();
-            for (std::size_t j = 0; j < ny; ++j)
-                for (std::size_t i = 0; i < nx; ++i)
-                    if (acc.isValueOn(box.min() + Coord(int(i), int(j), int(k))))
-                        data[((k * ny + j) * nx + i) * layers + s] = 1;
+    // Each layer from its mask's active voxels and tiles inside the box (the masks are sparse
+    // in it), one layer per task: tasks write disjoint bytes.
+    tbb::parallel_for(std::size_t(0), layers, [&](std::size_t s) {
+        for (auto it = segments[s].mask->cbeginValueOn(); it; ++it) {
+            CoordBBox part;
+            it.getBoundingBox(part);
+            part.intersect(box);
+            if (part.empty()) continue;
+            for (int z = part.min().z(); z <= part.max().z(); ++z)
+                for (int y = part.min().y(); y <= part.max().y(); ++y)
+                    for (int x = part.min().x(); x <= part.max().x(); ++x) {
+                        const Coord c = Coord(x, y, z) - box.min();
+                        data[((std::size_t(c.z()) * ny + std::size_t(c.y())) * nx + std::size_t(c.x())) * layers + s] = 1;
+                    }
         }
     });
     Nrrd* nrrd = nrrdNew();
