@@ -177,7 +177,11 @@ RenderParams viewFacing(const Mesh& mesh, int width, int height) {
 
 Image renderSlice(const CtGrid& ct, int axis, int index, float low, float high,
                   const std::vector<MaskOverlay>& overlays, int zoom, const std::vector<MeshSliceOverlay>& meshes,
-                  const std::optional<CoordBBox>& window) {
+                  const std::optional<CoordBBox>& window, SliceContents* drawn) {
+    if (drawn) {
+        drawn->overlays.assign(overlays.size(), false);
+        drawn->meshes.assign(meshes.size(), false);
+    }
     CoordBBox box = volumeIndexBox(ct);
     if (window) box.intersect(*window);
     if (box.empty()) throw InvalidInput("preview: the slice window lies outside the volume");
@@ -212,6 +216,7 @@ Image renderSlice(const CtGrid& ct, int axis, int index, float low, float high,
                 }
                 const float a = overlays[o].outlineOnly ? 1.0f : overlays[o].opacity;
                 for (int k = 0; k < 3; ++k) rgb[k] = (1 - a) * rgb[k] + a * overlays[o].colour[k];
+                if (drawn) drawn->overlays[o] = true;
             }
             for (int dy = 0; dy < zoom; ++dy)
                 for (int dx = 0; dx < zoom; ++dx)
@@ -225,7 +230,8 @@ Image renderSlice(const CtGrid& ct, int axis, int index, float low, float high,
     };
     const auto& xf = ct.transform();
     const int pen = std::max(1, zoom / 3);
-    for (const auto& layer : meshes) {
+    for (std::size_t l = 0; l < meshes.size(); ++l) {
+        const auto& layer = meshes[l];
         const Mesh& m = *layer.mesh;
         std::vector<Vec3d> idx(m.points.size());
         for (std::size_t i = 0; i < m.points.size(); ++i) idx[i] = xf.worldToIndex(Vec3d(m.points[i]));
@@ -241,6 +247,7 @@ Image renderSlice(const CtGrid& ct, int axis, int index, float low, float high,
                 ends[n++] = a + (b - a) * f;
             }
             if (n < 2) continue;
+            if (drawn) drawn->meshes[l] = true;
             const Vec3d p0 = toPixel(ends[0]), p1 = toPixel(ends[1]);
             const int steps = std::max(1, int(std::ceil((p1 - p0).length() * 2.0)));
             for (int s = 0; s <= steps; ++s) {
@@ -430,7 +437,8 @@ FramedPicture renderFramedSlice(const CtGrid& ct, int axis, int index, float low
     const int shortSide = std::max(1, std::min(box.dim()[ua], box.dim()[va]));
     // Drawn at the final size (thin mesh curves), not enlarged afterwards.
     const int zoom = std::clamp((minShortSide + shortSide - 1) / shortSide, 1, 16);
-    const Image slice = renderSlice(ct, axis, index, low, high, overlays, zoom, meshes, window);
+    SliceContents drawn;
+    const Image slice = renderSlice(ct, axis, index, low, high, overlays, zoom, meshes, window, &drawn);
     const auto& xf = ct.transform();
     const Coord c(box.min().x(), box.min().y(), box.min().z());
     const auto direction = [&](int a) {
@@ -460,7 +468,14 @@ FramedPicture renderFramedSlice(const CtGrid& ct, int axis, int index, float low
     frame.left = directionLetter(-u);
     frame.top = directionLetter(v);  // the top row is the box's largest index along va
     frame.bottom = directionLetter(-v);
-    frame.legend = sliceLegend(overlays, meshes);
+    // The legend: what this slice shows (a stage the slice does not cross is left out).
+    std::vector<MaskOverlay> shownOverlays;
+    std::vector<MeshSliceOverlay> shownMeshes;
+    for (std::size_t o = 0; o < overlays.size(); ++o)
+        if (drawn.overlays[o]) shownOverlays.push_back(overlays[o]);
+    for (std::size_t l = 0; l < meshes.size(); ++l)
+        if (drawn.meshes[l]) shownMeshes.push_back(meshes[l]);
+    frame.legend = sliceLegend(shownOverlays, shownMeshes);
     frame.minShortSide = minShortSide;
     FramedPicture framed = framePicture(slice, frame);
     framed.scale = zoom;

@@ -80,9 +80,14 @@ struct MeshSliceOverlay {
 /// 2: axial k), windowed to [low, high] HU, with overlays; one pixel per voxel, scaled ×`zoom`.
 /// Meshes are drawn last, as the curves where they cut the slice plane. With `window`, only
 /// the part of the slice inside that index box (clipped to the volume) is drawn.
+/// Which overlays and meshes a slice picture shows (drew at least one pixel of).
+struct SliceContents {
+    std::vector<bool> overlays, meshes;
+};
 Image renderSlice(const CtGrid& ct, int axis, int index, float low, float high,
                   const std::vector<MaskOverlay>& overlays = {}, int zoom = 2,
-                  const std::vector<MeshSliceOverlay>& meshes = {}, const std::optional<CoordBBox>& window = {});
+                  const std::vector<MeshSliceOverlay>& meshes = {}, const std::optional<CoordBBox>& window = {},
+                  SliceContents* drawn = nullptr);
 
 /// A pixel rectangle of a picture.
 struct PixelBox {
@@ -128,8 +133,8 @@ std::vector<LegendEntry> sliceLegend(const std::vector<MaskOverlay>& overlays,
                                      const std::vector<MeshSliceOverlay>& meshes);
 
 /// @brief The picture `renderSlice` draws, framed: the slice's name and position in mm (LPS),
-/// orientation letters from the grid's axes, a 10 mm bar, the legend; enlarged so its short
-/// side has at least `minShortSide` pixels.
+/// orientation letters from the grid's axes, a 10 mm bar, the legend of what the slice shows;
+/// enlarged so its short side has at least `minShortSide` pixels.
 FramedPicture renderFramedSlice(const CtGrid& ct, int axis, int index, float low, float high,
                                 const std::vector<MaskOverlay>& overlays,
                                 const std::vector<MeshSliceOverlay>& meshes,

@@ -97,14 +97,17 @@ TEST(Preview, FramedSliceIsLargeAndItsLegendMatchesTheDrawnStages) {
                 }
     }
     setVolumeIndexBox(*ct, CoordBBox(Coord(0), Coord(99, 119, 7)));
+    auto elsewhere = MaskGrid::create(false);  // a stage on another slice only
+    elsewhere->tree().setValueOn(Coord(10, 10, 7));
     const std::vector<MaskOverlay> overlays{{fill.get(), {0.1f, 0.8f, 0.2f}, 0.35f, false, "caps"},
                                             {line.get(), {1.0f, 0.85f, 0.0f}, 1.0f, true, "front (outline)"},
-                                            {patch.get(), {0.2f, 0.5f, 1.0f}, 1.0f, false, "hole patch"}};
+                                            {patch.get(), {0.2f, 0.5f, 1.0f}, 1.0f, false, "hole patch"},
+                                            {elsewhere.get(), {0.9f, 0.1f, 0.9f}, 1.0f, false, "not in this slice"}};
     const FramedPicture framed = renderFramedSlice(*ct, 2, 4, -200.0f, 1800.0f, overlays, {}, std::nullopt, 512);
     EXPECT_GE(std::min(framed.content.width, framed.content.height), 512);
     EXPECT_GE(std::min(framed.image.width, framed.image.height), 512);
     EXPECT_EQ(framed.content.width, 100 * framed.scale);
-    ASSERT_EQ(framed.swatches.size(), 3u);
+    ASSERT_EQ(framed.swatches.size(), 3u) << "the legend lists what the slice shows, not the stage it does not cross";
     EXPECT_NEAR(framed.scaleBar.width, 10.0 / 0.5 * framed.scale, 1.0);
     // The pixel at the centre of voxel (x, y) of the axial slice (top row: the largest y).
     const auto at = [&](int x, int y) {

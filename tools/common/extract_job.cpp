@@ -365,7 +365,7 @@ PageContent writePreviews(const std::string& preview, const ExtractJobOptions& o
         {r.cut.capStart.get(), {0.1f, 0.8f, 0.2f}, 0.35f, false, "caps C_s, C_e"},
         {r.cut.capEnd.get(), {0.1f, 0.8f, 0.2f}, 0.35f, false, "caps C_s, C_e"},
         {f.inside.get(), {1.0f, 0.85f, 0.0f}, 1.0f, true, "level set φ < 0 (outline)"},
-        {holes.frontBetweenCaps.get(), {1.0f, 0.2f, 0.1f}, 0.9f, false, "front Z between the caps"},
+        {holes.frontBetweenCaps.get(), {1.0f, 0.2f, 0.1f}, 0.9f, false, "front between the caps Ẑ"},
         {holes.patch.get(), {0.2f, 0.5f, 1.0f}, 1.0f, false, "hole patch"}};
     const std::vector<engine::MeshSliceOverlay> curves{{&surfaceR, {1.0f, 0.55f, 0.0f}, "outer surface R"}};
     // Through a hole: the patch voxel nearest the middle of the patch.
