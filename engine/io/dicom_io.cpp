@@ -255,13 +255,17 @@ public:
         }
         // Each slice's in-plane offset from the first: non-zero when the slices do not stack along
         // their normal (gantry tilt, a sheared series).
-        double largestShift = 0.0;
+        double farthestShift = 0.0;
         for (auto& sl : mSlices) {
             const Vec3d d = sl.position - mSlices.front().position;
             sl.shift = d - normal * d.dot(normal);
-            largestShift = std::max(largestShift, sl.shift.length() / std::max(1e-9, sl.along - mSlices.front().along));
+            farthestShift = std::max(farthestShift, sl.shift.length());
         }
-        const bool tilted = largestShift > 1e-2;
+        // Tilted when some slice lies off the stack by more than a twentieth of a pixel (IPP
+        // rounding stays far below); the angle from the last slice's offset over the stack.
+        const bool tilted = farthestShift > 0.05 * std::min(ps[0], ps[1]);
+        const double largestShift =
+            mSlices.back().shift.length() / std::max(1e-9, mSlices.back().along - mSlices.front().along);
         std::vector<double> sorted = gaps;
         std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
         const double spacing = sorted[sorted.size() / 2];
@@ -273,9 +277,12 @@ public:
             if (std::abs(gaps[i] - spacing) <= 0.01 * spacing + 1e-3) continue;
             uniform = false;
             const double ratio = gaps[i] / spacing;
-            // A gap of a whole number of spacings is a slice that is not there, not a change of
-            // spacing: interpolating across it would invent the anatomy in between.
-            if (ratio > 1.5 && std::abs(ratio - std::round(ratio)) < 0.05) {
+            const auto usual = [&](std::size_t g) { return std::abs(gaps[g] - spacing) <= 0.01 * spacing + 1e-3; };
+            // A lone gap of a whole number of spacings between usual ones is a slice that is not
+            // there, not a change of spacing (that is a run of equal gaps): interpolating across it
+            // would invent the anatomy in between.
+            const bool alone = (i == 0 || usual(i - 1)) && (i + 1 == gaps.size() || usual(i + 1));
+            if (alone && ratio > 1.5 && std::abs(ratio - std::round(ratio)) < 0.05) {
                 std::ostringstream msg;
                 msg << folder << ": missing slice(s): gap of " << gaps[i] << " mm between " << mSlices[i].along
                     << " and " << mSlices[i + 1].along << " mm along the normal, expected " << spacing << " mm";
@@ -306,7 +313,9 @@ public:
             // use, so that it resamples no further along k): each of its slices is the linear
             // interpolation, along the normal, of the two real slices around it, each sampled
             // bilinearly where the stack's column meets it.
-            const double h = voxelSize ? *voxelSize : std::min({ps[0], ps[1], smallestGap});
+            // An invalid --voxel-size is left to the load to refuse, naming the option.
+            const bool given = voxelSize && std::isfinite(*voxelSize) && *voxelSize > 0.0;
+            const double h = given ? *voxelSize : std::min({ps[0], ps[1], smallestGap});
             mStep = h;
             const double length = mSlices.back().along - mSlices.front().along;
             g.spacing[2] = h;
@@ -328,7 +337,6 @@ public:
                      << " mm";
             note << "), linearly between the two nearest slices along the normal, bilinearly within them";
             mHeader.notes.push_back(note.str());
-            mHeader.orientationSource = "ImageOrientationPatient/ImagePositionPatient, resampled";
         }
         g.origin = mSlices.front().position;
         for (int r = 0; r < 3; ++r) {
@@ -336,7 +344,8 @@ public:
             g.direction(r, 1) = colDir[r];
             g.direction(r, 2) = normal[r];
         }
-        mHeader.orientationSource = "ImageOrientationPatient/ImagePositionPatient";
+        mHeader.orientationSource = mStep > 0.0 ? "ImageOrientationPatient/ImagePositionPatient, resampled onto a regular stack"
+                                                : "ImageOrientationPatient/ImagePositionPatient";
         {
             // What the pixels are stored as, from the first slice's tags (readSlice checks each).
             const std::string bits = trimmed(scanner.GetValue(first.c_str(), kBitsAllocated));

@@ -50,6 +50,7 @@ void writeSlicerSegmentation(const std::string& path, const openvdb::math::Trans
                     }
         }
     });
+    StagedOutput staged(path, StagedOutput::Kind::File, overwrite);  // first: it may refuse
     Nrrd* nrrd = nrrdNew();
     NrrdIoState* nio = nrrdIoStateNew();
     const auto release = [&] {
@@ -100,7 +101,6 @@ void writeSlicerSegmentation(const std::string& path, const openvdb::math::Trans
     }
     nio->encoding = nrrdEncodingGzip;
     nio->zlibLevel = 1;  // mostly zeros: level 1 is nearly as small, several times faster
-    StagedOutput staged(path, StagedOutput::Kind::File, overwrite);
     if (nrrdSave(staged.tempPath().c_str(), nrrd, nio)) {
         const std::string why = nrrdError();
         release();

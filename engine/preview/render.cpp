@@ -247,8 +247,10 @@ Image renderSlice(const CtGrid& ct, int axis, int index, float low, float high,
                 ends[n++] = a + (b - a) * f;
             }
             if (n < 2) continue;
-            if (drawn) drawn->meshes[l] = true;
             const Vec3d p0 = toPixel(ends[0]), p1 = toPixel(ends[1]);
+            if (drawn && std::max(p0[0], p1[0]) >= 0 && std::min(p0[0], p1[0]) < img.width &&
+                std::max(p0[1], p1[1]) >= 0 && std::min(p0[1], p1[1]) < img.height)
+                drawn->meshes[l] = true;
             const int steps = std::max(1, int(std::ceil((p1 - p0).length() * 2.0)));
             for (int s = 0; s <= steps; ++s) {
                 const Vec3d q = p0 + (p1 - p0) * (double(s) / steps);
@@ -336,6 +338,11 @@ FramedPicture framePicture(const Image& picture, const PictureFrame& frame) {
     out.content = {(width - cw) / 2, contentY, cw, ch};
 
     cairo_surface_t* surface = cairo_image_surface_create(CAIRO_FORMAT_RGB24, width, height);
+    if (cairo_surface_status(surface) != CAIRO_STATUS_SUCCESS) {
+        cairo_surface_destroy(surface);
+        throw InvalidInput("preview: a picture of " + std::to_string(width) + " x " + std::to_string(height) +
+                           " pixels is too large to frame");
+    }
     cairo_t* cr = cairo_create(surface);
     cairo_set_source_rgb(cr, 1, 1, 1);
     cairo_paint(cr);
@@ -435,7 +442,7 @@ FramedPicture renderFramedSlice(const CtGrid& ct, int axis, int index, float low
     if (box.empty()) throw InvalidInput("preview: the slice window lies outside the volume");
     const int ua = axis == 0 ? 1 : 0, va = axis == 2 ? 1 : 2;
     const int shortSide = std::max(1, std::min(box.dim()[ua], box.dim()[va]));
-    // Drawn at the final size (thin mesh curves), not enlarged afterwards.
+    // Drawn at the final size (thin mesh curves); enlarged afterwards only past a zoom of 16.
     const int zoom = std::clamp((minShortSide + shortSide - 1) / shortSide, 1, 16);
     SliceContents drawn;
     const Image slice = renderSlice(ct, axis, index, low, high, overlays, zoom, meshes, window, &drawn);
@@ -478,7 +485,7 @@ FramedPicture renderFramedSlice(const CtGrid& ct, int axis, int index, float low
     frame.legend = sliceLegend(shownOverlays, shownMeshes);
     frame.minShortSide = minShortSide;
     FramedPicture framed = framePicture(slice, frame);
-    framed.scale = zoom;
+    framed.scale *= zoom;  // drawn at `zoom`, enlarged further only when the zoom hit its cap
     return framed;
 }
 
@@ -489,13 +496,13 @@ void appendPngBytes(png_structp png, png_bytep data, png_size_t length) {
 }
 }  // namespace
 
-std::vector<std::uint8_t> encodePng(const Image& image) {
+std::vector<std::uint8_t> encodePng(const Image& image, const std::string& name) {
     std::vector<std::uint8_t> bytes;
     png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
     png_infop info = png ? png_create_info_struct(png) : nullptr;
     if (!png || !info || setjmp(png_jmpbuf(png))) {
         png_destroy_write_struct(&png, &info);
-        throw InternalError("PNG encoding failed");
+        throw IoError(name, "PNG encoding failed");
     }
     png_set_write_fn(png, &bytes, appendPngBytes, nullptr);
     png_set_IHDR(png, info, png_uint_32(image.width), png_uint_32(image.height), 8, PNG_COLOR_TYPE_RGB,
@@ -519,6 +526,6 @@ void writeFile(const std::string& path, const std::vector<std::uint8_t>& bytes) 
     if (std::fclose(f) != 0 || !ok) throw IoError(path, "write failed");
 }
 
-void writePng(const std::string& path, const Image& image) { writeFile(path, encodePng(image)); }
+void writePng(const std::string& path, const Image& image) { writeFile(path, encodePng(image, path)); }
 
 }  // namespace engine

@@ -141,7 +141,8 @@ FramedPicture renderFramedSlice(const CtGrid& ct, int axis, int index, float low
                                 const std::optional<CoordBBox>& window, int minShortSide = 512);
 
 /// The PNG encoding of `image` (fast settings: previews are on the write stage's critical path).
-std::vector<std::uint8_t> encodePng(const Image& image);
+/// @throw IoError naming `name` (the file it is for) if libpng fails.
+std::vector<std::uint8_t> encodePng(const Image& image, const std::string& name = "picture");
 
 /// @throw IoError if the file cannot be written.
 void writePng(const std::string& path, const Image& image);

@@ -2,6 +2,7 @@
 // DICOM series whose slices do not form a regular stack along their normal: gantry tilt (each
 // slice shifted in its plane) and slice spacing that changes part-way. They are resampled onto a
 // regular stack, and every value is what the real slices give at that point of patient space.
+#include "engine/core/errors.h"
 #include "engine/io/ct_volume.h"
 #include "engine/io/ct_writer.h"
 #include "engine/phantom/phantom.h"
@@ -179,4 +180,32 @@ TEST(DicomGeometry, ASeriesWhoseSpacingChangesIsInterpolatedBetweenTheRealSlices
     coarse.voxelSize = 0.8;
     auto src2 = openCtSource(s.folder, coarse);
     EXPECT_NEAR(src2->header().geometry.spacing[2], 0.8, 1e-12);
+}
+
+// A spacing that doubles part-way (1 mm, then 2 mm) is a change of spacing, resampled like any
+// other; a lone gap of two spacings among 1 mm gaps stays a missing slice.
+TEST(DicomGeometry, ASpacingThatDoublesIsResampledALoneDoubleGapIsAMissingSlice) {
+    {
+        Series s;
+        const Vec3d origin = position(s.file(0));
+        for (int k = 0; k < kNz; ++k) setPosition(s.file(k), origin + s.normal * (k < 12 ? double(k) : 11.0 + 2.0 * (k - 11)));
+        auto src = openCtSource(s.folder, CtLoadParams());
+        EXPECT_TRUE(hasNote(src->header(), "spacing varies from 1 to 2 mm"));
+        EXPECT_EQ(src->header().geometry.dims[2], 11 + 2 * (kNz - 12) + 1);
+    }
+    {
+        Series s;
+        const Vec3d origin = position(s.file(0));
+        for (int k = 0; k < kNz; ++k) setPosition(s.file(k), origin + s.normal * (k < 12 ? double(k) : double(k + 1)));
+        EXPECT_THROW(
+            {
+                try {
+                    openCtSource(s.folder, CtLoadParams());
+                } catch (const InvalidInput& e) {
+                    EXPECT_NE(std::string(e.what()).find("missing slice"), std::string::npos) << e.what();
+                    throw;
+                }
+            },
+            InvalidInput);
+    }
 }

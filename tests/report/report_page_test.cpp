@@ -138,3 +138,19 @@ TEST(ReportPage, IsSelfContainedAndCarriesTheMeshesAndWarnings) {
     EXPECT_EQ(words.find("<script"), std::string::npos);
     EXPECT_NE(words.find("the level set did not stop"), std::string::npos);
 }
+
+// A report.json with unexpected values (a hand-edited or older one) still gives a page: the
+// page shows what is there and never fails the run that writes it.
+TEST(ReportPage, UnexpectedReportValuesStillGiveAPage) {
+    const nlohmann::json odd = {{"command", 7},
+                                {"command_line", {1, 2}},
+                                {"inputs", "not an object"},
+                                {"warnings", {"a bare string", 3, {{"code", 5}, {"message", nullptr}}}},
+                                {"stages", {"load", {{"stage", 1}, {"seconds", "fast"}}}},
+                                {"level_set", 4},
+                                {"fixture", {{"fit", "n/a"}}}};
+    std::string html;
+    EXPECT_NO_THROW(html = tools::reportPageHtml(odd, tools::PageContent{}));
+    EXPECT_NE(html.find("a bare string"), std::string::npos);
+    EXPECT_NE(html.find("id=\"timings\""), std::string::npos);
+}

@@ -23,7 +23,8 @@ std::vector<PagePicture> writeSlicePreviews(const std::string& dir, const std::s
         const std::string name = prefix + "-" + names[axis] + ".png";
         PagePicture& p = written[std::size_t(axis)];
         p.png = engine::encodePng(
-            engine::renderFramedSlice(ct, axis, index, -200.0f, 1800.0f, overlays, meshes, window, kPreviewShortSide).image);
+            engine::renderFramedSlice(ct, axis, index, -200.0f, 1800.0f, overlays, meshes, window, kPreviewShortSide).image,
+            dir + "/" + name);
         engine::writeFile(dir + "/" + name, p.png);
         p.file = "preview/" + name;
         p.caption = caption;
@@ -51,7 +52,7 @@ PagePicture writeMeshPreview(const std::string& dir, const std::string& name, co
     for (const auto& l : layers)
         if (!l.label.empty()) frame.legend.push_back({l.colour, l.label, false});
     PagePicture p;
-    p.png = engine::encodePng(engine::framePicture(image, frame).image);
+    p.png = engine::encodePng(engine::framePicture(image, frame).image, dir + "/" + name);
     engine::writeFile(dir + "/" + name, p.png);
     p.file = "preview/" + name;
     p.caption = caption;

@@ -108,6 +108,16 @@ std::string hexColour(const engine::Vec3f& c) {
     return buf;
 }
 
+/// `j[key]` as text when `j` is an object holding a string there, else `fallback`: the page
+/// shows whatever report.json holds and never fails on an unexpected value.
+std::string textOf(const nlohmann::json& j, const char* key, const std::string& fallback = {}) {
+    return j.is_object() && j.contains(key) && j[key].is_string() ? j[key].get<std::string>() : fallback;
+}
+
+double numberOf(const nlohmann::json& j, const char* key) {
+    return j.is_object() && j.contains(key) && j[key].is_number() ? j[key].get<double>() : 0.0;
+}
+
 std::string scalarText(const nlohmann::json& v) {
     if (v.is_string()) return v.get<std::string>();
     if (v.is_boolean()) return v.get<bool>() ? "yes" : "no";
@@ -258,10 +268,11 @@ namespace {
 std::string warningsSection(const nlohmann::json& report) {
     std::ostringstream h;
     h << "<section id=\"warnings\"><h2>Warnings</h2>";
-    const nlohmann::json warnings = report.value("warnings", nlohmann::json::array());
+    const nlohmann::json warnings =
+        report.contains("warnings") && report["warnings"].is_array() ? report["warnings"] : nlohmann::json::array();
     if (warnings.empty()) h << "<p class=\"ok\">No warnings: every check of this run passed.</p>";
     for (const auto& w : warnings) {
-        const std::string code = w.value("code", std::string("?")), message = w.value("message", std::string());
+        const std::string code = textOf(w, "code", "?"), message = textOf(w, "message", w.is_object() ? "" : w.dump());
         const int row = adviceRow(code, message);
         h << "<div class=\"warning\" data-code=\"" << escapeHtml(code) << "\"><div><span class=\"code\">"
           << escapeHtml(code) << "</span>: " << escapeHtml(message) << "</div>";
@@ -420,8 +431,8 @@ std::string picturesSection(const PageContent& c) {
 std::string parametersSection(const nlohmann::json& report) {
     std::ostringstream h;
     h << "<section id=\"parameters\"><h2>Inputs and parameters</h2>";
-    if (report.contains("command_line"))
-        h << "<p><code>" << escapeHtml(report["command_line"].get<std::string>()) << "</code></p>";
+    if (const std::string line = textOf(report, "command_line"); !line.empty())
+        h << "<p><code>" << escapeHtml(line) << "</code></p>";
     if (report.contains("inputs")) h << "<h3>Inputs</h3>" << jsonTable(report["inputs"]);
     if (report.contains("cut"))
         h << "<h3>Cutting (§3)</h3>" << jsonTable(pick(report["cut"], {"plane_search", "search_radius_mm", "hole_diameter_mm", "picks", "planes", "counts"}), 2);
@@ -439,14 +450,16 @@ std::string timingsSection(const nlohmann::json& report) {
     std::ostringstream h;
     h << "<section id=\"timings\"><h2>Run time and memory</h2><table><tr><th>stage</th><th>seconds</th><th>peak memory (MiB)</th></tr>";
     double total = 0.0;
-    for (const auto& s : report.value("stages", nlohmann::json::array())) {
-        const double sec = s.value("seconds", 0.0);
+    const nlohmann::json stages =
+        report.contains("stages") && report["stages"].is_array() ? report["stages"] : nlohmann::json::array();
+    for (const auto& s : stages) {
+        const double sec = numberOf(s, "seconds");
         total += sec;
         char mib[32];
-        std::snprintf(mib, sizeof mib, "%.0f", double(s.value("peak_rss_bytes", 0.0)) / (1024.0 * 1024.0));
+        std::snprintf(mib, sizeof mib, "%.0f", numberOf(s, "peak_rss_bytes") / (1024.0 * 1024.0));
         char secs[32];
         std::snprintf(secs, sizeof secs, "%.3f", sec);
-        h << "<tr><td>" << escapeHtml(s.value("stage", std::string())) << "</td><td class=\"num\">" << secs
+        h << "<tr><td>" << escapeHtml(textOf(s, "stage")) << "</td><td class=\"num\">" << secs
           << "</td><td class=\"num\">" << mib << "</td></tr>";
     }
     char secs[32];
@@ -460,10 +473,9 @@ std::string timingsSection(const nlohmann::json& report) {
 }  // namespace
 
 std::string reportPageHtml(const nlohmann::json& report, const PageContent& content) {
-    const std::string command = report.value("command", std::string("extract"));
-    std::string input;
-    if (report.contains("inputs") && report["inputs"].contains("ct")) input = report["inputs"]["ct"].get<std::string>();
-    else if (const nlohmann::json* f = fixtureReport(report); f && f->contains("surface") && (*f)["surface"].is_object())
+    const std::string command = textOf(report, "command", "extract");
+    std::string input = report.contains("inputs") ? textOf(report["inputs"], "ct") : std::string();
+    if (const nlohmann::json* f = fixtureReport(report); input.empty() && f && f->contains("surface") && (*f)["surface"].is_object())
         for (const char* k : {"file", "from", "source"})
             if ((*f)["surface"].contains(k) && (*f)["surface"][k].is_string()) {
                 input = (*f)["surface"][k].get<std::string>();
