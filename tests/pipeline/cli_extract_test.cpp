@@ -388,6 +388,12 @@ TEST(CliView, StartsVdbViewWithTheStagesOnItsStandardInput) {
             lit += ppm[i] != ppm[start] || ppm[i + 1] != ppm[start + 1] || ppm[i + 2] != ppm[start + 2];
         EXPECT_GT(lit, std::size_t(w * hgt / 100)) << "the rendered region covers more than 1 % of the picture";
     }
+    {
+        openvdb::io::File written(p.dir.file("v.vdb"));
+        written.open();
+        EXPECT_EQ(written.getMetadata()->metaValue<std::string>("ctfix_command"), "extract") << "the file's metadata kept";
+        written.close();
+    }
     EXPECT_EQ(runCtfix("view " + p.dir.file("x") + " --out " + p.dir.file("v.vdb") + " -q", &out, &err), 3)
         << "an existing --out is not replaced without --force";
     ASSERT_EQ(runCtfix("view --print " + p.dir.file("x"), &out, &err), 0) << err;

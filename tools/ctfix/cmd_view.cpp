@@ -57,7 +57,17 @@ int runView(const ViewOptions& o) {
         const std::string target = outputs.add(o.out);
         openvdb::GridPtrVec grids = engine::readVdb(file);
         const std::size_t shown = o.masks == "surfaces" ? engine::masksAsLevelSets(grids) : 0;
-        engine::writeVdb(target, openvdb::GridCPtrVec(grids.begin(), grids.end()), true);
+        // The file's own metadata (creator, command, input) comes along.
+        openvdb::MetaMap fileMeta;
+        engine::guardedVdbRead(file, "cannot read the file's metadata", [&] {
+            openvdb::io::File in(file);
+            in.open(false);
+            if (auto m = in.getMetadata()) fileMeta = *m;
+            in.close();
+        });
+        fileMeta.insertMeta("ctfix_shown_as", openvdb::StringMetadata(shown ? "masks as level sets (ctfix view --out)"
+                                                                               : "as stored (ctfix view --out)"));
+        engine::writeVdb(target, openvdb::GridCPtrVec(grids.begin(), grids.end()), true, fileMeta);
         outputs.commitAll();
         std::cout << "written: " << o.out << " (" << grids.size() << " grids, " << shown << " mask(s) as level sets)\n";
         return kExitOk;
