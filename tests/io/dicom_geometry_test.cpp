@@ -6,11 +6,9 @@
 #include "engine/io/ct_volume.h"
 #include "engine/io/ct_writer.h"
 #include "engine/phantom/phantom.h"
+#include "tests/support/dicom_tags.h"
 #include "tests/support/test_support.h"
 
-#include <gdcmAttribute.h>
-#include <gdcmReader.h>
-#include <gdcmWriter.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -20,6 +18,8 @@
 #include <vector>
 
 using namespace engine;
+using testing_support::dicomPosition;
+using testing_support::setDicomPosition;
 using testing_support::TempDir;
 namespace fs = std::filesystem;
 
@@ -53,34 +53,6 @@ struct Series {
     std::string file(int k) const { return folder + "/slice_" + std::to_string(k) + ".dcm"; }
 };
 
-Vec3d position(const std::string& file) {
-    gdcm::Reader r;
-    r.SetFileName(file.c_str());
-    EXPECT_TRUE(r.Read());
-    gdcm::Attribute<0x0020, 0x0032> ipp;
-    ipp.SetFromDataSet(r.GetFile().GetDataSet());
-    return Vec3d(ipp.GetValue(0), ipp.GetValue(1), ipp.GetValue(2));
-}
-
-void setPosition(const std::string& file, const Vec3d& p) {
-    gdcm::Reader r;
-    r.SetFileName(file.c_str());
-    ASSERT_TRUE(r.Read());
-    std::ostringstream text;
-    text.precision(10);
-    text << p[0] << "\\" << p[1] << "\\" << p[2];
-    std::string value = text.str();
-    if (value.size() % 2) value += ' ';
-    gdcm::DataElement de(gdcm::Tag(0x0020, 0x0032));
-    de.SetByteValue(value.c_str(), std::uint32_t(value.size()));
-    de.SetVR(gdcm::VR::DS);
-    r.GetFile().GetDataSet().Replace(de);
-    gdcm::Writer w;
-    w.SetFile(r.GetFile());
-    w.SetFileName(file.c_str());
-    ASSERT_TRUE(w.Write());
-}
-
 /// Bilinear value of a slice at pixel position (u, v); air outside it.
 double bilinear(const std::vector<float>& s, double u, double v) {
     const auto at = [&](int x, int y) {
@@ -105,11 +77,11 @@ bool hasNote(const CtHeader& h, const std::string& words) {
 // real slice there, sampled bilinearly where the stack's column meets it.
 TEST(DicomGeometry, AGantryTiltedSeriesIsResampledWhereTheSlicesReallyAre) {
     Series s;
-    const Vec3d origin = position(s.file(0)), row = s.row;
+    const Vec3d origin = dicomPosition(s.file(0)), row = s.row;
     std::vector<Vec3d> where(kNz);
     for (int k = 0; k < kNz; ++k) {
-        where[std::size_t(k)] = position(s.file(k)) + row * (0.5 * k);
-        setPosition(s.file(k), where[std::size_t(k)]);
+        where[std::size_t(k)] = dicomPosition(s.file(k)) + row * (0.5 * k);
+        setDicomPosition(s.file(k), where[std::size_t(k)]);
     }
     auto src = openCtSource(s.folder, CtLoadParams());
     const CtHeader& h = src->header();
@@ -151,11 +123,11 @@ TEST(DicomGeometry, AGantryTiltedSeriesIsResampledWhereTheSlicesReallyAre) {
 // around it. A gap of a whole number of spacings is still a missing slice (CliBadInput).
 TEST(DicomGeometry, ASeriesWhoseSpacingChangesIsInterpolatedBetweenTheRealSlices) {
     Series s;
-    const Vec3d origin = position(s.file(0));
+    const Vec3d origin = dicomPosition(s.file(0));
     std::vector<double> z(kNz);
     for (int k = 0; k < kNz; ++k) {
         z[std::size_t(k)] = k < 12 ? double(k) : 11.0 + 1.3 * (k - 11);
-        setPosition(s.file(k), origin + s.normal * z[std::size_t(k)]);
+        setDicomPosition(s.file(k), origin + s.normal * z[std::size_t(k)]);
     }
     auto src = openCtSource(s.folder, CtLoadParams());
     const CtHeader& h = src->header();
@@ -187,16 +159,16 @@ TEST(DicomGeometry, ASeriesWhoseSpacingChangesIsInterpolatedBetweenTheRealSlices
 TEST(DicomGeometry, ASpacingThatDoublesIsResampledALoneDoubleGapIsAMissingSlice) {
     {
         Series s;
-        const Vec3d origin = position(s.file(0));
-        for (int k = 0; k < kNz; ++k) setPosition(s.file(k), origin + s.normal * (k < 12 ? double(k) : 11.0 + 2.0 * (k - 11)));
+        const Vec3d origin = dicomPosition(s.file(0));
+        for (int k = 0; k < kNz; ++k) setDicomPosition(s.file(k), origin + s.normal * (k < 12 ? double(k) : 11.0 + 2.0 * (k - 11)));
         auto src = openCtSource(s.folder, CtLoadParams());
         EXPECT_TRUE(hasNote(src->header(), "spacing varies from 1 to 2 mm"));
         EXPECT_EQ(src->header().geometry.dims[2], 11 + 2 * (kNz - 12) + 1);
     }
     {
         Series s;
-        const Vec3d origin = position(s.file(0));
-        for (int k = 0; k < kNz; ++k) setPosition(s.file(k), origin + s.normal * (k < 12 ? double(k) : double(k + 1)));
+        const Vec3d origin = dicomPosition(s.file(0));
+        for (int k = 0; k < kNz; ++k) setDicomPosition(s.file(k), origin + s.normal * (k < 12 ? double(k) : double(k + 1)));
         EXPECT_THROW(
             {
                 try {

@@ -4,6 +4,7 @@
 #include "engine/io/ct_volume.h"
 #include "engine/io/ct_writer.h"
 #include "engine/phantom/phantom.h"
+#include "tests/support/dicom_tags.h"
 #include "tests/support/test_support.h"
 
 #include <gdcmAttribute.h>
@@ -47,17 +48,7 @@ void expectRefused(const std::string& ct, const std::string& extra, int code,
 
 void setDicomString(const std::string& file, std::uint16_t group, std::uint16_t element,
                     const std::string& value) {
-    gdcm::Reader r;
-    r.SetFileName(file.c_str());
-    ASSERT_TRUE(r.Read());
-    gdcm::DataElement de(gdcm::Tag(group, element));
-    de.SetByteValue(value.c_str(), std::uint32_t(value.size()));
-    de.SetVR(gdcm::VR::CS);
-    r.GetFile().GetDataSet().Replace(de);
-    gdcm::Writer w;
-    w.SetFile(r.GetFile());
-    w.SetFileName(file.c_str());
-    ASSERT_TRUE(w.Write());
+    testing_support::setDicomTag(file, group, element, value, gdcm::VR::CS);
 }
 
 TEST(CliBadInput, TruncatedNifti) {

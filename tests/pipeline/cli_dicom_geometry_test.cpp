@@ -4,12 +4,11 @@
 #include "engine/io/ct_writer.h"
 #include "engine/io/mesh_io.h"
 #include "engine/phantom/phantom.h"
+#include "tests/support/dicom_tags.h"
 #include "tests/support/surface_truth.h"
 #include "tests/support/test_support.h"
 
-#include <gdcmAttribute.h>
 #include <gdcmReader.h>
-#include <gdcmWriter.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -20,7 +19,9 @@
 #include <vector>
 
 using namespace engine;
+using testing_support::dicomPosition;
 using testing_support::readJson;
+using testing_support::setDicomTag;
 using testing_support::runCtfix;
 using testing_support::TempDir;
 namespace fs = std::filesystem;
@@ -34,32 +35,6 @@ PhantomParams plainParams() {
     PhantomParams p = testing_support::presetParams("long-bone", kNx, kNy, kNz, Vec3d(kSpacing));
     p.noiseHu = 0.0;  // the same values wherever a slice is sampled
     return p;
-}
-
-void setTag(const std::string& file, std::uint16_t group, std::uint16_t element, const std::string& text,
-            const gdcm::VR& vr) {
-    gdcm::Reader r;
-    r.SetFileName(file.c_str());
-    ASSERT_TRUE(r.Read());
-    std::string value = text;
-    if (value.size() % 2) value += vr == gdcm::VR::UI ? '\0' : ' ';
-    gdcm::DataElement de(gdcm::Tag(group, element));
-    de.SetByteValue(value.c_str(), std::uint32_t(value.size()));
-    de.SetVR(vr);
-    r.GetFile().GetDataSet().Replace(de);
-    gdcm::Writer w;
-    w.SetFile(r.GetFile());
-    w.SetFileName(file.c_str());
-    ASSERT_TRUE(w.Write());
-}
-
-Vec3d position(const std::string& file) {
-    gdcm::Reader r;
-    r.SetFileName(file.c_str());
-    EXPECT_TRUE(r.Read());
-    gdcm::Attribute<0x0020, 0x0032> ipp;
-    ipp.SetFromDataSet(r.GetFile().GetDataSet());
-    return Vec3d(ipp.GetValue(0), ipp.GetValue(1), ipp.GetValue(2));
 }
 
 std::string tagOf(const std::string& file, std::uint16_t group, std::uint16_t element) {
@@ -102,7 +77,7 @@ void writeSeries(const std::string& folder, const PhantomParams& plain, const st
         const std::string file = folder + "/s" + std::to_string(k) + ".dcm";
         std::string first;
         for (const auto& e : fs::directory_iterator(tmp))
-            if (first.empty() || position(e.path().string()).dot(n) < position(first).dot(n)) first = e.path().string();
+            if (first.empty() || dicomPosition(e.path().string()).dot(n) < dicomPosition(first).dot(n)) first = e.path().string();
         fs::rename(first, file);
         fs::remove_all(tmp);
         if (k == 0) {
@@ -110,9 +85,9 @@ void writeSeries(const std::string& folder, const PhantomParams& plain, const st
             series = tagOf(file, 0x0020, 0x000e);
             frame = tagOf(file, 0x0020, 0x0052);
         } else {
-            setTag(file, 0x0020, 0x000d, study, gdcm::VR::UI);
-            setTag(file, 0x0020, 0x000e, series, gdcm::VR::UI);
-            setTag(file, 0x0020, 0x0052, frame, gdcm::VR::UI);
+            setDicomTag(file, 0x0020, 0x000d, study, gdcm::VR::UI);
+            setDicomTag(file, 0x0020, 0x000e, series, gdcm::VR::UI);
+            setDicomTag(file, 0x0020, 0x0052, frame, gdcm::VR::UI);
         }
     }
 }

@@ -400,6 +400,7 @@ PageContent writePreviews(const std::string& preview, const ExtractJobOptions& o
     const engine::Vec3f colourR{0.94f, 0.55f, 0.08f}, colourBone{0.78f, 0.78f, 0.76f};
     const engine::RenderParams facing = engine::viewFacing(surfaceR);
     PageContent page;
+    page.view = facing;  // the page opens as the pictures look at R
     page.meshes.resize(2);
     std::vector<PagePicture> meshPictures(2), stages, patch;
     // Every task reads only the results and the locals above, which outlive the group (its
@@ -456,20 +457,19 @@ double planeDisplaySize(const nlohmann::json& report) {
 void addCut(PageContent& page, const nlohmann::json& report, double voxelMm) {
     if (!report.contains("cut")) return;
     const auto& cut = report["cut"];
-    const auto vec = jsonVec3;
     const double size = planeDisplaySize(report);
     for (const char* end : {"start", "end"}) {
         if (cut.contains("planes") && cut["planes"].contains(end)) {
             const auto& p = cut["planes"][end];
-            page.planes.push_back({std::string(end) + " plane", vec(p["point_lps_mm"]), vec(p["normal_lps"]), size});
+            page.planes.push_back({std::string(end) + " plane", jsonVec3(p["point_lps_mm"]), jsonVec3(p["normal_lps"]), size});
         }
         if (cut.contains("picks") && cut["picks"].contains(end)) {
             const auto& k = cut["picks"][end];
             const double radius = std::max(0.6, 1.5 * voxelMm);
             if (k.contains("given_lps_mm"))
-                page.markers.push_back({std::string(end) + " pick as given", vec(k["given_lps_mm"]), {0.75f, 0.1f, 0.75f}, radius});
+                page.markers.push_back({std::string(end) + " pick as given", jsonVec3(k["given_lps_mm"]), {0.75f, 0.1f, 0.75f}, radius});
             if (k.contains("snapped_lps_mm"))
-                page.markers.push_back({std::string(end) + " pick snapped onto B", vec(k["snapped_lps_mm"]), {0.85f, 0.1f, 0.1f}, radius});
+                page.markers.push_back({std::string(end) + " pick snapped onto B", jsonVec3(k["snapped_lps_mm"]), {0.85f, 0.1f, 0.1f}, radius});
         }
     }
 }
