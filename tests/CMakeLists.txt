@@ -22,6 +22,7 @@ add_executable(engine_tests
     holes/outer_surface_test.cpp
     io/ct_reader_test.cpp
     io/dicom_geometry_test.cpp
+    io/dicom_multiframe_test.cpp
     io/streaming_load_test.cpp
     meshing/display_mesh_test.cpp
     meshing/dual_contouring_test.cpp

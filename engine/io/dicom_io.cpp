@@ -10,10 +10,13 @@
 #include <gdcmAttribute.h>
 #include <gdcmDirectory.h>
 #include <gdcmImageChangeTransferSyntax.h>
+#include <gdcmBoxRegion.h>
 #include <gdcmImageReader.h>
+#include <gdcmImageRegionReader.h>
 #include <gdcmImageWriter.h>
 #include <gdcmScanner.h>
 #include <gdcmUIDGenerator.h>
+#include <gdcmWriter.h>
 
 #include <algorithm>
 #include <array>
@@ -23,6 +26,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <optional>
 #include <random>
 #include <sstream>
@@ -72,12 +76,110 @@ std::vector<double> parseDs(const char* s) {
     return out;
 }
 
+/// A slice's name in messages: its file, and its frame in a multi-frame file.
+std::string frameName(const std::string& file, int frame) {
+    return frame < 0 ? file : file + " (frame " + std::to_string(frame + 1) + ")";
+}
+
+/// A stored rescale (slope, intercept) from an Enhanced CT frame's functional groups.
+using Rescale = std::optional<std::pair<double, double>>;
+
+/// One slice of a series: a classic single-frame file, or a frame of a multi-frame file.
 struct SliceFile {
     std::string path;
+    int frame = -1;   ///< 0-based frame of a multi-frame file; -1: a single-frame file
+    Rescale rescale;  ///< the frame's own rescale (multi-frame), else the file's tags
+    std::string name() const { return frameName(path, frame); }
     Vec3d position;
     double along = 0.0;  ///< position along the slice normal
     Vec3d shift{0.0};    ///< in-plane offset of its position from the first slice's
 };
+
+/// What a series needs of one frame before its pixels: orientation, pixel spacing, position.
+struct FrameTags {
+    std::string file;
+    int frame = -1;
+    std::vector<double> iop, ps, ipp;
+    Rescale rescale;
+    std::string name() const { return frameName(file, frame); }
+};
+
+const gdcm::Tag kSharedGroups(0x5200, 0x9229);
+const gdcm::Tag kPerFrameGroups(0x5200, 0x9230);
+const gdcm::Tag kPlanePosition(0x0020, 0x9113);
+const gdcm::Tag kPlaneOrientation(0x0020, 0x9116);
+const gdcm::Tag kPixelMeasures(0x0028, 0x9110);
+const gdcm::Tag kPixelValueTransformation(0x0028, 0x9145);
+const gdcm::Tag kRescaleIntercept(0x0028, 0x1052);
+const gdcm::Tag kRescaleSlope(0x0028, 0x1053);
+const gdcm::Tag kPixelData(0x7fe0, 0x0010);
+
+/// The text of tag `t` in `d` (empty when absent).
+std::string textOf(const gdcm::DataSet& d, const gdcm::Tag& t) {
+    if (!d.FindDataElement(t)) return {};
+    const gdcm::ByteValue* bv = d.GetDataElement(t).GetByteValue();
+    return bv ? trimmed(std::string(bv->GetPointer(), bv->GetLength()).c_str()) : std::string();
+}
+
+/// The first item of sequence `t` in `d`, if there is one.
+std::optional<gdcm::DataSet> firstItem(const gdcm::DataSet& d, const gdcm::Tag& t) {
+    if (!d.FindDataElement(t)) return std::nullopt;
+    const gdcm::SmartPointer<gdcm::SequenceOfItems> sq = d.GetDataElement(t).GetValueAsSQ();
+    if (!sq || sq->GetNumberOfItems() < 1) return std::nullopt;
+    return sq->GetItem(1).GetNestedDataSet();
+}
+
+/// The frames of a multi-frame file (`count` from its NumberOfFrames), from its functional
+/// groups (PS3.3 C.7.6.16): each frame's own group, else the shared one, else the top-level tag.
+void appendMultiFrame(const std::string& file, const std::string& count, std::vector<FrameTags>& frames) {
+    int n = 0;
+    try {
+        std::size_t used = 0;
+        n = std::stoi(count, &used);
+        if (used != count.size()) n = 0;
+    } catch (const std::exception&) {
+    }
+    if (n < 1 || n > 65535)
+        throw InvalidInput(file + ": NumberOfFrames (0028,0008) is not a count in 1..65535 ('" + count + "')");
+    gdcm::Reader reader;
+    reader.SetFileName(file.c_str());
+    const AbortGuard guard(file);  // reading the header and parsing its sequences
+    if (!reader.ReadUpToTag(kPixelData)) throw IoError(file, "cannot read the multi-frame DICOM header");
+    const gdcm::DataSet& ds = reader.GetFile().GetDataSet();
+    gdcm::SmartPointer<gdcm::SequenceOfItems> perFrame;
+    if (ds.FindDataElement(kPerFrameGroups)) perFrame = ds.GetDataElement(kPerFrameGroups).GetValueAsSQ();
+    const std::size_t items = perFrame ? perFrame->GetNumberOfItems() : 0;
+    if (items != std::size_t(n))
+        throw InvalidInput(file + ": a multi-frame image of " + std::to_string(n) +
+                           " frames needs one PerFrameFunctionalGroupsSequence (5200,9230) item per frame, "
+                           "it has " + std::to_string(items) +
+                           " (expected an Enhanced CT file, or one slice per file)");
+    const std::optional<gdcm::DataSet> shared = firstItem(ds, kSharedGroups);
+    for (int f = 0; f < n; ++f) {
+        const gdcm::DataSet& own = perFrame->GetItem(std::size_t(f) + 1).GetNestedDataSet();
+        const auto value = [&](const gdcm::Tag& group, const gdcm::Tag& tag) {
+            for (const gdcm::DataSet* d : {&own, shared ? &*shared : nullptr}) {
+                if (!d) continue;
+                if (const auto g = firstItem(*d, group)) {
+                    const std::string v = textOf(*g, tag);
+                    if (!v.empty()) return v;
+                }
+            }
+            return textOf(ds, tag);
+        };
+        FrameTags t;
+        t.file = file;
+        t.frame = f;
+        t.ipp = parseDs(value(kPlanePosition, kImagePosition).c_str());
+        t.iop = parseDs(value(kPlaneOrientation, kImageOrientation).c_str());
+        t.ps = parseDs(value(kPixelMeasures, kPixelSpacing).c_str());
+        const auto slope = parseDs(value(kPixelValueTransformation, kRescaleSlope).c_str());
+        const auto intercept = parseDs(value(kPixelValueTransformation, kRescaleIntercept).c_str());
+        if (slope.size() == 1 || intercept.size() == 1)
+            t.rescale = std::make_pair(slope.size() == 1 ? slope[0] : 1.0, intercept.size() == 1 ? intercept[0] : 0.0);
+        frames.push_back(std::move(t));
+    }
+}
 
 class DicomSliceSource final : public SliceSource {
 public:
@@ -197,46 +299,58 @@ public:
             mHeader.notes.push_back("the series has no SeriesInstanceUID: its files were grouped by frame of reference, "
                                     "series number, orientation, pixel spacing and size");
 
-        // Geometry: all slices must agree on size, spacing and orientation.
+        // The frames of the series, each with its orientation, pixel spacing and position: one
+        // per classic CT file, and every frame of a multi-frame (Enhanced CT) file, from its
+        // functional groups. All must agree on size, spacing and orientation.
         const auto& members = bySeries[chosen];
         const std::string& first = members.front();
-        const auto iop = parseDs(scanner.GetValue(first.c_str(), kImageOrientation));
-        const auto ps = parseDs(scanner.GetValue(first.c_str(), kPixelSpacing));
         const std::string rows = trimmed(scanner.GetValue(first.c_str(), kRows));
         const std::string cols = trimmed(scanner.GetValue(first.c_str(), kColumns));
-        if (iop.size() != 6) throw InvalidInput(first + ": missing or bad ImageOrientationPatient");
-        if (ps.size() != 2) throw InvalidInput(first + ": missing or bad PixelSpacing");
-        mHeader.description = trimmed(scanner.GetValue(first.c_str(), kSeriesDescription));
-        const Vec3d rowDir(iop[0], iop[1], iop[2]), colDir(iop[3], iop[4], iop[5]);
-        const Vec3d normal = rowDir.cross(colDir);
-        if (std::abs(normal.length() - 1.0) > 1e-3)
-            throw InvalidInput(first + ": ImageOrientationPatient is not two orthonormal vectors");
+        std::vector<FrameTags> frames;
         for (const auto& f : members) {
-            const auto iop2 = parseDs(scanner.GetValue(f.c_str(), kImageOrientation));
-            const auto ps2 = parseDs(scanner.GetValue(f.c_str(), kPixelSpacing));
-            const std::string frames = trimmed(scanner.GetValue(f.c_str(), kNumberOfFrames));
-            if (!frames.empty() && frames != "1")
-                throw InvalidInput(f + ": multi-frame images (" + frames +
-                                   " frames) are not supported; expected one slice per file");
-            bool same = iop2.size() == 6 && ps2.size() == 2;
-            for (std::size_t i = 0; same && i < 6; ++i) same = std::abs(iop2[i] - iop[i]) < 1e-4;
-            if (!same)
-                throw InvalidInput(folder + ": mixed orientations in series " + chosen + " (" + f +
-                                   " differs from " + first + ")");
-            if (std::abs(ps2[0] - ps[0]) > 1e-4 || std::abs(ps2[1] - ps[1]) > 1e-4)
-                throw InvalidInput(folder + ": mixed pixel spacing in series " + chosen + " (" + f +
-                                   " differs from " + first + ")");
             if (trimmed(scanner.GetValue(f.c_str(), kRows)) != rows ||
                 trimmed(scanner.GetValue(f.c_str(), kColumns)) != cols)
                 throw InvalidInput(folder + ": mixed image sizes in series " + chosen + " (" + f +
                                    " differs from " + first + ")");
-            const auto ipp = parseDs(scanner.GetValue(f.c_str(), kImagePosition));
-            if (ipp.size() != 3) throw InvalidInput(f + ": missing or bad ImagePositionPatient");
-            SliceFile s;
-            s.path = f;
-            s.position = Vec3d(ipp[0], ipp[1], ipp[2]);
-            s.along = s.position.dot(normal);
-            mSlices.push_back(s);
+            const std::string count = trimmed(scanner.GetValue(f.c_str(), kNumberOfFrames));
+            if (!count.empty() && count != "1") {
+                appendMultiFrame(f, count, frames);
+                ++mMultiFrameFiles;
+                continue;
+            }
+            FrameTags t;
+            t.file = f;
+            t.iop = parseDs(scanner.GetValue(f.c_str(), kImageOrientation));
+            t.ps = parseDs(scanner.GetValue(f.c_str(), kPixelSpacing));
+            t.ipp = parseDs(scanner.GetValue(f.c_str(), kImagePosition));
+            frames.push_back(std::move(t));
+        }
+        const FrameTags& f0 = frames.front();
+        const std::vector<double> iop = f0.iop, ps = f0.ps;
+        if (iop.size() != 6) throw InvalidInput(f0.name() + ": missing or bad ImageOrientationPatient");
+        if (ps.size() != 2) throw InvalidInput(f0.name() + ": missing or bad PixelSpacing");
+        mHeader.description = trimmed(scanner.GetValue(first.c_str(), kSeriesDescription));
+        const Vec3d rowDir(iop[0], iop[1], iop[2]), colDir(iop[3], iop[4], iop[5]);
+        const Vec3d normal = rowDir.cross(colDir);
+        if (std::abs(normal.length() - 1.0) > 1e-3)
+            throw InvalidInput(f0.name() + ": ImageOrientationPatient is not two orthonormal vectors");
+        for (const auto& t : frames) {
+            bool same = t.iop.size() == 6 && t.ps.size() == 2;
+            for (std::size_t i = 0; same && i < 6; ++i) same = std::abs(t.iop[i] - iop[i]) < 1e-4;
+            if (!same)
+                throw InvalidInput(folder + ": mixed orientations in series " + chosen + " (" + t.name() +
+                                   " differs from " + f0.name() + ")");
+            if (std::abs(t.ps[0] - ps[0]) > 1e-4 || std::abs(t.ps[1] - ps[1]) > 1e-4)
+                throw InvalidInput(folder + ": mixed pixel spacing in series " + chosen + " (" + t.name() +
+                                   " differs from " + f0.name() + ")");
+            if (t.ipp.size() != 3) throw InvalidInput(t.name() + ": missing or bad ImagePositionPatient");
+            SliceFile sl;
+            sl.path = t.file;
+            sl.frame = t.frame;
+            sl.rescale = t.rescale;
+            sl.position = Vec3d(t.ipp[0], t.ipp[1], t.ipp[2]);
+            sl.along = sl.position.dot(normal);
+            mSlices.push_back(sl);
         }
         if (mSlices.size() < 2)
             throw InvalidInput(folder + ": series " + chosen +
@@ -248,8 +362,8 @@ public:
             const double gap = mSlices[i].along - mSlices[i - 1].along;
             if (gap < 1e-3) {
                 throw InvalidInput(folder + ": duplicate slice position " +
-                                   formatNumber(mSlices[i].along) + " mm (" + mSlices[i - 1].path +
-                                   " and " + mSlices[i].path + ")");
+                                   formatNumber(mSlices[i].along) + " mm (" + mSlices[i - 1].name() +
+                                   " and " + mSlices[i].name() + ")");
             }
             gaps.push_back(gap);
         }
@@ -344,8 +458,9 @@ public:
             g.direction(r, 1) = colDir[r];
             g.direction(r, 2) = normal[r];
         }
-        mHeader.orientationSource = mStep > 0.0 ? "ImageOrientationPatient/ImagePositionPatient, resampled onto a regular stack"
-                                                : "ImageOrientationPatient/ImagePositionPatient";
+        mHeader.orientationSource = mMultiFrameFiles ? "the per-frame functional groups' ImageOrientationPatient/ImagePositionPatient"
+                                                     : "ImageOrientationPatient/ImagePositionPatient";
+        if (mStep > 0.0) mHeader.orientationSource += ", resampled onto a regular stack";
         {
             // What the pixels are stored as, from the first slice's tags (readSlice checks each).
             const std::string bits = trimmed(scanner.GetValue(first.c_str(), kBitsAllocated));
@@ -354,7 +469,16 @@ public:
             if (bits == "16") mHeader.storedType = isSigned ? "int16" : "uint16";
             if (bits == "32") mHeader.storedType = isSigned ? "int32" : "uint32";
         }
-        mHeader.fileCount = std::int64_t(mSlices.size());
+        {
+            std::vector<std::string> files;
+            for (const auto& sl : mSlices) files.push_back(sl.path);
+            std::sort(files.begin(), files.end());
+            mHeader.fileCount = std::int64_t(std::unique(files.begin(), files.end()) - files.begin());
+        }
+        if (mMultiFrameFiles)
+            mHeader.notes.push_back(std::to_string(mSlices.size()) + " slices read as the frames of " +
+                                    std::to_string(mMultiFrameFiles) +
+                                    " multi-frame file(s), positioned by their per-frame functional groups");
         g.validate(folder);
     }
 
@@ -419,30 +543,70 @@ private:
 
     void readFileSlice(std::size_t k, float* out) {
         const SliceFile& s = mSlices.at(k);
+        const AbortGuard guard(s.path);  // reading and decoding
+        if (s.frame >= 0) {
+            readFrame(s, out);
+            return;
+        }
         gdcm::ImageReader reader;
         reader.SetFileName(s.path.c_str());
-        const AbortGuard guard(s.path);  // reading and decoding
         if (!reader.Read()) throw IoError(s.path, "cannot read DICOM image (corrupt or truncated)");
         const gdcm::Image& image = reader.GetImage();
-        const auto& d = mHeader.geometry.dims;
-        if (image.GetNumberOfDimensions() < 2 || image.GetColumns() != unsigned(d[0]) ||
-            image.GetRows() != unsigned(d[1]))
-            throw InvalidInput(s.path + ": image size differs from the rest of the series");
-        const gdcm::PhotometricInterpretation& pi = image.GetPhotometricInterpretation();
-        if (pi != gdcm::PhotometricInterpretation::MONOCHROME2 &&
-            pi != gdcm::PhotometricInterpretation::MONOCHROME1)
-            throw InvalidInput(s.path + ": photometric interpretation " + pi.GetString() +
-                               " is not a CT image (expected MONOCHROME2)");
-        const gdcm::PixelFormat pf = image.GetPixelFormat();
-        if (pf.GetSamplesPerPixel() != 1)
-            throw InvalidInput(s.path + ": more than one sample per pixel; not a CT image");
+        checkImage(image, s.name());
         std::vector<char> buffer(image.GetBufferLength());
         if (!image.GetBuffer(buffer.data()))
             throw IoError(s.path, "cannot decode pixel data (unsupported or corrupt compression)");
+        toHu(image, buffer, image.GetSlope(), image.GetIntercept(), s.name(), out);
+    }
+
+    /// One frame of a multi-frame file, decoded on its own (GDCM's region reader: the file's
+    /// header is read once, each frame's pixels when asked for).
+    void readFrame(const SliceFile& s, float* out) {
+        if (!mFrameReader || mFrameReaderPath != s.path) {
+            mFrameReader.reset();
+            auto reader = std::make_unique<gdcm::ImageRegionReader>();
+            reader->SetFileName(s.path.c_str());
+            if (!reader->ReadInformation()) throw IoError(s.path, "cannot read the multi-frame DICOM image");
+            mFrameReader = std::move(reader);
+            mFrameReaderPath = s.path;
+        }
+        const gdcm::Image& image = mFrameReader->GetImage();
+        checkImage(image, s.name());
+        const auto& d = mHeader.geometry.dims;
+        gdcm::BoxRegion box;
+        box.SetDomain(0, unsigned(d[0] - 1), 0, unsigned(d[1] - 1), unsigned(s.frame), unsigned(s.frame));
+        mFrameReader->SetRegion(box);
+        std::vector<char> buffer(mFrameReader->ComputeBufferLength());
+        if (buffer.empty() || !mFrameReader->ReadIntoBuffer(buffer.data(), buffer.size()))
+            throw IoError(s.name(), "cannot decode the frame's pixel data (unsupported or corrupt compression)");
+        const auto rescale = s.rescale.value_or(std::make_pair(image.GetSlope(), image.GetIntercept()));
+        toHu(image, buffer, rescale.first, rescale.second, s.name(), out);
+    }
+
+    /// An image a CT slice can come from: this series' size, one grey sample per pixel.
+    void checkImage(const gdcm::Image& image, const std::string& where) const {
+        const auto& d = mHeader.geometry.dims;
+        if (image.GetNumberOfDimensions() < 2 || image.GetColumns() != unsigned(d[0]) ||
+            image.GetRows() != unsigned(d[1]))
+            throw InvalidInput(where + ": image size differs from the rest of the series");
+        const gdcm::PhotometricInterpretation& pi = image.GetPhotometricInterpretation();
+        if (pi != gdcm::PhotometricInterpretation::MONOCHROME2 &&
+            pi != gdcm::PhotometricInterpretation::MONOCHROME1)
+            throw InvalidInput(where + ": photometric interpretation " + pi.GetString() +
+                               " is not a CT image (expected MONOCHROME2)");
+        if (image.GetPixelFormat().GetSamplesPerPixel() != 1)
+            throw InvalidInput(where + ": more than one sample per pixel; not a CT image");
+    }
+
+    /// Decoded stored values of one slice (`buffer`) to HU in `out`.
+    void toHu(const gdcm::Image& image, std::vector<char>& buffer, double slope, double intercept,
+              const std::string& where, float* out) {
+        const gdcm::PixelFormat pf = image.GetPixelFormat();
+        const auto& d = mHeader.geometry.dims;
         const std::int64_t count = d[0] * d[1];
         const unsigned bytes = pf.GetBitsAllocated() / 8;
         if (bytes == 0 || buffer.size() < std::size_t(count) * bytes)
-            throw InvalidInput(s.path + ": pixel data is shorter than rows x columns");
+            throw InvalidInput(where + ": pixel data is shorter than rows x columns");
         const bool isSigned = pf.GetPixelRepresentation() == 1;
         const unsigned stored = pf.GetBitsStored();
         std::string type;
@@ -450,7 +614,7 @@ private:
         if (bytes == 2) type = isSigned ? "int16" : "uint16";
         if (bytes == 4) type = isSigned ? "int32" : "uint32";
         if (type.empty())
-            throw InvalidInput(s.path + ": " + std::to_string(pf.GetBitsAllocated()) +
+            throw InvalidInput(where + ": " + std::to_string(pf.GetBitsAllocated()) +
                                " bits allocated per pixel is not supported");
         if (mHeader.storedType.empty()) mHeader.storedType = type;
         // Bits above BitsStored may hold overlays: mask them, then sign-extend.
@@ -463,10 +627,7 @@ private:
                 v[i] = x;
             }
         }
-        std::ostringstream where;
-        where << s.path;
-        storedToHu(buffer.data(), type, count, image.GetSlope(), image.GetIntercept(), out,
-                   where.str());
+        storedToHu(buffer.data(), type, count, slope, intercept, out, where);
     }
 
     CtHeader mHeader;
@@ -475,6 +636,9 @@ private:
     double mStep = 0.0;  ///< > 0: the regular stack's spacing (tilted or irregular series)
     std::array<std::pair<std::size_t, std::vector<float>>, 2> mCache{{{std::size_t(-1), {}}, {std::size_t(-1), {}}}};
     int mNextSlot = 0;
+    std::size_t mMultiFrameFiles = 0;
+    std::unique_ptr<gdcm::ImageRegionReader> mFrameReader;  ///< the multi-frame file being read
+    std::string mFrameReaderPath;
 };
 
 template <std::uint16_t G, std::uint16_t E>
@@ -484,12 +648,189 @@ void putString(gdcm::DataSet& ds, const std::string& value) {
     ds.Replace(at.GetAsDataElement());
 }
 
+/// A decimal string value (DS): at most 16 characters, as precise as fits.
+std::string dsText(double v) {
+    for (int digits = 12;; --digits) {
+        char text[32];
+        std::snprintf(text, sizeof text, "%.*g", digits, v);
+        if (std::strlen(text) <= 16 || digits <= 6) return text;
+    }
+}
+
+/// Element `t` holding `text` (backslash-separated values) as value representation `vr`,
+/// padded to an even length.
+gdcm::DataElement textElement(const gdcm::Tag& t, const gdcm::VR& vr, std::string text) {
+    if (text.size() % 2) text += vr == gdcm::VR::UI ? '\0' : ' ';
+    gdcm::DataElement de(t);
+    de.SetVR(vr);
+    de.SetByteValue(text.c_str(), std::uint32_t(text.size()));
+    return de;
+}
+
+/// Sequence `t` of the given items.
+gdcm::DataElement sequenceOf(const gdcm::Tag& t, const std::vector<gdcm::DataSet>& items) {
+    gdcm::SmartPointer<gdcm::SequenceOfItems> sq = new gdcm::SequenceOfItems;
+    sq->SetLengthToUndefined();
+    for (const auto& nested : items) {
+        gdcm::Item item;
+        item.SetVLToUndefined();
+        item.SetNestedDataSet(nested);
+        sq->AddItem(item);
+    }
+    gdcm::DataElement de(t);
+    de.SetVR(gdcm::VR::SQ);
+    de.SetValue(*sq);
+    de.SetVLToUndefined();
+    return de;
+}
+
+/// A one-item sequence `t` holding `elements`.
+gdcm::DataElement groupOf(const gdcm::Tag& t, std::initializer_list<gdcm::DataElement> elements) {
+    gdcm::DataSet nested;
+    for (const auto& e : elements) nested.Insert(e);
+    return sequenceOf(t, {nested});
+}
+
 }  // namespace
 
 std::unique_ptr<SliceSource> openDicomSource(const std::string& path, const std::string& seriesUid,
                                              std::optional<double> voxelSize) {
     return std::make_unique<DicomSliceSource>(path, seriesUid, voxelSize);
 }
+
+namespace {
+
+/// The transfer syntax a compression option names.
+gdcm::TransferSyntax::TSType compressedSyntax(DicomCompression c) {
+    return c == DicomCompression::JpegLossless ? gdcm::TransferSyntax::JPEGLosslessProcess14_1
+                                               : gdcm::TransferSyntax::JPEG2000Lossless;
+}
+
+/// Stored value of one voxel: unsigned 16 bit with RescaleIntercept −1024, as most scanners do.
+std::uint16_t storedOf(float hu) {
+    return std::uint16_t(std::clamp(detail::huToInt16(hu) + 1024, 0, 65535));
+}
+
+/// An uncompressed grey 16-bit image of `frames` frames holding `stored`.
+gdcm::SmartPointer<gdcm::Image> imageOf(const VolumeGeometry& g, unsigned frames, const std::vector<std::uint16_t>& stored) {
+    gdcm::SmartPointer<gdcm::Image> image = new gdcm::Image;
+    image->SetNumberOfDimensions(frames > 1 ? 3 : 2);
+    image->SetDimension(0, unsigned(g.dims[0]));
+    image->SetDimension(1, unsigned(g.dims[1]));
+    if (frames > 1) image->SetDimension(2, frames);
+    image->SetPixelFormat(gdcm::PixelFormat(gdcm::PixelFormat::UINT16));
+    image->SetPhotometricInterpretation(gdcm::PhotometricInterpretation::MONOCHROME2);
+    gdcm::DataElement pixels(kPixelData);
+    pixels.SetVR(gdcm::VR::OW);
+    pixels.SetByteValue(reinterpret_cast<const char*>(stored.data()), std::uint32_t(stored.size() * 2));
+    image->SetDataElement(pixels);
+    image->SetTransferSyntax(gdcm::TransferSyntax::ExplicitVRLittleEndian);
+    return image;
+}
+
+/// The tags every file of the written series shares (patient, study, series, frame of reference).
+struct SeriesTags {
+    std::string study, series, frame, description;
+    void put(gdcm::DataSet& ds, const char* sopClass, const std::string& instance) const {
+        putString<0x0008, 0x0016>(ds, sopClass);
+        putString<0x0008, 0x0018>(ds, instance);
+        putString<0x0008, 0x0060>(ds, "CT");
+        putString<0x0008, 0x103e>(ds, description);
+        putString<0x0010, 0x0010>(ds, "Phantom^ctfix");
+        putString<0x0010, 0x0020>(ds, "CTFIX-PHANTOM");
+        putString<0x0020, 0x000d>(ds, study);
+        putString<0x0020, 0x000e>(ds, series);
+        putString<0x0020, 0x0052>(ds, frame);
+        gdcm::Attribute<0x0020, 0x0011> seriesNumber = {1};
+        ds.Replace(seriesNumber.GetAsDataElement());
+    }
+};
+
+/// One Enhanced CT Image Storage file (PS3.3 A.38) holding every slice as a frame: orientation,
+/// pixel spacing and rescale in the shared functional groups, each frame's position in its own.
+void writeEnhancedCt(const std::string& file, SliceSource& source, const CtWriteOptions& options,
+                     const SeriesTags& tags, const std::string& instance, ProgressScope& scope) {
+    const VolumeGeometry& g = source.header().geometry;
+    const auto frames = std::size_t(g.dims[2]);
+    const auto count = std::size_t(g.dims[0] * g.dims[1]);
+    // Frame f of the file holds slice sliceOf[f] (in random order when shuffling).
+    std::vector<std::size_t> sliceOf(frames), frameOf(frames);
+    for (std::size_t k = 0; k < frames; ++k) sliceOf[k] = k;
+    if (options.shuffleDicomNames) {
+        std::mt19937_64 rng(options.seed);
+        std::shuffle(sliceOf.begin(), sliceOf.end(), rng);
+    }
+    for (std::size_t f = 0; f < frames; ++f) frameOf[sliceOf[f]] = f;
+    std::vector<std::uint16_t> stored(count * frames);
+    std::vector<float> slice(count);
+    for (std::size_t k = 0; k < frames; ++k) {
+        scope.throwIfCancelled();
+        source.readSlice(std::int64_t(k), slice.data());
+        std::uint16_t* to = stored.data() + frameOf[k] * count;
+        for (std::size_t v = 0; v < count; ++v) to[v] = storedOf(slice[v]);
+        scope.setFraction(0.8 * double(k + 1) / double(frames));
+    }
+    gdcm::SmartPointer<gdcm::Image> image = imageOf(g, unsigned(frames), stored);
+    gdcm::ImageChangeTransferSyntax change;
+    const gdcm::Image* out = image;
+    if (options.dicomCompression != DicomCompression::None) {
+        change.SetTransferSyntax(compressedSyntax(options.dicomCompression));
+        change.SetInput(*image);
+        if (!change.Change()) throw IoError(file, "cannot compress the multi-frame DICOM image");
+        out = &change.GetOutput();
+    }
+
+    gdcm::Writer writer;
+    gdcm::DataSet& ds = writer.GetFile().GetDataSet();
+    writer.GetFile().GetHeader().SetDataSetTransferSyntax(out->GetTransferSyntax());
+    tags.put(ds, "1.2.840.10008.5.1.4.1.1.2.1", instance);  // Enhanced CT Image Storage
+    ds.Replace(textElement(gdcm::Tag(0x0008, 0x0008), gdcm::VR::CS, "ORIGINAL\\PRIMARY\\AXIAL\\NONE"));
+    gdcm::Attribute<0x0020, 0x0013> instanceNumber = {1};
+    ds.Replace(instanceNumber.GetAsDataElement());
+    gdcm::Attribute<0x0028, 0x0002> samples = {1};
+    ds.Replace(samples.GetAsDataElement());
+    ds.Replace(textElement(gdcm::Tag(0x0028, 0x0004), gdcm::VR::CS, "MONOCHROME2"));
+    ds.Replace(textElement(kNumberOfFrames, gdcm::VR::IS, std::to_string(frames)));
+    gdcm::Attribute<0x0028, 0x0010> rows = {std::uint16_t(g.dims[1])};
+    gdcm::Attribute<0x0028, 0x0011> columns = {std::uint16_t(g.dims[0])};
+    gdcm::Attribute<0x0028, 0x0100> allocated = {16};
+    gdcm::Attribute<0x0028, 0x0101> bits = {16};
+    gdcm::Attribute<0x0028, 0x0102> high = {15};
+    gdcm::Attribute<0x0028, 0x0103> representation = {0};
+    for (const auto& e : {rows.GetAsDataElement(), columns.GetAsDataElement(), allocated.GetAsDataElement(),
+                          bits.GetAsDataElement(), high.GetAsDataElement(), representation.GetAsDataElement()})
+        ds.Replace(e);
+
+    std::ostringstream orientation;
+    for (int c = 0; c < 2; ++c)
+        for (int r = 0; r < 3; ++r) orientation << (c || r ? "\\" : "") << dsText(g.direction(r, c));
+    gdcm::DataSet shared;
+    // PixelSpacing is (row spacing, column spacing): between rows = along j, columns = i.
+    shared.Insert(groupOf(kPixelMeasures, {textElement(kPixelSpacing, gdcm::VR::DS,
+                                                       dsText(g.spacing[1]) + "\\" + dsText(g.spacing[0])),
+                                           textElement(gdcm::Tag(0x0018, 0x0050), gdcm::VR::DS, dsText(g.spacing[2]))}));
+    shared.Insert(groupOf(kPlaneOrientation, {textElement(kImageOrientation, gdcm::VR::DS, orientation.str())}));
+    shared.Insert(groupOf(kPixelValueTransformation, {textElement(kRescaleIntercept, gdcm::VR::DS, "-1024"),
+                                                      textElement(kRescaleSlope, gdcm::VR::DS, "1"),
+                                                      textElement(gdcm::Tag(0x0028, 0x1054), gdcm::VR::LO, "HU")}));
+    ds.Replace(sequenceOf(kSharedGroups, {shared}));
+    std::vector<gdcm::DataSet> perFrame(frames);
+    for (std::size_t f = 0; f < frames; ++f) {
+        const Vec3d pos = g.indexToWorld(Vec3d(0.0, 0.0, double(sliceOf[f])));
+        gdcm::Attribute<0x0020, 0x9057> inStack = {std::uint32_t(sliceOf[f] + 1)};
+        perFrame[f].Insert(groupOf(gdcm::Tag(0x0020, 0x9111), {inStack.GetAsDataElement()}));
+        perFrame[f].Insert(groupOf(kPlanePosition, {textElement(kImagePosition, gdcm::VR::DS,
+                                                                dsText(pos[0]) + "\\" + dsText(pos[1]) + "\\" +
+                                                                    dsText(pos[2]))}));
+    }
+    ds.Replace(sequenceOf(kPerFrameGroups, perFrame));
+    ds.Replace(out->GetDataElement());
+    writer.SetFileName(file.c_str());
+    if (!writer.Write()) throw IoError(file, "cannot write the multi-frame DICOM file");
+    scope.setFraction(1.0);
+}
+
+}  // namespace
 
 void writeDicom(const std::string& folder, SliceSource& source, const CtWriteOptions& options,
                 Progress& progress) {
@@ -503,9 +844,18 @@ void writeDicom(const std::string& folder, SliceSource& source, const CtWriteOpt
 
     StagedOutput staged(folder, StagedOutput::Kind::Directory, options.overwrite);
     gdcm::UIDGenerator uids;
-    const std::string study = uids.Generate();
-    const std::string series = uids.Generate();
-    const std::string frame = uids.Generate();
+    SeriesTags tags;
+    tags.study = uids.Generate();
+    tags.series = uids.Generate();
+    tags.frame = uids.Generate();
+    tags.description = source.header().description;
+    ProgressScope scope(progress, "write dicom");
+    if (options.dicomMultiFrame) {
+        writeEnhancedCt((fs::path(staged.tempPath()) / "enhanced_ct.dcm").string(), source, options, tags,
+                        uids.Generate(), scope);
+        staged.commit();
+        return;
+    }
     const std::int64_t count = g.dims[0] * g.dims[1];
     std::vector<float> slice(static_cast<std::size_t>(count));
     std::vector<std::uint16_t> stored(static_cast<std::size_t>(count));
@@ -514,21 +864,11 @@ void writeDicom(const std::string& folder, SliceSource& source, const CtWriteOpt
     for (std::int64_t k = 0; k < g.dims[2]; ++k) order[std::size_t(k)] = k;
     std::shuffle(order.begin(), order.end(), rng);
 
-    ProgressScope scope(progress, "write dicom");
     for (std::int64_t k = 0; k < g.dims[2]; ++k) {
         scope.throwIfCancelled();
         source.readSlice(k, slice.data());
-        // Stored as unsigned 16 bit with RescaleIntercept -1024, as most scanners do.
-        for (std::int64_t v = 0; v < count; ++v) {
-            const int hu = detail::huToInt16(slice[std::size_t(v)]);
-            stored[std::size_t(v)] = std::uint16_t(std::clamp(hu + 1024, 0, 65535));
-        }
-        gdcm::SmartPointer<gdcm::Image> image = new gdcm::Image;
-        image->SetNumberOfDimensions(2);
-        image->SetDimension(0, unsigned(g.dims[0]));
-        image->SetDimension(1, unsigned(g.dims[1]));
-        image->SetPixelFormat(gdcm::PixelFormat(gdcm::PixelFormat::UINT16));
-        image->SetPhotometricInterpretation(gdcm::PhotometricInterpretation::MONOCHROME2);
+        for (std::int64_t v = 0; v < count; ++v) stored[std::size_t(v)] = storedOf(slice[std::size_t(v)]);
+        gdcm::SmartPointer<gdcm::Image> image = imageOf(g, 1, stored);
         image->SetSpacing(0, g.spacing[0]);
         image->SetSpacing(1, g.spacing[1]);
         image->SetSpacing(2, g.spacing[2]);
@@ -540,18 +880,11 @@ void writeDicom(const std::string& folder, SliceSource& source, const CtWriteOpt
         image->SetDirectionCosines(cosines);
         image->SetIntercept(-1024.0);
         image->SetSlope(1.0);
-        gdcm::DataElement pixels(gdcm::Tag(0x7fe0, 0x0010));
-        pixels.SetByteValue(reinterpret_cast<const char*>(stored.data()),
-                            std::uint32_t(stored.size() * 2));
-        image->SetDataElement(pixels);
-        image->SetTransferSyntax(gdcm::TransferSyntax::ExplicitVRLittleEndian);
 
         gdcm::ImageWriter writer;
         gdcm::ImageChangeTransferSyntax change;
         if (options.dicomCompression != DicomCompression::None) {
-            change.SetTransferSyntax(options.dicomCompression == DicomCompression::JpegLossless
-                                         ? gdcm::TransferSyntax::JPEGLosslessProcess14_1
-                                         : gdcm::TransferSyntax::JPEG2000Lossless);
+            change.SetTransferSyntax(compressedSyntax(options.dicomCompression));
             change.SetInput(*image);
             if (!change.Change()) throw IoError(folder, "cannot compress DICOM slice");
             writer.SetImage(change.GetOutput());
@@ -559,18 +892,8 @@ void writeDicom(const std::string& folder, SliceSource& source, const CtWriteOpt
             writer.SetImage(*image);
         }
         gdcm::DataSet& ds = writer.GetFile().GetDataSet();
-        putString<0x0008, 0x0016>(ds, "1.2.840.10008.5.1.4.1.1.2");  // CT Image Storage
-        putString<0x0008, 0x0018>(ds, uids.Generate());
-        putString<0x0008, 0x0060>(ds, "CT");
-        putString<0x0008, 0x103e>(ds, source.header().description);
-        putString<0x0010, 0x0010>(ds, "Phantom^ctfix");
-        putString<0x0010, 0x0020>(ds, "CTFIX-PHANTOM");
-        putString<0x0020, 0x000d>(ds, study);
-        putString<0x0020, 0x000e>(ds, series);
-        putString<0x0020, 0x0052>(ds, frame);
+        tags.put(ds, "1.2.840.10008.5.1.4.1.1.2", uids.Generate());  // CT Image Storage
         {
-            gdcm::Attribute<0x0020, 0x0011> seriesNumber = {1};
-            ds.Replace(seriesNumber.GetAsDataElement());
             gdcm::Attribute<0x0020, 0x0013> instance = {int(k + 1)};
             ds.Replace(instance.GetAsDataElement());
             gdcm::Attribute<0x0018, 0x0050> thickness = {g.spacing[2]};

@@ -194,6 +194,30 @@ TEST(CliDicom, ASeriesWithEmptyUidsLoadsAsTheSameGrid) {
     EXPECT_NE(out.find("stored as:    uint16"), std::string::npos) << out;  // the writer stores uint16 with a rescale
 }
 
+// `ctfix phantom --dicom-multi-frame` writes one Enhanced CT file; `ctfix info` reads it as the
+// volume the one-file-per-slice series gives, and says how it was read. Without --format dicom
+// the flag is a usage error.
+TEST(CliDicom, AnEnhancedCtFileFromPhantomReadsAsTheClassicSeries) {
+    TempDir dir;
+    const std::string classic = dir.file("classic"), multi = dir.file("multi");
+    const std::string common = "phantom --size 40,36,24 --spacing 0.9 --format dicom --shuffle-names --out ";
+    std::string out, err;
+    ASSERT_EQ(runCtfix(common + "'" + classic + "'", &out, &err), 0) << err;
+    ASSERT_EQ(runCtfix(common + "'" + multi + "' --dicom-multi-frame --dicom-compression jpeg-lossless", &out, &err), 0)
+        << err;
+    EXPECT_TRUE(fs::exists(multi + "/enhanced_ct.dcm"));
+    EXPECT_EQ(std::distance(fs::directory_iterator(multi), fs::directory_iterator()), 1);
+    const CtGrid::Ptr a = loadCt(classic), b = loadCt(multi);
+    EXPECT_EQ(testing_support::countDifferences(*a, *b), 0u);
+    EXPECT_EQ(a->transform(), b->transform());
+    ASSERT_EQ(runCtfix("info '" + multi + "'", &out, &err), 0) << err;
+    EXPECT_NE(out.find("(1 file)"), std::string::npos) << out;
+    EXPECT_NE(out.find("24 slices read as the frames of 1 multi-frame file"), std::string::npos) << out;
+    EXPECT_EQ(runCtfix("phantom --size 8,8,4 --dicom-multi-frame --out '" + dir.file("x.nii") + "'", nullptr, &err), 2);
+    EXPECT_NE(err.find("--dicom-multi-frame needs --format dicom"), std::string::npos) << err;
+    EXPECT_FALSE(fs::exists(dir.file("x.nii")));
+}
+
 TEST(CliBadInput, MixedDicomSeries) {
     TempDir dir;
     const std::string d = dir.file("mixed");

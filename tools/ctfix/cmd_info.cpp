@@ -81,7 +81,7 @@ int runInfo(const InfoOptions& o, const GlobalOptions& g) {
         std::cout << "axis " << axes[a] << ":       (" << geo.direction(0, a) << ", "
                   << geo.direction(1, a) << ", " << geo.direction(2, a) << ") LPS\n";
     if (!hdr.seriesUid.empty())
-        std::cout << "series:       " << hdr.seriesUid << " (" << hdr.fileCount << " files)\n";
+        std::cout << "series:       " << hdr.seriesUid << " (" << hdr.fileCount << (hdr.fileCount == 1 ? " file)\n" : " files)\n");
     std::cout << "grid:         " << box.dim().x() << " x " << box.dim().y() << " x " << box.dim().z()
               << " cubic voxels of " << h << " mm, keeping "
               << ct->metaValue<std::string>("keep_policy") << " voxels\n"

@@ -33,6 +33,7 @@ struct PhantomOptions {
     std::string format;
     std::string compression = "none";
     bool shuffleNames = false;
+    bool multiFrame = false;
     std::string truth;
     bool force = false;
 };
@@ -111,6 +112,8 @@ int runPhantom(const PhantomOptions& o, const GlobalOptions& g) {
     else if (o.compression != "none")
         throw UsageError("--dicom-compression must be none, jpeg-lossless or jpeg2000");
     w.shuffleDicomNames = o.shuffleNames;
+    w.dicomMultiFrame = o.multiFrame;
+    if (o.multiFrame && format != engine::CtFormat::Dicom) throw UsageError("--dicom-multi-frame needs --format dicom");
     w.seed = o.seed;
     const std::string truthPath = o.truth.empty() ? o.out + ".json" : o.truth;
 
@@ -184,7 +187,9 @@ void addPhantomCommand(CLI::App& app, GlobalOptions& globals, Runner& runner) {
     sub->add_option("--format", o->format, "nifti, dicom, nrrd, mha or vdb (default: from --out)");
     sub->add_option("--dicom-compression", o->compression, "none, jpeg-lossless or jpeg2000")
         ->capture_default_str();
-    sub->add_flag("--shuffle-names", o->shuffleNames, "DICOM: random file names (tests sorting)");
+    sub->add_flag("--shuffle-names", o->shuffleNames, "DICOM: random file names, frames in random order (tests sorting)");
+    sub->add_flag("--dicom-multi-frame", o->multiFrame,
+                  "DICOM: one Enhanced CT multi-frame file instead of a file per slice");
     sub->add_option("--truth", o->truth, "Geometry JSON (default: <out>.json)");
     sub->add_flag("--force", o->force, "Replace existing outputs");
     addGlobalOptions(*sub, globals);

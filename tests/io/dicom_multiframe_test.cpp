@@ -1,0 +1,300 @@
+// SPDX-License-Identifier: Apache-2.0
+// Enhanced CT (multi-frame) DICOM: one file holding every slice as a frame, its geometry in the
+// functional groups (PS3.3 C.7.6.16). Each frame is placed by its own position, so a multi-frame
+// file gives the volume a classic one-file-per-slice series of the same scan gives.
+#include "engine/core/errors.h"
+#include "engine/io/ct_volume.h"
+#include "engine/io/ct_writer.h"
+#include "engine/phantom/phantom.h"
+#include "tests/support/test_support.h"
+
+#include <gdcmAttribute.h>
+#include <gdcmImageWriter.h>
+#include <gdcmReader.h>
+#include <gdcmSequenceOfItems.h>
+#include <gdcmUIDGenerator.h>
+#include <gdcmWriter.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+#include <sstream>
+#include <string>
+#include <tuple>
+#include <vector>
+
+using namespace engine;
+using testing_support::TempDir;
+
+namespace {
+
+constexpr int kNx = 40, kNy = 36, kNz = 24;
+
+/// The tiny long-bone phantom on an oblique grid with anisotropic voxels and an odd origin.
+class ObliqueSource final : public SliceSource {
+public:
+    ObliqueSource() : mPhantom(testing_support::presetParams("long-bone", kNx, kNy, kNz, Vec3d(1.0))) {
+        mHeader = mPhantom.header();
+        mHeader.geometry.spacing = Vec3d(0.8, 0.7, 1.25);
+        mHeader.geometry.origin = Vec3d(-12.5, 30.25, 101.0);
+        mHeader.geometry.direction = openvdb::math::rotation<openvdb::Mat3d>(Vec3d(1, 2, 3).unit(), 0.35);
+    }
+    const CtHeader& header() const override { return mHeader; }
+    void readSlice(std::int64_t k, float* out) override { mPhantom.readSlice(k, out); }
+
+private:
+    Phantom mPhantom;
+    CtHeader mHeader;
+};
+
+/// Every slice of a source.
+std::vector<std::vector<float>> slicesOf(SliceSource& s) {
+    const auto& d = s.header().geometry.dims;
+    std::vector<std::vector<float>> out(std::size_t(d[2]), std::vector<float>(std::size_t(d[0] * d[1])));
+    for (std::int64_t k = 0; k < d[2]; ++k) s.readSlice(k, out[std::size_t(k)].data());
+    return out;
+}
+
+void expectSameGeometry(const VolumeGeometry& a, const VolumeGeometry& b, const std::string& what) {
+    for (int i = 0; i < 3; ++i) {
+        EXPECT_EQ(a.dims[i], b.dims[i]) << what;
+        EXPECT_NEAR(a.spacing[i], b.spacing[i], 1e-6) << what;
+        EXPECT_NEAR(a.origin[i], b.origin[i], 1e-6) << what;
+        for (int j = 0; j < 3; ++j) EXPECT_NEAR(a.direction(i, j), b.direction(i, j), 1e-6) << what;
+    }
+}
+
+bool hasNote(const CtHeader& h, const std::string& words) {
+    for (const auto& n : h.notes)
+        if (n.find(words) != std::string::npos) return true;
+    return false;
+}
+
+std::string multiFrameFile(const std::string& folder) { return folder + "/enhanced_ct.dcm"; }
+
+/// Rewrites `file` after `edit` changed its data set.
+void editDicom(const std::string& file, const std::function<void(gdcm::DataSet&)>& edit) {
+    gdcm::Reader r;
+    r.SetFileName(file.c_str());
+    ASSERT_TRUE(r.Read()) << file;
+    edit(r.GetFile().GetDataSet());
+    gdcm::Writer w;
+    w.SetFile(r.GetFile());
+    w.SetFileName(file.c_str());
+    ASSERT_TRUE(w.Write()) << file;
+}
+
+gdcm::DataElement textElement(std::uint16_t group, std::uint16_t element, const gdcm::VR& vr, std::string text) {
+    if (text.size() % 2) text += ' ';
+    gdcm::DataElement de(gdcm::Tag(group, element));
+    de.SetVR(vr);
+    de.SetByteValue(text.c_str(), std::uint32_t(text.size()));
+    return de;
+}
+
+/// A one-item sequence (group, element) holding `e`.
+gdcm::DataElement groupOf(std::uint16_t group, std::uint16_t element, const gdcm::DataElement& e) {
+    gdcm::SmartPointer<gdcm::SequenceOfItems> sq = new gdcm::SequenceOfItems;
+    sq->SetLengthToUndefined();
+    gdcm::Item item;
+    item.SetVLToUndefined();
+    item.GetNestedDataSet().Insert(e);
+    sq->AddItem(item);
+    gdcm::DataElement de(gdcm::Tag(group, element));
+    de.SetVR(gdcm::VR::SQ);
+    de.SetValue(*sq);
+    de.SetVLToUndefined();
+    return de;
+}
+
+/// Applies `edit` to frame `f`'s (0-based) own functional groups.
+void editFrame(const std::string& file, int f, const std::function<void(gdcm::DataSet&)>& edit) {
+    editDicom(file, [&](gdcm::DataSet& ds) {
+        const gdcm::Tag perFrame(0x5200, 0x9230);
+        gdcm::DataElement de = ds.GetDataElement(perFrame);
+        gdcm::SmartPointer<gdcm::SequenceOfItems> sq = de.GetValueAsSQ();
+        ASSERT_TRUE(sq && sq->GetNumberOfItems() > std::size_t(f));
+        edit(sq->GetItem(std::size_t(f) + 1).GetNestedDataSet());
+        de.SetValue(*sq);
+        de.SetVLToUndefined();
+        ds.Replace(de);
+    });
+}
+
+/// The message `openCtSource` refuses `folder` with ("" if it does not).
+std::string refusal(const std::string& folder) {
+    try {
+        openCtSource(folder, CtLoadParams());
+    } catch (const InvalidInput& e) {
+        return e.what();
+    } catch (const IoError& e) {
+        return e.what();
+    }
+    return "";
+}
+
+class EnhancedCtRoundTrip : public ::testing::TestWithParam<std::tuple<DicomCompression, bool>> {};
+
+}  // namespace
+
+// Written as one Enhanced CT file (frames in random order when shuffled), uncompressed, JPEG
+// lossless and JPEG 2000: the geometry written, and the values a classic series of the same
+// volume gives, voxel for voxel.
+TEST_P(EnhancedCtRoundTrip, GivesTheGeometryAndTheValuesOfTheClassicSeries) {
+    const auto [compression, shuffled] = GetParam();
+    TempDir dir;
+    ObliqueSource source;
+    const std::string classic = dir.file("classic"), multi = dir.file("multi");
+    writeCtVolume(classic, CtFormat::Dicom, source);
+    CtWriteOptions w;
+    w.dicomMultiFrame = true;
+    w.dicomCompression = compression;
+    w.shuffleDicomNames = shuffled;
+    w.seed = 7;
+    writeCtVolume(multi, CtFormat::Dicom, source, w);
+    ASSERT_TRUE(std::filesystem::exists(multiFrameFile(multi)));
+
+    auto reference = openCtSource(classic, CtLoadParams());
+    auto read = openCtSource(multi, CtLoadParams());
+    expectSameGeometry(read->header().geometry, source.header().geometry, "against the written geometry");
+    expectSameGeometry(read->header().geometry, reference->header().geometry, "against the classic series");
+    EXPECT_EQ(read->header().fileCount, 1);
+    EXPECT_EQ(read->header().storedType, "uint16");
+    EXPECT_TRUE(hasNote(read->header(), "frames of 1 multi-frame file")) << read->header().notes.size();
+    EXPECT_NE(read->header().orientationSource.find("functional groups"), std::string::npos);
+    const auto a = slicesOf(*reference), b = slicesOf(*read);
+    std::size_t differing = 0;
+    for (std::size_t k = 0; k < a.size(); ++k) differing += a[k] != b[k];
+    EXPECT_EQ(differing, 0u) << "slices that differ from the classic series";
+}
+
+INSTANTIATE_TEST_SUITE_P(CompressionsAndOrders, EnhancedCtRoundTrip,
+                         ::testing::Combine(::testing::Values(DicomCompression::None, DicomCompression::JpegLossless,
+                                                              DicomCompression::Jpeg2000Lossless),
+                                            ::testing::Bool()));
+
+// GDCM's own writer of Enhanced CT (its functional groups, not ours) read back with the geometry
+// it was given: another implementation's reading of the same standard.
+TEST(EnhancedCt, AFileFromGdcmsImageWriterIsReadWithItsGeometry) {
+    TempDir dir;
+    ObliqueSource source;
+    const VolumeGeometry& g = source.header().geometry;
+    std::vector<std::int16_t> stored(std::size_t(kNx * kNy * kNz));
+    std::vector<float> slice(std::size_t(kNx * kNy));
+    for (int k = 0; k < kNz; ++k) {
+        source.readSlice(k, slice.data());
+        for (std::size_t v = 0; v < slice.size(); ++v)
+            stored[std::size_t(k) * slice.size() + v] = std::int16_t(std::lround(slice[v]));
+    }
+    gdcm::ImageWriter writer;
+    gdcm::Image& image = writer.GetImage();
+    image.SetNumberOfDimensions(3);
+    image.SetDimension(0, kNx);
+    image.SetDimension(1, kNy);
+    image.SetDimension(2, kNz);
+    image.SetPixelFormat(gdcm::PixelFormat(gdcm::PixelFormat::INT16));
+    image.SetPhotometricInterpretation(gdcm::PhotometricInterpretation::MONOCHROME2);
+    for (unsigned a = 0; a < 3; ++a) {
+        image.SetSpacing(a, g.spacing[a]);
+        image.SetOrigin(a, g.origin[a]);
+    }
+    const double cosines[6] = {g.direction(0, 0), g.direction(1, 0), g.direction(2, 0),
+                               g.direction(0, 1), g.direction(1, 1), g.direction(2, 1)};
+    image.SetDirectionCosines(cosines);
+    gdcm::DataElement pixels(gdcm::Tag(0x7fe0, 0x0010));
+    pixels.SetByteValue(reinterpret_cast<const char*>(stored.data()), std::uint32_t(stored.size() * 2));
+    image.SetDataElement(pixels);
+    gdcm::DataSet& ds = writer.GetFile().GetDataSet();
+    gdcm::UIDGenerator uids;
+    ds.Replace(textElement(0x0008, 0x0016, gdcm::VR::UI, "1.2.840.10008.5.1.4.1.1.2.1"));
+    ds.Replace(textElement(0x0008, 0x0060, gdcm::VR::CS, "CT"));
+    ds.Replace(textElement(0x0020, 0x000e, gdcm::VR::UI, uids.Generate()));
+    const std::string folder = dir.file("gdcm");
+    std::filesystem::create_directories(folder);
+    writer.SetFileName((folder + "/ct.dcm").c_str());
+    ASSERT_TRUE(writer.Write());
+
+    auto read = openCtSource(folder, CtLoadParams());
+    expectSameGeometry(read->header().geometry, g, "GDCM's Enhanced CT");
+    const auto b = slicesOf(*read);
+    std::size_t differing = 0;
+    for (int k = 0; k < kNz; ++k)
+        for (std::size_t v = 0; v < slice.size(); ++v)
+            differing += b[std::size_t(k)][v] != float(stored[std::size_t(k) * slice.size() + v]);
+    EXPECT_EQ(differing, 0u);
+}
+
+// A frame may carry its own rescale (PixelValueTransformation in its per-frame group): that
+// frame's values follow it, the others keep the shared one.
+TEST(EnhancedCt, AFramesOwnRescaleIsUsedForThatFrameOnly) {
+    TempDir dir;
+    ObliqueSource source;
+    CtWriteOptions w;
+    w.dicomMultiFrame = true;
+    const std::string folder = dir.file("multi");
+    writeCtVolume(folder, CtFormat::Dicom, source, w);
+    const auto before = slicesOf(*openCtSource(folder, CtLoadParams()));
+    editFrame(multiFrameFile(folder), 3, [](gdcm::DataSet& own) {
+        own.Insert(groupOf(0x0028, 0x9145, textElement(0x0028, 0x1052, gdcm::VR::DS, "-1000")));
+    });
+    const auto after = slicesOf(*openCtSource(folder, CtLoadParams()));
+    // Shared intercept −1024, frame 3's own −1000 (slope 1 by default): +24 HU on that frame.
+    for (int k = 0; k < kNz; ++k) {
+        std::size_t wrong = 0;
+        for (std::size_t v = 0; v < before[std::size_t(k)].size(); ++v)
+            wrong += after[std::size_t(k)][v] != before[std::size_t(k)][v] + (k == 3 ? 24.0f : 0.0f);
+        EXPECT_EQ(wrong, 0u) << "slice " << k;
+    }
+}
+
+// What cannot be placed is refused with the file, the frame and what was expected.
+TEST(EnhancedCt, FramesThatCannotBePlacedAreRefusedNamingFileAndFrame) {
+    TempDir dir;
+    ObliqueSource source;
+    CtWriteOptions w;
+    w.dicomMultiFrame = true;
+    const auto fresh = [&](const std::string& name) {
+        const std::string folder = dir.file(name);
+        writeCtVolume(folder, CtFormat::Dicom, source, w);
+        return folder;
+    };
+    {
+        const std::string folder = fresh("no-per-frame");
+        editDicom(multiFrameFile(folder), [](gdcm::DataSet& ds) { ds.Remove(gdcm::Tag(0x5200, 0x9230)); });
+        const std::string m = refusal(folder);
+        EXPECT_NE(m.find(multiFrameFile(folder)), std::string::npos) << m;
+        EXPECT_NE(m.find("PerFrameFunctionalGroupsSequence (5200,9230)"), std::string::npos) << m;
+    }
+    {
+        const std::string folder = fresh("turned-frame");
+        editFrame(multiFrameFile(folder), 5, [](gdcm::DataSet& own) {
+            own.Insert(groupOf(0x0020, 0x9116, textElement(0x0020, 0x0037, gdcm::VR::DS, "0\\1\\0\\1\\0\\0")));
+        });
+        const std::string m = refusal(folder);
+        EXPECT_NE(m.find("mixed orientations"), std::string::npos) << m;
+        EXPECT_NE(m.find("(frame 6)"), std::string::npos) << m;
+    }
+    {
+        const std::string folder = fresh("repeated-position");
+        const Vec3d p = source.header().geometry.indexToWorld(Vec3d(0, 0, 1));
+        editFrame(multiFrameFile(folder), 2, [&](gdcm::DataSet& own) {
+            std::ostringstream t;
+            t.precision(12);
+            t << p[0] << "\\" << p[1] << "\\" << p[2];
+            own.Replace(groupOf(0x0020, 0x9113, textElement(0x0020, 0x0032, gdcm::VR::DS, t.str())));
+        });
+        const std::string m = refusal(folder);
+        EXPECT_NE(m.find("duplicate slice position"), std::string::npos) << m;
+        EXPECT_NE(m.find("(frame 2)"), std::string::npos) << m;
+        EXPECT_NE(m.find("(frame 3)"), std::string::npos) << m;
+    }
+    {
+        const std::string folder = fresh("bad-count");
+        editDicom(multiFrameFile(folder), [](gdcm::DataSet& ds) {
+            ds.Replace(textElement(0x0028, 0x0008, gdcm::VR::IS, "12x"));
+        });
+        const std::string m = refusal(folder);
+        EXPECT_NE(m.find("NumberOfFrames (0028,0008)"), std::string::npos) << m;
+        EXPECT_NE(m.find("'12x'"), std::string::npos) << m;
+    }
+}
