@@ -45,6 +45,10 @@ target_include_directories(engine_tests SYSTEM PRIVATE ${NIFTI_INCLUDE_DIR}/.. $
 add_dependencies(engine_tests ctfix)
 target_compile_definitions(engine_tests PRIVATE CTFIX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(engine_tests DISCOVERY_TIMEOUT 60)
+# ITK's NRRD reader for the outputs Slicer and ITK-SNAP read: its headers in one file only.
+target_sources(engine_tests PRIVATE support/itk_nrrd.cpp)
+target_link_libraries(engine_tests PRIVATE ${ITK_LIBRARIES})
+target_include_directories(engine_tests SYSTEM PRIVATE ${ITK_INCLUDE_DIRS})
 
 # The level-set sweep over voxel sizes, cortices, samplings and seeds (scripts/level_set_sweep.py
 # runs all of it; the unit tests a spread subset).

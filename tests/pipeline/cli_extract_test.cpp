@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: Apache-2.0
 // ctfix extract end to end: outputs, report, stage grids; bad parameters write nothing.
+#include "tests/support/itk_nrrd.h"
 #include "tests/support/test_support.h"
 
 #include "engine/io/markups.h"
@@ -13,6 +14,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <cstdint>
 #include <cstdlib>
 #include <sys/wait.h>
@@ -314,10 +316,26 @@ TEST(CliExtract, TheStagesAreASlicerSegmentationOverTheCt) {
                 onR += v[6];
             }
     file.close();
-    nrrdNuke(nrrd);
     EXPECT_EQ(differ, 0u);
     EXPECT_GT(onChi, 1000u);
     EXPECT_GT(onR, 100u);
+    // ITK (Slicer's and ITK-SNAP's reader) reads the same file as a 3-D image of 7 components
+    // per voxel with the same geometry and the same bytes.
+    const testing_support::ItkNrrd itk = testing_support::readNrrdWithItk(p.dir.file("x/stages.seg.nrrd"));
+    EXPECT_EQ(itk.dimensions, 3u);
+    EXPECT_EQ(itk.components, L);
+    EXPECT_EQ(itk.componentType, "unsigned_char");
+    ASSERT_EQ(itk.size.size(), 3u);
+    for (int a = 0; a < 3; ++a) {
+        EXPECT_EQ(itk.size[std::size_t(a)], nrrd->axis[a + 1].size);
+        EXPECT_NEAR(itk.origin[std::size_t(a)], nrrd->spaceOrigin[a], 1e-6);
+        for (int c = 0; c < 3; ++c)
+            EXPECT_NEAR(itk.spacing[std::size_t(a)] * itk.direction[std::size_t(a)][std::size_t(c)],
+                        nrrd->axis[a + 1].spaceDirection[c], 1e-6);
+    }
+    ASSERT_EQ(itk.bytes.size(), L * nx * ny * nz);
+    EXPECT_EQ(std::memcmp(itk.bytes.data(), data, itk.bytes.size()), 0);
+    nrrdNuke(nrrd);
 }
 
 // `ctfix view` starts vdb_view with the stages on its standard input (vdb_view reads stdin
