@@ -435,7 +435,8 @@ struct DecisionScratch {
     explicit DecisionScratch(int span)
         : rowF(std::size_t(span * span)), rowB(std::size_t(span * span)),
           rowNormals(std::size_t(span) * std::size_t(span) * std::size_t(kMaxBoxLeaves)), col(std::size_t(span * span * 8)),
-          slide(std::size_t(span * 64)), sumF(512), sumB(512) {}
+          slide(std::size_t(span * 64)), sumF(512), sumB(512), filledF(std::size_t(span)), filledB(std::size_t(span)),
+          filledA(std::size_t(span)) {}
     /// Rows of the W boxes: for local (x, y) in [−k, 8+k), the front / bone-front bits of z in
     /// [−k, 8+k) as one word.
     std::vector<std::uint64_t> rowF, rowB;
@@ -448,6 +449,10 @@ struct DecisionScratch {
     /// |W ∪ {p}| and its bone part for every point of a leaf with many points to count, and
     /// the scratch of leafBoxCounts.
     std::vector<std::uint32_t> col, slide, sumF, sumB;
+    /// Per box x, bit y: the row (x, y) holds a front point (F), a bone front point (B), an air
+    /// front point (A): the loops over a box's rows visit only those (a front is a sheet, so
+    /// many rows of its boxes are empty).
+    std::vector<std::uint64_t> filledF, filledB, filledA;
 };
 
 /// The ball of detail::NormalBall laid out for InsideRows: per row, its place relative to the
@@ -1004,6 +1009,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
           std::vector<std::uint64_t>& rowB = scratch.rowB;
           std::vector<const Vec3f*>& rowNormals = scratch.rowNormals;
           std::vector<std::uint32_t>&col = scratch.col, &slide = scratch.slide, &sumF = scratch.sumF, &sumB = scratch.sumB;
+          std::uint64_t *filledF = scratch.filledF.data(), *filledB = scratch.filledB.data(), *filledA = scratch.filledA.data();
           const auto decideLeaf = [&](LeafState& s) {
             const Coord o = s.origin;
             const bool nearBone = s.boneWithinK > 0;
@@ -1104,7 +1110,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     ry1 = y1 + 2 * k;
                 }
                 const std::uint64_t keep = span >= 64 ? ~std::uint64_t(0) : ((std::uint64_t(1) << span) - 1);
-                for (int x = rx0; x <= rx1; ++x)
+                for (int x = rx0; x <= rx1; ++x) {
+                    filledF[x] = filledB[x] = filledA[x] = 0;
                     for (int y = ry0; y <= ry1; ++y) {
                         std::uint64_t f = 0, b = 0;
                         const Vec3f** segments = rowNormals.data() + std::size_t(x * span + y) * kMaxBoxLeaves;
@@ -1121,15 +1128,21 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                                 b |= bb >> -shift;
                             }
                         });
-                        rowF[std::size_t(x * span + y)] = f & keep;
-                        rowB[std::size_t(x * span + y)] = b & keep;
+                        f &= keep;
+                        b &= keep;
+                        rowF[std::size_t(x * span + y)] = f;
+                        rowB[std::size_t(x * span + y)] = b;
+                        filledF[x] |= std::uint64_t(f != 0) << y;
+                        filledB[x] |= std::uint64_t(b != 0) << y;
+                        filledA[x] |= std::uint64_t((f & ~b) != 0) << y;
                     }
+                }
                 if (leafSums) {
                     leafBoxCounts(rowF.data(), k, col.data(), slide.data(), sumF.data());
                     leafBoxCounts(rowB.data(), k, col.data(), slide.data(), sumB.data());
                 }
             }
-            const std::uint64_t zwindow = (std::uint64_t(1) << (2 * k + 1)) - 1;
+            const std::uint64_t zwindow = (std::uint64_t(1) << (2 * k + 1)) - 1, ywindow = zwindow;
             // Cones of the box region's air and bone normals, merged from the leaves' cones
             // when a support count first needs one.
             ConeVerdict regionCone[2];
@@ -1159,8 +1172,8 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                     bone = sumB[std::size_t((x << 6) | bit)];
                 } else {
                     for (int bx = x; bx <= x + 2 * k; ++bx)
-                        for (int by = y; by <= y + 2 * k; ++by) {
-                            const std::size_t r = std::size_t(bx * span + by);
+                        for (std::uint64_t ys = filledF[bx] & (ywindow << y); ys; ys &= ys - 1) {
+                            const std::size_t r = std::size_t(bx * span + __builtin_ctzll(ys));
                             total += std::uint32_t(__builtin_popcountll(rowF[r] & zmask));
                             bone += std::uint32_t(__builtin_popcountll(rowB[r] & zmask));
                         }
@@ -1194,9 +1207,10 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
                 }
                 if (all < 0) return false;  // need ≥ 1
                 const std::size_t selfRow = std::size_t((x + k) * span + y + k);
+                const std::uint64_t* filled = isBone ? filledB : filledA;
                 for (int bx = x; bx <= x + 2 * k; ++bx)
-                    for (int by = y; by <= y + 2 * k; ++by) {
-                        const std::size_t r = std::size_t(bx * span + by);
+                    for (std::uint64_t ys = filled[bx] & (ywindow << y); ys; ys &= ys - 1) {
+                        const std::size_t r = std::size_t(bx * span + __builtin_ctzll(ys));
                         std::uint64_t q = (isBone ? rowB[r] : rowF[r] & ~rowB[r]) & zmask;
                         if (r == selfRow) q &= ~(std::uint64_t(1) << (z + k));  // W excludes p
                         if (!q) continue;
