@@ -173,13 +173,68 @@ void appendMultiFrame(const std::string& file, const std::string& count, std::ve
         t.ipp = parseDs(value(kPlanePosition, kImagePosition).c_str());
         t.iop = parseDs(value(kPlaneOrientation, kImageOrientation).c_str());
         t.ps = parseDs(value(kPixelMeasures, kPixelSpacing).c_str());
-        const auto slope = parseDs(value(kPixelValueTransformation, kRescaleSlope).c_str());
-        const auto intercept = parseDs(value(kPixelValueTransformation, kRescaleIntercept).c_str());
-        if (slope.size() == 1 || intercept.size() == 1)
-            t.rescale = std::make_pair(slope.size() == 1 ? slope[0] : 1.0, intercept.size() == 1 ? intercept[0] : 0.0);
+        // A rescale that is there but cannot be read is refused: defaulting it would shift every HU.
+        const auto rescaleTag = [&](const gdcm::Tag& tag, const char* name, double fallback, bool& present) {
+            const std::string text = value(kPixelValueTransformation, tag);
+            present = present || !text.empty();
+            if (text.empty()) return fallback;
+            const auto v = parseDs(text.c_str());
+            if (v.size() != 1 || !std::isfinite(v[0]))
+                throw InvalidInput(t.name() + ": " + name + " is not one number ('" + text + "')");
+            return v[0];
+        };
+        bool present = false;
+        const double slope = rescaleTag(kRescaleSlope, "RescaleSlope (0028,1053)", 1.0, present);
+        const double intercept = rescaleTag(kRescaleIntercept, "RescaleIntercept (0028,1052)", 0.0, present);
+        if (present) t.rescale = std::make_pair(slope, intercept);
         frames.push_back(std::move(t));
     }
 }
+
+/// A library's message on one line (GDCM's span several).
+std::string oneLine(const char* what) {
+    std::string t = what ? what : "";
+    std::replace(t.begin(), t.end(), '\n', ' ');
+    return trimmed(t.c_str());
+}
+
+/// Enhanced CT and Legacy Converted Enhanced CT Image Storage: frames placed by functional groups.
+bool enhancedClass(const std::string& sopClass) {
+    return sopClass == "1.2.840.10008.5.1.4.1.1.2.1" || sopClass == "1.2.840.10008.5.1.4.1.1.2.2";
+}
+
+/// A file whose frames are placed by functional groups: more than one frame, or an enhanced
+/// class (which may hold a single frame, its geometry still in the groups).
+bool isMultiFrame(const gdcm::Scanner& scanner, const std::string& f) {
+    const std::string count = trimmed(scanner.GetValue(f.c_str(), kNumberOfFrames));
+    return (!count.empty() && count != "1") || enhancedClass(trimmed(scanner.GetValue(f.c_str(), kSopClassUid)));
+}
+
+/// The slices a file holds (its NumberOfFrames where that is a count, else 1).
+std::size_t framesIn(const gdcm::Scanner& scanner, const std::string& f) {
+    try {
+        const long n = std::stol(trimmed(scanner.GetValue(f.c_str(), kNumberOfFrames)));
+        return n > 1 ? std::size_t(n) : 1;
+    } catch (const std::exception&) {
+        return 1;
+    }
+}
+
+std::string filesAndSlices(std::size_t files, std::size_t slices) {
+    std::string t = std::to_string(files) + (files == 1 ? " file" : " files");
+    if (slices != files) t += ", " + std::to_string(slices) + " slices";
+    return t;
+}
+
+/// GDCM's region reader, with the state of its stream: its raw read does not say when the
+/// pixel data ends before the frame asked for.
+class FrameReader final : public gdcm::ImageRegionReader {
+public:
+    bool streamGood() const {
+        const std::istream* in = GetStreamPtr();
+        return in && in->good();
+    }
+};
 
 class DicomSliceSource final : public SliceSource {
 public:
@@ -246,6 +301,7 @@ public:
         };
         std::map<std::string, std::vector<std::string>> bySeries;
         std::map<std::string, std::string> modalityOf;
+        std::map<std::string, std::size_t> slicesOf;  // a multi-frame file counts its frames
         std::size_t dicomFiles = 0;
         for (const auto& f : files) {
             if (!scanner.IsKey(f.c_str())) continue;
@@ -253,6 +309,7 @@ public:
             const std::string uid = seriesKey(f);
             bySeries[uid].push_back(f);
             modalityOf[uid] = trimmed(scanner.GetValue(f.c_str(), kModality));
+            slicesOf[uid] += framesIn(scanner, f);
         }
         if (dicomFiles == 0)
             throw InvalidInput(folder + ": no DICOM files found (" + std::to_string(files.size()) +
@@ -267,8 +324,7 @@ public:
             if (!bySeries.count(wantedSeries)) {
                 std::string list;
                 for (const auto& [uid, f] : bySeries)
-                    list += "\n  " + uid + " (" + modalityOf[uid] + ", " + std::to_string(f.size()) +
-                            " files)";
+                    list += "\n  " + uid + " (" + modalityOf[uid] + ", " + filesAndSlices(f.size(), slicesOf[uid]) + ")";
                 throw InvalidInput(folder + ": no series with --series " + wantedSeries +
                                    "; series found:" + list);
             }
@@ -279,8 +335,8 @@ public:
             for (const auto& [uid, f] : bySeries) {
                 found += " " + (modalityOf[uid].empty() ? std::string("?") : modalityOf[uid]) + "(" +
                          std::to_string(f.size()) + ")";
-                if (modalityOf[uid] == "CT" && f.size() > best) {
-                    best = f.size();
+                if (modalityOf[uid] == "CT" && slicesOf[uid] > best) {  // the most slices
+                    best = slicesOf[uid];
                     chosen = uid;
                 }
             }
@@ -290,7 +346,7 @@ public:
             for (const auto& [uid, f] : bySeries)
                 if (uid != chosen)
                     mHeader.notes.push_back("ignored series " + uid + " (" + modalityOf[uid] + ", " +
-                                            std::to_string(f.size()) + " files); use --series");
+                                            filesAndSlices(f.size(), slicesOf[uid]) + "); use --series");
         }
         if (modalityOf[chosen] != "CT")
             mHeader.notes.push_back("series modality is '" + modalityOf[chosen] + "', not CT");
@@ -312,9 +368,17 @@ public:
                 trimmed(scanner.GetValue(f.c_str(), kColumns)) != cols)
                 throw InvalidInput(folder + ": mixed image sizes in series " + chosen + " (" + f +
                                    " differs from " + first + ")");
-            const std::string count = trimmed(scanner.GetValue(f.c_str(), kNumberOfFrames));
-            if (!count.empty() && count != "1") {
-                appendMultiFrame(f, count, frames);
+            if (isMultiFrame(scanner, f)) {
+                const std::string count = trimmed(scanner.GetValue(f.c_str(), kNumberOfFrames));
+                try {
+                    appendMultiFrame(f, count.empty() ? "1" : count, frames);
+                } catch (const InvalidInput&) {
+                    throw;
+                } catch (const IoError&) {
+                    throw;
+                } catch (const std::exception& e) {  // GDCM's own, on a damaged header or sequence
+                    throw IoError(f, "cannot read the multi-frame DICOM header (" + oneLine(e.what()) + ")");
+                }
                 ++mMultiFrameFiles;
                 continue;
             }
@@ -343,7 +407,10 @@ public:
             if (std::abs(t.ps[0] - ps[0]) > 1e-4 || std::abs(t.ps[1] - ps[1]) > 1e-4)
                 throw InvalidInput(folder + ": mixed pixel spacing in series " + chosen + " (" + t.name() +
                                    " differs from " + f0.name() + ")");
-            if (t.ipp.size() != 3) throw InvalidInput(t.name() + ": missing or bad ImagePositionPatient");
+            if (t.ipp.size() != 3)
+                throw InvalidInput(t.name() + ": missing or bad ImagePositionPatient" +
+                                   (t.frame >= 0 ? " (expected in PlanePositionSequence (0020,9113) of its per-frame functional group)"
+                                                 : ""));
             SliceFile sl;
             sl.path = t.file;
             sl.frame = t.frame;
@@ -543,7 +610,7 @@ private:
 
     void readFileSlice(std::size_t k, float* out) {
         const SliceFile& s = mSlices.at(k);
-        const AbortGuard guard(s.path);  // reading and decoding
+        const AbortGuard guard(s.name());  // reading and decoding
         if (s.frame >= 0) {
             readFrame(s, out);
             return;
@@ -562,23 +629,38 @@ private:
     /// One frame of a multi-frame file, decoded on its own (GDCM's region reader: the file's
     /// header is read once, each frame's pixels when asked for).
     void readFrame(const SliceFile& s, float* out) {
-        if (!mFrameReader || mFrameReaderPath != s.path) {
+        std::vector<char> buffer;
+        try {
+            if (!mFrameReader || mFrameReaderPath != s.path) {
+                mFrameReader.reset();
+                auto reader = std::make_unique<FrameReader>();
+                reader->SetFileName(s.path.c_str());
+                if (!reader->ReadInformation()) throw IoError(s.path, "cannot read the multi-frame DICOM image");
+                mFrameReader = std::move(reader);
+                mFrameReaderPath = s.path;
+            }
+            checkImage(mFrameReader->GetImage(), s.name());
+            const auto& d = mHeader.geometry.dims;
+            gdcm::BoxRegion box;
+            box.SetDomain(0, unsigned(d[0] - 1), 0, unsigned(d[1] - 1), unsigned(s.frame), unsigned(s.frame));
+            mFrameReader->SetRegion(box);
+            buffer.resize(mFrameReader->ComputeBufferLength());
+            if (buffer.empty() || !mFrameReader->ReadIntoBuffer(buffer.data(), buffer.size()))
+                throw IoError(s.name(), "cannot decode the frame's pixel data (unsupported or corrupt compression)");
+            if (!mFrameReader->streamGood())
+                throw IoError(s.name(), "the pixel data ends before this frame (a truncated file, or NumberOfFrames "
+                                        "larger than the frames stored)");
+        } catch (const InvalidInput&) {
             mFrameReader.reset();
-            auto reader = std::make_unique<gdcm::ImageRegionReader>();
-            reader->SetFileName(s.path.c_str());
-            if (!reader->ReadInformation()) throw IoError(s.path, "cannot read the multi-frame DICOM image");
-            mFrameReader = std::move(reader);
-            mFrameReaderPath = s.path;
+            throw;
+        } catch (const IoError&) {
+            mFrameReader.reset();
+            throw;
+        } catch (const std::exception& e) {  // GDCM's own, e.g. on a damaged fragment table
+            mFrameReader.reset();
+            throw IoError(s.name(), "cannot read the frame's pixel data (" + oneLine(e.what()) + ")");
         }
         const gdcm::Image& image = mFrameReader->GetImage();
-        checkImage(image, s.name());
-        const auto& d = mHeader.geometry.dims;
-        gdcm::BoxRegion box;
-        box.SetDomain(0, unsigned(d[0] - 1), 0, unsigned(d[1] - 1), unsigned(s.frame), unsigned(s.frame));
-        mFrameReader->SetRegion(box);
-        std::vector<char> buffer(mFrameReader->ComputeBufferLength());
-        if (buffer.empty() || !mFrameReader->ReadIntoBuffer(buffer.data(), buffer.size()))
-            throw IoError(s.name(), "cannot decode the frame's pixel data (unsupported or corrupt compression)");
         const auto rescale = s.rescale.value_or(std::make_pair(image.GetSlope(), image.GetIntercept()));
         toHu(image, buffer, rescale.first, rescale.second, s.name(), out);
     }
@@ -637,7 +719,7 @@ private:
     std::array<std::pair<std::size_t, std::vector<float>>, 2> mCache{{{std::size_t(-1), {}}, {std::size_t(-1), {}}}};
     int mNextSlot = 0;
     std::size_t mMultiFrameFiles = 0;
-    std::unique_ptr<gdcm::ImageRegionReader> mFrameReader;  ///< the multi-frame file being read
+    std::unique_ptr<FrameReader> mFrameReader;  ///< the multi-frame file being read
     std::string mFrameReaderPath;
 };
 
@@ -748,11 +830,16 @@ struct SeriesTags {
 
 /// One Enhanced CT Image Storage file (PS3.3 A.38) holding every slice as a frame: orientation,
 /// pixel spacing and rescale in the shared functional groups, each frame's position in its own.
-void writeEnhancedCt(const std::string& file, SliceSource& source, const CtWriteOptions& options,
+void writeEnhancedCt(const std::string& folder, const std::string& file, SliceSource& source, const CtWriteOptions& options,
                      const SeriesTags& tags, const std::string& instance, ProgressScope& scope) {
     const VolumeGeometry& g = source.header().geometry;
     const auto frames = std::size_t(g.dims[2]);
     const auto count = std::size_t(g.dims[0] * g.dims[1]);
+    // Uncompressed pixel data longer than 0xfffffffe bytes has no length DICOM can give it.
+    if (double(count) * double(frames) * 2.0 > double(0xfffffffeu))
+        throw InvalidInput(folder + ": " + std::to_string(frames) + " frames of " + std::to_string(g.dims[0]) + " x " +
+                           std::to_string(g.dims[1]) +
+                           " pixels are more than one multi-frame DICOM file holds (4 GiB); write one file per slice");
     // Frame f of the file holds slice sliceOf[f] (in random order when shuffling).
     std::vector<std::size_t> sliceOf(frames), frameOf(frames);
     for (std::size_t k = 0; k < frames; ++k) sliceOf[k] = k;
@@ -776,7 +863,7 @@ void writeEnhancedCt(const std::string& file, SliceSource& source, const CtWrite
     if (options.dicomCompression != DicomCompression::None) {
         change.SetTransferSyntax(compressedSyntax(options.dicomCompression));
         change.SetInput(*image);
-        if (!change.Change()) throw IoError(file, "cannot compress the multi-frame DICOM image");
+        if (!change.Change()) throw IoError(folder, "cannot compress the multi-frame DICOM image");
         out = &change.GetOutput();
     }
 
@@ -784,7 +871,22 @@ void writeEnhancedCt(const std::string& file, SliceSource& source, const CtWrite
     gdcm::DataSet& ds = writer.GetFile().GetDataSet();
     writer.GetFile().GetHeader().SetDataSetTransferSyntax(out->GetTransferSyntax());
     tags.put(ds, "1.2.840.10008.5.1.4.1.1.2.1", instance);  // Enhanced CT Image Storage
-    ds.Replace(textElement(gdcm::Tag(0x0008, 0x0008), gdcm::VR::CS, "ORIGINAL\\PRIMARY\\AXIAL\\NONE"));
+    ds.Replace(textElement(gdcm::Tag(0x0008, 0x0008), gdcm::VR::CS, "DERIVED\\PRIMARY\\VOLUME\\NONE"));
+    // One stack, its frames indexed by InStackPositionNumber (PS3.3 C.7.6.17), so that readers
+    // that order frames by their dimension index (not only by position) find the stack order.
+    const std::string organisation = gdcm::UIDGenerator().Generate();
+    {
+        gdcm::DataSet index;
+        gdcm::Attribute<0x0020, 0x9165> pointer;
+        pointer.SetValue(gdcm::Tag(0x0020, 0x9057));
+        gdcm::Attribute<0x0020, 0x9167> group;
+        group.SetValue(gdcm::Tag(0x0020, 0x9111));
+        index.Insert(pointer.GetAsDataElement());
+        index.Insert(group.GetAsDataElement());
+        index.Insert(textElement(gdcm::Tag(0x0020, 0x9164), gdcm::VR::UI, organisation));
+        ds.Replace(sequenceOf(gdcm::Tag(0x0020, 0x9222), {index}));
+        ds.Replace(groupOf(gdcm::Tag(0x0020, 0x9221), {textElement(gdcm::Tag(0x0020, 0x9164), gdcm::VR::UI, organisation)}));
+    }
     gdcm::Attribute<0x0020, 0x0013> instanceNumber = {1};
     ds.Replace(instanceNumber.GetAsDataElement());
     gdcm::Attribute<0x0028, 0x0002> samples = {1};
@@ -813,12 +915,21 @@ void writeEnhancedCt(const std::string& file, SliceSource& source, const CtWrite
     shared.Insert(groupOf(kPixelValueTransformation, {textElement(kRescaleIntercept, gdcm::VR::DS, "-1024"),
                                                       textElement(kRescaleSlope, gdcm::VR::DS, "1"),
                                                       textElement(gdcm::Tag(0x0028, 0x1054), gdcm::VR::LO, "HU")}));
+    shared.Insert(groupOf(gdcm::Tag(0x0018, 0x9329),
+                          {textElement(gdcm::Tag(0x0008, 0x9007), gdcm::VR::CS, "DERIVED\\PRIMARY\\VOLUME\\NONE")}));
     ds.Replace(sequenceOf(kSharedGroups, {shared}));
     std::vector<gdcm::DataSet> perFrame(frames);
     for (std::size_t f = 0; f < frames; ++f) {
         const Vec3d pos = g.indexToWorld(Vec3d(0.0, 0.0, double(sliceOf[f])));
         gdcm::Attribute<0x0020, 0x9057> inStack = {std::uint32_t(sliceOf[f] + 1)};
-        perFrame[f].Insert(groupOf(gdcm::Tag(0x0020, 0x9111), {inStack.GetAsDataElement()}));
+        // DimensionIndexValues (UL, 1-n values): one, the stack position.
+        const std::uint32_t position = std::uint32_t(sliceOf[f] + 1);
+        gdcm::DataElement dimensionIndex(gdcm::Tag(0x0020, 0x9157));
+        dimensionIndex.SetVR(gdcm::VR::UL);
+        dimensionIndex.SetByteValue(reinterpret_cast<const char*>(&position), 4);
+        perFrame[f].Insert(groupOf(gdcm::Tag(0x0020, 0x9111),
+                                   {textElement(gdcm::Tag(0x0020, 0x9056), gdcm::VR::SH, "1"), inStack.GetAsDataElement(),
+                                    dimensionIndex}));
         perFrame[f].Insert(groupOf(kPlanePosition, {textElement(kImagePosition, gdcm::VR::DS,
                                                                 dsText(pos[0]) + "\\" + dsText(pos[1]) + "\\" +
                                                                     dsText(pos[2]))}));
@@ -826,7 +937,7 @@ void writeEnhancedCt(const std::string& file, SliceSource& source, const CtWrite
     ds.Replace(sequenceOf(kPerFrameGroups, perFrame));
     ds.Replace(out->GetDataElement());
     writer.SetFileName(file.c_str());
-    if (!writer.Write()) throw IoError(file, "cannot write the multi-frame DICOM file");
+    if (!writer.Write()) throw IoError(folder, "cannot write the multi-frame DICOM file");
     scope.setFraction(1.0);
 }
 
@@ -851,7 +962,7 @@ void writeDicom(const std::string& folder, SliceSource& source, const CtWriteOpt
     tags.description = source.header().description;
     ProgressScope scope(progress, "write dicom");
     if (options.dicomMultiFrame) {
-        writeEnhancedCt((fs::path(staged.tempPath()) / "enhanced_ct.dcm").string(), source, options, tags,
+        writeEnhancedCt(folder, (fs::path(staged.tempPath()) / "enhanced_ct.dcm").string(), source, options, tags,
                         uids.Generate(), scope);
         staged.commit();
         return;

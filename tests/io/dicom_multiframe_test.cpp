@@ -298,3 +298,144 @@ TEST(EnhancedCt, FramesThatCannotBePlacedAreRefusedNamingFileAndFrame) {
         EXPECT_NE(m.find("'12x'"), std::string::npos) << m;
     }
 }
+
+namespace {
+
+/// Slice `k` of a source as a volume of one slice (its own position).
+class OneSlice final : public SliceSource {
+public:
+    OneSlice(SliceSource& inner, int k) : mInner(inner), mK(k) {
+        mHeader = inner.header();
+        mHeader.geometry.origin = inner.header().geometry.indexToWorld(Vec3d(0, 0, k));
+        mHeader.geometry.dims[2] = 1;
+    }
+    const CtHeader& header() const override { return mHeader; }
+    void readSlice(std::int64_t, float* out) override { mInner.readSlice(mK, out); }
+
+private:
+    SliceSource& mInner;
+    int mK;
+    CtHeader mHeader;
+};
+
+/// The text of tag (group, element) of `file`.
+std::string tagText(const std::string& file, std::uint16_t group, std::uint16_t element) {
+    gdcm::Reader r;
+    r.SetFileName(file.c_str());
+    EXPECT_TRUE(r.Read()) << file;
+    const gdcm::DataSet& ds = r.GetFile().GetDataSet();
+    if (!ds.FindDataElement(gdcm::Tag(group, element))) return "";
+    const gdcm::ByteValue* bv = ds.GetDataElement(gdcm::Tag(group, element)).GetByteValue();
+    return bv ? std::string(bv->GetPointer(), bv->GetLength()) : "";
+}
+
+/// The message reading every slice of `folder` ends with ("" if it does not fail).
+std::string readingFailure(const std::string& folder) {
+    try {
+        auto src = openCtSource(folder, CtLoadParams());
+        slicesOf(*src);
+    } catch (const InvalidInput& e) {
+        return e.what();
+    } catch (const IoError& e) {
+        return e.what();
+    }
+    return "";
+}
+
+}  // namespace
+
+// An Enhanced CT file may hold one frame, and a series may be several such files: each is read
+// by its class (its geometry is in the functional groups), and the slices stack as one volume.
+TEST(EnhancedCt, ASeriesOfSingleFrameEnhancedFilesStacksAsOneVolume) {
+    TempDir dir;
+    ObliqueSource source;
+    CtWriteOptions w;
+    w.dicomMultiFrame = true;
+    const std::string folder = dir.file("series");
+    std::filesystem::create_directories(folder);
+    std::string series, frame;
+    for (int k = 0; k < 3; ++k) {
+        OneSlice one(source, k);
+        const std::string part = dir.file("part" + std::to_string(k));
+        writeCtVolume(part, CtFormat::Dicom, one, w);
+        const std::string file = folder + "/slice" + std::to_string(k) + ".dcm";
+        std::filesystem::copy_file(multiFrameFile(part), file);
+        if (k == 0) {
+            series = tagText(file, 0x0020, 0x000e);
+            frame = tagText(file, 0x0020, 0x0052);
+        }
+        editDicom(file, [&](gdcm::DataSet& ds) {
+            ds.Replace(textElement(0x0020, 0x000e, gdcm::VR::UI, series));
+            ds.Replace(textElement(0x0020, 0x0052, gdcm::VR::UI, frame));
+            if (k == 1) ds.Remove(gdcm::Tag(0x0028, 0x0008));  // NumberOfFrames may be absent for one frame
+        });
+    }
+    auto read = openCtSource(folder, CtLoadParams());
+    VolumeGeometry want = source.header().geometry;
+    want.dims[2] = 3;
+    expectSameGeometry(read->header().geometry, want, "three one-frame files");
+    EXPECT_EQ(read->header().fileCount, 3);
+    const auto b = slicesOf(*read);
+    writeCtVolume(dir.file("classic"), CtFormat::Dicom, source);
+    const auto a = slicesOf(*openCtSource(dir.file("classic"), CtLoadParams()));
+    for (int k = 0; k < 3; ++k) EXPECT_TRUE(b[std::size_t(k)] == a[std::size_t(k)]) << "slice " << k;
+}
+
+// The largest CT series by slices, not by files: an Enhanced CT volume (one file of 24 frames)
+// beside a 2-file localizer of the same modality is the one loaded.
+TEST(EnhancedCt, TheSeriesWithTheMostSlicesIsChosenNotTheMostFiles) {
+    TempDir dir;
+    ObliqueSource source;
+    CtWriteOptions w;
+    w.dicomMultiFrame = true;
+    const std::string folder = dir.file("mixed");
+    writeCtVolume(folder, CtFormat::Dicom, source, w);
+    Phantom localizer(testing_support::presetParams("long-bone", 30, 30, 2, Vec3d(1.5)));
+    const std::string other = dir.file("localizer");
+    writeCtVolume(other, CtFormat::Dicom, localizer);
+    for (const auto& e : std::filesystem::directory_iterator(other))
+        std::filesystem::copy_file(e.path(), folder + "/loc_" + e.path().filename().string());
+    auto read = openCtSource(folder, CtLoadParams());
+    EXPECT_EQ(read->header().geometry.dims[2], kNz);
+    EXPECT_TRUE(hasNote(read->header(), "2 files); use --series"));
+}
+
+// Damage that only shows in the pixel data or the rescale is refused, naming file and frame:
+// uncompressed pixel data cut short, and a frame's rescale that is not a number.
+TEST(EnhancedCt, TruncatedPixelDataAndUnreadableRescaleAreRefused) {
+    TempDir dir;
+    ObliqueSource source;
+    CtWriteOptions w;
+    w.dicomMultiFrame = true;
+    {
+        const std::string folder = dir.file("short");
+        writeCtVolume(folder, CtFormat::Dicom, source, w);
+        const std::string file = multiFrameFile(folder);
+        std::filesystem::resize_file(file, std::filesystem::file_size(file) - std::uintmax_t(kNx * kNy * 2 * 3 / 2));
+        const std::string m = readingFailure(folder);
+        EXPECT_NE(m.find(file + " (frame "), std::string::npos) << m;
+        EXPECT_NE(m.find("pixel data"), std::string::npos) << m;
+    }
+    {
+        // Compressed, cut inside its last fragments: GDCM's fragment scan stops, the frame is named.
+        CtWriteOptions jpeg = w;
+        jpeg.dicomCompression = DicomCompression::JpegLossless;
+        const std::string folder = dir.file("short-jpeg");
+        writeCtVolume(folder, CtFormat::Dicom, source, jpeg);
+        const std::string file = multiFrameFile(folder);
+        std::filesystem::resize_file(file, std::filesystem::file_size(file) - 3000);
+        const std::string m = readingFailure(folder);
+        EXPECT_NE(m.find(file + " (frame "), std::string::npos) << m;
+        EXPECT_NE(m.find("pixel data"), std::string::npos) << m;
+        EXPECT_EQ(m.find('\n'), std::string::npos) << m;
+    }
+    {
+        const std::string folder = dir.file("rescale");
+        writeCtVolume(folder, CtFormat::Dicom, source, w);
+        editFrame(multiFrameFile(folder), 4, [](gdcm::DataSet& own) {
+            own.Insert(groupOf(0x0028, 0x9145, textElement(0x0028, 0x1052, gdcm::VR::DS, "-1024\\7")));
+        });
+        const std::string m = refusal(folder);
+        EXPECT_NE(m.find("(frame 5): RescaleIntercept (0028,1052) is not one number ('-1024\\7')"), std::string::npos) << m;
+    }
+}
