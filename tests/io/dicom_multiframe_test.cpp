@@ -121,10 +121,12 @@ void editFrame(const std::string& file, int f, const std::function<void(gdcm::Da
     });
 }
 
-/// The message `openCtSource` refuses `folder` with ("" if it does not).
-std::string refusal(const std::string& folder) {
+/// The message opening `folder` (and, with `readSlices`, reading every slice) fails with; ""
+/// if it does not fail.
+std::string failureOf(const std::string& folder, bool readSlices = false) {
     try {
-        openCtSource(folder, CtLoadParams());
+        auto src = openCtSource(folder, CtLoadParams());
+        if (readSlices) slicesOf(*src);
     } catch (const InvalidInput& e) {
         return e.what();
     } catch (const IoError& e) {
@@ -134,6 +136,15 @@ std::string refusal(const std::string& folder) {
 }
 
 class EnhancedCtRoundTrip : public ::testing::TestWithParam<std::tuple<DicomCompression, bool>> {};
+
+/// The oblique phantom, a folder for the files, and the options of one Enhanced CT file.
+class EnhancedCt : public ::testing::Test {
+protected:
+    EnhancedCt() { w.dicomMultiFrame = true; }
+    TempDir dir;
+    ObliqueSource source;
+    CtWriteOptions w;
+};
 
 }  // namespace
 
@@ -175,9 +186,7 @@ INSTANTIATE_TEST_SUITE_P(CompressionsAndOrders, EnhancedCtRoundTrip,
 
 // GDCM's own writer of Enhanced CT (its functional groups, not ours) read back with the geometry
 // it was given: another implementation's reading of the same standard.
-TEST(EnhancedCt, AFileFromGdcmsImageWriterIsReadWithItsGeometry) {
-    TempDir dir;
-    ObliqueSource source;
+TEST_F(EnhancedCt, AFileFromGdcmsImageWriterIsReadWithItsGeometry) {
     const VolumeGeometry& g = source.header().geometry;
     std::vector<std::int16_t> stored(std::size_t(kNx * kNy * kNz));
     std::vector<float> slice(std::size_t(kNx * kNy));
@@ -226,11 +235,7 @@ TEST(EnhancedCt, AFileFromGdcmsImageWriterIsReadWithItsGeometry) {
 
 // A frame may carry its own rescale (PixelValueTransformation in its per-frame group): that
 // frame's values follow it, the others keep the shared one.
-TEST(EnhancedCt, AFramesOwnRescaleIsUsedForThatFrameOnly) {
-    TempDir dir;
-    ObliqueSource source;
-    CtWriteOptions w;
-    w.dicomMultiFrame = true;
+TEST_F(EnhancedCt, AFramesOwnRescaleIsUsedForThatFrameOnly) {
     const std::string folder = dir.file("multi");
     writeCtVolume(folder, CtFormat::Dicom, source, w);
     const auto before = slicesOf(*openCtSource(folder, CtLoadParams()));
@@ -248,11 +253,7 @@ TEST(EnhancedCt, AFramesOwnRescaleIsUsedForThatFrameOnly) {
 }
 
 // What cannot be placed is refused with the file, the frame and what was expected.
-TEST(EnhancedCt, FramesThatCannotBePlacedAreRefusedNamingFileAndFrame) {
-    TempDir dir;
-    ObliqueSource source;
-    CtWriteOptions w;
-    w.dicomMultiFrame = true;
+TEST_F(EnhancedCt, FramesThatCannotBePlacedAreRefusedNamingFileAndFrame) {
     const auto fresh = [&](const std::string& name) {
         const std::string folder = dir.file(name);
         writeCtVolume(folder, CtFormat::Dicom, source, w);
@@ -261,7 +262,7 @@ TEST(EnhancedCt, FramesThatCannotBePlacedAreRefusedNamingFileAndFrame) {
     {
         const std::string folder = fresh("no-per-frame");
         editDicom(multiFrameFile(folder), [](gdcm::DataSet& ds) { ds.Remove(gdcm::Tag(0x5200, 0x9230)); });
-        const std::string m = refusal(folder);
+        const std::string m = failureOf(folder);
         EXPECT_NE(m.find(multiFrameFile(folder)), std::string::npos) << m;
         EXPECT_NE(m.find("PerFrameFunctionalGroupsSequence (5200,9230)"), std::string::npos) << m;
     }
@@ -270,7 +271,7 @@ TEST(EnhancedCt, FramesThatCannotBePlacedAreRefusedNamingFileAndFrame) {
         editFrame(multiFrameFile(folder), 5, [](gdcm::DataSet& own) {
             own.Insert(groupOf(0x0020, 0x9116, textElement(0x0020, 0x0037, gdcm::VR::DS, "0\\1\\0\\1\\0\\0")));
         });
-        const std::string m = refusal(folder);
+        const std::string m = failureOf(folder);
         EXPECT_NE(m.find("mixed orientations"), std::string::npos) << m;
         EXPECT_NE(m.find("(frame 6)"), std::string::npos) << m;
     }
@@ -283,7 +284,7 @@ TEST(EnhancedCt, FramesThatCannotBePlacedAreRefusedNamingFileAndFrame) {
             t << p[0] << "\\" << p[1] << "\\" << p[2];
             own.Replace(groupOf(0x0020, 0x9113, textElement(0x0020, 0x0032, gdcm::VR::DS, t.str())));
         });
-        const std::string m = refusal(folder);
+        const std::string m = failureOf(folder);
         EXPECT_NE(m.find("duplicate slice position"), std::string::npos) << m;
         EXPECT_NE(m.find("(frame 2)"), std::string::npos) << m;
         EXPECT_NE(m.find("(frame 3)"), std::string::npos) << m;
@@ -293,7 +294,7 @@ TEST(EnhancedCt, FramesThatCannotBePlacedAreRefusedNamingFileAndFrame) {
         editDicom(multiFrameFile(folder), [](gdcm::DataSet& ds) {
             ds.Replace(textElement(0x0028, 0x0008, gdcm::VR::IS, "12x"));
         });
-        const std::string m = refusal(folder);
+        const std::string m = failureOf(folder);
         EXPECT_NE(m.find("NumberOfFrames (0028,0008)"), std::string::npos) << m;
         EXPECT_NE(m.find("'12x'"), std::string::npos) << m;
     }
@@ -329,28 +330,11 @@ std::string tagText(const std::string& file, std::uint16_t group, std::uint16_t 
     return bv ? std::string(bv->GetPointer(), bv->GetLength()) : "";
 }
 
-/// The message reading every slice of `folder` ends with ("" if it does not fail).
-std::string readingFailure(const std::string& folder) {
-    try {
-        auto src = openCtSource(folder, CtLoadParams());
-        slicesOf(*src);
-    } catch (const InvalidInput& e) {
-        return e.what();
-    } catch (const IoError& e) {
-        return e.what();
-    }
-    return "";
-}
-
 }  // namespace
 
 // An Enhanced CT file may hold one frame, and a series may be several such files: each is read
 // by its class (its geometry is in the functional groups), and the slices stack as one volume.
-TEST(EnhancedCt, ASeriesOfSingleFrameEnhancedFilesStacksAsOneVolume) {
-    TempDir dir;
-    ObliqueSource source;
-    CtWriteOptions w;
-    w.dicomMultiFrame = true;
+TEST_F(EnhancedCt, ASeriesOfSingleFrameEnhancedFilesStacksAsOneVolume) {
     const std::string folder = dir.file("series");
     std::filesystem::create_directories(folder);
     std::string series, frame;
@@ -383,11 +367,7 @@ TEST(EnhancedCt, ASeriesOfSingleFrameEnhancedFilesStacksAsOneVolume) {
 
 // The largest CT series by slices, not by files: an Enhanced CT volume (one file of 24 frames)
 // beside a 2-file localizer of the same modality is the one loaded.
-TEST(EnhancedCt, TheSeriesWithTheMostSlicesIsChosenNotTheMostFiles) {
-    TempDir dir;
-    ObliqueSource source;
-    CtWriteOptions w;
-    w.dicomMultiFrame = true;
+TEST_F(EnhancedCt, TheSeriesWithTheMostSlicesIsChosenNotTheMostFiles) {
     const std::string folder = dir.file("mixed");
     writeCtVolume(folder, CtFormat::Dicom, source, w);
     Phantom localizer(testing_support::presetParams("long-bone", 30, 30, 2, Vec3d(1.5)));
@@ -402,17 +382,13 @@ TEST(EnhancedCt, TheSeriesWithTheMostSlicesIsChosenNotTheMostFiles) {
 
 // Damage that only shows in the pixel data or the rescale is refused, naming file and frame:
 // uncompressed pixel data cut short, and a frame's rescale that is not a number.
-TEST(EnhancedCt, TruncatedPixelDataAndUnreadableRescaleAreRefused) {
-    TempDir dir;
-    ObliqueSource source;
-    CtWriteOptions w;
-    w.dicomMultiFrame = true;
+TEST_F(EnhancedCt, TruncatedPixelDataAndUnreadableRescaleAreRefused) {
     {
         const std::string folder = dir.file("short");
         writeCtVolume(folder, CtFormat::Dicom, source, w);
         const std::string file = multiFrameFile(folder);
         std::filesystem::resize_file(file, std::filesystem::file_size(file) - std::uintmax_t(kNx * kNy * 2 * 3 / 2));
-        const std::string m = readingFailure(folder);
+        const std::string m = failureOf(folder, true);
         EXPECT_NE(m.find(file + " (frame "), std::string::npos) << m;
         EXPECT_NE(m.find("pixel data"), std::string::npos) << m;
     }
@@ -424,7 +400,7 @@ TEST(EnhancedCt, TruncatedPixelDataAndUnreadableRescaleAreRefused) {
         writeCtVolume(folder, CtFormat::Dicom, source, jpeg);
         const std::string file = multiFrameFile(folder);
         std::filesystem::resize_file(file, std::filesystem::file_size(file) - 3000);
-        const std::string m = readingFailure(folder);
+        const std::string m = failureOf(folder, true);
         EXPECT_NE(m.find(file + " (frame "), std::string::npos) << m;
         EXPECT_NE(m.find("pixel data"), std::string::npos) << m;
         EXPECT_EQ(m.find('\n'), std::string::npos) << m;
@@ -435,7 +411,7 @@ TEST(EnhancedCt, TruncatedPixelDataAndUnreadableRescaleAreRefused) {
         editFrame(multiFrameFile(folder), 4, [](gdcm::DataSet& own) {
             own.Insert(groupOf(0x0028, 0x9145, textElement(0x0028, 0x1052, gdcm::VR::DS, "-1024\\7")));
         });
-        const std::string m = refusal(folder);
+        const std::string m = failureOf(folder);
         EXPECT_NE(m.find("(frame 5): RescaleIntercept (0028,1052) is not one number ('-1024\\7')"), std::string::npos) << m;
     }
 }
