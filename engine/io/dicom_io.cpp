@@ -645,9 +645,26 @@ private:
             box.SetDomain(0, unsigned(d[0] - 1), 0, unsigned(d[1] - 1), unsigned(s.frame), unsigned(s.frame));
             mFrameReader->SetRegion(box);
             buffer.resize(mFrameReader->ComputeBufferLength());
-            if (buffer.empty() || !mFrameReader->ReadIntoBuffer(buffer.data(), buffer.size()))
-                throw IoError(s.name(), "cannot decode the frame's pixel data (unsupported or corrupt compression)");
-            if (!mFrameReader->streamGood())
+            if (buffer.empty()) throw IoError(s.name(), "the frame has no pixels");
+            if (mWholePath == s.path) {
+                wholeFrame(s, buffer);
+            } else if (!mFrameReader->ReadIntoBuffer(buffer.data(), buffer.size())) {
+                // GDCM decodes a frame on its own only from one fragment; DICOM lets a frame
+                // span several (PS3.5 A.4). Then the whole image is decoded once and kept.
+                if (!mFrameReader->GetFile().GetHeader().GetDataSetTransferSyntax().IsEncapsulated())
+                    throw IoError(s.name(), "cannot read the frame's pixel data");
+                gdcm::ImageReader whole;
+                whole.SetFileName(s.path.c_str());
+                if (!whole.Read()) throw IoError(s.path, "cannot read the multi-frame DICOM image");
+                mWhole.assign(whole.GetImage().GetBufferLength(), 0);
+                if (mWhole.empty() || !whole.GetImage().GetBuffer(mWhole.data())) {
+                    mWhole.clear();
+                    throw IoError(s.name(), "cannot decode the frame's pixel data (unsupported or corrupt compression)");
+                }
+                mWholePath = s.path;
+                wholeFrame(s, buffer);
+            }
+            if (mWholePath != s.path && !mFrameReader->streamGood())
                 throw IoError(s.name(), "the pixel data ends before this frame (a truncated file, or NumberOfFrames "
                                         "larger than the frames stored)");
         } catch (const InvalidInput&) {
@@ -663,6 +680,14 @@ private:
         const gdcm::Image& image = mFrameReader->GetImage();
         const auto rescale = s.rescale.value_or(std::make_pair(image.GetSlope(), image.GetIntercept()));
         toHu(image, buffer, rescale.first, rescale.second, s.name(), out);
+    }
+
+    /// Frame `s.frame` of the whole decoded image `mWhole` into `buffer` (one frame's bytes).
+    void wholeFrame(const SliceFile& s, std::vector<char>& buffer) const {
+        const std::size_t from = std::size_t(s.frame) * buffer.size();
+        if (from + buffer.size() > mWhole.size())
+            throw IoError(s.name(), "the decoded pixel data ends before this frame");
+        std::memcpy(buffer.data(), mWhole.data() + from, buffer.size());
     }
 
     /// An image a CT slice can come from: this series' size, one grey sample per pixel.
@@ -721,6 +746,8 @@ private:
     std::size_t mMultiFrameFiles = 0;
     std::unique_ptr<FrameReader> mFrameReader;  ///< the multi-frame file being read
     std::string mFrameReaderPath;
+    std::vector<char> mWhole;  ///< a multi-frame file decoded whole (frames over several fragments)
+    std::string mWholePath;
 };
 
 template <std::uint16_t G, std::uint16_t E>

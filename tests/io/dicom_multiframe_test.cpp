@@ -11,6 +11,7 @@
 #include <gdcmAttribute.h>
 #include <gdcmImageWriter.h>
 #include <gdcmReader.h>
+#include <gdcmSequenceOfFragments.h>
 #include <gdcmSequenceOfItems.h>
 #include <gdcmUIDGenerator.h>
 #include <gdcmWriter.h>
@@ -414,4 +415,39 @@ TEST_F(EnhancedCt, TruncatedPixelDataAndUnreadableRescaleAreRefused) {
         const std::string m = failureOf(folder);
         EXPECT_NE(m.find("(frame 5): RescaleIntercept (0028,1052) is not one number ('-1024\\7')"), std::string::npos) << m;
     }
+}
+
+// DICOM lets one frame's compressed stream span several fragments (PS3.5 A.4); GDCM's frame-by-
+// frame JPEG decoder takes one fragment per frame. Such a file is read through the whole-image
+// decoder instead and gives the same volume.
+TEST_F(EnhancedCt, FramesSplitOverSeveralFragmentsAreRead) {
+    CtWriteOptions jpeg = w;
+    jpeg.dicomCompression = DicomCompression::JpegLossless;
+    const std::string whole = dir.file("whole"), split = dir.file("split");
+    writeCtVolume(whole, CtFormat::Dicom, source, jpeg);
+    writeCtVolume(split, CtFormat::Dicom, source, jpeg);
+    editDicom(multiFrameFile(split), [](gdcm::DataSet& ds) {
+        gdcm::DataElement pixels = ds.GetDataElement(gdcm::Tag(0x7fe0, 0x0010));
+        const gdcm::SequenceOfFragments* in = pixels.GetSequenceOfFragments();
+        ASSERT_TRUE(in);
+        ASSERT_EQ(in->GetNumberOfFragments(), std::size_t(kNz));
+        gdcm::SmartPointer<gdcm::SequenceOfFragments> out = new gdcm::SequenceOfFragments;
+        for (std::size_t i = 0; i < in->GetNumberOfFragments(); ++i) {
+            const gdcm::ByteValue* bv = in->GetFragment(i).GetByteValue();
+            ASSERT_TRUE(bv);
+            const std::size_t n = bv->GetLength(), half = (n / 2) & ~std::size_t(1);  // even lengths
+            for (const auto& [from, length] : {std::make_pair(std::size_t(0), half), std::make_pair(half, n - half)}) {
+                gdcm::Fragment f;
+                f.SetByteValue(bv->GetPointer() + from, std::uint32_t(length));
+                out->AddFragment(f);
+            }
+        }
+        pixels.SetValue(*out);
+        ds.Replace(pixels);
+    });
+    const auto a = slicesOf(*openCtSource(whole, CtLoadParams()));
+    const auto b = slicesOf(*openCtSource(split, CtLoadParams()));
+    std::size_t differing = 0;
+    for (std::size_t k = 0; k < a.size(); ++k) differing += a[k] != b[k];
+    EXPECT_EQ(differing, 0u);
 }
