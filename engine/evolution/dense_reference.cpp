@@ -100,7 +100,7 @@ OuterFrontResult evolveOuterFrontDense(const FrontInputs& in, const OuterFrontPa
     };
 
     int stall = 0, step = 0;
-    bool reached = false;  // the front has reached the watched voxels
+    bool reached = false;  // a watched voxel has changed sign (quiet steps count from then)
     for (; step < rp.maxIterations; ++step) {
         scope.throwIfCancelled();
         computeFront();
@@ -189,7 +189,7 @@ OuterFrontResult evolveOuterFrontDense(const FrontInputs& in, const OuterFrontPa
                 }
         stats.supportComputed = stats.front;
         result.history.push_back(stats);
-        reached = reached || stats.frontWatched > 0;
+        reached = reached || stats.flippedWatched > 0;
         if (stats.flippedWatched == 0 && (reached || stats.flipped == 0)) {
             if (++stall >= rp.tauMax + 1) {
                 result.converged = true;

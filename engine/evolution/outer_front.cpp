@@ -849,7 +849,7 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
 
     clock.lap(kSetup);
     int stall = 0;
-    bool reached = false;  // the front has reached the watched voxels (quiet steps count from then)
+    bool reached = false;  // a watched voxel has changed sign (quiet steps count from then)
     int step = 0;
     const int span = kLeaf + 2 * k;
     // The decision pass's buffers, one set per thread for the whole evolution (each task of
@@ -1410,7 +1410,10 @@ OuterFrontResult evolveOuterFront(const FrontInputs& in, const OuterFrontParams&
         active = joinFront(affected, step + 1, active);
         clock.lap(kJoin);
         scope.setFraction(std::min(1.0, double(step + 1) / double(rp.maxIterations)));
-        reached = reached || stats.frontWatched > 0;
+        // Quiet steps count from the first sign change in the watched voxels, not from the first
+        // front point there: where M reaches the corners of its box, the sphere touches M at
+        // step 0 and those bone points hold while the rest of the front is still far away.
+        reached = reached || stats.flippedWatched > 0;
         // A quiet step: nothing watched flipped, once the front is there (or nothing flipped at
         // all: a front that stopped before it got there has stopped too).
         if (stats.flippedWatched == 0 && (reached || stats.flipped == 0)) {

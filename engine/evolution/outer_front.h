@@ -22,8 +22,8 @@ struct FrontInputs {
     /// If given, "the front stopped moving" (§4.3, note 8) is judged on these voxels only: the
     /// part of the front that becomes R (around M). Elsewhere — the bone's ends where the sphere
     /// cuts it, a neighbouring bone — low-support bone can erode slowly for long after. The
-    /// quiet steps are counted from the first step whose front reaches the watched voxels (the
-    /// sphere starts beyond them).
+    /// quiet steps are counted from the first step with a sign change in the watched voxels
+    /// (the sphere starts beyond them; where it touches them at once, their bone holds).
     const MaskGrid* watch = nullptr;
 };
 

@@ -12,6 +12,7 @@
 #include "tests/support/test_support.h"
 
 #include <gtest/gtest.h>
+#include <openvdb/tools/Morphology.h>
 
 #include <cmath>
 #include <cstring>
@@ -189,6 +190,61 @@ TEST(OuterFront, ShrinksToNothingInOpenAir) {
         EXPECT_EQ(r.inside->activeVoxelCount(), 0u) << "the front stalled in open air";
         EXPECT_EQ(r.front->activeVoxelCount(), 0u);
         EXPECT_LT(r.iterations, 60);
+    }
+}
+
+// The quiet steps count from the first sign change in the watched voxels, not from the first
+// front point there. Here M is a bone cube in the middle and two points at corners of its box
+// inside bone blocks (as where M reaches the edge of the working box): the sphere, built through
+// the box's corners, crosses those blocks at step 0 and their bone holds, with nothing else
+// watched near. The run must still go on until the front lies on the cube.
+TEST(OuterFront, QuietStepsCountOnlyOnceTheFrontHasChangedTheWatchedVoxels) {
+    PhantomParams p = testing_support::presetParams("long-bone", 48, 48, 48, Vec3d(1.0));
+    Phantom phantom(p);
+    const CtGrid::Ptr ct = testing_support::loadPhantom(phantom);
+    auto chi = emptyMaskLike(*ct, "chi");
+    auto region = emptyMaskLike(*ct, "region");
+    auto watch = emptyMaskLike(*ct, "watch");
+    auto none = emptyMaskLike(*ct, "none");
+    const CoordBBox cube(Coord(19), Coord(28));
+    chi->tree().fill(cube, true);
+    std::size_t cubeSurface = 0;
+    for (auto it = cube.begin(); it; ++it) {
+        const Coord c = *it;
+        const bool surface = c.x() == 19 || c.x() == 28 || c.y() == 19 || c.y() == 28 || c.z() == 19 || c.z() == 28;
+        if (!surface) continue;
+        region->tree().setValueOn(c, true);
+        ++cubeSurface;
+    }
+    for (const Coord corner : {Coord(2), Coord(45)}) {
+        CoordBBox block(corner - Coord(6), corner + Coord(6));
+        block.intersect(volumeIndexBox(*ct));
+        chi->tree().fill(block, true);
+        region->tree().setValueOn(corner, true);
+    }
+    // Watched: M and two voxels around it (the pipeline dilates M by ⌈δ/Δg⌉ + 1).
+    watch->tree().topologyUnion(region->tree());
+    openvdb::tools::dilateActiveValues(watch->tree(), 2, openvdb::tools::NN_FACE_EDGE_VERTEX);
+    FrontInputs in;
+    in.chi = chi.get();
+    in.region = region.get();
+    in.capStart = none.get();
+    in.capEnd = none.get();
+    in.watch = watch.get();
+    OuterFrontParams fp;
+    fp.holeDiameterMm = 3.0;
+    for (FrontEngine engine : {FrontEngine::Sparse, FrontEngine::DenseReference}) {
+        SCOPED_TRACE(engine == FrontEngine::Sparse ? "sparse" : "dense");
+        const OuterFrontResult r = engine == FrontEngine::Sparse ? evolveOuterFront(in, fp) : evolveOuterFrontDense(in, fp);
+        EXPECT_TRUE(r.converged);
+        // The sphere (radius ~37 voxels) reaches the cube (~7 voxels from the centre) after
+        // about 30 steps of one voxel.
+        EXPECT_GT(r.iterations, 25);
+        std::size_t onFront = 0;
+        auto acc = r.front->getConstAccessor();
+        for (auto it = region->cbeginValueOn(); it; ++it)
+            if (cube.isInside(it.getCoord()) && acc.isValueOn(it.getCoord())) ++onFront;
+        EXPECT_GE(double(onFront), 0.9 * double(cubeSurface)) << "the front did not reach the cube";
     }
 }
 
