@@ -17,7 +17,7 @@ void CtOptions::add(CLI::App& sub) {
     sub.add_option("--ct", ct, "CT: DICOM folder, .nii/.nii.gz, .nrrd/.nhdr, .mha/.mhd or .vdb")->required();
     sub.add_option("--threshold", threshold, "Bone threshold ρ0 in HU")->required();
     sub.add_option("--voxel-size", voxelSize, "Cubic voxel size in mm (default: finest spacing)");
-    sub.add_option("--series", series, "DICOM SeriesInstanceUID (default: largest CT series)");
+    sub.add_option("--series", series, "DICOM SeriesInstanceUID (default: the CT series with the most slices)");
 }
 
 engine::VolumeJob CtOptions::job() const {

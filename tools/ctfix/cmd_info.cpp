@@ -101,7 +101,7 @@ void addInfoCommand(CLI::App& app, GlobalOptions& globals, Runner& runner) {
         ->required();
     sub->add_flag("--json", o->json, "Print JSON instead of text");
     sub->add_option("--voxel-size", o->voxelSize, "Cubic voxel size in mm (default: finest spacing)");
-    sub->add_option("--series", o->series, "DICOM SeriesInstanceUID (default: largest CT series)");
+    sub->add_option("--series", o->series, "DICOM SeriesInstanceUID (default: the CT series with the most slices)");
     sub->add_option("--threshold", o->threshold,
                     "If given, keep only bone ≥ HU and a band around it (as the pipeline does)");
     addGlobalOptions(*sub, globals);

@@ -100,7 +100,7 @@ void addMeshCommand(CLI::App& app, GlobalOptions& globals, Runner& runner) {
     sub->add_option("--report", o->report, "Also write a JSON report");
     sub->add_option("--preview", o->preview, "Also write a PNG picture of the mesh (anterior view)");
     sub->add_option("--voxel-size", o->voxelSize, "Cubic voxel size in mm (default: finest spacing)");
-    sub->add_option("--series", o->series, "DICOM SeriesInstanceUID (default: largest CT series)");
+    sub->add_option("--series", o->series, "DICOM SeriesInstanceUID (default: the CT series with the most slices)");
     sub->add_flag("--force", o->force, "Replace existing outputs");
     addGlobalOptions(*sub, globals);
     sub->callback([o, &globals, &runner] { runner = [o, &globals] { return runMeshCommand(*o, globals); }; });
