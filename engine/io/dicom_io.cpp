@@ -89,20 +89,23 @@ struct SliceFile {
     std::string path;
     int frame = -1;   ///< 0-based frame of a multi-frame file; -1: a single-frame file
     Rescale rescale;  ///< the frame's own rescale (multi-frame), else the file's tags
+    std::vector<double> iop, ps, ipp;  ///< its ImageOrientationPatient, PixelSpacing, ImagePositionPatient as read
     std::string name() const { return frameName(path, frame); }
     Vec3d position;
     double along = 0.0;  ///< position along the slice normal
     Vec3d shift{0.0};    ///< in-plane offset of its position from the first slice's
 };
 
-/// What a series needs of one frame before its pixels: orientation, pixel spacing, position.
-struct FrameTags {
-    std::string file;
-    int frame = -1;
-    std::vector<double> iop, ps, ipp;
-    Rescale rescale;
-    std::string name() const { return frameName(file, frame); }
-};
+/// A NumberOfFrames value as a count in 1..65535; 0 if it is not one.
+int frameCount(const std::string& text) {
+    try {
+        std::size_t used = 0;
+        const int n = std::stoi(text, &used);
+        return used == text.size() && n >= 1 && n <= 65535 ? n : 0;
+    } catch (const std::exception&) {
+        return 0;
+    }
+}
 
 const gdcm::Tag kSharedGroups(0x5200, 0x9229);
 const gdcm::Tag kPerFrameGroups(0x5200, 0x9230);
@@ -131,15 +134,9 @@ std::optional<gdcm::DataSet> firstItem(const gdcm::DataSet& d, const gdcm::Tag& 
 
 /// The frames of a multi-frame file (`count` from its NumberOfFrames), from its functional
 /// groups (PS3.3 C.7.6.16): each frame's own group, else the shared one, else the top-level tag.
-void appendMultiFrame(const std::string& file, const std::string& count, std::vector<FrameTags>& frames) {
-    int n = 0;
-    try {
-        std::size_t used = 0;
-        n = std::stoi(count, &used);
-        if (used != count.size()) n = 0;
-    } catch (const std::exception&) {
-    }
-    if (n < 1 || n > 65535)
+void appendMultiFrame(const std::string& file, const std::string& count, std::vector<SliceFile>& frames) {
+    const int n = frameCount(count);
+    if (n == 0)
         throw InvalidInput(file + ": NumberOfFrames (0028,0008) is not a count in 1..65535 ('" + count + "')");
     gdcm::Reader reader;
     reader.SetFileName(file.c_str());
@@ -167,8 +164,8 @@ void appendMultiFrame(const std::string& file, const std::string& count, std::ve
             }
             return textOf(ds, tag);
         };
-        FrameTags t;
-        t.file = file;
+        SliceFile t;
+        t.path = file;
         t.frame = f;
         t.ipp = parseDs(value(kPlanePosition, kImagePosition).c_str());
         t.iop = parseDs(value(kPlaneOrientation, kImageOrientation).c_str());
@@ -212,12 +209,7 @@ bool isMultiFrame(const gdcm::Scanner& scanner, const std::string& f) {
 
 /// The slices a file holds (its NumberOfFrames where that is a count, else 1).
 std::size_t framesIn(const gdcm::Scanner& scanner, const std::string& f) {
-    try {
-        const long n = std::stol(trimmed(scanner.GetValue(f.c_str(), kNumberOfFrames)));
-        return n > 1 ? std::size_t(n) : 1;
-    } catch (const std::exception&) {
-        return 1;
-    }
+    return std::size_t(std::max(1, frameCount(trimmed(scanner.GetValue(f.c_str(), kNumberOfFrames)))));
 }
 
 std::string filesAndSlices(std::size_t files, std::size_t slices) {
@@ -362,7 +354,6 @@ public:
         const std::string& first = members.front();
         const std::string rows = trimmed(scanner.GetValue(first.c_str(), kRows));
         const std::string cols = trimmed(scanner.GetValue(first.c_str(), kColumns));
-        std::vector<FrameTags> frames;
         for (const auto& f : members) {
             if (trimmed(scanner.GetValue(f.c_str(), kRows)) != rows ||
                 trimmed(scanner.GetValue(f.c_str(), kColumns)) != cols)
@@ -371,7 +362,7 @@ public:
             if (isMultiFrame(scanner, f)) {
                 const std::string count = trimmed(scanner.GetValue(f.c_str(), kNumberOfFrames));
                 try {
-                    appendMultiFrame(f, count.empty() ? "1" : count, frames);
+                    appendMultiFrame(f, count.empty() ? "1" : count, mSlices);
                 } catch (const InvalidInput&) {
                     throw;
                 } catch (const IoError&) {
@@ -382,14 +373,14 @@ public:
                 ++mMultiFrameFiles;
                 continue;
             }
-            FrameTags t;
-            t.file = f;
+            SliceFile t;
+            t.path = f;
             t.iop = parseDs(scanner.GetValue(f.c_str(), kImageOrientation));
             t.ps = parseDs(scanner.GetValue(f.c_str(), kPixelSpacing));
             t.ipp = parseDs(scanner.GetValue(f.c_str(), kImagePosition));
-            frames.push_back(std::move(t));
+            mSlices.push_back(std::move(t));
         }
-        const FrameTags& f0 = frames.front();
+        const SliceFile& f0 = mSlices.front();
         const std::vector<double> iop = f0.iop, ps = f0.ps;
         if (iop.size() != 6) throw InvalidInput(f0.name() + ": missing or bad ImageOrientationPatient");
         if (ps.size() != 2) throw InvalidInput(f0.name() + ": missing or bad PixelSpacing");
@@ -398,7 +389,7 @@ public:
         const Vec3d normal = rowDir.cross(colDir);
         if (std::abs(normal.length() - 1.0) > 1e-3)
             throw InvalidInput(f0.name() + ": ImageOrientationPatient is not two orthonormal vectors");
-        for (const auto& t : frames) {
+        for (auto& t : mSlices) {
             bool same = t.iop.size() == 6 && t.ps.size() == 2;
             for (std::size_t i = 0; same && i < 6; ++i) same = std::abs(t.iop[i] - iop[i]) < 1e-4;
             if (!same)
@@ -411,13 +402,8 @@ public:
                 throw InvalidInput(t.name() + ": missing or bad ImagePositionPatient" +
                                    (t.frame >= 0 ? " (expected in PlanePositionSequence (0020,9113) of its per-frame functional group)"
                                                  : ""));
-            SliceFile sl;
-            sl.path = t.file;
-            sl.frame = t.frame;
-            sl.rescale = t.rescale;
-            sl.position = Vec3d(t.ipp[0], t.ipp[1], t.ipp[2]);
-            sl.along = sl.position.dot(normal);
-            mSlices.push_back(sl);
+            t.position = Vec3d(t.ipp[0], t.ipp[1], t.ipp[2]);
+            t.along = t.position.dot(normal);
         }
         if (mSlices.size() < 2)
             throw InvalidInput(folder + ": series " + chosen +

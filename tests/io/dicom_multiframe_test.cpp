@@ -6,6 +6,7 @@
 #include "engine/io/ct_volume.h"
 #include "engine/io/ct_writer.h"
 #include "engine/phantom/phantom.h"
+#include "tests/support/dicom_tags.h"
 #include "tests/support/test_support.h"
 
 #include <gdcmAttribute.h>
@@ -25,6 +26,8 @@
 #include <vector>
 
 using namespace engine;
+using testing_support::dicomText;
+using testing_support::editDicom;
 using testing_support::TempDir;
 
 namespace {
@@ -72,26 +75,6 @@ bool hasNote(const CtHeader& h, const std::string& words) {
 }
 
 std::string multiFrameFile(const std::string& folder) { return folder + "/enhanced_ct.dcm"; }
-
-/// Rewrites `file` after `edit` changed its data set.
-void editDicom(const std::string& file, const std::function<void(gdcm::DataSet&)>& edit) {
-    gdcm::Reader r;
-    r.SetFileName(file.c_str());
-    ASSERT_TRUE(r.Read()) << file;
-    edit(r.GetFile().GetDataSet());
-    gdcm::Writer w;
-    w.SetFile(r.GetFile());
-    w.SetFileName(file.c_str());
-    ASSERT_TRUE(w.Write()) << file;
-}
-
-gdcm::DataElement textElement(std::uint16_t group, std::uint16_t element, const gdcm::VR& vr, std::string text) {
-    if (text.size() % 2) text += ' ';
-    gdcm::DataElement de(gdcm::Tag(group, element));
-    de.SetVR(vr);
-    de.SetByteValue(text.c_str(), std::uint32_t(text.size()));
-    return de;
-}
 
 /// A one-item sequence (group, element) holding `e`.
 gdcm::DataElement groupOf(std::uint16_t group, std::uint16_t element, const gdcm::DataElement& e) {
@@ -216,9 +199,9 @@ TEST_F(EnhancedCt, AFileFromGdcmsImageWriterIsReadWithItsGeometry) {
     image.SetDataElement(pixels);
     gdcm::DataSet& ds = writer.GetFile().GetDataSet();
     gdcm::UIDGenerator uids;
-    ds.Replace(textElement(0x0008, 0x0016, gdcm::VR::UI, "1.2.840.10008.5.1.4.1.1.2.1"));
-    ds.Replace(textElement(0x0008, 0x0060, gdcm::VR::CS, "CT"));
-    ds.Replace(textElement(0x0020, 0x000e, gdcm::VR::UI, uids.Generate()));
+    ds.Replace(dicomText(0x0008, 0x0016, gdcm::VR::UI, "1.2.840.10008.5.1.4.1.1.2.1"));
+    ds.Replace(dicomText(0x0008, 0x0060, gdcm::VR::CS, "CT"));
+    ds.Replace(dicomText(0x0020, 0x000e, gdcm::VR::UI, uids.Generate()));
     const std::string folder = dir.file("gdcm");
     std::filesystem::create_directories(folder);
     writer.SetFileName((folder + "/ct.dcm").c_str());
@@ -241,7 +224,7 @@ TEST_F(EnhancedCt, AFramesOwnRescaleIsUsedForThatFrameOnly) {
     writeCtVolume(folder, CtFormat::Dicom, source, w);
     const auto before = slicesOf(*openCtSource(folder, CtLoadParams()));
     editFrame(multiFrameFile(folder), 3, [](gdcm::DataSet& own) {
-        own.Insert(groupOf(0x0028, 0x9145, textElement(0x0028, 0x1052, gdcm::VR::DS, "-1000")));
+        own.Insert(groupOf(0x0028, 0x9145, dicomText(0x0028, 0x1052, gdcm::VR::DS, "-1000")));
     });
     const auto after = slicesOf(*openCtSource(folder, CtLoadParams()));
     // Shared intercept −1024, frame 3's own −1000 (slope 1 by default): +24 HU on that frame.
@@ -270,7 +253,7 @@ TEST_F(EnhancedCt, FramesThatCannotBePlacedAreRefusedNamingFileAndFrame) {
     {
         const std::string folder = fresh("turned-frame");
         editFrame(multiFrameFile(folder), 5, [](gdcm::DataSet& own) {
-            own.Insert(groupOf(0x0020, 0x9116, textElement(0x0020, 0x0037, gdcm::VR::DS, "0\\1\\0\\1\\0\\0")));
+            own.Insert(groupOf(0x0020, 0x9116, dicomText(0x0020, 0x0037, gdcm::VR::DS, "0\\1\\0\\1\\0\\0")));
         });
         const std::string m = failureOf(folder);
         EXPECT_NE(m.find("mixed orientations"), std::string::npos) << m;
@@ -283,7 +266,7 @@ TEST_F(EnhancedCt, FramesThatCannotBePlacedAreRefusedNamingFileAndFrame) {
             std::ostringstream t;
             t.precision(12);
             t << p[0] << "\\" << p[1] << "\\" << p[2];
-            own.Replace(groupOf(0x0020, 0x9113, textElement(0x0020, 0x0032, gdcm::VR::DS, t.str())));
+            own.Replace(groupOf(0x0020, 0x9113, dicomText(0x0020, 0x0032, gdcm::VR::DS, t.str())));
         });
         const std::string m = failureOf(folder);
         EXPECT_NE(m.find("duplicate slice position"), std::string::npos) << m;
@@ -293,7 +276,7 @@ TEST_F(EnhancedCt, FramesThatCannotBePlacedAreRefusedNamingFileAndFrame) {
     {
         const std::string folder = fresh("bad-count");
         editDicom(multiFrameFile(folder), [](gdcm::DataSet& ds) {
-            ds.Replace(textElement(0x0028, 0x0008, gdcm::VR::IS, "12x"));
+            ds.Replace(dicomText(0x0028, 0x0008, gdcm::VR::IS, "12x"));
         });
         const std::string m = failureOf(folder);
         EXPECT_NE(m.find("NumberOfFrames (0028,0008)"), std::string::npos) << m;
@@ -350,8 +333,8 @@ TEST_F(EnhancedCt, ASeriesOfSingleFrameEnhancedFilesStacksAsOneVolume) {
             frame = tagText(file, 0x0020, 0x0052);
         }
         editDicom(file, [&](gdcm::DataSet& ds) {
-            ds.Replace(textElement(0x0020, 0x000e, gdcm::VR::UI, series));
-            ds.Replace(textElement(0x0020, 0x0052, gdcm::VR::UI, frame));
+            ds.Replace(dicomText(0x0020, 0x000e, gdcm::VR::UI, series));
+            ds.Replace(dicomText(0x0020, 0x0052, gdcm::VR::UI, frame));
             if (k == 1) ds.Remove(gdcm::Tag(0x0028, 0x0008));  // NumberOfFrames may be absent for one frame
         });
     }
@@ -410,7 +393,7 @@ TEST_F(EnhancedCt, TruncatedPixelDataAndUnreadableRescaleAreRefused) {
         const std::string folder = dir.file("rescale");
         writeCtVolume(folder, CtFormat::Dicom, source, w);
         editFrame(multiFrameFile(folder), 4, [](gdcm::DataSet& own) {
-            own.Insert(groupOf(0x0028, 0x9145, textElement(0x0028, 0x1052, gdcm::VR::DS, "-1024\\7")));
+            own.Insert(groupOf(0x0028, 0x9145, dicomText(0x0028, 0x1052, gdcm::VR::DS, "-1024\\7")));
         });
         const std::string m = failureOf(folder);
         EXPECT_NE(m.find("(frame 5): RescaleIntercept (0028,1052) is not one number ('-1024\\7')"), std::string::npos) << m;

@@ -11,28 +11,39 @@
 #include <gtest/gtest.h>
 
 #include <cstdint>
+#include <functional>
 #include <sstream>
 #include <string>
 
 namespace testing_support {
 
-/// Sets tag (group, element) of `file` to `value` with value representation `vr`, padded to an
-/// even length as DICOM requires (UI with NUL, the others with a space).
-inline void setDicomTag(const std::string& file, std::uint16_t group, std::uint16_t element, const std::string& value,
-                        const gdcm::VR& vr) {
-    gdcm::Reader r;
-    r.SetFileName(file.c_str());
-    ASSERT_TRUE(r.Read()) << file;
+/// Element (group, element) holding `value` with value representation `vr`, padded to an even
+/// length as DICOM requires (UI with NUL, the others with a space).
+inline gdcm::DataElement dicomText(std::uint16_t group, std::uint16_t element, const gdcm::VR& vr, const std::string& value) {
     std::string padded = value;
     if (padded.size() % 2) padded += vr == gdcm::VR::UI ? '\0' : ' ';
     gdcm::DataElement de(gdcm::Tag(group, element));
     de.SetByteValue(padded.c_str(), std::uint32_t(padded.size()));
     de.SetVR(vr);
-    r.GetFile().GetDataSet().Replace(de);
+    return de;
+}
+
+/// Rewrites `file` after `edit` changed its data set.
+inline void editDicom(const std::string& file, const std::function<void(gdcm::DataSet&)>& edit) {
+    gdcm::Reader r;
+    r.SetFileName(file.c_str());
+    ASSERT_TRUE(r.Read()) << file;
+    edit(r.GetFile().GetDataSet());
     gdcm::Writer w;
     w.SetFile(r.GetFile());
     w.SetFileName(file.c_str());
     ASSERT_TRUE(w.Write()) << file;
+}
+
+/// Sets tag (group, element) of `file` to `value` with value representation `vr`.
+inline void setDicomTag(const std::string& file, std::uint16_t group, std::uint16_t element, const std::string& value,
+                        const gdcm::VR& vr) {
+    editDicom(file, [&](gdcm::DataSet& ds) { ds.Replace(dicomText(group, element, vr, value)); });
 }
 
 /// The ImagePositionPatient (LPS mm) of `file`.
