@@ -9,6 +9,7 @@
 
 #include <openvdb/tools/Morphology.h>
 #include <openvdb/tools/Prune.h>
+#include <openvdb/tree/LeafManager.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -32,7 +33,8 @@ struct FlushedPatches {
 /// left outside join the solid. Solid voxels outside M that the closing by a ball of radius δ
 /// does not reach (so not in a hole) and that reach the air within ⌈r⌉ face steps leave it.
 /// The removal is depth-limited, so however thin the wall it can only deepen a dimple, never
-/// open the canal; nothing joins in a cap or beyond a plane.
+/// open the canal, and where it would reach solid voxels deeper than its limit (the canal behind
+/// a cortex thinner than ⌈r⌉ voxels) it is undone there; nothing joins in a cap or beyond a plane.
 FlushedPatches flushPatches(const HoleFillingInputs& in, const DenseMask& region, const DenseMask& caps,
                             const MaskGrid& holePatch, double r, float rho0, const CoordBBox& box) {
     FlushedPatches f{DenseMask(box), DenseMask(box)};
@@ -140,11 +142,71 @@ FlushedPatches flushPatches(const HoleFillingInputs& in, const DenseMask& region
             }
         layer.swap(next);
     }
+    // The removal never lays the inside bare. Where a removed voxel touches a candidate the
+    // breadth-first search did not reach (deeper than `reach`: the canal or the inner end of a
+    // foramen behind a cortex thinner than the reach), the removed voxels connected to it through
+    // removed voxels go back: once one of them is solid again, the next one would lay it bare.
+    {
+        std::vector<Coord> back;
+        for (const Coord& w : window)
+            if (f.removed.test(w))
+                for (const Coord& d : neighbours6())
+                    if (candidate(w + d) && !f.removed.test(w + d)) {
+                        back.push_back(w);
+                        break;
+                    }
+        for (const Coord& w : back) f.removed.reset(w);
+        while (!back.empty()) {
+            std::vector<Coord> next;
+            for (const Coord& v : back)
+                for (const Coord& d : neighbours6())
+                    if (f.removed.test(v + d)) {
+                        f.removed.reset(v + d);
+                        next.push_back(v + d);
+                    }
+            back.swap(next);
+        }
+    }
     // Addition: the closing where the front left air, between the planes.
     for (const Coord& w : window) {
         if (closedR.test(w) && !solid(w) && !bone(w) && !caps.test(w) && between(w)) f.added.set(w);
     }
     return f;
+}
+
+/// A voxel just outside the bone with more than half of its 26 neighbours in M lies in a pit
+/// or groove about a voxel wide: the flush patches' closing decides what of it joins the solid.
+constexpr int kPitNeighbours = 14;
+
+/// The narrow pits of K: air voxels between the planes (φ ≥ 0, ρ < ρ0, not M, not a cap)
+/// face-adjacent to K with at least kPitNeighbours of their 26 neighbours in M. On a cortex of
+/// 1.5–2 voxels a foramen about a voxel wide can be closed at its inner end by the threshold;
+/// the front then lines it with bone points, K holds the pit and H nothing there.
+MaskGrid::Ptr narrowPitsOf(const HoleFillingInputs& in, const MaskGrid& frontOnBone, const DenseMask& region,
+                           const DenseMask& caps, float rho0, const CoordBBox& box) {
+    openvdb::tree::LeafManager<const MaskTree> leaves(frontOnBone.tree());
+    std::vector<std::vector<Coord>> found(leaves.leafCount());
+    leaves.foreach([&](const MaskTree::LeafNodeType& leaf, std::size_t n) {
+        auto insideAcc = in.inside->getConstAccessor();
+        auto ctAcc = in.ct->getConstAccessor();
+        for (auto it = leaf.cbeginValueOn(); it; ++it)
+            for (const Coord& d : neighbours6()) {
+                const Coord o = it.getCoord() + d;
+                if (!box.isInside(o) || region.test(o) || caps.test(o) || insideAcc.isValueOn(o) ||
+                    ctAcc.getValue(o) >= rho0)
+                    continue;
+                if (in.planeStart->signedDistance(o) < 0.0 || in.planeEnd->signedDistance(o) >= 0.0) continue;
+                int m = 0;
+                for (const Coord& e : neighbours26()) m += region.test(o + e);
+                if (m >= kPitNeighbours) found[n].push_back(o);
+            }
+    });
+    auto pits = MaskGrid::create();
+    pits->setTransform(in.ct->transform().copy());
+    auto acc = pits->getAccessor();
+    for (const auto& f : found)
+        for (const Coord& c : f) acc.setValueOn(c);
+    return pits;
 }
 
 /// How far on either side of a plane the surface layer reaches when R is cut by the planes:
@@ -378,8 +440,15 @@ HoleFillingResult fillHoles(const HoleFillingInputs& in, const HoleFillingParams
     DenseMask regionD(box);
     regionD.load(*in.region);
     std::optional<FlushedPatches> flush;
-    if (params.flushPatches && !r.holePatch->empty())
-        flush = flushPatches(in, regionD, caps, *r.holePatch, 0.5 * delta, rho0, box);
+    // The flush patches work near H and near the narrow pits of K (a foramen the threshold
+    // closed at its inner end, which the front lines as bone).
+    MaskGrid::Ptr seeds = r.holePatch;
+    if (params.flushPatches) {
+        seeds = narrowPitsOf(in, *r.frontOnBone, regionD, caps, rho0, box);
+        seeds->tree().topologyUnion(r.holePatch->tree());
+    }
+    if (params.flushPatches && !seeds->empty())
+        flush = flushPatches(in, regionD, caps, *seeds, 0.5 * delta, rho0, box);
     std::vector<Coord> patchVoxels;
     for (auto it = r.holePatch->cbeginValueOn(); it; ++it)
         if (!flush || !flush->removed.test(it.getCoord())) patchVoxels.push_back(it.getCoord());

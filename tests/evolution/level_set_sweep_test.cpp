@@ -163,6 +163,42 @@ TEST(LevelSetSweepWarnings, APitTheFrontEntersIsNotALeak) {
     }
 }
 
+TEST(LevelSetSweepThinCortex, TheFlushPatchesNeverCarveRIntoTheCanal) {
+    // A 1.5 mm cortex at 0.85–1.0 mm voxels (1.5–1.8 voxels), box-averaged: the front dips into
+    // the 1.5 mm foramen, and the removal of the flush patches, ⌈δ/2⌉ = 2 voxels deep, reaches
+    // the inner end of the foramen. It must stop before the canal instead of carving R into it.
+    for (const double h : {0.85, 1.0})
+        for (const std::uint64_t seed : {1, 2, 3}) {
+            LevelSetCase c;
+            c.voxelMm = h;
+            c.cortexMm = 1.5;
+            c.sampling = PhantomSampling::Box;
+            c.seed = seed;
+            SCOPED_TRACE(c.name());
+            const LevelSetVerdict v = runLevelSetCase(c);
+            EXPECT_EQ(v.deepestInCanalMm, 0.0) << v.row();
+            EXPECT_EQ(v.canalLost, 0u) << v.row();
+            EXPECT_LE(v.wallP99, 0.6) << v.row();
+        }
+}
+
+TEST(LevelSetSweepThinCortex, AForamenClosedAtItsInnerEndIsLevelledWithTheWall) {
+    // A 1.5 mm cortex at 0.7 mm voxels (2.1 voxels): the threshold closes the inner end of a
+    // 1 mm foramen, the front lines the pit with bone points (K, not H), and R followed it to
+    // past mid-cortex. The flush patches level such pits too.
+    for (const PhantomSampling sampling : {PhantomSampling::Box, PhantomSampling::Point})
+        for (const std::uint64_t seed : {1, 2, 3}) {
+            LevelSetCase c;
+            c.voxelMm = 0.7;
+            c.cortexMm = 1.5;
+            c.sampling = sampling;
+            c.seed = seed;
+            SCOPED_TRACE(c.name());
+            const LevelSetVerdict v = runLevelSetCase(c);
+            EXPECT_EQ(v.failures(), "") << LevelSetVerdict::header() << "\n" << v.row();
+        }
+}
+
 TEST(LevelSetSweepWarnings, TooLargeADeltaForAThinBoneIsReportedAndTheAdviceWorks) {
     // A bone 6 mm wide with a 1.5 mm cortex and δ = 5 mm: the support box spans the bone.
     LevelSetCase c;

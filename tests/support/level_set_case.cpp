@@ -261,10 +261,13 @@ LevelSetVerdict runLevelSetCase(const LevelSetCase& c, FrontEngine engine, bool 
             for (double t = 1.0; t >= -p.longBones[0].cortexMm - 1.0; t -= 0.5 * h) {
                 const Vec3d x = c + e * t;
                 const Coord q = Coord::round(xf.worldToIndex(x));
-                std::fprintf(stderr, "    t %+.2f: chi %d inside %d front %d patch %d layer %d ct %.0f\n", t,
+                const auto on = [&](const engine::MaskGrid::Ptr& g) { return int(g && g->tree().isValueOn(q)); };
+                std::fprintf(stderr,
+                             "    t %+.2f: chi %d inside %d front %d patch %d removed %d added %d layer %d ct %.0f\n", t,
                              int(volume.chi->tree().isValueOn(q)), int(f.inside->tree().isValueOn(q)),
-                             int(f.front->tree().isValueOn(q)), int(surface.holes.holePatch->tree().isValueOn(q)),
-                             int(surface.holes.surfaceLayer->tree().isValueOn(q)), volume.ct->tree().getValue(q));
+                             int(f.front->tree().isValueOn(q)), on(surface.holes.holePatch),
+                             on(surface.holes.patchRemoved), on(surface.holes.patchAdded), on(surface.holes.surfaceLayer),
+                             volume.ct->tree().getValue(q));
             }
         }
         for (const auto& pt : surface.surface.mesh.points) {
@@ -338,6 +341,8 @@ LevelSetVerdict runLevelSetCase(const LevelSetCase& c, FrontEngine engine, bool 
     const StrayVertices s = strayVertices(surface.surface.mesh, phantom, h);
     v.onCanal = s.onCanal;
     v.onOtherBone = s.onOtherBone;
+    v.deepestInCanalMm = s.deepestInCanalMm;
+    if (diagnose) std::fprintf(stderr, "  R's deepest vertex inside the canal: %.2f mm\n", s.deepestInCanalMm);
     v.caseSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return v;
 }

@@ -79,6 +79,7 @@ struct LevelSetVerdict {
     double boundaryOffPlaneMm = 0.0;             ///< R's boundary vertices: farthest from the nearer plane
     std::size_t selfIntersections = 0;           ///< R's triangle pairs meeting other than in what they share
     std::size_t onCanal = 0, onOtherBone = 0;
+    double deepestInCanalMm = 0.0;               ///< R's deepest vertex inside the canal (0: none is)
     double levelSetSeconds = 0.0, caseSeconds = 0.0;
 
     /// Every property the sweep asks of a bone whose openings are all narrower than δ; empty

@@ -106,6 +106,7 @@ StrayVertices strayVertices(const Mesh& m, const Phantom& phantom, double h) {
         const Vec3d x(p);
         const double canal = phantom.canalDistance(x);
         if (canal < h && canal < std::abs(phantom.outerWallDistance(x))) ++s.onCanal;
+        s.deepestInCanalMm = std::max(s.deepestInCanalMm, -canal);
         if (std::abs(phantom.otherBonesDistance(x)) < 2.0 * h) ++s.onOtherBone;
     }
     return s;

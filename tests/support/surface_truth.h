@@ -28,6 +28,7 @@ double wallCoverage(const engine::Mesh& r, const engine::Phantom& phantom, const
 /// than the outer wall), and within two voxels of another bone's surface.
 struct StrayVertices {
     std::size_t onCanal = 0, onOtherBone = 0;
+    double deepestInCanalMm = 0.0;  ///< how far R's deepest vertex lies inside the canal (0: none does)
 };
 StrayVertices strayVertices(const engine::Mesh& r, const engine::Phantom& phantom, double voxelMm);
 
