@@ -123,6 +123,8 @@ with open(args.markdown, "w") as md:
             md.write(f"Every failed case has a cortex at most {max(thin):.2f} voxels thick (its thickness over the voxel "
                      f"size); every tube with a thicker cortex passed "
                      f"({sum(1 for t in passed_thin if t > max(thin))} cases).\n\n")
+        md.write("What these cases are, and what the flush patches do on thin cortices: `docs/algorithm.md`, "
+                 "\"Flush patches\".\n\n")
         for r in failed:
             ratio = ""
             if r.get("cortex_mm", "-") not in ("-", "") and r.get("voxel_mm"):
