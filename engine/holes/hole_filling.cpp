@@ -29,8 +29,8 @@ struct FlushedPatches {
 
 /// Flush patches (beyond the paper; docs/algorithm.md). The front stops a little above the
 /// wall next to a hole and a little below it over the hole. The closing of M by a ball of
-/// radius r = δ/2 is the wall the hole interrupts: near H, voxels of that closing the front
-/// left outside join the solid. Solid voxels outside M that the closing by a ball of radius δ
+/// radius r + ½ (r = δ/2 in voxels) is the wall the hole interrupts: near H, voxels of that
+/// closing the front left outside join the solid. Solid voxels outside M that the closing by a ball of radius δ
 /// does not reach (so not in a hole) and that reach the air within ⌈r⌉ face steps leave it.
 /// The removal is depth-limited, so however thin the wall it can only deepen a dimple, never
 /// open the canal, and where it would reach solid voxels deeper than its limit (the canal behind
@@ -38,6 +38,11 @@ struct FlushedPatches {
 FlushedPatches flushPatches(const HoleFillingInputs& in, const DenseMask& region, const DenseMask& caps,
                             const MaskGrid& holePatch, double r, float rho0, const CoordBBox& box) {
     FlushedPatches f{DenseMask(box), DenseMask(box)};
+    // An opening of w air voxels is about w voxels wide (the threshold's surface lies between
+    // voxel centres), and the voxel closing by a ball of radius ρ fills it where its centre lies
+    // within ρ of M, about (w + 1)/2: radius r + ½ closes the openings up to δ, radius r only
+    // those up to δ less a voxel.
+    const double rClose = r + 0.5;
     const double rKeep = 2.0 * r;
     const int reach = std::max(1, int(std::ceil(r - 1e-9)));
     const int windowRadius = reach + 2;
@@ -81,7 +86,7 @@ FlushedPatches flushPatches(const HoleFillingInputs& in, const DenseMask& region
             boxes.push_back({b, outer});
         }
     }
-    // Closings by balls of radius r and rKeep in each box, with exact distance transforms:
+    // Closings by balls of radius rClose and rKeep in each box, with exact distance transforms:
     // D = {d(·, M) ≤ ρ}, closing = {d(·, complement of D) > ρ}. Outside a box counts as D.
     // The boxes in parallel (each box's transforms on one thread); each box lists its closed
     // voxels, set afterwards (boxes overlap, and DenseMask::set is not atomic; the union does not
@@ -103,7 +108,7 @@ FlushedPatches flushPatches(const HoleFillingInputs& in, const DenseMask& region
                         if (inWindow.test(c) && toOutside.at(c) > rho2) out.push_back(c);
                     }
         };
-        closing(r, closedIn[i][0]);
+        closing(rClose, closedIn[i][0]);
         closing(rKeep, closedIn[i][1]);
     });
     DenseMask closedR(box), closedKeep(box);

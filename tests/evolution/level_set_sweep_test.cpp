@@ -25,8 +25,8 @@ namespace {
 
 /// Every voxel size of the sweep, each with another cortex, sampling and seed, so that the
 /// subset spans every axis of the sweep; and the long-bone preset at four voxel sizes. Cortices
-/// of at least 2.4 voxels: on thinner ones R can dip at a foramen to nearer the canal than the
-/// outer wall (docs/level-set-sweep.md lists those cases).
+/// of at least 1.8 voxels: on thinner ones R can dip a voxel at a foramen's centre, to nearer
+/// the canal than the outer wall (docs/level-set-sweep.md lists those cases).
 std::vector<LevelSetCase> spreadSubset() {
     std::vector<LevelSetCase> cases;
     const double cortices[] = {1.5, 2.0, 2.6, 3.2, 4.2};
@@ -34,7 +34,7 @@ std::vector<LevelSetCase> spreadSubset() {
         LevelSetCase c;
         c.voxelMm = 0.25 + 0.05 * i;
         int which = (i * 3) % 5;
-        while (cortices[which] < 2.4 * c.voxelMm) which = (which + 1) % 5;
+        while (cortices[which] < 1.8 * c.voxelMm) which = (which + 1) % 5;
         c.cortexMm = cortices[which];
         c.sampling = i % 2 ? PhantomSampling::Box : PhantomSampling::Point;
         c.seed = std::uint64_t(1 + i % 3);
