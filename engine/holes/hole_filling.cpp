@@ -8,8 +8,10 @@
 #include "engine/core/volume_info.h"
 
 #include <openvdb/tools/Morphology.h>
+#include <openvdb/tools/Interpolation.h>
 #include <openvdb/tools/Prune.h>
 #include <openvdb/tree/LeafManager.h>
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -377,6 +379,52 @@ float resolveFillValue(const HoleFillingParams& params) {
     return rho1;
 }
 
+WallThickness wallThicknessUnder(const CtGrid& ct, const MaskGrid& frontOnBone, float rho0, std::size_t maxSamples) {
+    std::vector<Coord> points;
+    for (auto it = frontOnBone.cbeginValueOn(); it; ++it) points.push_back(it.getCoord());
+    WallThickness w;
+    if (points.empty() || maxSamples == 0) return w;
+    const std::size_t stride = (points.size() + maxSamples - 1) / maxSamples;
+    const std::size_t n = (points.size() + stride - 1) / stride;
+    std::vector<float> thickness(n, -1.0f);
+    constexpr double kStep = 0.1;  // voxels
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n), [&](const tbb::blocked_range<std::size_t>& range) {
+        auto acc = ct.getConstAccessor();
+        const auto at = [&](const Vec3d& x) { return openvdb::tools::BoxSampler::sample(acc, x); };
+        for (std::size_t i = range.begin(); i != range.end(); ++i) {
+            const Vec3d p = points[i * stride].asVec3d();
+            const Vec3d g(at(p + Vec3d(1, 0, 0)) - at(p - Vec3d(1, 0, 0)), at(p + Vec3d(0, 1, 0)) - at(p - Vec3d(0, 1, 0)),
+                          at(p + Vec3d(0, 0, 1)) - at(p - Vec3d(0, 0, 1)));
+            if (!(g.length() > 1e-3) || at(p) < rho0) continue;
+            const Vec3d d = g / g.length();
+            // The ρ0 crossing along ±d from p, linearly between the two samples around it.
+            const auto crossing = [&](double sign, double limit) {
+                double prevT = 0.0, prevV = at(p);
+                for (double t = kStep; t <= limit + 1e-9; t += kStep) {
+                    const double v = at(p + d * (sign * t));
+                    if (v < rho0) return prevT + (t - prevT) * (prevV - rho0) / (prevV - v);
+                    prevT = t;
+                    prevV = v;
+                }
+                return limit;
+            };
+            thickness[i] = float(crossing(-1.0, 3.0) + crossing(1.0, kWallThicknessCapVoxels));
+        }
+    });
+    thickness.erase(std::remove(thickness.begin(), thickness.end(), -1.0f), thickness.end());
+    if (thickness.empty()) return w;
+    auto mid = thickness.begin() + std::ptrdiff_t(thickness.size() / 2);
+    std::nth_element(thickness.begin(), mid, thickness.end());
+    w.samples = thickness.size();
+    w.medianVoxels = std::min(double(*mid), kWallThicknessCapVoxels);
+    w.medianMm = w.medianVoxels * ct.voxelSize()[0];
+    return w;
+}
+
+double advisedVoxelSizeForWall(double wallMm, double voxelMm) {
+    return std::floor(100.0 * std::min(0.5 * voxelMm, wallMm / 3.0) + 1e-9) / 100.0;
+}
+
 HoleFillingResult fillHoles(const HoleFillingInputs& in, const HoleFillingParams& params, Progress& progress) {
     if (!in.ct || !in.region || !in.capStart || !in.capEnd || !in.planeStart || !in.planeEnd || !in.front ||
         !in.inside)
@@ -439,6 +487,7 @@ HoleFillingResult fillHoles(const HoleFillingInputs& in, const HoleFillingParams
     r.holePatch->setName("hole_patch");
     r.holePatch->tree().topologyDifference(in.region->tree());
     openvdb::tools::pruneInactive(r.frontOnBone->tree());
+    r.wall = wallThicknessUnder(*in.ct, *r.frontOnBone, rho0);
     openvdb::tools::pruneInactive(r.holePatch->tree());
 
     // Flush patches, then the voxels that take the value of the nearest point of K.

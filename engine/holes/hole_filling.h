@@ -43,6 +43,27 @@ struct HoleFillingInputs {
     Coord pickStart;                     ///< p_s (seeds Ẑ's propagation, as N+(π_s) seeds M's)
 };
 
+/// How thick the bone under R is: from points of K along the CT's gradient (into the bone),
+/// the distance between the ρ0 crossings of the trilinear CT on either side, at most
+/// kWallThicknessCapVoxels; the median over up to `maxSamples` points of K taken evenly in
+/// its order. On a wall thinner than about two voxels a foramen narrower than δ can look as
+/// wide as δ at ρ0 (partial volume), so the front may enter it (`thin_wall` warning).
+struct WallThickness {
+    double medianVoxels = 0.0;
+    double medianMm = 0.0;
+    std::size_t samples = 0;  ///< points of K measured (0: K empty or no gradient anywhere)
+};
+inline constexpr double kWallThicknessCapVoxels = 8.0;
+/// Below this median (voxels) `ctfix extract` warns `thin_wall`: the sweep's R and front fail
+/// only on walls of 1.5–1.76 voxels and hold from 2 (docs/level-set-sweep.md).
+inline constexpr double kThinWallVoxels = 1.9;
+WallThickness wallThicknessUnder(const CtGrid& ct, const MaskGrid& frontOnBone, float rho0,
+                                 std::size_t maxSamples = 20000);
+/// The voxel size the `thin_wall` warning advises: half the current one, and at most a third
+/// of the wall, rounded down to 0.01 mm (on the sweep's 1.5 mm cortices at 0.85–1.0 mm voxels,
+/// resampled so, the front and R pass every check).
+double advisedVoxelSizeForWall(double wallMm, double voxelMm);
+
 struct HoleFillingResult {
     MaskGrid::Ptr frontBetweenCaps;  ///< Ẑ
     MaskGrid::Ptr frontOnBone;       ///< K = Ẑ ∩ M
@@ -63,6 +84,7 @@ struct HoleFillingResult {
     MaskGrid::Ptr airRestored;
     CtGrid::Ptr ctFilled;            ///< the edited CT, "ct_filled"
     float fillValue = 0.0f;          ///< ρ1 used
+    WallThickness wall;              ///< how thick the bone under R is (wallThicknessUnder(K))
 };
 
 /// @brief Ẑ by the propagation of §3 over Z (seeds: Z within δ in front of π_s near p_s;

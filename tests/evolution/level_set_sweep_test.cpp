@@ -55,6 +55,8 @@ class LevelSetSweep : public ::testing::TestWithParam<LevelSetCase> {};
 TEST_P(LevelSetSweep, MeetsEveryPropertyOfTheSweep) {
     const LevelSetVerdict v = runLevelSetCase(GetParam());
     EXPECT_EQ(v.failures(), "") << LevelSetVerdict::header() << "\n" << v.row();
+    // Walls of 2 voxels and more hold, so thin_wall must not be said of them.
+    EXPECT_EQ(std::count(v.warnings.begin(), v.warnings.end(), "thin_wall"), 0) << v.row();
     EXPECT_GT(v.canalVoxels, 1000u) << "the check of the canal needs a canal";
 }
 
@@ -196,6 +198,30 @@ TEST(LevelSetSweepThinCortex, AForamenClosedAtItsInnerEndIsLevelledWithTheWall) 
             SCOPED_TRACE(c.name());
             const LevelSetVerdict v = runLevelSetCase(c);
             EXPECT_EQ(v.failures(), "") << LevelSetVerdict::header() << "\n" << v.row();
+        }
+}
+
+TEST(LevelSetSweepThinCortex, AThinWallIsReportedAndTheAdvisedVoxelSizeWorks) {
+    // 1.5 mm cortices at 0.85–1.0 mm voxels (1.5–1.8 voxels): the sweep's checks can fail there
+    // (docs/level-set-sweep.md). Each is reported as thin_wall with a measured thickness near
+    // the true one, and the CT resampled to the advised voxel size passes every check.
+    for (const double h : {0.85, 0.95, 1.0})
+        for (const PhantomSampling sampling : {PhantomSampling::Box, PhantomSampling::Point}) {
+            LevelSetCase c;
+            c.voxelMm = h;
+            c.cortexMm = 1.5;
+            c.sampling = sampling;
+            c.seed = 2;
+            SCOPED_TRACE(c.name());
+            const LevelSetVerdict v = runLevelSetCase(c);
+            ASSERT_EQ(std::count(v.warnings.begin(), v.warnings.end(), "thin_wall"), 1) << v.row();
+            EXPECT_NEAR(v.wall.medianMm, c.cortexMm, 0.25) << v.row();
+            LevelSetCase followed = c;
+            followed.resampleMm = advisedVoxelSizeForWall(v.wall.medianMm, h);
+            ASSERT_LE(*followed.resampleMm, 0.5 * h);
+            const LevelSetVerdict w = runLevelSetCase(followed);
+            EXPECT_EQ(w.failures(), "") << w.row();
+            EXPECT_EQ(std::count(w.warnings.begin(), w.warnings.end(), "thin_wall"), 0) << w.row();
         }
 }
 

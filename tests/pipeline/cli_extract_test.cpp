@@ -546,6 +546,37 @@ TEST(CliExtract, TooLargeAHoleDiameterForAThinBoneIsReportedAndTheAdviceWorks) {
     EXPECT_EQ(good["outer_surface"]["boundary_loops"], 2);
 }
 
+TEST(CliExtract, AThinWallIsReportedWithAVoxelSizeThatHolds) {
+    // The long-bone preset with a 1.5 mm cortex at 0.95 mm voxels, box-averaged: 1.6 voxels.
+    TempDir dir;
+    ASSERT_EQ(runCtfix("phantom --size 80,80,100 --spacing 0.95 --cortex 1.5 --sampling box --out " +
+                       dir.file("t.nii.gz") + " -q"),
+              0);
+    const std::string base = "extract" + suggestedPipelineArgs(dir.file("t.nii.gz")) + " --no-preview --no-stages";
+    std::string err;
+    ASSERT_EQ(runCtfix(base + " --out " + dir.file("thin"), nullptr, &err), 0) << err;
+    const auto rep = readJson(dir.file("thin/report.json"));
+    const auto thin = warningsOf(rep, "thin_wall");
+    ASSERT_EQ(thin.size(), 1u) << rep["warnings"].dump(1);
+    EXPECT_NEAR(thin[0]["wall_thickness_mm"].get<double>(), 1.5, 0.25);
+    EXPECT_LT(thin[0]["wall_thickness_voxels"].get<double>(), 1.9);
+    EXPECT_EQ(thin[0]["wall_thickness_mm"], rep["hole_filling"]["wall_under_r"]["median_mm"]);
+    const double advised = thin[0]["advised_voxel_size_mm"];
+    EXPECT_LE(advised, 0.475);
+    std::ostringstream flag;
+    flag << "--voxel-size " << advised;
+    EXPECT_NE(thin[0]["message"].get<std::string>().find(flag.str()), std::string::npos) << thin[0]["message"];
+    EXPECT_NE(err.find("ctfix: warning: the bone under R is about"), std::string::npos) << err;
+    // Followed: the wall is at least 2 voxels, and nothing is said of it.
+    ASSERT_EQ(runCtfix(base + " " + flag.str() + " --out " + dir.file("fine"), nullptr, &err), 0) << err;
+    const auto fine = readJson(dir.file("fine/report.json"));
+    EXPECT_TRUE(warningsOf(fine, "thin_wall").empty()) << fine["warnings"].dump(1);
+    EXPECT_GE(fine["hole_filling"]["wall_under_r"]["median_voxels"].get<double>(), 2.0);
+    EXPECT_TRUE(warningsOf(fine, "front_leak").empty()) << fine["warnings"].dump(1);
+    EXPECT_EQ(fine["outer_surface"]["components"], 1);
+    EXPECT_EQ(fine["outer_surface"]["boundary_loops"], 2);
+}
+
 // `ctfix` is a launcher: it starts ctfix-core with glibc's malloc tunables (huge pages), unless
 // the user has malloc settings of their own. The report says which; the outputs are the same.
 TEST(CliLauncher, StartsTheCoreWithItsTunablesUnlessTheUserHasOwnSettings) {

@@ -49,6 +49,7 @@ std::string LevelSetCase::name() const {
     if (!pitsMm.empty()) s << "_pit" << format(pitsMm[0], 1);
     if (tubeRadiusMm != 11.0) s << "_r" << format(tubeRadiusMm, 1);
     if (deltaMm != 2.5) s << "_d" << format(deltaMm, 1);
+    if (resampleMm) s << "_resampled" << format(*resampleMm, 3);
     return s.str();
 }
 
@@ -101,6 +102,7 @@ LevelSetScene::LevelSetScene(const LevelSetCase& c)
     deltaMm = c.family == "long-bone" ? params.suggestedHoleDiameterMm : c.deltaMm;
     CtLoadParams load;
     load.boneBandThreshold = threshold;
+    load.voxelSize = c.resampleMm;
     volume.ct = loadPhantom(*phantom, load);
     ThresholdParams t;
     t.boneThreshold = threshold;
@@ -342,6 +344,8 @@ LevelSetVerdict runLevelSetCase(const LevelSetCase& c, FrontEngine engine, bool 
     v.onCanal = s.onCanal;
     v.onOtherBone = s.onOtherBone;
     v.deepestInCanalMm = s.deepestInCanalMm;
+    v.wall = surface.holes.wall;
+    if (v.wall.samples > 0 && v.wall.medianVoxels < kThinWallVoxels) v.warnings.push_back("thin_wall");
     if (diagnose) std::fprintf(stderr, "  R's deepest vertex inside the canal: %.2f mm\n", s.deepestInCanalMm);
     v.caseSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return v;
@@ -371,7 +375,7 @@ std::string LevelSetVerdict::failures() const {
 
 std::string LevelSetVerdict::header() {
     return "case\tfamily\tvoxel_mm\tcortex_mm\tsampling\tseed\tsteps\texpected_steps\tlanding_mm\tconverged\tcanal_lost\t"
-           "front_on_inner\tleaks\teroded_pct\tcomponents\tloops\teuler\twall_mean_vox\twall_p99_vox\tcoverage\tboundary_off_plane_mm\tself_intersections\tlevel_set_s\tcase_s\t"
+           "front_on_inner\tleaks\teroded_pct\tcomponents\tloops\teuler\twall_mean_vox\twall_p99_vox\tcoverage\tboundary_off_plane_mm\tself_intersections\twall_under_r_vox\tlevel_set_s\tcase_s\t"
            "failures";
 }
 
@@ -383,7 +387,7 @@ std::string LevelSetVerdict::row() const {
       << expectedSteps << '\t' << format(landingMm, 2) << '\t' << (converged ? 1 : 0) << '\t' << canalLost << '\t'
       << frontOnInner << '\t' << leaks.size() << '\t' << format(100.0 * erodedFraction, 2) << '\t' << components << '\t' << boundaryLoops << '\t'
       << eulerCharacteristic << '\t' << format(wallMean, 3) << '\t' << format(wallP99, 3) << '\t' << format(coverage, 4)
-      << '\t' << format(boundaryOffPlaneMm, 6) << '\t' << selfIntersections << '\t' << format(levelSetSeconds, 3) << '\t' << format(caseSeconds, 2) << '\t' << failures();
+      << '\t' << format(boundaryOffPlaneMm, 6) << '\t' << selfIntersections << '\t' << format(wall.medianVoxels, 2) << '\t' << format(levelSetSeconds, 3) << '\t' << format(caseSeconds, 2) << '\t' << failures();
     return r.str();
 }
 

@@ -35,6 +35,7 @@ struct LevelSetCase {
     double tubeRadiusMm = 11.0;
     bool integerHu = false;
     std::optional<double> normalRadiusMm;         ///< the level set's --normal-radius (default 0.75 δ, 2–4 voxels)
+    std::optional<double> resampleMm;             ///< loaded at this voxel size (`--voxel-size`, trilinear)
 
     std::string name() const;
 };
@@ -80,6 +81,7 @@ struct LevelSetVerdict {
     std::size_t selfIntersections = 0;           ///< R's triangle pairs meeting other than in what they share
     std::size_t onCanal = 0, onOtherBone = 0;
     double deepestInCanalMm = 0.0;               ///< R's deepest vertex inside the canal (0: none is)
+    engine::WallThickness wall;                  ///< the bone under R, as the engine measures it
     double levelSetSeconds = 0.0, caseSeconds = 0.0;
 
     /// Every property the sweep asks of a bone whose openings are all narrower than δ; empty

@@ -169,6 +169,9 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
         warnings.push_back(frontLeakWarning(leak, f.params.holeDiameterMm, erosion.boneWidthMm));
     if (erosion.fraction() > engine::kErodedRegionWarning)
         warnings.push_back(boneErodedWarning(erosion, f.params, !r.front.leaks.empty()));
+    const engine::WallThickness& wall = r.surface.holes.wall;
+    if (wall.samples > 0 && wall.medianVoxels < engine::kThinWallVoxels)
+        warnings.push_back(thinWallWarning(wall, engine::uniformVoxelSize(*r.volume.ct, "report")));
     const auto& q = r.surface.quality;
     const std::size_t crossings = r.surface.selfIntersections;
     if (q.components != 1 || q.boundaryLoops != 2 || !q.isManifold() || q.degenerateTriangles > 0 || crossings > 0)
@@ -196,6 +199,9 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
     rep["level_set"]["eroded_region_fraction"] = erosion.fraction();
     rep["level_set"]["bone_width_mm"] = erosion.boneWidthMm;
     rep["hole_filling"] = {{"fill_value_hu", r.surface.holes.fillValue}, {"patches", o.patches}, {"trim", o.trim}};
+    rep["hole_filling"]["wall_under_r"] = {{"median_mm", wall.medianMm},
+                                           {"median_voxels", wall.medianVoxels},
+                                           {"samples", wall.samples}};
     rep["counts"] = {{"boundary", engine::countVoxels(*r.volume.boundary)},
                      {"region", engine::countVoxels(*r.cut.region)},
                      {"front_between_caps", engine::countVoxels(*r.surface.holes.frontBetweenCaps)},

@@ -262,6 +262,23 @@ nlohmann::json boneErodedWarning(const engine::BoneErosion& erosion, const engin
     return w;
 }
 
+nlohmann::json thinWallWarning(const engine::WallThickness& wall, double voxelMm) {
+    const double advised = engine::advisedVoxelSizeForWall(wall.medianMm, voxelMm);
+    std::ostringstream msg;
+    msg.precision(3);
+    msg << "the bone under R is about " << wall.medianMm << " mm thick, " << wall.medianVoxels << " voxels of "
+        << voxelMm << " mm (median over " << wall.samples
+        << " of its surface points): on a wall under 2 voxels, partial volume makes a foramen narrower than "
+           "--hole-diameter look as wide at --threshold, and R can dip into it or the front reach the canal "
+           "through it; --voxel-size "
+        << advised << " resamples the CT finer (trilinear) and keeps such openings bridged";
+    return {{"code", "thin_wall"},
+            {"message", msg.str()},
+            {"wall_thickness_mm", wall.medianMm},
+            {"wall_thickness_voxels", wall.medianVoxels},
+            {"advised_voxel_size_mm", advised}};
+}
+
 void putTimings(nlohmann::json& report, const engine::StageLog& log) {
     nlohmann::json stages = nlohmann::json::array();
     for (const auto& s : log.records())

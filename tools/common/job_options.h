@@ -71,6 +71,8 @@ nlohmann::json frontLeakWarning(const engine::FrontLeak& leak, double holeDiamet
 /// `leaked`: after the front entered the bone (front_leak), whose remedy then applies.
 nlohmann::json boneErodedWarning(const engine::BoneErosion& erosion, const engine::ResolvedFrontParams& p,
                                  bool leaked);
+/// The `thin_wall` warning: the bone under R is thinner than kThinWallVoxels voxels.
+nlohmann::json thinWallWarning(const engine::WallThickness& wall, double voxelMm);
 
 nlohmann::json toJson(const engine::CutResult& cut, const engine::CuttingParams& params,
                       const openvdb::math::Transform& xform);
