@@ -387,7 +387,7 @@ WallThickness wallThicknessUnder(const CtGrid& ct, const MaskGrid& frontOnBone, 
     const std::size_t stride = (points.size() + maxSamples - 1) / maxSamples;
     const std::size_t n = (points.size() + stride - 1) / stride;
     std::vector<float> thickness(n, -1.0f);
-    constexpr double kStep = 0.1;  // voxels
+    constexpr double kStep = 0.25;  // voxels; the crossing is interpolated between the samples around it
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n), [&](const tbb::blocked_range<std::size_t>& range) {
         auto acc = ct.getConstAccessor();
         const auto at = [&](const Vec3d& x) { return openvdb::tools::BoxSampler::sample(acc, x); };

@@ -58,7 +58,7 @@ inline constexpr double kWallThicknessCapVoxels = 8.0;
 /// only on walls of 1.5–1.76 voxels and hold from 2 (docs/level-set-sweep.md).
 inline constexpr double kThinWallVoxels = 1.9;
 WallThickness wallThicknessUnder(const CtGrid& ct, const MaskGrid& frontOnBone, float rho0,
-                                 std::size_t maxSamples = 20000);
+                                 std::size_t maxSamples = 10000);
 /// The voxel size the `thin_wall` warning advises: half the current one, and at most a third
 /// of the wall, rounded down to 0.01 mm (on the sweep's 1.5 mm cortices at 0.85–1.0 mm voxels,
 /// resampled so, the front and R pass every check).
