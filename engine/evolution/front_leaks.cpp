@@ -187,6 +187,9 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
         }
         ++clusters;
     }
+    // Each cluster's points, in the order of `enclosed`.
+    auto members = std::vector<std::vector<std::size_t>>(std::size_t(clusters));
+    for (std::size_t i = 0; i < enclosed.size(); ++i) members[std::size_t(cluster[i])].push_back(i);
 
     auto insideAcc = result.inside->getConstAccessor();
     const int margin = int(std::ceil(std::max(4.0 * result.params.boxHalfWidth, 10.0 / h)));
@@ -194,8 +197,7 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
         FrontLeak leak;
         Vec3d sum(0.0);
         CoordBBox b;  // the cluster's box, with room for the opening and the space beyond it
-        for (std::size_t i = 0; i < enclosed.size(); ++i) {
-            if (cluster[i] != c) continue;
+        for (const std::size_t i : members[std::size_t(c)]) {
             ++leak.points;
             sum += in.chi->transform().indexToWorld(enclosed[i]);
             b.expand(enclosed[i]);
@@ -247,8 +249,7 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
             }
         }
         std::vector<std::size_t> seeds;
-        for (std::size_t i = 0; i < enclosed.size(); ++i) {
-            if (cluster[i] != c) continue;
+        for (const std::size_t i : members[std::size_t(c)]) {
             for (const Coord& d : neighbours26()) {
                 const Coord q = enclosed[i] + d;
                 if (b.isInside(q) && outside[linear(q)]) seeds.push_back(linear(q));
