@@ -14,6 +14,7 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
+#include <optional>
 #include <queue>
 
 namespace engine {
@@ -144,7 +145,6 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
     std::vector<std::pair<Coord, Vec3d>> candidates;
     for (const auto& part : perLeaf) candidates.insert(candidates.end(), part.begin(), part.end());
     perLeaf = {};
-    auto chiAcc = in.chi->getConstAccessor();
     std::vector<std::uint8_t> enclosedFlag(candidates.size(), 0);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, candidates.size(), 64), [&](const tbb::blocked_range<std::size_t>& range) {
         for (std::size_t i = range.begin(); i != range.end(); ++i) {
@@ -191,9 +191,12 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
     auto members = std::vector<std::vector<std::size_t>>(std::size_t(clusters));
     for (std::size_t i = 0; i < enclosed.size(); ++i) members[std::size_t(cluster[i])].push_back(i);
 
-    auto insideAcc = result.inside->getConstAccessor();
     const int margin = int(std::ceil(std::max(4.0 * result.params.boxHalfWidth, 10.0 / h)));
-    for (int c = 0; c < clusters; ++c) {
+    // Each cluster on its own (in parallel, each with its own accessors and arrays); the leaks
+    // in cluster order, so the result does not depend on threads.
+    const auto examine = [&](int c) -> std::optional<FrontLeak> {
+        auto chiAcc = in.chi->getConstAccessor();
+        auto insideAcc = result.inside->getConstAccessor();
         FrontLeak leak;
         Vec3d sum(0.0);
         CoordBBox b;  // the cluster's box, with room for the opening and the space beyond it
@@ -202,7 +205,7 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
             sum += in.chi->transform().indexToWorld(enclosed[i]);
             b.expand(enclosed[i]);
         }
-        if (leak.points < minPoints) continue;
+        if (leak.points < minPoints) return std::nullopt;
         leak.positionLps = sum / double(leak.points);
         leak.areaMm2 = double(leak.points) * h * h;
         b.expand(margin);
@@ -281,7 +284,7 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
                 if (state[j] == 1) stack.push_back(j);
             }
         }
-        if (core == n) continue;  // no cavity behind these points: not a leak
+        if (core == n) return std::nullopt;  // no cavity behind these points: not a leak
         // Widest passage from the core to the box boundary: add outside voxels from the widest
         // down (union-find) until the two meet; the last one added is the bottleneck.
         std::vector<std::size_t> order;
@@ -322,14 +325,20 @@ std::vector<FrontLeak> detectFrontLeaks(const FrontInputs& in, const OuterFrontR
         if (leak.openingFound) {
             leak.openingDiameterMm = 2.0 * bottleneck * h;
             // A chamber behind a neck, or a pit as wide as its mouth (a foramen entered part-way)?
-            if (leak.chamberDiameterMm < leak.openingDiameterMm + 2.0 * std::max(h, 0.25 * delta)) continue;
+            if (leak.chamberDiameterMm < leak.openingDiameterMm + 2.0 * std::max(h, 0.25 * delta)) return std::nullopt;
             // Only an opening wider than δ calls for a larger δ (opening + Δg, rounded up to 0.1 mm,
             // so always above δ); through a narrower one the bone around it gave way.
             if (leak.openingDiameterMm > delta)
                 leak.bridgingHoleDiameterMm = std::ceil((leak.openingDiameterMm + h) * 10.0 - 1e-9) / 10.0;
         }
-        leaks.push_back(leak);
-    }
+        return leak;
+    };
+    std::vector<std::optional<FrontLeak>> found(static_cast<std::size_t>(clusters));
+    tbb::parallel_for(tbb::blocked_range<int>(0, clusters, 1), [&](const tbb::blocked_range<int>& range) {
+        for (int c = range.begin(); c != range.end(); ++c) found[std::size_t(c)] = examine(c);
+    });
+    for (auto& f : found)
+        if (f) leaks.push_back(std::move(*f));
     std::sort(leaks.begin(), leaks.end(), [](const FrontLeak& a, const FrontLeak& b) { return a.points > b.points; });
     return leaks;
 }
