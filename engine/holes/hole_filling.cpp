@@ -380,19 +380,24 @@ float resolveFillValue(const HoleFillingParams& params) {
 }
 
 WallThickness wallThicknessUnder(const CtGrid& ct, const MaskGrid& frontOnBone, float rho0, std::size_t maxSamples) {
-    std::vector<Coord> points;
-    for (auto it = frontOnBone.cbeginValueOn(); it; ++it) points.push_back(it.getCoord());
     WallThickness w;
-    if (points.empty() || maxSamples == 0) return w;
-    const std::size_t stride = (points.size() + maxSamples - 1) / maxSamples;
-    const std::size_t n = (points.size() + stride - 1) / stride;
+    const std::size_t total = std::size_t(frontOnBone.activeVoxelCount());
+    if (total == 0 || maxSamples == 0) return w;
+    // Every stride-th point of K in its order.
+    const std::size_t stride = (total + maxSamples - 1) / maxSamples;
+    std::vector<Coord> points;
+    points.reserve(total / stride + 1);
+    std::size_t k = 0;
+    for (auto it = frontOnBone.cbeginValueOn(); it; ++it, ++k)
+        if (k % stride == 0) points.push_back(it.getCoord());
+    const std::size_t n = points.size();
     std::vector<float> thickness(n, -1.0f);
     constexpr double kStep = 0.25;  // voxels; the crossing is interpolated between the samples around it
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n), [&](const tbb::blocked_range<std::size_t>& range) {
         auto acc = ct.getConstAccessor();
         const auto at = [&](const Vec3d& x) { return openvdb::tools::BoxSampler::sample(acc, x); };
         for (std::size_t i = range.begin(); i != range.end(); ++i) {
-            const Vec3d p = points[i * stride].asVec3d();
+            const Vec3d p = points[i].asVec3d();
             const Vec3d g(at(p + Vec3d(1, 0, 0)) - at(p - Vec3d(1, 0, 0)), at(p + Vec3d(0, 1, 0)) - at(p - Vec3d(0, 1, 0)),
                           at(p + Vec3d(0, 0, 1)) - at(p - Vec3d(0, 0, 1)));
             if (!(g.length() > 1e-3) || at(p) < rho0) continue;
@@ -496,13 +501,11 @@ HoleFillingResult fillHoles(const HoleFillingInputs& in, const HoleFillingParams
     std::optional<FlushedPatches> flush;
     // The flush patches work near H and near the narrow pits of K (a foramen the threshold
     // closed at its inner end, which the front lines as bone).
-    MaskGrid::Ptr seeds = r.holePatch;
     if (params.flushPatches) {
-        seeds = narrowPitsOf(in, *r.frontOnBone, regionD, caps, rho0, box);
+        MaskGrid::Ptr seeds = narrowPitsOf(in, *r.frontOnBone, regionD, caps, rho0, box);
         seeds->tree().topologyUnion(r.holePatch->tree());
+        if (!seeds->empty()) flush = flushPatches(in, regionD, caps, *seeds, 0.5 * delta, rho0, box);
     }
-    if (params.flushPatches && !seeds->empty())
-        flush = flushPatches(in, regionD, caps, *seeds, 0.5 * delta, rho0, box);
     std::vector<Coord> patchVoxels;
     for (auto it = r.holePatch->cbeginValueOn(); it; ++it)
         if (!flush || !flush->removed.test(it.getCoord())) patchVoxels.push_back(it.getCoord());

@@ -52,11 +52,13 @@ struct WallThickness {
     double medianVoxels = 0.0;
     double medianMm = 0.0;
     std::size_t samples = 0;  ///< points of K measured (0: K empty or no gradient anywhere)
+    bool thin() const;        ///< measured, and under kThinWallVoxels: `thin_wall`
 };
 inline constexpr double kWallThicknessCapVoxels = 8.0;
 /// Below this median (voxels) `ctfix extract` warns `thin_wall`: the sweep's R and front fail
 /// only on walls of 1.5–1.76 voxels and hold from 2 (docs/level-set-sweep.md).
 inline constexpr double kThinWallVoxels = 1.9;
+inline bool WallThickness::thin() const { return samples > 0 && medianVoxels < kThinWallVoxels; }
 WallThickness wallThicknessUnder(const CtGrid& ct, const MaskGrid& frontOnBone, float rho0,
                                  std::size_t maxSamples = 10000);
 /// The voxel size the `thin_wall` warning advises: half the current one, and at most a third

@@ -345,7 +345,7 @@ LevelSetVerdict runLevelSetCase(const LevelSetCase& c, FrontEngine engine, bool 
     v.onOtherBone = s.onOtherBone;
     v.deepestInCanalMm = s.deepestInCanalMm;
     v.wall = surface.holes.wall;
-    if (v.wall.samples > 0 && v.wall.medianVoxels < kThinWallVoxels) v.warnings.push_back("thin_wall");
+    if (v.wall.thin()) v.warnings.push_back("thin_wall");
     if (diagnose) std::fprintf(stderr, "  R's deepest vertex inside the canal: %.2f mm\n", s.deepestInCanalMm);
     v.caseSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return v;

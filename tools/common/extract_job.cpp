@@ -170,7 +170,7 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
     if (erosion.fraction() > engine::kErodedRegionWarning)
         warnings.push_back(boneErodedWarning(erosion, f.params, !r.front.leaks.empty()));
     const engine::WallThickness& wall = r.surface.holes.wall;
-    if (wall.samples > 0 && wall.medianVoxels < engine::kThinWallVoxels)
+    if (wall.thin())
         warnings.push_back(thinWallWarning(wall, engine::uniformVoxelSize(*r.volume.ct, "report")));
     const auto& q = r.surface.quality;
     const std::size_t crossings = r.surface.selfIntersections;
