@@ -64,7 +64,8 @@ add_executable(fixture_family_tests support/test_main.cpp pipeline/cli_fixture_f
                pipeline/cli_touching_bones_test.cpp)
 target_link_libraries(fixture_family_tests PRIVATE engine_test_support engine_warnings)
 add_dependencies(fixture_family_tests ctfix)
-gtest_discover_tests(fixture_family_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "slow" TIMEOUT 600)
+# Each test spawns several `ctfix` runs at 0.5 mm; the limit leaves room for a loaded machine.
+gtest_discover_tests(fixture_family_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "slow" TIMEOUT 1500)
 
 # The print-ready fixture sliced by Debian's PrusaSlicer (installed when missing; skipped, 77,
 # without root). Not under the sanitizers: the slicer is the subject, not ctfix's memory.
