@@ -126,11 +126,11 @@ with open(args.markdown, "w") as md:
         md.write("What these cases are, and what the flush patches do on thin cortices: `docs/algorithm.md`, "
                  "\"Flush patches\".\n\n")
         def thin(r):
-            w = r.get("wall_under_r_vox", "")
-            return w not in ("", "-") and float(w) < 1.9
+            return r.get("thin_wall", "") == "1"
         warned = [r for r in complete if thin(r)]
         unwarned = [r["case"] for r in failed if not thin(r)]
-        md.write(f"`thin_wall` (the bone under R under 1.9 voxels, column `wall_under_r_vox`) is said of "
+        md.write(f"`thin_wall` (the bone under R under 1.9 voxels, or a stretch of it under 1.7; columns "
+                 f"`wall_under_r_vox`, `thinnest_stretch_vox`, `thin_wall`) is said of "
                  f"{len(warned)} cases, {sum(1 for r in warned if r.get('failures'))} of them failed; "
                  + ("every failed case is among them.\n\n" if not unwarned else
                     f"failed without it: {', '.join(unwarned)}.\n\n"))

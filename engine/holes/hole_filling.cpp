@@ -379,7 +379,8 @@ float resolveFillValue(const HoleFillingParams& params) {
     return rho1;
 }
 
-WallThickness wallThicknessUnder(const CtGrid& ct, const MaskGrid& frontOnBone, float rho0, std::size_t maxSamples) {
+WallThickness wallThicknessUnder(const CtGrid& ct, const MaskGrid& frontOnBone, float rho0, int stretchVoxels,
+                                 std::size_t maxSamples) {
     WallThickness w;
     const std::size_t total = std::size_t(frontOnBone.activeVoxelCount());
     if (total == 0 || maxSamples == 0) return w;
@@ -416,13 +417,54 @@ WallThickness wallThicknessUnder(const CtGrid& ct, const MaskGrid& frontOnBone, 
             thickness[i] = float(crossing(-1.0, 3.0) + crossing(1.0, kWallThicknessCapVoxels));
         }
     });
-    thickness.erase(std::remove(thickness.begin(), thickness.end(), -1.0f), thickness.end());
-    if (thickness.empty()) return w;
-    auto mid = thickness.begin() + std::ptrdiff_t(thickness.size() / 2);
-    std::nth_element(thickness.begin(), mid, thickness.end());
-    w.samples = thickness.size();
-    w.medianVoxels = std::min(double(*mid), kWallThicknessCapVoxels);
-    w.medianMm = w.medianVoxels * ct.voxelSize()[0];
+    // The stretches: the measured points by cube, in a fixed order (the cube, then K's order).
+    const int side = std::max(1, stretchVoxels);
+    const auto cube = [side](int v) { return v >= 0 ? v / side : -((-v + side - 1) / side); };
+    std::vector<std::pair<Coord, std::size_t>> byCube;
+    for (std::size_t i = 0; i < n; ++i)
+        if (thickness[i] >= 0.0f)
+            byCube.emplace_back(Coord(cube(points[i].x()), cube(points[i].y()), cube(points[i].z())), i);
+    if (byCube.empty()) return w;
+    std::sort(byCube.begin(), byCube.end());
+    const auto median = [](std::vector<float>& v) {
+        auto mid = v.begin() + std::ptrdiff_t(v.size() / 2);
+        std::nth_element(v.begin(), mid, v.end());
+        return std::min(double(*mid), kWallThicknessCapVoxels);
+    };
+    const double h = ct.voxelSize()[0];
+    std::vector<float> all;
+    all.reserve(byCube.size());
+    for (const auto& e : byCube) all.push_back(thickness[e.second]);
+    w.samples = all.size();
+    w.medianVoxels = median(all);
+    w.medianMm = w.medianVoxels * h;
+    w.thinnestVoxels = w.medianVoxels;
+    w.thinnestSamples = w.samples;
+    std::vector<float> run;
+    for (std::size_t b = 0; b < byCube.size();) {
+        std::size_t e = b;
+        Vec3d sum(0.0);
+        run.clear();
+        for (; e < byCube.size() && byCube[e].first == byCube[b].first; ++e) {
+            run.push_back(thickness[byCube[e].second]);
+            sum += points[byCube[e].second].asVec3d();
+        }
+        if (run.size() >= kMinStretchSamples) {
+            const double m = median(run);
+            if (m < w.thinnestVoxels) {
+                w.thinnestVoxels = m;
+                w.thinnestSamples = run.size();
+                w.thinnestAtLps = ct.transform().indexToWorld(sum / double(run.size()));
+            }
+        }
+        b = e;
+    }
+    if (w.thinnestSamples == w.samples) {  // no stretch thinner than the whole: the whole's centre
+        Vec3d sum(0.0);
+        for (const auto& e : byCube) sum += points[e.second].asVec3d();
+        w.thinnestAtLps = ct.transform().indexToWorld(sum / double(byCube.size()));
+    }
+    w.thinnestMm = w.thinnestVoxels * h;
     return w;
 }
 
@@ -492,7 +534,8 @@ HoleFillingResult fillHoles(const HoleFillingInputs& in, const HoleFillingParams
     r.holePatch->setName("hole_patch");
     r.holePatch->tree().topologyDifference(in.region->tree());
     openvdb::tools::pruneInactive(r.frontOnBone->tree());
-    r.wall = wallThicknessUnder(*in.ct, *r.frontOnBone, rho0);
+    // Stretches of about 2δ (at least 4 voxels) a side: room for a foramen and the wall around it.
+    r.wall = wallThicknessUnder(*in.ct, *r.frontOnBone, rho0, std::max(4, int(std::lround(2.0 * delta))));
     openvdb::tools::pruneInactive(r.holePatch->tree());
 
     // Flush patches, then the voxels that take the value of the nearest point of K.

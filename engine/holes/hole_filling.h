@@ -45,21 +45,47 @@ struct HoleFillingInputs {
 
 /// How thick the bone under R is: from points of K along the CT's gradient (into the bone),
 /// the distance between the ρ0 crossings of the trilinear CT on either side, at most
-/// kWallThicknessCapVoxels; the median over up to `maxSamples` points of K taken evenly in
-/// its order. On a wall thinner than about two voxels a foramen narrower than δ can look as
-/// wide as δ at ρ0 (partial volume), so the front may enter it (`thin_wall` warning).
+/// kWallThicknessCapVoxels; over up to `maxSamples` points of K taken evenly in its order, the
+/// median of all, and the median in each cube of `stretchVoxels` voxels that holds at least
+/// kMinStretchSamples of them (a stretch of R). On a wall thinner than about two voxels a
+/// foramen narrower than δ can look as wide as δ at ρ0 (partial volume), so the front may
+/// enter it and R dip into it (`thin_wall` warning): the median over all of R misses a thin
+/// stretch of an eccentric canal, the thinnest stretch does not.
 struct WallThickness {
     double medianVoxels = 0.0;
     double medianMm = 0.0;
     std::size_t samples = 0;  ///< points of K measured (0: K empty or no gradient anywhere)
+    /// The stretch whose median is least (equal to the overall median when no cube holds
+    /// enough samples): its median, how many samples it holds, and their mean position (LPS).
+    double thinnestVoxels = 0.0;
+    double thinnestMm = 0.0;
+    std::size_t thinnestSamples = 0;
+    Vec3d thinnestAtLps{0.0};
     bool thin() const;        ///< measured, and under kThinWallVoxels: `thin_wall`
+    /// The wall the `thin_wall` advice is for: the thinner of the overall and the stretch median.
+    double governingMm() const { return std::min(medianMm, thinnestMm); }
+    /// At least kUnresolvedWallVoxels thick everywhere measured: a finer voxel size helps.
+    bool resolved() const;
 };
 inline constexpr double kWallThicknessCapVoxels = 8.0;
 /// Below this median (voxels) `ctfix extract` warns `thin_wall`: the sweep's R and front fail
 /// only on walls of 1.5–1.76 voxels and hold from 2 (docs/level-set-sweep.md).
 inline constexpr double kThinWallVoxels = 1.9;
-inline bool WallThickness::thin() const { return samples > 0 && medianVoxels < kThinWallVoxels; }
-WallThickness wallThicknessUnder(const CtGrid& ct, const MaskGrid& frontOnBone, float rho0,
+/// Below this median of a stretch (voxels) `thin_wall` too: a stretch's median is noisier than
+/// the median over all of R, so its limit sits lower (docs/level-set-sweep.md, eccentric canals).
+inline constexpr double kThinStretchVoxels = 1.7;
+inline constexpr std::size_t kMinStretchSamples = 12;
+/// Under one voxel the scan did not resolve the wall: resampling cannot bring it back (on
+/// eccentric canals with a wall of 0.85–0.9 voxels, R still dips into the canal at the advised
+/// voxel size), so `thin_wall` then advises no voxel size.
+inline constexpr double kUnresolvedWallVoxels = 1.0;
+inline bool WallThickness::resolved() const {
+    return std::min(medianVoxels, thinnestVoxels) >= kUnresolvedWallVoxels;
+}
+inline bool WallThickness::thin() const {
+    return samples > 0 && (medianVoxels < kThinWallVoxels || thinnestVoxels < kThinStretchVoxels);
+}
+WallThickness wallThicknessUnder(const CtGrid& ct, const MaskGrid& frontOnBone, float rho0, int stretchVoxels,
                                  std::size_t maxSamples = 10000);
 /// The voxel size the `thin_wall` warning advises: half the current one, and at most a third
 /// of the wall, rounded down to 0.01 mm (on the sweep's 1.5 mm cortices at 0.85–1.0 mm voxels,

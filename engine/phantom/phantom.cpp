@@ -150,10 +150,17 @@ struct Tube {
         return l.radial - outerAt(l);
     }
     double envelope(const Vec3d& x) const { return envelope(local(x), x); }
+    /// The canal's axis at station s, less the bone's (0 unless the canal is eccentric).
+    Vec3d canalShift(double s) const {
+        return p.canalOffsetMm == 0.0 ? Vec3d(0.0) : radialDirection(s, p.canalOffsetAngleDeg) * p.canalOffsetMm;
+    }
     /// < 0 inside the canal (a ball under a closed end's head).
     double canal(const Local& l, const Vec3d& x) const {
-        if (beyondHead(l)) return (x - centre(p.halfLengthMm)).length() - (outerRadius(p.halfLengthMm) - p.cortexMm);
-        return l.radial - innerAt(l);
+        if (beyondHead(l))
+            return (x - centre(p.halfLengthMm) - canalShift(p.halfLengthMm)).length() -
+                   (outerRadius(p.halfLengthMm) - p.cortexMm);
+        if (p.canalOffsetMm == 0.0) return l.radial - innerAt(l);
+        return (x - centre(l.s) - canalShift(l.s)).length() - innerAt(l);
     }
     bool withinLength(const Local& l) const { return l.s >= -p.halfLengthMm && (l.s <= p.halfLengthMm || p.closedEnd); }
     const Tube* avoid = nullptr;  ///< the first bone, when this one keeps p.clearanceMm from it
@@ -703,6 +710,9 @@ Phantom::Phantom(PhantomParams params) : mImpl(std::make_unique<Impl>()), mParam
         t.p = b;
         if (!(b.outerRadiusMm > 0.0) || (b.hasCanal && !(b.cortexMm > 0.0 && b.cortexMm < b.outerRadiusMm)))
             throw InvalidInput("phantom: a long bone needs radius > cortex > 0");
+        if (b.hasCanal && !(b.canalOffsetMm >= 0.0 && b.canalOffsetMm < b.cortexMm))
+            throw InvalidInput("phantom: a long bone's canal offset must be at least 0 and less than its cortex (" +
+                               formatNumber(b.cortexMm) + " mm), got " + formatNumber(b.canalOffsetMm) + " mm");
         t.u = tiltedAxis(b.tiltDeg, b.azimuthDeg);
         completeFrame(t.u, t.w, t.v);
         if (b.bendAngleDeg != 0.0) {  // turn the bend plane about the axis
@@ -892,6 +902,8 @@ std::string Phantom::describeJson() const {
                          {"half_length_mm", t.p.halfLengthMm},
                          {"outer_radius_mm", t.p.outerRadiusMm},
                          {"cortex_mm", t.p.cortexMm},
+                         {"canal_offset_mm", t.p.canalOffsetMm},
+                         {"canal_offset_angle_deg", t.p.canalOffsetAngleDeg},
                          {"radius_variation", t.p.radiusVariation},
                          {"wavelength_mm", t.p.wavelengthMm},
                          {"taper_per_mm", t.p.taperPerMm},

@@ -29,6 +29,11 @@ struct LongBoneParams {
     double halfLengthMm = 200.0;    ///< the tube runs this far both ways (usually leaves the volume)
     double outerRadiusMm = 11.0;
     double cortexMm = 3.5;          ///< canal radius = outer radius − cortex
+    /// An eccentric canal: its axis shifted this far (mm, < cortexMm) towards
+    /// `canalOffsetAngleDeg` around the bone, so that the cortex is cortexMm − offset thick on
+    /// that side and cortexMm + offset on the other.
+    double canalOffsetMm = 0.0;
+    double canalOffsetAngleDeg = 0.0;  ///< in the section frame of the foramina's angles
     double radiusVariation = 0.06;  ///< relative amplitude of the slow radius change
     double wavelengthMm = 90.0;
     double taperPerMm = 0.0;        ///< radius change per mm along the axis

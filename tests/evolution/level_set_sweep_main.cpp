@@ -3,7 +3,7 @@
 // one tab-separated row per case. scripts/level_set_sweep.py runs it in shards and writes the
 // table and the plot in docs/.
 //   level_set_sweep [--shard I/N] [--threads T] [--filter TEXT] [--engine sparse|dense]
-//                   [--normal-radius MM] [--delta MM] [--tube-radius MM] [--defect MM] [--diagnose] [--list]
+//                   [--normal-radius MM] [--delta MM] [--tube-radius MM] [--defect MM] [--canal-offset MM] [--voxel-size MM] [--diagnose] [--list]
 // --normal-radius and --delta override the cases' level-set parameters (for experiments).
 // --diagnose prints, for each case, where the points that left the inside after the landing lie.
 #include "tests/support/level_set_case.h"
@@ -22,7 +22,7 @@ int main(int argc, char** argv) {
     int shard = 0, shards = 1, threads = 0;
     std::string filter;
     bool list = false, diagnose = false;
-    double normalRadius = 0.0, delta = 0.0, radius = 0.0, defect = 0.0;
+    double normalRadius = 0.0, delta = 0.0, radius = 0.0, defect = 0.0, canalOffset = 0.0, voxelSize = 0.0;
     engine::FrontEngine which = engine::FrontEngine::Sparse;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
@@ -59,12 +59,16 @@ int main(int argc, char** argv) {
             radius = std::atof(value().c_str());
         } else if (a == "--defect") {
             defect = std::atof(value().c_str());
+        } else if (a == "--canal-offset") {
+            canalOffset = std::atof(value().c_str());
+        } else if (a == "--voxel-size") {  // the CT resampled to this (ctfix's --voxel-size)
+            voxelSize = std::atof(value().c_str());
         } else if (a == "--diagnose") {
             diagnose = true;
         } else if (a == "--list") {
             list = true;
         } else {
-            std::cerr << "usage: level_set_sweep [--shard I/N] [--threads T] [--filter TEXT] [--engine sparse|dense] [--normal-radius MM] [--delta MM] [--tube-radius MM] [--defect MM] [--diagnose] [--list]\n";
+            std::cerr << "usage: level_set_sweep [--shard I/N] [--threads T] [--filter TEXT] [--engine sparse|dense] [--normal-radius MM] [--delta MM] [--tube-radius MM] [--defect MM] [--canal-offset MM] [--voxel-size MM] [--diagnose] [--list]\n";
             return 2;
         }
     }
@@ -80,6 +84,10 @@ int main(int argc, char** argv) {
         for (auto& c : cases) c.tubeRadiusMm = radius;
     if (defect > 0.0)
         for (auto& c : cases) c.defectsMm = {defect};
+    if (canalOffset > 0.0)
+        for (auto& c : cases) c.canalOffsetMm = canalOffset;
+    if (voxelSize > 0.0)
+        for (auto& c : cases) c.resampleMm = voxelSize;
     if (!list) std::cout << testing_support::LevelSetVerdict::header() << std::endl;
     int failed = 0;
     for (std::size_t i = 0; i < cases.size(); ++i) {

@@ -217,12 +217,58 @@ TEST(LevelSetSweepThinCortex, AThinWallIsReportedAndTheAdvisedVoxelSizeWorks) {
             ASSERT_EQ(std::count(v.warnings.begin(), v.warnings.end(), "thin_wall"), 1) << v.row();
             EXPECT_NEAR(v.wall.medianMm, c.cortexMm, 0.25) << v.row();
             LevelSetCase followed = c;
-            followed.resampleMm = advisedVoxelSizeForWall(v.wall.medianMm, h);
+            followed.resampleMm = advisedVoxelSizeForWall(v.wall.governingMm(), h);
             ASSERT_LE(*followed.resampleMm, 0.5 * h);
             const LevelSetVerdict w = runLevelSetCase(followed);
             EXPECT_EQ(w.failures(), "") << w.row();
             EXPECT_EQ(std::count(w.warnings.begin(), w.warnings.end(), "thin_wall"), 0) << w.row();
         }
+}
+
+TEST(LevelSetSweepThinCortex, AThinStretchOfAnEccentricCanalIsReportedAndTheAdvisedVoxelSizeWorks) {
+    // A 3.2 mm cortex whose canal is shifted towards the middle foramen: 1.2 mm of wall there at
+    // 0.9 mm voxels, 1.0 mm at 1.0 mm voxels. The median over R is 3.6-3.9 voxels, yet R dips
+    // into the canal at the thin side. The thinnest stretch is reported where it is, as thick as
+    // it is, and the CT resampled to the advised voxel size passes every check.
+    struct Eccentric {
+        double voxelMm, offsetMm;
+        PhantomSampling sampling;
+    };
+    for (const Eccentric e : {Eccentric{0.9, 2.0, PhantomSampling::Box}, Eccentric{1.0, 2.2, PhantomSampling::Point}}) {
+        LevelSetCase c;
+        c.voxelMm = e.voxelMm;
+        c.cortexMm = 3.2;
+        c.canalOffsetMm = e.offsetMm;
+        c.sampling = e.sampling;
+        SCOPED_TRACE(c.name());
+        const LevelSetVerdict v = runLevelSetCase(c);
+        ASSERT_EQ(std::count(v.warnings.begin(), v.warnings.end(), "thin_wall"), 1) << v.row();
+        EXPECT_GE(v.wall.medianVoxels, kThinWallVoxels) << "the median alone would have missed it: " << v.row();
+        EXPECT_NEAR(v.wall.thinnestMm, c.cortexMm - c.canalOffsetMm, 0.25) << v.row();
+        EXPECT_TRUE(v.wall.resolved()) << v.row();
+        // Where: on the thin side (the wall under that point thinner than the nominal cortex).
+        const engine::Phantom truth(phantomOf(c));
+        EXPECT_LT(truth.canalDistance(v.wall.thinnestAtLps), c.cortexMm - 0.5 * c.canalOffsetMm) << v.row();
+        LevelSetCase followed = c;
+        followed.resampleMm = advisedVoxelSizeForWall(v.wall.governingMm(), e.voxelMm);
+        const LevelSetVerdict w = runLevelSetCase(followed);
+        EXPECT_EQ(w.failures(), "") << w.row();
+        EXPECT_EQ(std::count(w.warnings.begin(), w.warnings.end(), "thin_wall"), 0) << w.row();
+    }
+}
+
+TEST(LevelSetSweepThinCortex, AWallThinnerThanAVoxelIsReportedAsUnresolved) {
+    // 0.8 mm of wall at 0.9 mm voxels: resampled to a third of it, R still dips into the canal
+    // (seen in some seeds), so no voxel size is advised.
+    LevelSetCase c;
+    c.voxelMm = 0.9;
+    c.cortexMm = 3.2;
+    c.canalOffsetMm = 2.4;
+    c.seed = 3;
+    const LevelSetVerdict v = runLevelSetCase(c);
+    ASSERT_EQ(std::count(v.warnings.begin(), v.warnings.end(), "thin_wall"), 1) << v.row();
+    EXPECT_LT(v.wall.thinnestVoxels, kUnresolvedWallVoxels) << v.row();
+    EXPECT_FALSE(v.wall.resolved()) << v.row();
 }
 
 TEST(LevelSetSweepWarnings, TooLargeADeltaForAThinBoneIsReportedAndTheAdviceWorks) {

@@ -546,6 +546,19 @@ TEST(CliExtract, TooLargeAHoleDiameterForAThinBoneIsReportedAndTheAdviceWorks) {
     EXPECT_EQ(good["outer_surface"]["boundary_loops"], 2);
 }
 
+/// `ctfix extract` with the `--voxel-size` a thin_wall warning advised (in `args`) into `out`:
+/// no thin_wall and no front_leak is reported, and R is one tube with two boundary loops.
+nlohmann::json extractFollowingThinWallAdvice(const std::string& args, const std::string& out) {
+    std::string err;
+    EXPECT_EQ(runCtfix(args + " --out " + out, nullptr, &err), 0) << err;
+    const auto rep = readJson(out + "/report.json");
+    EXPECT_TRUE(warningsOf(rep, "thin_wall").empty()) << rep["warnings"].dump(1);
+    EXPECT_TRUE(warningsOf(rep, "front_leak").empty()) << rep["warnings"].dump(1);
+    EXPECT_EQ(rep["outer_surface"]["components"], 1);
+    EXPECT_EQ(rep["outer_surface"]["boundary_loops"], 2);
+    return rep;
+}
+
 TEST(CliExtract, AThinWallIsReportedWithAVoxelSizeThatHolds) {
     // The long-bone preset with a 1.5 mm cortex at 0.95 mm voxels, box-averaged: 1.6 voxels.
     TempDir dir;
@@ -568,13 +581,79 @@ TEST(CliExtract, AThinWallIsReportedWithAVoxelSizeThatHolds) {
     EXPECT_NE(thin[0]["message"].get<std::string>().find(flag.str()), std::string::npos) << thin[0]["message"];
     EXPECT_NE(err.find("ctfix: warning: the bone under R is about"), std::string::npos) << err;
     // Followed: the wall is at least 2 voxels, and nothing is said of it.
-    ASSERT_EQ(runCtfix(base + " " + flag.str() + " --out " + dir.file("fine"), nullptr, &err), 0) << err;
-    const auto fine = readJson(dir.file("fine/report.json"));
-    EXPECT_TRUE(warningsOf(fine, "thin_wall").empty()) << fine["warnings"].dump(1);
+    const auto fine = extractFollowingThinWallAdvice(base + " " + flag.str(), dir.file("fine"));
     EXPECT_GE(fine["hole_filling"]["wall_under_r"]["median_voxels"].get<double>(), 2.0);
-    EXPECT_TRUE(warningsOf(fine, "front_leak").empty()) << fine["warnings"].dump(1);
-    EXPECT_EQ(fine["outer_surface"]["components"], 1);
-    EXPECT_EQ(fine["outer_surface"]["boundary_loops"], 2);
+}
+
+TEST(CliExtract, AThinStretchIsReportedWhereItIsWithAVoxelSizeThatHolds) {
+    // The long-bone preset (3.52 mm cortex) at 0.95 mm voxels with its canal shifted 2.3 mm
+    // towards the middle foramen: 1.2 mm of wall on that side, 4 voxels over most of R.
+    TempDir dir;
+    const std::string ct = dir.file("t.nii.gz");
+    ASSERT_EQ(runCtfix("phantom --size 80,80,100 --spacing 0.95 --canal-offset 2.3 --canal-offset-angle 220 --out " +
+                       ct + " -q"),
+              0);
+    const auto truth = readJson(ct + ".json");
+    EXPECT_EQ(truth["bones"][0]["canal_offset_mm"], 2.3);
+    const std::string base = "extract" + suggestedPipelineArgs(ct) + " --no-preview --no-stages";
+    std::string err;
+    ASSERT_EQ(runCtfix(base + " --out " + dir.file("thin"), nullptr, &err), 0) << err;
+    const auto rep = readJson(dir.file("thin/report.json"));
+    const auto thin = warningsOf(rep, "thin_wall");
+    ASSERT_EQ(thin.size(), 1u) << rep["warnings"].dump(1);
+    EXPECT_GE(thin[0]["wall_thickness_voxels"].get<double>(), 1.9) << "the median alone would not have said it";
+    EXPECT_NEAR(thin[0]["thinnest_stretch_mm"].get<double>(), 3.52 - 2.3, 0.25);
+    EXPECT_EQ(thin[0]["thinnest_stretch_mm"], rep["hole_filling"]["wall_under_r"]["thinnest_stretch"]["median_mm"]);
+    // Where: on the side the canal was shifted towards (the middle foramen's side).
+    const auto& f = truth["bones"][0]["holes"][1];
+    ASSERT_EQ(f["angle_deg"], 220.0);
+    const auto at = thin[0]["thinnest_stretch_lps_mm"], hole = f["centre_on_outer_wall_lps_mm"];
+    const auto axis = truth["bones"][0]["axis_direction_lps"];
+    engine::Vec3d d, u;
+    for (int k = 0; k < 3; ++k) {
+        d[k] = at[k].get<double>() - hole[k].get<double>();
+        u[k] = axis[k].get<double>();
+    }
+    EXPECT_LT((d - u * d.dot(u)).length(), 6.0) << "the stretch is not on the foramen's side of the bone";
+    const double advised = thin[0]["advised_voxel_size_mm"];
+    std::ostringstream flag;
+    flag << "--voxel-size " << advised;
+    EXPECT_NE(thin[0]["message"].get<std::string>().find("over a stretch near"), std::string::npos) << thin[0]["message"];
+    EXPECT_NE(thin[0]["message"].get<std::string>().find(flag.str()), std::string::npos) << thin[0]["message"];
+    // Followed: nothing is said of the wall, and R is one tube.
+    const auto fine = extractFollowingThinWallAdvice(base + " " + flag.str(), dir.file("fine"));
+    EXPECT_TRUE(fine["warnings"].empty()) << fine["warnings"].dump(1);
+}
+
+TEST(CliExtract, AWallThinnerThanAVoxelIsReportedWithoutAVoxelSize) {
+    // 0.7 mm of wall at 0.95 mm voxels: no resampling restores it, so none is advised.
+    TempDir dir;
+    const std::string ct = dir.file("u.nii.gz");
+    ASSERT_EQ(runCtfix("phantom --size 80,80,100 --spacing 0.95 --canal-offset 2.8 --canal-offset-angle 220 --out " +
+                       ct + " -q"),
+              0);
+    std::string err;
+    ASSERT_EQ(runCtfix("extract" + suggestedPipelineArgs(ct) + " --no-preview --no-stages -q --out " + dir.file("u"),
+                       nullptr, &err),
+              0)
+        << err;
+    const auto thin = warningsOf(readJson(dir.file("u/report.json")), "thin_wall");
+    ASSERT_EQ(thin.size(), 1u);
+    EXPECT_LT(thin[0]["thinnest_stretch_voxels"].get<double>(), 1.0);
+    EXPECT_FALSE(thin[0].contains("advised_voxel_size_mm"));
+    const std::string msg = thin[0]["message"];
+    EXPECT_EQ(msg.find("--voxel-size"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("not resolved by the scan"), std::string::npos) << msg;
+}
+
+TEST(CliPhantom, ACanalOffsetOutsideTheCortexIsRefusedNamingTheOption) {
+    TempDir dir;
+    std::string err;
+    EXPECT_EQ(runCtfix("phantom --size 40,40,50 --canal-offset 4 --out " + dir.file("x.nii") + " -q", nullptr, &err), 2);
+    EXPECT_NE(err.find("--canal-offset must be between 0 and the cortex"), std::string::npos) << err;
+    EXPECT_FALSE(testing_support::exists(dir.file("x.nii")));
+    EXPECT_EQ(runCtfix("phantom --preset bar --canal-offset 1 --out " + dir.file("y.nii") + " -q", nullptr, &err), 2);
+    EXPECT_NE(err.find("--canal-offset apply to the long-bone presets"), std::string::npos) << err;
 }
 
 // `ctfix` is a launcher: it starts ctfix-core with glibc's malloc tunables (huge pages), unless

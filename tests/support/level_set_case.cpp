@@ -48,6 +48,7 @@ std::string LevelSetCase::name() const {
     if (!defectsMm.empty()) s << "_defect" << format(defectsMm[0], 1);
     if (!pitsMm.empty()) s << "_pit" << format(pitsMm[0], 1);
     if (tubeRadiusMm != 11.0) s << "_r" << format(tubeRadiusMm, 1);
+    if (canalOffsetMm != 0.0) s << "_e" << format(canalOffsetMm, 2);
     if (deltaMm != 2.5) s << "_d" << format(deltaMm, 1);
     if (resampleMm) s << "_resampled" << format(*resampleMm, 3);
     return s.str();
@@ -64,6 +65,8 @@ PhantomParams phantomOf(const LevelSetCase& c) {
         LongBoneParams bone;
         bone.outerRadiusMm = c.tubeRadiusMm;
         bone.cortexMm = c.cortexMm;
+        bone.canalOffsetMm = c.canalOffsetMm;
+        bone.canalOffsetAngleDeg = 220.0;
         bone.tiltDeg = 15.0;
         bone.azimuthDeg = 30.0 + 37.0 * double(c.seed - 1);
         bone.radiusVariation = 0.06;
@@ -375,7 +378,7 @@ std::string LevelSetVerdict::failures() const {
 
 std::string LevelSetVerdict::header() {
     return "case\tfamily\tvoxel_mm\tcortex_mm\tsampling\tseed\tsteps\texpected_steps\tlanding_mm\tconverged\tcanal_lost\t"
-           "front_on_inner\tleaks\teroded_pct\tcomponents\tloops\teuler\twall_mean_vox\twall_p99_vox\tcoverage\tboundary_off_plane_mm\tself_intersections\twall_under_r_vox\tlevel_set_s\tcase_s\t"
+           "front_on_inner\tleaks\teroded_pct\tcomponents\tloops\teuler\twall_mean_vox\twall_p99_vox\tcoverage\tboundary_off_plane_mm\tself_intersections\twall_under_r_vox\tthinnest_stretch_vox\tthin_wall\tlevel_set_s\tcase_s\t"
            "failures";
 }
 
@@ -387,7 +390,7 @@ std::string LevelSetVerdict::row() const {
       << expectedSteps << '\t' << format(landingMm, 2) << '\t' << (converged ? 1 : 0) << '\t' << canalLost << '\t'
       << frontOnInner << '\t' << leaks.size() << '\t' << format(100.0 * erodedFraction, 2) << '\t' << components << '\t' << boundaryLoops << '\t'
       << eulerCharacteristic << '\t' << format(wallMean, 3) << '\t' << format(wallP99, 3) << '\t' << format(coverage, 4)
-      << '\t' << format(boundaryOffPlaneMm, 6) << '\t' << selfIntersections << '\t' << format(wall.medianVoxels, 2) << '\t' << format(levelSetSeconds, 3) << '\t' << format(caseSeconds, 2) << '\t' << failures();
+      << '\t' << format(boundaryOffPlaneMm, 6) << '\t' << selfIntersections << '\t' << format(wall.medianVoxels, 2) << '\t' << format(wall.thinnestVoxels, 2) << '\t' << (wall.thin() ? 1 : 0) << '\t' << format(levelSetSeconds, 3) << '\t' << format(caseSeconds, 2) << '\t' << failures();
     return r.str();
 }
 

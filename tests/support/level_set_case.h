@@ -33,6 +33,9 @@ struct LevelSetCase {
     std::uint64_t seed = 1;                       ///< noise, sub-voxel placement and the axis' azimuth
     double deltaMm = 2.5;                         ///< δ (tube; long-bone uses its suggestion)
     double tubeRadiusMm = 11.0;
+    /// tube only: an eccentric canal, shifted this far towards the middle foramen (220°), so that
+    /// the cortex is this much thinner there (and thicker opposite)
+    double canalOffsetMm = 0.0;
     bool integerHu = false;
     std::optional<double> normalRadiusMm;         ///< the level set's --normal-radius (default 0.75 δ, 2–4 voxels)
     std::optional<double> resampleMm;             ///< loaded at this voxel size (`--voxel-size`, trilinear)

@@ -199,9 +199,14 @@ ExtractJobResult runExtractJob(const ExtractJobOptions& o, engine::Progress& pro
     rep["level_set"]["eroded_region_fraction"] = erosion.fraction();
     rep["level_set"]["bone_width_mm"] = erosion.boneWidthMm;
     rep["hole_filling"] = {{"fill_value_hu", r.surface.holes.fillValue}, {"patches", o.patches}, {"trim", o.trim}};
-    rep["hole_filling"]["wall_under_r"] = {{"median_mm", wall.medianMm},
-                                           {"median_voxels", wall.medianVoxels},
-                                           {"samples", wall.samples}};
+    rep["hole_filling"]["wall_under_r"] = {
+        {"median_mm", wall.medianMm},
+        {"median_voxels", wall.medianVoxels},
+        {"samples", wall.samples},
+        {"thinnest_stretch", {{"median_mm", wall.thinnestMm},
+                              {"median_voxels", wall.thinnestVoxels},
+                              {"samples", wall.thinnestSamples},
+                              {"centre_lps_mm", toJson(wall.thinnestAtLps)}}}};
     rep["counts"] = {{"boundary", engine::countVoxels(*r.volume.boundary)},
                      {"region", engine::countVoxels(*r.cut.region)},
                      {"front_between_caps", engine::countVoxels(*r.surface.holes.frontBetweenCaps)},

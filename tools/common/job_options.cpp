@@ -2,6 +2,7 @@
 #include "tools/common/job_options.h"
 
 #include "engine/core/mask_ops.h"
+#include "engine/fixture/plate.h"
 #include "engine/io/library_setup.h"
 #include "engine/io/markups.h"
 #include "tools/common/cli_helpers.h"
@@ -263,20 +264,33 @@ nlohmann::json boneErodedWarning(const engine::BoneErosion& erosion, const engin
 }
 
 nlohmann::json thinWallWarning(const engine::WallThickness& wall, double voxelMm) {
-    const double advised = engine::advisedVoxelSizeForWall(wall.medianMm, voxelMm);
+    const double advised = engine::advisedVoxelSizeForWall(wall.governingMm(), voxelMm);
+    const bool stretch = !(wall.medianVoxels < engine::kThinWallVoxels);  // thin only over part of R
     std::ostringstream msg;
     msg.precision(3);
-    msg << "the bone under R is about " << wall.medianMm << " mm thick, " << wall.medianVoxels << " voxels of "
-        << voxelMm << " mm (median over " << wall.samples
-        << " of its surface points): on a wall under 2 voxels, partial volume makes a foramen narrower than "
-           "--hole-diameter look as wide at --threshold, and R can dip into it or the front reach the canal "
-           "through it; --voxel-size "
-        << advised << " resamples the CT finer (trilinear) and keeps such openings bridged";
-    return {{"code", "thin_wall"},
-            {"message", msg.str()},
-            {"wall_thickness_mm", wall.medianMm},
-            {"wall_thickness_voxels", wall.medianVoxels},
-            {"advised_voxel_size_mm", advised}};
+    if (stretch)
+        msg << "the bone under R is about " << wall.thinnestMm << " mm thick, " << wall.thinnestVoxels << " voxels of "
+            << voxelMm << " mm, over a stretch near " << engine::lpsText(wall.thinnestAtLps) << " (median of "
+            << wall.thinnestSamples << " surface points there; " << wall.medianMm << " mm over all of R)";
+    else
+        msg << "the bone under R is about " << wall.medianMm << " mm thick, " << wall.medianVoxels << " voxels of "
+            << voxelMm << " mm (median over " << wall.samples << " of its surface points)";
+    msg << ": on a wall under 2 voxels, partial volume makes a foramen narrower than --hole-diameter look as wide "
+           "at --threshold, and R can dip into it or the front reach the canal through it; ";
+    if (wall.resolved())
+        msg << "--voxel-size " << advised << " resamples the CT finer (trilinear) and keeps such openings bridged";
+    else
+        msg << "a wall thinner than a voxel was not resolved by the scan and resampling cannot restore it: check R "
+               "there against the CT, place the plate away from it, or use a scan with finer voxels";
+    nlohmann::json w = {{"code", "thin_wall"},
+                        {"message", msg.str()},
+                        {"wall_thickness_mm", wall.medianMm},
+                        {"wall_thickness_voxels", wall.medianVoxels},
+                        {"thinnest_stretch_mm", wall.thinnestMm},
+                        {"thinnest_stretch_voxels", wall.thinnestVoxels},
+                        {"thinnest_stretch_lps_mm", toJson(wall.thinnestAtLps)}};
+    if (wall.resolved()) w["advised_voxel_size_mm"] = advised;
+    return w;
 }
 
 void putTimings(nlohmann::json& report, const engine::StageLog& log) {

@@ -9,6 +9,7 @@
 #include "tools/common/output_set.h"
 #include "tools/ctfix/commands.h"
 
+#include <cmath>
 #include <fstream>
 #include <iostream>
 
@@ -26,6 +27,7 @@ struct PhantomOptions {
     std::string sampling = "point";
     bool integerHu = false;
     double cortexMm = -1.0;
+    double canalOffsetMm = 0.0, canalOffsetAngleDeg = 0.0;
     std::vector<double> foramina;  ///< empty: the preset's
     bool noSecondBone = false;
     engine::BoneShape shape;  ///< the picked long bone's shape (unset: the preset's)
@@ -71,15 +73,25 @@ int runPhantom(const PhantomOptions& o, const GlobalOptions& g) {
     else if (o.sampling != "point")
         throw UsageError("--sampling must be point or box, got '" + o.sampling + "'");
     params.integerHu = o.integerHu;
-    if (o.cortexMm >= 0.0 || !o.foramina.empty()) {
-        if (params.longBones.empty())
-            throw UsageError("--cortex and --foramina apply to the long-bone presets, not to '" + o.preset + "'");
+    if (o.cortexMm >= 0.0 || !o.foramina.empty() || o.canalOffsetMm != 0.0) {
+        if (params.longBones.empty() || !params.longBones[0].hasCanal)
+            throw UsageError("--cortex, --foramina and --canal-offset apply to the long-bone presets, not to '" +
+                             o.preset + "'");
         engine::LongBoneParams& bone = params.longBones[0];
         if (o.cortexMm >= 0.0) {
             if (!(o.cortexMm > 0.0 && o.cortexMm < bone.outerRadiusMm))
                 throw UsageError("--cortex must be between 0 and the bone's outer radius (" +
                                  std::to_string(bone.outerRadiusMm) + " mm), got " + std::to_string(o.cortexMm));
             bone.cortexMm = o.cortexMm;
+        }
+        if (o.canalOffsetMm != 0.0) {
+            if (!(o.canalOffsetMm > 0.0 && o.canalOffsetMm < bone.cortexMm))
+                throw UsageError("--canal-offset must be between 0 and the cortex (" + std::to_string(bone.cortexMm) +
+                                 " mm), got " + std::to_string(o.canalOffsetMm));
+            if (!std::isfinite(o.canalOffsetAngleDeg))
+                throw UsageError("--canal-offset-angle must be a finite angle in degrees");
+            bone.canalOffsetMm = o.canalOffsetMm;
+            bone.canalOffsetAngleDeg = o.canalOffsetAngleDeg;
         }
         if (!o.foramina.empty()) {
             std::vector<engine::PhantomHole> holes;
@@ -159,6 +171,11 @@ void addPhantomCommand(CLI::App& app, GlobalOptions& globals, Runner& runner) {
         ->capture_default_str();
     sub->add_flag("--integer-hu", o->integerHu, "Round values to whole HU, as scanners store them");
     sub->add_option("--cortex", o->cortexMm, "Cortical thickness of the picked long bone, mm");
+    sub->add_option("--canal-offset", o->canalOffsetMm,
+                    "An eccentric canal: its axis shifted this far, mm (less than the cortex), so that the cortex "
+                    "is that much thinner on one side");
+    sub->add_option("--canal-offset-angle", o->canalOffsetAngleDeg,
+                    "The side the canal is shifted towards, degrees around the bone (the foramina's angles; default 0)");
     sub->add_option("--foramina", o->foramina, "Diameters of the picked bone's foramina, mm (D1,D2,…)")
         ->delimiter(',');
     sub->add_flag("--no-second-bone", o->noSecondBone, "Leave out the neighbouring bone");
