@@ -384,8 +384,25 @@ WallThickness wallThicknessUnder(const CtGrid& ct, const MaskGrid& frontOnBone, 
     WallThickness w;
     const std::size_t total = std::size_t(frontOnBone.activeVoxelCount());
     if (total == 0 || maxSamples == 0) return w;
+    const int side = std::max(1, stretchVoxels);
+    const auto cube = [side](int v) { return v >= 0 ? v / side : -((-v + side - 1) / side); };
+    // Enough points for every stretch: kSamplesPerStretch for each cube K passes through, and
+    // at least maxSamples in all (a large R has many stretches).
+    std::size_t wanted = maxSamples;
+    {
+        std::vector<std::uint64_t> cubes;
+        cubes.reserve(total);
+        const auto key = [&](int v) { return std::uint64_t(std::int64_t(cube(v)) + (std::int64_t(1) << 20)) & 0x1fffff; };
+        for (auto it = frontOnBone.cbeginValueOn(); it; ++it) {
+            const Coord c = it.getCoord();
+            cubes.push_back((key(c.x()) << 42) | (key(c.y()) << 21) | key(c.z()));
+        }
+        std::sort(cubes.begin(), cubes.end());
+        const std::size_t distinct = std::size_t(std::unique(cubes.begin(), cubes.end()) - cubes.begin());
+        wanted = std::max(wanted, kSamplesPerStretch * distinct);
+    }
     // Every stride-th point of K in its order.
-    const std::size_t stride = (total + maxSamples - 1) / maxSamples;
+    const std::size_t stride = (total + wanted - 1) / wanted;
     std::vector<Coord> points;
     points.reserve(total / stride + 1);
     std::size_t k = 0;
@@ -418,8 +435,6 @@ WallThickness wallThicknessUnder(const CtGrid& ct, const MaskGrid& frontOnBone, 
         }
     });
     // The stretches: the measured points by cube, in a fixed order (the cube, then K's order).
-    const int side = std::max(1, stretchVoxels);
-    const auto cube = [side](int v) { return v >= 0 ? v / side : -((-v + side - 1) / side); };
     std::vector<std::pair<Coord, std::size_t>> byCube;
     for (std::size_t i = 0; i < n; ++i)
         if (thickness[i] >= 0.0f)

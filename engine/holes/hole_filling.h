@@ -45,9 +45,10 @@ struct HoleFillingInputs {
 
 /// How thick the bone under R is: from points of K along the CT's gradient (into the bone),
 /// the distance between the ρ0 crossings of the trilinear CT on either side, at most
-/// kWallThicknessCapVoxels; over up to `maxSamples` points of K taken evenly in its order, the
-/// median of all, and the median in each cube of `stretchVoxels` voxels that holds at least
-/// kMinStretchSamples of them (a stretch of R). On a wall thinner than about two voxels a
+/// kWallThicknessCapVoxels; over points of K taken evenly in its order (as many as the larger
+/// of `maxSamples` and kSamplesPerStretch per cube below), the median of all, and the median in
+/// each cube of `stretchVoxels` voxels that holds at least kMinStretchSamples of them (a
+/// stretch of R). On a wall thinner than about two voxels a
 /// foramen narrower than δ can look as wide as δ at ρ0 (partial volume), so the front may
 /// enter it and R dip into it (`thin_wall` warning): the median over all of R misses a thin
 /// stretch of an eccentric canal, the thinnest stretch does not.
@@ -75,6 +76,8 @@ inline constexpr double kThinWallVoxels = 1.9;
 /// the median over all of R, so its limit sits lower (docs/level-set-sweep.md, eccentric canals).
 inline constexpr double kThinStretchVoxels = 1.7;
 inline constexpr std::size_t kMinStretchSamples = 12;
+/// Points measured per cube that K passes through (a cube on R's boundary holds fewer).
+inline constexpr std::size_t kSamplesPerStretch = 30;
 /// Under one voxel the scan did not resolve the wall: resampling cannot bring it back (on
 /// eccentric canals with a wall of 0.85–0.9 voxels, R still dips into the canal at the advised
 /// voxel size), so `thin_wall` then advises no voxel size.
