@@ -619,6 +619,9 @@ TEST(CliExtract, AThinStretchIsReportedWhereItIsWithAVoxelSizeThatHolds) {
     std::ostringstream flag;
     flag << "--voxel-size " << advised;
     EXPECT_NE(thin[0]["message"].get<std::string>().find("over a stretch near"), std::string::npos) << thin[0]["message"];
+    // What following it costs: (0.95 / advised)³ as many voxels.
+    const std::string times = "about " + std::to_string(std::lround(std::pow(0.95 / advised, 3.0))) + "× the voxels";
+    EXPECT_NE(thin[0]["message"].get<std::string>().find(times), std::string::npos) << thin[0]["message"];
     EXPECT_NE(thin[0]["message"].get<std::string>().find(flag.str()), std::string::npos) << thin[0]["message"];
     // Followed: nothing is said of the wall, and R is one tube.
     const auto fine = extractFollowingThinWallAdvice(base + " " + flag.str(), dir.file("fine"));

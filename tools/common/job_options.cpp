@@ -8,6 +8,7 @@
 #include "tools/common/cli_helpers.h"
 #include "tools/common/exit_codes.h"
 
+#include <cmath>
 #include <sstream>
 
 #include <tbb/global_control.h>
@@ -278,7 +279,9 @@ nlohmann::json thinWallWarning(const engine::WallThickness& wall, double voxelMm
     msg << ": on a wall under 2 voxels, partial volume makes a foramen narrower than --hole-diameter look as wide "
            "at --threshold, and R can dip into it or the front reach the canal through it; ";
     if (wall.resolved())
-        msg << "--voxel-size " << advised << " resamples the CT finer (trilinear) and keeps such openings bridged";
+        msg << "--voxel-size " << advised << " resamples the CT finer (trilinear; about "
+            << std::lround(std::pow(voxelMm / advised, 3.0)) << "× the voxels, and time and memory to match) and keeps "
+            << "such openings bridged";
     else
         msg << "a wall thinner than a voxel was not resolved by the scan and resampling cannot restore it: check R "
                "there against the CT, place the plate away from it, or use a scan with finer voxels";
