@@ -256,23 +256,8 @@ SectionResult examineSection(const ChiGrid& chi, const MaskGrid& region, const P
     std::vector<Piece*> lobes;
     for (Piece& p : pieces)
         if ((p.picked || p.near) && p.areaMm2 >= 3.0 && p.areaMm2 >= 0.1 * largest && !enclosed(p)) lobes.push_back(&p);
-    std::sort(lobes.begin(), lobes.end(), [](const Piece* a, const Piece* b) { return a->areaMm2 > b->areaMm2; });
-    if (!lobes.empty()) calipers(*lobes.front());
-    res.lobes = lobes.size();
-    res.open = lobes.empty();
-    res.flat = !res.open && lobes.front()->minW < 0.25 * lobes.front()->maxW;
-    if (res.open) {
-        res.lobeCentroidLps = xform.indexToWorld(axis * station + e1 * (0.5 * (u0 + u1)) + e2 * (0.5 * (v0 + v1)));
-        return res;
-    }
-    Vec3d c(0.0);
-    for (const Piece* p : lobes) {
-        res.lobeAreasMm2.push_back(p->areaMm2);
-        c += p->centroid;
-    }
-    res.lobeCentroidLps = c / double(lobes.size());
-    res.minWidthMm = lobes.front()->minW;
-    res.maxWidthMm = lobes.front()->maxW;
+    const auto byArea = [](const Piece* a, const Piece* b) { return a->areaMm2 > b->areaMm2; };
+    std::sort(lobes.begin(), lobes.end(), byArea);
     // The picked bone's piece: the one nearest the segment between the picks.
     const Vec3d ab = f.pickEnd - f.pickStart;
     const auto segDist = [&](const Vec3d& x) {
@@ -289,6 +274,53 @@ SectionResult examineSection(const ChiGrid& chi, const MaskGrid& region, const P
                 nearest = l;
             }
         }
+    // A piece within the picked piece's own circle (no farther from its centre, ⊥ the axis, than
+    // 1.15 × the picked piece's farthest sample) is a stretch of the same wall that the threshold
+    // broke off (a wall thinner than a voxel), not another bone: it joins the picked piece. A bone
+    // beside the picked one reaches well beyond that circle.
+    if (lobes.size() > 1) {
+        Piece* own = lobes[nearest];
+        Vec3d centre(0.0);
+        for (std::size_t q : own->samples) centre += at(q);
+        centre /= double(own->samples.size());
+        const auto off = [&](std::size_t q) {
+            Vec3d d = at(q) - centre;
+            d -= axis * d.dot(axis);
+            return d.length();
+        };
+        double radius = 0.0;
+        for (std::size_t q : own->samples) radius = std::max(radius, off(q));
+        std::vector<Piece*> kept{own};
+        for (Piece* p : lobes) {
+            if (p == own) continue;
+            if (!std::all_of(p->samples.begin(), p->samples.end(), [&](std::size_t q) { return off(q) <= 1.15 * radius; })) {
+                kept.push_back(p);
+                continue;
+            }
+            own->centroid = (own->centroid * own->areaMm2 + p->centroid * p->areaMm2) / (own->areaMm2 + p->areaMm2);
+            own->areaMm2 += p->areaMm2;
+            own->samples.insert(own->samples.end(), p->samples.begin(), p->samples.end());
+        }
+        std::sort(kept.begin(), kept.end(), byArea);
+        lobes = std::move(kept);
+        nearest = std::size_t(std::find(lobes.begin(), lobes.end(), own) - lobes.begin());
+    }
+    if (!lobes.empty()) calipers(*lobes.front());
+    res.lobes = lobes.size();
+    res.open = lobes.empty();
+    res.flat = !res.open && lobes.front()->minW < 0.25 * lobes.front()->maxW;
+    if (res.open) {
+        res.lobeCentroidLps = xform.indexToWorld(axis * station + e1 * (0.5 * (u0 + u1)) + e2 * (0.5 * (v0 + v1)));
+        return res;
+    }
+    Vec3d c(0.0);
+    for (const Piece* p : lobes) {
+        res.lobeAreasMm2.push_back(p->areaMm2);
+        c += p->centroid;
+    }
+    res.lobeCentroidLps = c / double(lobes.size());
+    res.minWidthMm = lobes.front()->minW;
+    res.maxWidthMm = lobes.front()->maxW;
     res.hasBone = true;
     BoneProfile::Section& sec = res.bone;
     sec.station = station;

@@ -640,8 +640,13 @@ TEST(CliExtract, AWallThinnerThanAVoxelIsReportedWithoutAVoxelSize) {
                        nullptr, &err),
               0)
         << err;
-    const auto thin = warningsOf(readJson(dir.file("u/report.json")), "thin_wall");
+    const auto rep = readJson(dir.file("u/report.json"));
+    const auto thin = warningsOf(rep, "thin_wall");
     ASSERT_EQ(thin.size(), 1u);
+    // Where the threshold breaks such a wall, the broken-off stretch is the same bone's, not a
+    // bone touching it: nothing is cut off, and nothing says two bones.
+    EXPECT_TRUE(warningsOf(rep, "bones_separated").empty()) << rep["warnings"].dump(1);
+    EXPECT_TRUE(warningsOf(rep, "multiple_bones").empty()) << rep["warnings"].dump(1);
     EXPECT_LT(thin[0]["thinnest_stretch_voxels"].get<double>(), 1.0);
     EXPECT_FALSE(thin[0].contains("advised_voxel_size_mm"));
     const std::string msg = thin[0]["message"];
