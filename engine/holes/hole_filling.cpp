@@ -20,6 +20,7 @@
 #include <deque>
 #include <limits>
 #include <optional>
+#include <set>
 #include <sstream>
 
 namespace engine {
@@ -385,22 +386,15 @@ WallThickness wallThicknessUnder(const CtGrid& ct, const MaskGrid& frontOnBone, 
     const std::size_t total = std::size_t(frontOnBone.activeVoxelCount());
     if (total == 0 || maxSamples == 0) return w;
     const int side = std::max(1, stretchVoxels);
-    const auto cube = [side](int v) { return v >= 0 ? v / side : -((-v + side - 1) / side); };
+    const auto cubeOf = [side](const Coord& c) {
+        const auto floorDiv = [side](int v) { return v >= 0 ? v / side : -((-v + side - 1) / side); };
+        return Coord(floorDiv(c.x()), floorDiv(c.y()), floorDiv(c.z()));
+    };
     // Enough points for every stretch: kSamplesPerStretch for each cube K passes through, and
     // at least maxSamples in all (a large R has many stretches).
-    std::size_t wanted = maxSamples;
-    {
-        std::vector<std::uint64_t> cubes;
-        cubes.reserve(total);
-        const auto key = [&](int v) { return std::uint64_t(std::int64_t(cube(v)) + (std::int64_t(1) << 20)) & 0x1fffff; };
-        for (auto it = frontOnBone.cbeginValueOn(); it; ++it) {
-            const Coord c = it.getCoord();
-            cubes.push_back((key(c.x()) << 42) | (key(c.y()) << 21) | key(c.z()));
-        }
-        std::sort(cubes.begin(), cubes.end());
-        const std::size_t distinct = std::size_t(std::unique(cubes.begin(), cubes.end()) - cubes.begin());
-        wanted = std::max(wanted, kSamplesPerStretch * distinct);
-    }
+    std::set<Coord> cubes;
+    for (auto it = frontOnBone.cbeginValueOn(); it; ++it) cubes.insert(cubeOf(it.getCoord()));
+    const std::size_t wanted = std::max(maxSamples, kSamplesPerStretch * cubes.size());
     // Every stride-th point of K in its order.
     const std::size_t stride = (total + wanted - 1) / wanted;
     std::vector<Coord> points;
@@ -438,7 +432,7 @@ WallThickness wallThicknessUnder(const CtGrid& ct, const MaskGrid& frontOnBone, 
     std::vector<std::pair<Coord, std::size_t>> byCube;
     for (std::size_t i = 0; i < n; ++i)
         if (thickness[i] >= 0.0f)
-            byCube.emplace_back(Coord(cube(points[i].x()), cube(points[i].y()), cube(points[i].z())), i);
+            byCube.emplace_back(cubeOf(points[i]), i);
     if (byCube.empty()) return w;
     std::sort(byCube.begin(), byCube.end());
     const auto median = [](std::vector<float>& v) {
@@ -449,12 +443,18 @@ WallThickness wallThicknessUnder(const CtGrid& ct, const MaskGrid& frontOnBone, 
     const double h = ct.voxelSize()[0];
     std::vector<float> all;
     all.reserve(byCube.size());
-    for (const auto& e : byCube) all.push_back(thickness[e.second]);
+    Vec3d sumAll(0.0);
+    for (const auto& e : byCube) {
+        all.push_back(thickness[e.second]);
+        sumAll += points[e.second].asVec3d();
+    }
     w.samples = all.size();
     w.medianVoxels = median(all);
     w.medianMm = w.medianVoxels * h;
+    // No stretch thinner than the whole: the whole, at its centre.
     w.thinnestVoxels = w.medianVoxels;
     w.thinnestSamples = w.samples;
+    w.thinnestAtLps = ct.transform().indexToWorld(sumAll / double(w.samples));
     std::vector<float> run;
     for (std::size_t b = 0; b < byCube.size();) {
         std::size_t e = b;
@@ -473,11 +473,6 @@ WallThickness wallThicknessUnder(const CtGrid& ct, const MaskGrid& frontOnBone, 
             }
         }
         b = e;
-    }
-    if (w.thinnestSamples == w.samples) {  // no stretch thinner than the whole: the whole's centre
-        Vec3d sum(0.0);
-        for (const auto& e : byCube) sum += points[e.second].asVec3d();
-        w.thinnestAtLps = ct.transform().indexToWorld(sum / double(byCube.size()));
     }
     w.thinnestMm = w.thinnestVoxels * h;
     return w;
